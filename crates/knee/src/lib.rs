@@ -1,0 +1,1 @@
+//! kneel-knee

@@ -1,0 +1,12 @@
+//! kneel-sdlog — IMU streams in and out of files.
+//!
+//! - [`stream`]: the in-memory IMU stream ([`ImuStream`]) that every other part of kneel
+//!   consumes, and the IMU CSV format of DESIGN §4.
+//!
+//! Units: time in s, gyro in rad/s, accelerometer in m/s², unless a name says otherwise.
+
+pub mod error;
+pub mod stream;
+
+pub use error::{Error, Result};
+pub use stream::{AccelUnit, CsvUnits, GyroUnit, ImuStream, SampleFlags};
