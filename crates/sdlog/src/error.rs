@@ -39,4 +39,7 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// An Axivity CWA file could not be read.
+    #[error(transparent)]
+    Cwa(#[from] crate::cwa::CwaError),
 }

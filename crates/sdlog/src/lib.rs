@@ -5,6 +5,7 @@
 //!
 //! Units: time in s, gyro in rad/s, accelerometer in m/s², unless a name says otherwise.
 
+pub mod cwa;
 pub mod error;
 pub mod stream;
 
