@@ -1,0 +1,46 @@
+//! The error type of kneel-ekf.
+
+/// Result alias for this crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// What can go wrong configuring or running the inclination filter.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter is out of its valid range.
+    #[error("parameter `{name}`: expected {expected}, found {found}")]
+    InvalidParameter {
+        /// The parameter's name as in the TOML file.
+        name: &'static str,
+        /// What is allowed.
+        expected: &'static str,
+        /// The value given.
+        found: f64,
+    },
+    /// A parameter file could not be parsed.
+    #[error("parameters: {0}")]
+    ParseParams(String),
+    /// The input arrays do not have the same length.
+    #[error("input lengths differ: t has {t}, gyro {gyro}, accel {accel} samples")]
+    LengthMismatch {
+        /// Samples in the time array.
+        t: usize,
+        /// Samples in the gyro array.
+        gyro: usize,
+        /// Samples in the accelerometer array.
+        accel: usize,
+    },
+    /// The time axis is not finite and strictly increasing.
+    #[error("sample {index}: time must be finite and strictly increasing, found t = {t_s} s after {prev_s} s")]
+    BadTime {
+        /// Index of the offending sample.
+        index: usize,
+        /// Its time, s.
+        t_s: f64,
+        /// The previous sample's time, s.
+        prev_s: f64,
+    },
+    /// No sample had a usable accelerometer vector to initialise from.
+    #[error("no sample with a finite, non-zero accelerometer vector to initialise the filter from")]
+    NoValidAccel,
+}

@@ -1,0 +1,661 @@
+//! The 14-state inclination EKF (paper §2.1, eqs. 1–10; Appendices A–B; DESIGN §2).
+
+use nalgebra::{Matrix2, SMatrix, SVector, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::euler::{self, Sequence};
+use crate::params::Params;
+
+/// Number of filter states (paper eq. 1).
+pub const N_STATES: usize = 14;
+/// The state vector `s = (v_p, a_p, ω_b, b_g, φ, θ)`.
+pub type StateVector = SVector<f64, N_STATES>;
+/// The state covariance.
+pub type Covariance = SMatrix<f64, N_STATES, N_STATES>;
+
+/// Named offsets into the state vector (never bare indices).
+pub mod idx {
+    /// Velocity, pseudo-inertial frame (3).
+    pub const VEL: usize = 0;
+    /// Acceleration, pseudo-inertial frame (3).
+    pub const ACC: usize = 3;
+    /// Angular rate, body frame (3).
+    pub const RATE: usize = 6;
+    /// Gyro bias, body frame (3).
+    pub const BIAS: usize = 9;
+    /// Roll φ.
+    pub const ROLL: usize = 12;
+    /// Pitch θ.
+    pub const PITCH: usize = 13;
+}
+
+/// Per-sample flags (bit set): what the filter did with this sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Flags(pub u16);
+
+impl Flags {
+    /// The filter was (re-)initialised on this sample from its accelerometer.
+    pub const INIT: u16 = 1 << 0;
+    /// The Euler sequence was switched on this sample (Appendix A).
+    pub const SEQ_SWITCH: u16 = 1 << 1;
+    /// At least one accelerometer component was missing (NaN) and not used.
+    pub const ACCEL_MISSING: u16 = 1 << 2;
+    /// At least one gyro component was missing (NaN) and not used.
+    pub const GYRO_MISSING: u16 = 1 << 3;
+    /// At least one accelerometer component was at its range and not used.
+    pub const ACCEL_SATURATED: u16 = 1 << 4;
+    /// At least one gyro component was at its range and not used.
+    pub const GYRO_SATURATED: u16 = 1 << 5;
+    /// The accelerometer vector was zero or absurd and not used.
+    pub const ACCEL_INVALID: u16 = 1 << 6;
+    /// An accelerometer innovation was an outlier and was down-weighted.
+    pub const OUTLIER_DOWNWEIGHTED: u16 = 1 << 7;
+    /// An accelerometer innovation was far outside its covariance and was rejected.
+    pub const OUTLIER_REJECTED: u16 = 1 << 8;
+    /// The covariance stopped being positive definite and was repaired.
+    pub const COV_REPAIRED: u16 = 1 << 9;
+    /// The time step was not finite or not positive: no prediction was made.
+    pub const BAD_DT: u16 = 1 << 10;
+    /// The time step was longer than `max_step_s` (a gap): propagated in sub-steps, or the
+    /// filter re-initialised when longer than `max_gap_s`.
+    pub const GAP: u16 = 1 << 11;
+
+    /// Whether every bit of `mask` is set.
+    pub fn contains(self, mask: u16) -> bool {
+        self.0 & mask == mask
+    }
+    /// Whether any bit of `mask` is set.
+    pub fn any(self, mask: u16) -> bool {
+        self.0 & mask != 0
+    }
+}
+
+/// The filter's estimate after one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Output {
+    /// Roll φ in the current sequence, degrees.
+    pub roll_deg: f64,
+    /// Pitch θ in the current sequence, degrees.
+    pub pitch_deg: f64,
+    /// The Euler sequence of `roll_deg` and `pitch_deg`.
+    pub seq: Sequence,
+    /// The inertial z axis in the sensor frame (unit vector), sequence-free.
+    pub up: [f64; 3],
+    /// 1σ inclination uncertainty from the covariance, degrees.
+    pub sigma_deg: f64,
+    /// What happened on this sample.
+    pub flags: Flags,
+    /// Estimated gyro bias, body frame, rad/s.
+    pub gyro_bias_rad_s: [f64; 3],
+    /// Estimated angular rate, body frame, rad/s.
+    pub rate_rad_s: [f64; 3],
+    /// Yaw ψ̂ relative to the pseudo-inertial frame (drifts; not an azimuth), degrees.
+    pub yaw_deg: f64,
+}
+
+/// Values derived once from the parameters.
+#[derive(Debug, Clone)]
+struct Derived {
+    gyro_range_rad_s: f64,
+    accel_range_m_s2: f64,
+    switch_rad: f64,
+    accel_var: f64,
+    gyro_var: f64,
+    p0: Covariance,
+}
+
+impl Derived {
+    fn new(p: &Params) -> Derived {
+        let mut d = StateVector::zeros();
+        for k in 0..3 {
+            d[idx::VEL + k] = p.init_velocity_std_m_s.powi(2);
+            d[idx::ACC + k] = p.init_accel_std_m_s2.powi(2);
+            d[idx::RATE + k] = p.init_rate_std_rad_s.powi(2);
+            d[idx::BIAS + k] = p.init_bias_std_rad_s.powi(2);
+        }
+        d[idx::ROLL] = p.init_angle_std_deg.to_radians().powi(2);
+        d[idx::PITCH] = d[idx::ROLL];
+        Derived {
+            gyro_range_rad_s: p.gyro_range_dps.to_radians(),
+            accel_range_m_s2: p.accel_range_g * 9.80665,
+            switch_rad: p.switch_threshold_deg.to_radians(),
+            accel_var: p.accel_meas_std_m_s2.powi(2),
+            gyro_var: p.gyro_meas_std_rad_s.powi(2),
+            p0: Covariance::from_diagonal(&d),
+        }
+    }
+}
+
+/// One IMU's inclination filter.
+///
+/// Streaming use: [`Ekf::step`] per sample (or [`Ekf::predict`] then [`Ekf::update`]).
+/// The filter initialises itself from the first sample with a usable accelerometer vector
+/// (roll and pitch from it, zero gyro bias), unless [`Ekf::initialize`] was called first with
+/// the means of a still window. A NaN component means "missing": that component is not used
+/// (a sample with everything missing is a prediction only). No method panics or returns NaN
+/// for finite input.
+#[derive(Debug, Clone)]
+pub struct Ekf {
+    params: Params,
+    derived: Derived,
+    x: StateVector,
+    p: Covariance,
+    yaw_rad: f64,
+    seq: Sequence,
+    initialized: bool,
+    samples_since_check: u32,
+}
+
+/// Wrap an angle to (−π, π].
+fn wrap_pi(a: f64) -> f64 {
+    a.sin().atan2(a.cos())
+}
+
+impl Ekf {
+    /// A new, uninitialised filter.
+    pub fn new(params: Params) -> Result<Ekf> {
+        params.validate()?;
+        let derived = Derived::new(&params);
+        Ok(Ekf {
+            p: derived.p0,
+            derived,
+            params,
+            x: StateVector::zeros(),
+            yaw_rad: 0.0,
+            seq: Sequence::E321,
+            initialized: false,
+            samples_since_check: 0,
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+    /// Whether the filter has been initialised.
+    pub fn is_initialized(&self) -> bool {
+        self.initialized
+    }
+    /// The current state vector.
+    pub fn state(&self) -> &StateVector {
+        &self.x
+    }
+    /// The current state covariance.
+    pub fn covariance(&self) -> &Covariance {
+        &self.p
+    }
+    /// The current Euler sequence.
+    pub fn sequence(&self) -> Sequence {
+        self.seq
+    }
+    /// ψ̂, the yaw relative to the pseudo-inertial frame, rad.
+    pub fn yaw_rad(&self) -> f64 {
+        self.yaw_rad
+    }
+    /// The current `up` estimate.
+    pub fn up(&self) -> Vector3<f64> {
+        euler::up(self.seq, self.x[idx::ROLL], self.x[idx::PITCH])
+    }
+
+    /// Initialise from a (mean) still accelerometer vector and a gyro bias estimate.
+    ///
+    /// Roll and pitch follow from the accelerometer direction; the sequence is 321 unless its
+    /// pitch is past the switching threshold, then 312. Velocity, acceleration and rate start at
+    /// zero, the covariance at its initial value.
+    pub fn initialize(&mut self, accel_m_s2: [f64; 3], gyro_bias_rad_s: [f64; 3]) -> Result<()> {
+        let a = Vector3::from(accel_m_s2);
+        let n = a.norm();
+        if !(n.is_finite() && n > 1e-3 * self.params.gravity_m_s2) {
+            return Err(Error::NoValidAccel);
+        }
+        let b = Vector3::from(gyro_bias_rad_s).map(|v| if v.is_finite() { v } else { 0.0 });
+        self.init_state(&a, &b);
+        Ok(())
+    }
+
+    fn init_state(&mut self, accel: &Vector3<f64>, bias: &Vector3<f64>) {
+        let (r, p) = euler::angles_from_up(Sequence::E321, accel);
+        let (seq, r, p) = if p.abs() > self.derived.switch_rad {
+            let (r2, p2) = euler::angles_from_up(Sequence::E312, accel);
+            (Sequence::E312, r2, p2)
+        } else {
+            (Sequence::E321, r, p)
+        };
+        self.x = StateVector::zeros();
+        self.x.fixed_rows_mut::<3>(idx::BIAS).copy_from(bias);
+        self.x[idx::ROLL] = r;
+        self.x[idx::PITCH] = p;
+        self.seq = seq;
+        self.yaw_rad = 0.0;
+        self.p = self.derived.p0;
+        self.initialized = true;
+    }
+
+    /// Propagate state and covariance over `dt_s` (paper eqs. 2–6, 8–10).
+    ///
+    /// `a' = a·e^(−β_a Δt) − γ v`, `v' = v + a Δt`, `ω' = ω e^(−β_ω Δt)`, `b' = b e^(−β_g Δt)`,
+    /// `(φ, θ, ψ̂)' = (φ, θ, ψ̂) + Euler rates(ω, φ, θ)·Δt`, `P' = F P Fᵀ + Q` with the
+    /// Gauss–Markov `Q = q²(1 − e^(−2βΔt))` on a, ω, b and zero on v and the angles.
+    /// F is block-sparse, so `F P Fᵀ` is done by row operations instead of dense products.
+    /// A `dt_s` that is not finite or not positive does nothing.
+    pub fn predict(&mut self, dt_s: f64) {
+        if !(dt_s.is_finite() && dt_s > 0.0) || !self.initialized {
+            return;
+        }
+        let pr = &self.params;
+        let ea = (-pr.accel_corr_rate_1_s * dt_s).exp();
+        let ew = (-pr.rate_corr_rate_1_s * dt_s).exp();
+        let eg = (-pr.bias_corr_rate_1_s * dt_s).exp();
+        let gamma = pr.velocity_damping_1_s2 * dt_s;
+        let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
+        let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
+        let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
+        let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &w, roll, pitch);
+        let fee = Matrix2::identity() + je * dt_s;
+        let few = jw * dt_s;
+
+        // State.
+        for k in 0..3 {
+            let v = self.x[idx::VEL + k];
+            let a = self.x[idx::ACC + k];
+            self.x[idx::VEL + k] = v + a * dt_s;
+            self.x[idx::ACC + k] = a * ea - gamma * v;
+            self.x[idx::RATE + k] *= ew;
+            self.x[idx::BIAS + k] *= eg;
+        }
+        self.x[idx::ROLL] = roll + roll_dot * dt_s;
+        self.x[idx::PITCH] = pitch + pitch_dot * dt_s;
+        self.yaw_rad = wrap_pi(self.yaw_rad + yaw_dot * dt_s);
+
+        // Covariance: M = F P, then P' = F Mᵀ (= F P Fᵀ, P symmetric).
+        let coeffs = TransitionCoeffs { dt_s, ea, ew, eg, gamma, fee, few };
+        let m = coeffs.apply_rows(&self.p);
+        let mut p = coeffs.apply_rows(&m.transpose());
+        let q = [
+            (idx::ACC, pr.accel_std_m_s2.powi(2) * (1.0 - ea * ea)),
+            (idx::RATE, pr.rate_std_rad_s.powi(2) * (1.0 - ew * ew)),
+            (idx::BIAS, pr.bias_std_rad_s.powi(2) * (1.0 - eg * eg)),
+        ];
+        for (off, var) in q {
+            for k in 0..3 {
+                p[(off + k, off + k)] += var;
+            }
+        }
+        symmetrize(&mut p);
+        self.p = p;
+    }
+
+    /// The dense transition matrix F of [`Ekf::predict`] at the current state (for tests and
+    /// reference implementations; the filter itself never forms it).
+    pub fn transition_matrix(&self, dt_s: f64) -> Covariance {
+        let pr = &self.params;
+        let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
+        let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, self.x[idx::ROLL], self.x[idx::PITCH]);
+        let mut f = Covariance::zeros();
+        for k in 0..3 {
+            f[(idx::VEL + k, idx::VEL + k)] = 1.0;
+            f[(idx::VEL + k, idx::ACC + k)] = dt_s;
+            f[(idx::ACC + k, idx::ACC + k)] = (-pr.accel_corr_rate_1_s * dt_s).exp();
+            f[(idx::ACC + k, idx::VEL + k)] = -pr.velocity_damping_1_s2 * dt_s;
+            f[(idx::RATE + k, idx::RATE + k)] = (-pr.rate_corr_rate_1_s * dt_s).exp();
+            f[(idx::BIAS + k, idx::BIAS + k)] = (-pr.bias_corr_rate_1_s * dt_s).exp();
+        }
+        for r in 0..2 {
+            for s in 0..2 {
+                f[(idx::ROLL + r, idx::ROLL + s)] = if r == s { 1.0 } else { 0.0 } + je[(r, s)] * dt_s;
+            }
+            for k in 0..3 {
+                f[(idx::ROLL + r, idx::RATE + k)] = jw[(r, k)] * dt_s;
+            }
+        }
+        f
+    }
+
+    /// Measurement update with one sample (paper eq. 7): `z = (f_b, ω_meas)`,
+    /// `h(s) = (M_p→b(φ, θ, ψ̂)·(a_p + g e_z), ω_b + b_g)`, diagonal R.
+    ///
+    /// The model is linearised once at the prior and the six components are processed as
+    /// sequential scalar updates, each with a Joseph-form covariance step (exactly the batch
+    /// EKF update, cheaper and symmetric by construction). A NaN component is skipped, as is one
+    /// at the sensor's range; an accelerometer innovation beyond `outlier_gate_sigma` is
+    /// down-weighted (Huber) and beyond `outlier_reject_sigma` rejected.
+    /// Returns the flags of what was done. Before initialisation it does nothing.
+    pub fn update(&mut self, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Flags {
+        let mut flags = Flags::default();
+        if !self.initialized {
+            return flags;
+        }
+        let gyro_range_rad_s = self.derived.gyro_range_rad_s;
+        let gyro_var = self.derived.gyro_var;
+        let x0 = self.x;
+
+        // Gyro: h = ω + b, rows touch two states each.
+        for k in 0..3 {
+            let z = gyro_rad_s[k];
+            if z.is_nan() {
+                flags.0 |= Flags::GYRO_MISSING;
+                continue;
+            }
+            if !z.is_finite() || z.abs() >= gyro_range_rad_s {
+                flags.0 |= Flags::GYRO_SATURATED;
+                continue;
+            }
+            let h = [(idx::RATE + k, 1.0), (idx::BIAS + k, 1.0)];
+            let pred = x0[idx::RATE + k] + x0[idx::BIAS + k];
+            let nu = z - pred - lin_delta(&h, &self.x, &x0);
+            self.scalar_update(&h, nu, gyro_var, None);
+        }
+
+        // Accelerometer: rows touch a_p (3) and the two angles.
+        let a_norm2: f64 = accel_m_s2.iter().filter(|v| v.is_finite()).map(|v| v * v).sum();
+        let all_finite = accel_m_s2.iter().all(|v| v.is_finite());
+        if accel_m_s2.iter().any(|v| v.is_nan()) {
+            flags.0 |= Flags::ACCEL_MISSING;
+        }
+        let g = self.params.gravity_m_s2;
+        if all_finite && a_norm2 < (1e-3 * g).powi(2) {
+            flags.0 |= Flags::ACCEL_INVALID;
+        } else {
+            let a = Vector3::new(x0[idx::ACC], x0[idx::ACC + 1], x0[idx::ACC + 2]);
+            let (f_pred, ja, je) =
+                euler::specific_force(self.seq, x0[idx::ROLL], x0[idx::PITCH], self.yaw_rad, &a, g);
+            let gate = (self.params.outlier_gate_sigma, self.params.outlier_reject_sigma);
+            for k in 0..3 {
+                let z = accel_m_s2[k];
+                if z.is_nan() {
+                    continue;
+                }
+                if !z.is_finite() || z.abs() >= self.derived.accel_range_m_s2 {
+                    flags.0 |= Flags::ACCEL_SATURATED;
+                    continue;
+                }
+                let h = [
+                    (idx::ACC, ja[(k, 0)]),
+                    (idx::ACC + 1, ja[(k, 1)]),
+                    (idx::ACC + 2, ja[(k, 2)]),
+                    (idx::ROLL, je[(k, 0)]),
+                    (idx::PITCH, je[(k, 1)]),
+                ];
+                let nu = z - f_pred[k] - lin_delta(&h, &self.x, &x0);
+                let var = self.derived.accel_var;
+                flags.0 |= self.scalar_update(&h, nu, var, Some(gate)).0;
+            }
+        }
+        self.x[idx::ROLL] = wrap_pi(self.x[idx::ROLL]);
+        self.x[idx::PITCH] = wrap_pi(self.x[idx::PITCH]);
+        flags
+    }
+
+    /// One scalar measurement `z = h·s + r` with innovation `nu`, variance `var`, optional
+    /// (gate, reject) thresholds in σ. Joseph form for a scalar:
+    /// `P' = P − K cᵀ − c Kᵀ + (hPhᵀ + r) K Kᵀ`, `c = P hᵀ`, `K = c / S_eff`.
+    fn scalar_update(&mut self, h: &[(usize, f64)], nu: f64, var: f64, gate: Option<(f64, f64)>) -> Flags {
+        let mut flags = Flags::default();
+        let mut c = StateVector::zeros();
+        for &(j, hj) in h {
+            c += self.p.column(j) * hj;
+        }
+        let hph: f64 = h.iter().map(|&(j, hj)| hj * c[j]).sum();
+        let s = hph + var;
+        if !(s.is_finite() && s > 0.0 && nu.is_finite()) {
+            return flags;
+        }
+        let mut s_eff = s;
+        if let Some((g, rej)) = gate {
+            let m2 = nu * nu / s;
+            if m2 > rej * rej {
+                flags.0 |= Flags::OUTLIER_REJECTED;
+                return flags;
+            }
+            if m2 > g * g {
+                flags.0 |= Flags::OUTLIER_DOWNWEIGHTED;
+                s_eff = nu * nu / (g * g);
+            }
+        }
+        let k = c / s_eff;
+        self.x += k * nu;
+        // κ·c cᵀ with κ = 2/S_eff − S/S_eff², written per entry so P stays exactly symmetric.
+        let kappa = 2.0 / s_eff - s / (s_eff * s_eff);
+        for i in 0..N_STATES {
+            let ci = kappa * c[i];
+            for j in i..N_STATES {
+                let v = self.p[(i, j)] - ci * c[j];
+                self.p[(i, j)] = v;
+                self.p[(j, i)] = v;
+            }
+        }
+        flags
+    }
+
+    /// Switch to the other Euler sequence when the current one nears its singularity
+    /// (Appendix A): angles converted for the same attitude, the angle rows and columns of P
+    /// transformed with the conversion's Jacobian. Returns whether it switched.
+    pub fn maybe_switch_sequence(&mut self) -> bool {
+        let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
+        if self.seq.singular_angle(roll, pitch).abs() <= self.derived.switch_rad {
+            return false;
+        }
+        let ((r2, p2, y2), j) = euler::convert(self.seq, roll, pitch, self.yaw_rad);
+        self.x[idx::ROLL] = r2;
+        self.x[idx::PITCH] = p2;
+        self.yaw_rad = y2;
+        self.seq = self.seq.other();
+        // P' = T P Tᵀ with T = diag(I₁₂, J): rows then columns of the angle block.
+        let e = idx::ROLL;
+        for col in 0..N_STATES {
+            let (a, b) = (self.p[(e, col)], self.p[(e + 1, col)]);
+            self.p[(e, col)] = j[(0, 0)] * a + j[(0, 1)] * b;
+            self.p[(e + 1, col)] = j[(1, 0)] * a + j[(1, 1)] * b;
+        }
+        for row in 0..N_STATES {
+            let (a, b) = (self.p[(row, e)], self.p[(row, e + 1)]);
+            self.p[(row, e)] = j[(0, 0)] * a + j[(0, 1)] * b;
+            self.p[(row, e + 1)] = j[(1, 0)] * a + j[(1, 1)] * b;
+        }
+        symmetrize(&mut self.p);
+        true
+    }
+
+    /// 1σ inclination uncertainty, rad: `sqrt(trace(G P_θθ Gᵀ))` with `G = ∂up/∂(φ, θ)`.
+    pub fn inclination_sigma_rad(&self) -> f64 {
+        let g = euler::up_jacobian(self.seq, self.x[idx::ROLL], self.x[idx::PITCH]);
+        let pa = self.p.fixed_view::<2, 2>(idx::ROLL, idx::ROLL);
+        let gtg = g.transpose() * g;
+        let t = gtg[(0, 0)] * pa[(0, 0)] + 2.0 * gtg[(0, 1)] * pa[(0, 1)] + gtg[(1, 1)] * pa[(1, 1)];
+        t.max(0.0).sqrt()
+    }
+
+    /// Keep the covariance usable: diagonal positive and finite every sample, a Cholesky test
+    /// every 256 samples; repair by clamping eigenvalues, else restart from the initial
+    /// covariance. Returns whether a repair was made.
+    fn check_covariance(&mut self) -> bool {
+        let diag_ok = (0..N_STATES).all(|i| {
+            let v = self.p[(i, i)];
+            v.is_finite() && v > 0.0
+        });
+        self.samples_since_check += 1;
+        let periodic = self.samples_since_check >= 256;
+        if diag_ok && !periodic {
+            return false;
+        }
+        self.samples_since_check = 0;
+        if diag_ok && self.p.cholesky().is_some() {
+            return false;
+        }
+        if self.p.iter().all(|v| v.is_finite()) {
+            let eig = self.p.symmetric_eigen();
+            let floor = 1e-15;
+            let vals = eig.eigenvalues.map(|v| v.max(floor));
+            let repaired = eig.eigenvectors * Covariance::from_diagonal(&vals) * eig.eigenvectors.transpose();
+            let mut repaired = repaired;
+            symmetrize(&mut repaired);
+            if repaired.cholesky().is_some() {
+                self.p = repaired;
+                return true;
+            }
+        }
+        self.p = self.derived.p0;
+        true
+    }
+
+    /// Process one sample: predict over `dt_s`, update with the gyro and accelerometer,
+    /// switch sequence if needed, and report.
+    ///
+    /// `dt_s` is the time since the previous sample (ignored for the very first). A step longer
+    /// than `max_step_s` is propagated in sub-steps; one longer than `max_gap_s` re-initialises
+    /// from this sample's accelerometer (keeping the bias estimate); a non-finite or
+    /// non-positive step skips the prediction. All of these are flagged.
+    pub fn step(&mut self, dt_s: f64, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
+        let mut flags = Flags::default();
+        if !self.initialized {
+            let a = Vector3::from(accel_m_s2);
+            let n = a.norm();
+            if n.is_finite() && n > 1e-3 * self.params.gravity_m_s2 {
+                self.init_state(&a, &Vector3::zeros());
+                flags.0 |= Flags::INIT;
+                // Seed the angular-rate state with the first gyro reading.
+                for k in 0..3 {
+                    if gyro_rad_s[k].is_finite() && gyro_rad_s[k].abs() < self.derived.gyro_range_rad_s {
+                        self.x[idx::RATE + k] = gyro_rad_s[k];
+                    }
+                }
+                flags.0 |= self.update(gyro_rad_s, accel_m_s2).0;
+            } else {
+                flags.0 |= Flags::ACCEL_INVALID;
+            }
+            return self.output(flags);
+        }
+
+        if !(dt_s.is_finite() && dt_s > 0.0) {
+            flags.0 |= Flags::BAD_DT;
+        } else if dt_s > self.params.max_gap_s {
+            flags.0 |= Flags::GAP;
+            let bias = self.x.fixed_rows::<3>(idx::BIAS).into_owned();
+            let a = Vector3::from(accel_m_s2);
+            let n = a.norm();
+            if n.is_finite() && n > 1e-3 * self.params.gravity_m_s2 {
+                self.init_state(&a, &bias);
+                flags.0 |= Flags::INIT;
+            } else {
+                self.predict_substeps(dt_s.min(self.params.max_gap_s));
+            }
+        } else if dt_s > self.params.max_step_s {
+            flags.0 |= Flags::GAP;
+            self.predict_substeps(dt_s);
+        } else {
+            self.predict(dt_s);
+        }
+        flags.0 |= self.update(gyro_rad_s, accel_m_s2).0;
+        if self.maybe_switch_sequence() {
+            flags.0 |= Flags::SEQ_SWITCH;
+        }
+        if !self.x.iter().all(|v| v.is_finite()) || !self.yaw_rad.is_finite() {
+            // Cannot happen for finite input with valid parameters; recover anyway.
+            let a = Vector3::from(accel_m_s2);
+            let a = if a.iter().all(|v| v.is_finite()) && a.norm() > 0.0 { a } else { self.up() };
+            let a = if a.iter().all(|v| v.is_finite()) { a } else { Vector3::z() };
+            self.init_state(&a, &Vector3::zeros());
+            flags.0 |= Flags::INIT | Flags::COV_REPAIRED;
+        }
+        if self.check_covariance() {
+            flags.0 |= Flags::COV_REPAIRED;
+        }
+        self.output(flags)
+    }
+
+    fn predict_substeps(&mut self, dt_s: f64) {
+        let n = (dt_s / self.params.max_step_s).ceil().max(1.0) as usize;
+        let h = dt_s / n as f64;
+        for _ in 0..n {
+            self.predict(h);
+            self.maybe_switch_sequence();
+        }
+    }
+
+    /// The current estimate as an [`Output`] with the given flags.
+    pub fn output(&self, flags: Flags) -> Output {
+        if !self.initialized {
+            return Output {
+                roll_deg: f64::NAN,
+                pitch_deg: f64::NAN,
+                seq: self.seq,
+                up: [f64::NAN; 3],
+                sigma_deg: f64::NAN,
+                flags,
+                gyro_bias_rad_s: [f64::NAN; 3],
+                rate_rad_s: [f64::NAN; 3],
+                yaw_deg: f64::NAN,
+            };
+        }
+        let u = self.up();
+        Output {
+            roll_deg: self.x[idx::ROLL].to_degrees(),
+            pitch_deg: self.x[idx::PITCH].to_degrees(),
+            seq: self.seq,
+            up: [u.x, u.y, u.z],
+            sigma_deg: self.inclination_sigma_rad().to_degrees(),
+            flags,
+            gyro_bias_rad_s: [self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]],
+            rate_rad_s: [self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]],
+            yaw_deg: self.yaw_rad.to_degrees(),
+        }
+    }
+}
+
+/// `Σ h_j (x_j − x0_j)`: the change of a linearised measurement since the prior.
+fn lin_delta(h: &[(usize, f64)], x: &StateVector, x0: &StateVector) -> f64 {
+    h.iter().map(|&(j, hj)| hj * (x[j] - x0[j])).sum()
+}
+
+fn symmetrize(p: &mut Covariance) {
+    for i in 0..N_STATES {
+        for j in (i + 1)..N_STATES {
+            let v = 0.5 * (p[(i, j)] + p[(j, i)]);
+            p[(i, j)] = v;
+            p[(j, i)] = v;
+        }
+    }
+}
+
+/// The non-zero blocks of F.
+struct TransitionCoeffs {
+    dt_s: f64,
+    ea: f64,
+    ew: f64,
+    eg: f64,
+    gamma: f64,
+    fee: Matrix2<f64>,
+    few: nalgebra::Matrix2x3<f64>,
+}
+
+impl TransitionCoeffs {
+    /// `F · src`, by rows, using F's block structure.
+    fn apply_rows(&self, src: &Covariance) -> Covariance {
+        let mut out = Covariance::zeros();
+        for col in 0..N_STATES {
+            let s = src.column(col);
+            let mut o = StateVector::zeros();
+            for k in 0..3 {
+                let v = s[idx::VEL + k];
+                let a = s[idx::ACC + k];
+                o[idx::VEL + k] = v + self.dt_s * a;
+                o[idx::ACC + k] = self.ea * a - self.gamma * v;
+                o[idx::RATE + k] = self.ew * s[idx::RATE + k];
+                o[idx::BIAS + k] = self.eg * s[idx::BIAS + k];
+            }
+            let (r, p) = (s[idx::ROLL], s[idx::PITCH]);
+            let (w0, w1, w2) = (s[idx::RATE], s[idx::RATE + 1], s[idx::RATE + 2]);
+            for row in 0..2 {
+                o[idx::ROLL + row] = self.fee[(row, 0)] * r
+                    + self.fee[(row, 1)] * p
+                    + self.few[(row, 0)] * w0
+                    + self.few[(row, 1)] * w1
+                    + self.few[(row, 2)] * w2;
+            }
+            out.set_column(col, &o);
+        }
+        out
+    }
+}
