@@ -1,1 +1,30 @@
-//! kneel-knee
+//! kneel-knee: the knee flexion/extension angle from the inclinations of a thigh and a shank
+//! IMU, by the hinge-joint estimator of Cooper et al. 2009 (§2.2, Appendix C).
+//!
+//! - [`hinge`]: `M_ROT` (eqs. A1–A2), eq. 11, the error angle ε (eq. 13) and its closed-form
+//!   minimiser.
+//! - [`Calibration`]: the hinge axis in both IMU frames and `M12_0`, as JSON (DESIGN §3).
+//! - [`KneeEstimator`] / [`knee_paper`]: the paper's estimator, per sample, unwrapped.
+//! - [`calibrate_imu_only`]: the calibration from the IMUs alone (hinge axis from the gyros
+//!   during movement, `M12_0` from a still standing window).
+//! - [`KneeFusion`] / [`knee_fused`]: the gyro-aided estimator (knee rate `h2·ω2 − h1·ω1`
+//!   fused with the inclination angle).
+//!
+//! The crate depends on no other kneel crate: it takes `up` vectors, gyro rates and sample
+//! times as slices. Angles at the interface are in degrees (`knee_deg`), inside in radians.
+
+mod calib;
+mod error;
+mod fusion;
+pub mod hinge;
+mod imu_calib;
+mod paper;
+#[cfg(test)]
+mod synth;
+
+pub use calib::Calibration;
+pub use error::{Error, Result, Segment};
+pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused};
+pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
+pub use imu_calib::{AxisFit, CalibrationQuality, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, fit_hinge_axes, m12_from_gravity_and_hinge};
+pub use paper::{KneeEstimator, KneeFlags, KneeSample, PaperParams, knee_paper, knee_paper_with, write_knee_csv};

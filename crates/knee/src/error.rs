@@ -1,0 +1,167 @@
+//! The error type of kneel-knee.
+
+use std::path::PathBuf;
+
+/// Result alias for this crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Which body segment (and so which IMU) a message is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Segment {
+    /// IMU1, on the thigh.
+    Thigh,
+    /// IMU2, on the shank.
+    Shank,
+}
+
+impl std::fmt::Display for Segment {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Segment::Thigh => "thigh",
+            Segment::Shank => "shank",
+        })
+    }
+}
+
+/// Everything that can go wrong computing a knee angle or a calibration.
+///
+/// Every variant says where (segment, sample index, time window) and, where it applies, what
+/// was expected and what was found.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// Two arrays that must be sample-aligned have different lengths.
+    #[error("length mismatch: {what} has {found} samples, expected {expected}")]
+    LengthMismatch {
+        /// Which array.
+        what: String,
+        /// The length it should have.
+        expected: usize,
+        /// The length it has.
+        found: usize,
+    },
+    /// The thigh and shank streams are not on one time base.
+    #[error(
+        "the thigh and shank streams are not on one time base: at sample {index} thigh t = {thigh_s} s, shank t = {shank_s} s (tolerance {tolerance_s} s); resample them onto a common grid first"
+    )]
+    TimeMismatch {
+        /// Sample index of the first disagreement.
+        index: usize,
+        /// Thigh sample time.
+        thigh_s: f64,
+        /// Shank sample time.
+        shank_s: f64,
+        /// The tolerance (half the median sample period).
+        tolerance_s: f64,
+    },
+    /// The thigh and shank streams have different sample rates.
+    #[error("sample rates differ: thigh {thigh_hz:.3} Hz, shank {shank_hz:.3} Hz")]
+    RateMismatch {
+        /// Thigh median sample rate.
+        thigh_hz: f64,
+        /// Shank median sample rate.
+        shank_hz: f64,
+    },
+    /// A time axis that is not finite and strictly increasing.
+    #[error("{segment} time axis: at sample {index} t = {t_s} s does not follow {previous_s} s")]
+    NonMonotonicTime {
+        /// Which stream.
+        segment: Segment,
+        /// Sample index.
+        index: usize,
+        /// The offending time.
+        t_s: f64,
+        /// The time before it.
+        previous_s: f64,
+    },
+    /// A vector that must have a direction is zero or not finite.
+    #[error("{what}: expected a finite non-zero vector, found {found:?}")]
+    DegenerateVector {
+        /// Which vector.
+        what: String,
+        /// Its value.
+        found: [f64; 3],
+    },
+    /// A matrix that must be a rotation is not one.
+    #[error("m12_0 is not a rotation matrix: {message}")]
+    NotARotation {
+        /// What is wrong (orthogonality error or determinant).
+        message: String,
+    },
+    /// A time window selects too few samples.
+    #[error("{what} window {start_s}..{end_s} s holds {found} samples, need at least {needed}")]
+    WindowTooShort {
+        /// Which window (static, functional).
+        what: String,
+        /// Window start.
+        start_s: f64,
+        /// Window end.
+        end_s: f64,
+        /// Samples found.
+        found: usize,
+        /// Samples needed.
+        needed: usize,
+    },
+    /// The calibration window is not still.
+    #[error(
+        "static window {start_s}..{end_s} s is not still: {segment} {quantity} = {found:.4}, limit {limit:.4}"
+    )]
+    NotStill {
+        /// Which IMU moved.
+        segment: Segment,
+        /// Which statistic (gyro rate RMS in rad/s, accelerometer norm SD in m/s²).
+        quantity: String,
+        /// Value found.
+        found: f64,
+        /// Limit.
+        limit: f64,
+        /// Window start.
+        start_s: f64,
+        /// Window end.
+        end_s: f64,
+    },
+    /// The functional window does not move the knee enough to identify the hinge axis.
+    #[error("functional window {start_s}..{end_s} s does not excite the hinge axis: {message}")]
+    NotExcited {
+        /// Window start.
+        start_s: f64,
+        /// Window end.
+        end_s: f64,
+        /// What was measured against which limit.
+        message: String,
+    },
+    /// The geometry leaves the calibration undetermined (gravity along the hinge axis).
+    #[error("degenerate geometry: {message}")]
+    DegenerateGeometry {
+        /// What is degenerate.
+        message: String,
+    },
+    /// A parameter is out of its valid range.
+    #[error("parameter {name} = {found}: {expected}")]
+    InvalidParameter {
+        /// Parameter name.
+        name: String,
+        /// Its value.
+        found: f64,
+        /// What is allowed.
+        expected: String,
+    },
+    /// A calibration file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A calibration JSON could not be parsed.
+    #[error("calibration JSON{}: {source}", path.as_ref().map(|p| format!(" {}", p.display())).unwrap_or_default())]
+    Json {
+        /// The file, when read from one.
+        path: Option<PathBuf>,
+        /// The parser's error (line and column).
+        #[source]
+        source: serde_json::Error,
+    },
+}

@@ -1,0 +1,353 @@
+//! Gyro-aided knee angle (beyond the paper): a two-state Kalman filter that integrates the
+//! knee rate measured by the two gyros and corrects it with the paper's inclination angle.
+
+use nalgebra::{Matrix2, RowVector2, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::calib::Calibration;
+use crate::error::{Error, Result};
+use crate::hinge::Vec3;
+use crate::paper::{HingeModel, KneeFlags, KneeSample, check_len, unwrap_near};
+
+/// State offsets of the fusion filter.
+const KNEE: usize = 0;
+const BIAS: usize = 1;
+
+type State = Vector2<f64>;
+type Cov = Matrix2<f64>;
+
+/// Settings of [`KneeFusion`]. Defaults suit body-worn MEMS gyros at 50–200 Hz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FusionParams {
+    /// White noise of the relative rate `h2·ω2 − h1·ω1` as an angle random walk, rad/√s.
+    pub angle_random_walk_rad_sqrt_s: f64,
+    /// Relative error of the rate (gyro scale factor, axis error, soft tissue), as a fraction
+    /// of |rate|: adds `(k·|rate|·Δt)²` to the angle's process variance.
+    pub rate_scale_std: f64,
+    /// Random walk of the relative gyro bias `h2·b2 − h1·b1`, rad/s/√s.
+    pub bias_random_walk_rad_s_sqrt_s: f64,
+    /// Initial 1-σ of the relative gyro bias, rad/s.
+    pub initial_bias_std_rad_s: f64,
+    /// Added in quadrature to the inclination angle's σ: the error that the inclination
+    /// filters' covariance does not describe (linear accelerations), degrees.
+    pub angle_std_floor_deg: f64,
+    /// Inclination angles whose innovation exceeds this many σ are down-weighted
+    /// (their variance scaled so that they sit on the gate).
+    pub gate_sigma: f64,
+    /// Below this observability A the inclination angle is not used at all; the filter
+    /// bridges on the gyros.
+    pub min_observability: f64,
+    /// Inclination 1-σ used when the caller gives none, degrees.
+    pub inclination_sigma_deg: f64,
+    /// Ceiling of the inclination angle's σ, degrees.
+    pub max_sigma_deg: f64,
+}
+
+impl Default for FusionParams {
+    fn default() -> Self {
+        FusionParams {
+            angle_random_walk_rad_sqrt_s: 0.003,
+            rate_scale_std: 0.01,
+            bias_random_walk_rad_s_sqrt_s: 0.0005,
+            initial_bias_std_rad_s: 0.05,
+            angle_std_floor_deg: 4.0,
+            gate_sigma: 3.0,
+            min_observability: 0.1,
+            inclination_sigma_deg: 1.0,
+            max_sigma_deg: 180.0,
+        }
+    }
+}
+
+impl FusionParams {
+    fn validate(&self) -> Result<()> {
+        let positive = [
+            ("angle_random_walk_rad_sqrt_s", self.angle_random_walk_rad_sqrt_s),
+            ("initial_bias_std_rad_s", self.initial_bias_std_rad_s),
+            ("angle_std_floor_deg", self.angle_std_floor_deg),
+            ("gate_sigma", self.gate_sigma),
+            ("inclination_sigma_deg", self.inclination_sigma_deg),
+            ("max_sigma_deg", self.max_sigma_deg),
+        ];
+        for (name, found) in positive {
+            if !(found > 0.0 && found.is_finite()) {
+                return Err(Error::InvalidParameter { name: name.into(), found, expected: "a positive finite number".into() });
+            }
+        }
+        let non_negative = [("rate_scale_std", self.rate_scale_std), ("bias_random_walk_rad_s_sqrt_s", self.bias_random_walk_rad_s_sqrt_s)];
+        for (name, found) in non_negative {
+            if !(found >= 0.0 && found.is_finite()) {
+                return Err(Error::InvalidParameter { name: name.into(), found, expected: "a finite number ≥ 0".into() });
+            }
+        }
+        if !(0.0..1.0).contains(&self.min_observability) {
+            return Err(Error::InvalidParameter { name: "min_observability".into(), found: self.min_observability, expected: "0 ≤ A_min < 1".into() });
+        }
+        Ok(())
+    }
+}
+
+/// The gyro-aided knee filter, streaming.
+///
+/// State `x = (knee, b)`: knee angle (rad) and relative gyro bias (rad/s). Prediction over Δt
+/// with the knee rate the gyros measure for a hinge (DESIGN §3),
+///
+/// ```text
+/// r = h2·ω2 − h1·ω1,   knee' = knee + (r̄ − b)·Δt,   b' = b
+/// ```
+///
+/// (`r̄` the mean of this and the previous sample's rate, `h1 = M12_0ᵀ·h2`), process noise
+/// `q_knee = ARW²·Δt + (k_scale·|r̄|·Δt)²`, `q_b = BRW²·Δt`. Update with the paper's angle
+/// `z = knee0 − α` (eq. 13 closed form), `H = (1, 0)`, variance
+/// `R = σ1²/|u⊥|² + σ2²/|w⊥|² + σ_floor²` from the inclination filters' σ and the hinge
+/// geometry; Joseph-form covariance update. Samples with observability below the limit are
+/// not used (bridged on the gyros), outliers beyond the gate are down-weighted.
+#[derive(Debug, Clone)]
+pub struct KneeFusion {
+    model: HingeModel,
+    params: FusionParams,
+    x: State,
+    p: Cov,
+    initialised: bool,
+    previous_rate_rad_s: Option<f64>,
+}
+
+impl KneeFusion {
+    /// A filter for `calib` (validated here).
+    pub fn new(calib: &Calibration, params: FusionParams) -> Result<Self> {
+        params.validate()?;
+        let model = HingeModel::new(calib)?;
+        Ok(KneeFusion { x: State::new(model.knee0_rad, 0.0), model, params, p: Cov::zeros(), initialised: false, previous_rate_rad_s: None })
+    }
+
+    /// The current relative gyro-bias estimate `h2·b2 − h1·b1`, rad/s.
+    pub fn relative_bias_rad_s(&self) -> f64 {
+        self.x[BIAS]
+    }
+
+    /// One sample: `dt_s` since the previous sample (ignored on the first), both gyro rates,
+    /// both `up` vectors and the inclination filters' 1-σ (degrees; NaN for the default).
+    /// A NaN gyro sample skips the prediction, a NaN `up` skips the update; both are flagged.
+    #[allow(clippy::too_many_arguments)]
+    pub fn step(
+        &mut self,
+        dt_s: f64,
+        gyro_thigh_rad_s: [f64; 3],
+        gyro_shank_rad_s: [f64; 3],
+        up_thigh: [f64; 3],
+        up_shank: [f64; 3],
+        sigma_thigh_deg: f64,
+        sigma_shank_deg: f64,
+    ) -> KneeSample {
+        let mut flags = KneeFlags::NONE;
+        let rate = {
+            let (w1, w2) = (Vec3::from(gyro_thigh_rad_s), Vec3::from(gyro_shank_rad_s));
+            let r = self.model.h2.dot(&w2) - self.model.h1.dot(&w1);
+            r.is_finite().then_some(r)
+        };
+        if rate.is_none() {
+            flags.insert(KneeFlags::INVALID_INPUT);
+        }
+        if self.initialised {
+            match (rate, dt_s.is_finite() && dt_s > 0.0) {
+                (Some(r), true) => {
+                    let r_mean = self.previous_rate_rad_s.map_or(r, |p| 0.5 * (p + r));
+                    self.predict(dt_s, r_mean);
+                }
+                (_, false) => flags.insert(KneeFlags::INVALID_INPUT),
+                (None, true) => {
+                    // No rate: only let the uncertainty grow, as for an unmodelled motion.
+                    self.p[(KNEE, KNEE)] += (self.params.max_sigma_deg.to_radians() * 0.01).powi(2);
+                }
+            }
+        }
+        self.previous_rate_rad_s = rate;
+
+        let pick = |s: f64| if s.is_finite() && s > 0.0 { s } else { self.params.inclination_sigma_deg };
+        let raw = self.model.raw(
+            up_thigh,
+            up_shank,
+            pick(sigma_thigh_deg).to_radians(),
+            pick(sigma_shank_deg).to_radians(),
+            self.params.max_sigma_deg.to_radians(),
+        );
+        let observability = raw.map_or(0.0, |r| r.amplitude);
+        match raw {
+            None => flags.insert(KneeFlags::INVALID_INPUT | KneeFlags::BRIDGED),
+            Some(raw) if raw.amplitude < self.params.min_observability => {
+                flags.insert(KneeFlags::LOW_OBSERVABILITY | KneeFlags::BRIDGED);
+            }
+            Some(raw) => {
+                let var = raw.sigma_rad.powi(2) + self.params.angle_std_floor_deg.to_radians().powi(2);
+                if self.initialised {
+                    let z = unwrap_near(raw.knee_rad, self.x[KNEE]);
+                    if self.update(z, var) {
+                        flags.insert(KneeFlags::DOWNWEIGHTED);
+                    }
+                } else {
+                    self.x = State::new(raw.knee_rad, 0.0);
+                    self.p = Cov::new(var, 0.0, 0.0, self.params.initial_bias_std_rad_s.powi(2));
+                    self.initialised = true;
+                }
+            }
+        }
+        if !self.initialised {
+            flags.insert(KneeFlags::BRIDGED);
+            return KneeSample { knee_deg: self.x[KNEE].to_degrees(), sigma_deg: self.params.max_sigma_deg, observability, flags };
+        }
+        KneeSample { knee_deg: self.x[KNEE].to_degrees(), sigma_deg: self.p[(KNEE, KNEE)].max(0.0).sqrt().to_degrees(), observability, flags }
+    }
+
+    /// `x' = F·x + (r̄·Δt, 0)`, `F = [[1, −Δt], [0, 1]]`, `P' = F·P·Fᵀ + Q`.
+    fn predict(&mut self, dt_s: f64, rate_rad_s: f64) {
+        let f = Cov::new(1.0, -dt_s, 0.0, 1.0);
+        self.x = f * self.x + State::new(rate_rad_s * dt_s, 0.0);
+        let q_knee = self.params.angle_random_walk_rad_sqrt_s.powi(2) * dt_s + (self.params.rate_scale_std * rate_rad_s * dt_s).powi(2);
+        let q_bias = self.params.bias_random_walk_rad_s_sqrt_s.powi(2) * dt_s;
+        self.p = f * self.p * f.transpose() + Cov::new(q_knee, 0.0, 0.0, q_bias);
+        self.p = 0.5 * (self.p + self.p.transpose());
+    }
+
+    /// Scalar update with `z` of variance `var`; returns whether it was down-weighted.
+    fn update(&mut self, z: f64, var: f64) -> bool {
+        let h = RowVector2::new(1.0, 0.0);
+        let nu = z - self.x[KNEE];
+        let s0 = self.p[(KNEE, KNEE)] + var;
+        let gate2 = self.params.gate_sigma.powi(2) * s0;
+        // Huber-like: an outlier keeps a bounded pull of gate·σ instead of being dropped, so
+        // that a filter which has drifted is still brought back.
+        let (var, down) = if nu * nu > gate2 { (var * (nu * nu / gate2), true) } else { (var, false) };
+        let s = self.p[(KNEE, KNEE)] + var;
+        let k: State = self.p.column(KNEE) / s;
+        self.x += k * nu;
+        let i_kh = Cov::identity() - k * h;
+        self.p = i_kh * self.p * i_kh.transpose() + k * k.transpose() * var;
+        self.p = 0.5 * (self.p + self.p.transpose());
+        down
+    }
+}
+
+/// Sample-aligned inputs of [`knee_fused`]: one time axis, both IMUs' gyro rates and `up`
+/// vectors, and optionally the inclination filters' 1-σ per sample.
+#[derive(Debug, Clone, Copy)]
+pub struct FusionInput<'a> {
+    /// Sample times, s, strictly increasing.
+    pub t_s: &'a [f64],
+    /// Thigh gyro, rad/s, thigh-IMU frame.
+    pub gyro_thigh_rad_s: &'a [[f64; 3]],
+    /// Shank gyro, rad/s, shank-IMU frame.
+    pub gyro_shank_rad_s: &'a [[f64; 3]],
+    /// Thigh `up`.
+    pub up_thigh: &'a [[f64; 3]],
+    /// Shank `up`.
+    pub up_shank: &'a [[f64; 3]],
+    /// Thigh inclination 1-σ, degrees.
+    pub sigma_thigh_deg: Option<&'a [f64]>,
+    /// Shank inclination 1-σ, degrees.
+    pub sigma_shank_deg: Option<&'a [f64]>,
+}
+
+/// Batch form of [`KneeFusion`]; every array must have the length of `t_s`, and `t_s` must
+/// increase.
+pub fn knee_fused(input: &FusionInput<'_>, calib: &Calibration, params: FusionParams) -> Result<Vec<KneeSample>> {
+    let n = input.t_s.len();
+    check_len("gyro_thigh_rad_s", n, input.gyro_thigh_rad_s.len())?;
+    check_len("gyro_shank_rad_s", n, input.gyro_shank_rad_s.len())?;
+    check_len("up_thigh", n, input.up_thigh.len())?;
+    check_len("up_shank", n, input.up_shank.len())?;
+    if let Some(s) = input.sigma_thigh_deg {
+        check_len("sigma_thigh_deg", n, s.len())?;
+    }
+    if let Some(s) = input.sigma_shank_deg {
+        check_len("sigma_shank_deg", n, s.len())?;
+    }
+    crate::imu_calib::check_time_axis(crate::error::Segment::Thigh, input.t_s)?;
+    let mut filter = KneeFusion::new(calib, params)?;
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let dt_s = if i == 0 { 0.0 } else { input.t_s[i] - input.t_s[i - 1] };
+        let s1 = input.sigma_thigh_deg.map_or(f64::NAN, |s| s[i]);
+        let s2 = input.sigma_shank_deg.map_or(f64::NAN, |s| s[i]);
+        out.push(filter.step(dt_s, input.gyro_thigh_rad_s[i], input.gyro_shank_rad_s[i], input.up_thigh[i], input.up_shank[i], s1, s2));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::paper::knee_paper;
+    use crate::synth::{Synth, SynthOptions, rms, synth};
+
+    fn fused(s: &Synth, p: FusionParams) -> Vec<KneeSample> {
+        let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
+        knee_fused(&input, &s.truth, p).unwrap()
+    }
+
+    fn err_rms(est: &[KneeSample], s: &Synth, range: std::ops::Range<usize>) -> f64 {
+        rms(range.map(|i| est[i].knee_deg - s.knee_deg[i]))
+    }
+
+    #[test]
+    fn fusion_removes_gait_locked_inclination_error() {
+        let s = synth(&SynthOptions { seed: 7, moving_s: 40.0, incl_error_deg: 6.0, ..Default::default() });
+        let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
+        let fused = fused(&s, FusionParams::default());
+        let after = 1000..s.t_s.len(); // once the bias has converged
+        let (ep, ef) = (err_rms(&paper, &s, after.clone()), err_rms(&fused, &s, after));
+        assert!(ep > 1.5, "the test needs a visible inclination error: {ep}");
+        assert!(ef < 0.5 * ep, "fused {ef:.3}° vs paper {ep:.3}°");
+    }
+
+    #[test]
+    fn fusion_is_not_worse_on_clean_inclinations_and_finds_the_bias() {
+        let s = synth(&SynthOptions { seed: 8, moving_s: 40.0, ..Default::default() });
+        let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
+        let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
+        let mut f = KneeFusion::new(&s.truth, FusionParams::default()).unwrap();
+        let mut out = Vec::new();
+        for i in 0..s.t_s.len() {
+            let dt = if i == 0 { 0.0 } else { s.t_s[i] - s.t_s[i - 1] };
+            out.push(f.step(dt, input.gyro_thigh_rad_s[i], input.gyro_shank_rad_s[i], s.up1[i], s.up2[i], f64::NAN, f64::NAN));
+        }
+        let all = 0..s.t_s.len();
+        let (ep, ef) = (err_rms(&paper, &s, all.clone()), err_rms(&out, &s, all));
+        assert!(ef <= ep, "fused {ef:.3}° vs paper {ep:.3}°");
+        // The synthetic biases: thigh 0.02·(1,−0.5,0.7)/|.|, shank 0.02·(−0.3,0.8,0.4)/|.|.
+        let b1 = Vec3::new(1.0, -0.5, 0.7).normalize() * 0.02;
+        let b2 = Vec3::new(-0.3, 0.8, 0.4).normalize() * 0.02;
+        let h2 = Vec3::from(s.truth.hinge_shank);
+        let h1 = Vec3::from(s.truth.hinge_thigh);
+        let expected = h2.dot(&b2) - h1.dot(&b1);
+        assert!((f.relative_bias_rad_s() - expected).abs() < 0.004, "bias {} vs {expected}", f.relative_bias_rad_s());
+    }
+
+    #[test]
+    fn fusion_bridges_when_gravity_is_along_the_hinge() {
+        let s = synth(&SynthOptions { seed: 9, moving_s: 40.0, lie_on_side_s: Some((25.0, 29.0)), ..Default::default() });
+        let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
+        let fused = fused(&s, FusionParams::default());
+        let side = 2550..2850;
+        assert!(side.clone().all(|i| paper[i].flags.contains(KneeFlags::LOW_OBSERVABILITY)));
+        assert!(side.clone().all(|i| fused[i].flags.contains(KneeFlags::BRIDGED)));
+        let (ep, ef) = (err_rms(&paper, &s, side.clone()), err_rms(&fused, &s, side.clone()));
+        assert!(ef < 2.0 && ef < 0.2 * ep, "bridged {ef:.3}° vs paper {ep:.3}°");
+        // σ grows while bridging.
+        assert!(fused[2849].sigma_deg > fused[2550].sigma_deg);
+    }
+
+    #[test]
+    fn bad_samples_and_parameters() {
+        let s = synth(&SynthOptions { seed: 10, moving_s: 2.0, ..Default::default() });
+        let mut f = KneeFusion::new(&s.truth, FusionParams::default()).unwrap();
+        let a = f.step(0.0, s.gyro1[0], s.gyro2[0], s.up1[0], s.up2[0], 1.0, 1.0);
+        let b = f.step(0.01, [f64::NAN; 3], s.gyro2[1], [f64::NAN; 3], s.up2[1], 1.0, 1.0);
+        assert!(b.flags.contains(KneeFlags::INVALID_INPUT) && b.flags.contains(KneeFlags::BRIDGED));
+        assert!(b.knee_deg.is_finite() && b.sigma_deg >= a.sigma_deg);
+        let p = FusionParams { gate_sigma: -1.0, ..Default::default() };
+        assert!(matches!(KneeFusion::new(&s.truth, p), Err(Error::InvalidParameter { .. })));
+        let input = FusionInput { t_s: &s.t_s[1..], gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
+        assert!(matches!(knee_fused(&input, &s.truth, FusionParams::default()), Err(Error::LengthMismatch { .. })));
+    }
+}

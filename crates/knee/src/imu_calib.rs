@@ -1,0 +1,623 @@
+//! IMU-only calibration, the paper's named open problem (§5): the hinge axis in both IMU
+//! frames from the gyros during ordinary movement (Seel et al. 2012/2014), its sign from the
+//! flexion convention, and `M12_0` from a still standing window.
+
+use nalgebra::{Matrix4, SymmetricEigen, Vector4};
+use serde::{Deserialize, Serialize};
+
+use crate::calib::Calibration;
+use crate::error::{Error, Result, Segment};
+use crate::hinge::{Mat3, Vec3, mat_to_rows, solve_hinge, unit};
+use crate::paper::{check_len, unwrap_near};
+
+/// One IMU's recording as the calibration needs it, all arrays sample-aligned with `t_s`.
+#[derive(Debug, Clone, Copy)]
+pub struct ImuRecording<'a> {
+    /// Sample times, s, strictly increasing; both IMUs must share one time base.
+    pub t_s: &'a [f64],
+    /// Gyro, rad/s, in this IMU's frame.
+    pub gyro_rad_s: &'a [[f64; 3]],
+    /// Accelerometer (specific force), m/s², in this IMU's frame.
+    pub accel_m_s2: &'a [[f64; 3]],
+    /// The inclination filter's `up` vectors (used to fix the axes' signs by the flexion
+    /// convention over the functional window).
+    pub up: &'a [[f64; 3]],
+}
+
+/// Settings and acceptance limits of [`calibrate_imu_only`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ImuCalibParams {
+    /// Static window: largest RMS of the gyro's deviation from its mean, rad/s.
+    pub max_static_gyro_rms_rad_s: f64,
+    /// Static window: largest mean gyro rate (a bias larger than this is motion), rad/s.
+    pub max_static_gyro_mean_rad_s: f64,
+    /// Static window: largest RMS of the accelerometer's deviation from its mean, m/s².
+    pub max_static_accel_rms_m_s2: f64,
+    /// Fewest samples in the static window.
+    pub min_static_samples: usize,
+    /// Fewest samples in the functional window.
+    pub min_functional_samples: usize,
+    /// Functional window: smallest gyro RMS of each IMU, rad/s ("no movement").
+    pub min_gyro_rms_rad_s: f64,
+    /// Functional window: smallest RMS of the knee rate `h2·ω2 − h1·ω1`, rad/s.
+    pub min_knee_rate_rms_rad_s: f64,
+    /// Smallest ratio of the least to the largest eigenvalue of the fit's normal matrix; below
+    /// it the movement leaves the axes undetermined.
+    pub min_conditioning: f64,
+    /// Largest hinge residual RMS (`|ω1×h1| − |ω2×h2|`), rad/s: above it the joint does not
+    /// behave as a hinge or the two streams are not synchronised.
+    pub max_residual_rms_rad_s: f64,
+    /// At most this many samples (evenly spaced) enter the axis fit.
+    pub max_fit_samples: usize,
+    /// Huber threshold in robust standard deviations of the residual.
+    pub huber_k: f64,
+    /// Levenberg–Marquardt iterations per start.
+    pub max_iterations: usize,
+    /// Smallest angle between gravity and the hinge axis at standing, degrees.
+    pub min_gravity_hinge_angle_deg: f64,
+}
+
+impl Default for ImuCalibParams {
+    fn default() -> Self {
+        ImuCalibParams {
+            max_static_gyro_rms_rad_s: 0.1,
+            max_static_gyro_mean_rad_s: 0.3,
+            max_static_accel_rms_m_s2: 0.5,
+            min_static_samples: 10,
+            min_functional_samples: 100,
+            min_gyro_rms_rad_s: 0.2,
+            min_knee_rate_rms_rad_s: 0.2,
+            min_conditioning: 1e-3,
+            max_residual_rms_rad_s: 1.0,
+            max_fit_samples: 4000,
+            huber_k: 2.0,
+            max_iterations: 60,
+            min_gravity_hinge_angle_deg: 20.0,
+        }
+    }
+}
+
+/// How good an IMU-only calibration is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CalibrationQuality {
+    /// RMS of the hinge residual `|ω1×h1| − |ω2×h2|` over the fit samples, rad/s.
+    pub hinge_residual_rms_rad_s: f64,
+    /// Least/largest eigenvalue ratio of the axis fit's normal matrix (1 is ideal, 0 is an
+    /// undetermined axis).
+    pub conditioning: f64,
+    /// Samples that entered the axis fit.
+    pub fit_samples: usize,
+    /// RMS of the knee rate `h2·ω2 − h1·ω1` over the functional window, rad/s.
+    pub knee_rate_rms_rad_s: f64,
+    /// `Σ knee / Σ |knee|` over the functional window for the chosen axis signs (1 when the
+    /// knee only flexes, relative to standing).
+    pub flexion_asymmetry: f64,
+    /// The same for the other relative sign of the two axes (the rejected alternative).
+    pub alternative_asymmetry: f64,
+    /// Gravity–hinge angle at standing, degrees (mean of both frames).
+    pub gravity_hinge_angle_deg: f64,
+    /// Difference of that angle between the thigh and the shank frame, degrees; the axes are
+    /// each moved by half of it so that the calibration is consistent (`M12_0·h1 = h2`).
+    pub gravity_hinge_mismatch_deg: f64,
+    /// Static window gyro RMS deviation, thigh and shank, rad/s.
+    pub static_gyro_rms_rad_s: [f64; 2],
+    /// Static window accelerometer RMS deviation, thigh and shank, m/s².
+    pub static_accel_rms_m_s2: [f64; 2],
+    /// Static window used, s.
+    pub static_window_s: [f64; 2],
+    /// Functional window used, s.
+    pub functional_window_s: [f64; 2],
+}
+
+/// Result of the joint-axis fit: the hinge axis in each frame, each up to sign.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AxisFit {
+    /// Axis in the thigh frame (unit).
+    pub hinge_thigh: [f64; 3],
+    /// Axis in the shank frame (unit).
+    pub hinge_shank: [f64; 3],
+    /// RMS residual, rad/s.
+    pub residual_rms_rad_s: f64,
+    /// Least/largest eigenvalue ratio of the normal matrix at the solution.
+    pub conditioning: f64,
+    /// Samples used.
+    pub samples: usize,
+}
+
+/// Checks that a time axis is finite and strictly increasing.
+pub(crate) fn check_time_axis(segment: Segment, t_s: &[f64]) -> Result<()> {
+    for (i, w) in t_s.windows(2).enumerate() {
+        if !(w[1] > w[0]) || !w[1].is_finite() || !w[0].is_finite() {
+            return Err(Error::NonMonotonicTime { segment, index: i + 1, t_s: w[1], previous_s: w[0] });
+        }
+    }
+    Ok(())
+}
+
+fn median_dt(t_s: &[f64]) -> f64 {
+    let mut d: Vec<f64> = t_s.windows(2).map(|w| w[1] - w[0]).collect();
+    if d.is_empty() {
+        return f64::NAN;
+    }
+    d.sort_by(f64::total_cmp);
+    d[d.len() / 2]
+}
+
+/// Checks that the two IMUs' streams are complete and on one time base: equal lengths,
+/// equal rates, and sample times that agree to half a sample period.
+pub fn check_pair(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>) -> Result<()> {
+    for (seg, r) in [(Segment::Thigh, thigh), (Segment::Shank, shank)] {
+        let n = r.t_s.len();
+        check_len(&format!("{seg} gyro"), n, r.gyro_rad_s.len())?;
+        check_len(&format!("{seg} accelerometer"), n, r.accel_m_s2.len())?;
+        check_len(&format!("{seg} up"), n, r.up.len())?;
+        check_time_axis(seg, r.t_s)?;
+    }
+    let (d1, d2) = (median_dt(thigh.t_s), median_dt(shank.t_s));
+    if d1.is_finite() && d2.is_finite() && ((d1 - d2) / d1).abs() > 0.01 {
+        return Err(Error::RateMismatch { thigh_hz: 1.0 / d1, shank_hz: 1.0 / d2 });
+    }
+    check_len("shank stream (thigh and shank sample counts)", thigh.t_s.len(), shank.t_s.len())?;
+    let tolerance_s = if d1.is_finite() { 0.5 * d1 } else { 0.0 };
+    for (i, (a, b)) in thigh.t_s.iter().zip(shank.t_s).enumerate() {
+        if (a - b).abs() > tolerance_s {
+            return Err(Error::TimeMismatch { index: i, thigh_s: *a, shank_s: *b, tolerance_s });
+        }
+    }
+    Ok(())
+}
+
+/// Residual `|ω1×j1| − |ω2×j2|` and its gradient rows with respect to the tangent-plane
+/// coordinates of `j1` (basis `b1`) and `j2` (basis `b2`).
+fn residual_row(w1: &Vec3, w2: &Vec3, j1: &Vec3, j2: &Vec3, b1: &[Vec3; 2], b2: &[Vec3; 2]) -> (f64, Vector4<f64>) {
+    // d|ω×j|/dj = (ω×j)×ω / |ω×j|; zero where ω ∥ j (the kink of the norm).
+    let grad = |w: &Vec3, j: &Vec3| {
+        let v = w.cross(j);
+        let n = v.norm();
+        (n, if n > 1e-12 { v.cross(w) / n } else { Vec3::zeros() })
+    };
+    let (n1, g1) = grad(w1, j1);
+    let (n2, g2) = grad(w2, j2);
+    (n1 - n2, Vector4::new(g1.dot(&b1[0]), g1.dot(&b1[1]), -g2.dot(&b2[0]), -g2.dot(&b2[1])))
+}
+
+fn tangent_basis(j: &Vec3) -> [Vec3; 2] {
+    let a = if j.x.abs() < 0.6 { Vec3::x() } else if j.y.abs() < 0.6 { Vec3::y() } else { Vec3::z() };
+    let e1 = (a - j * j.dot(&a)).normalize();
+    [e1, j.cross(&e1)]
+}
+
+fn huber(r: f64, c: f64) -> f64 {
+    if r.abs() <= c { 0.5 * r * r } else { c * r.abs() - 0.5 * c * c }
+}
+
+fn robust_scale(r: &[f64]) -> f64 {
+    let mut a: Vec<f64> = r.iter().map(|x| x.abs()).collect();
+    a.sort_by(f64::total_cmp);
+    (1.4826 * a.get(a.len() / 2).copied().unwrap_or(0.0)).max(1e-6)
+}
+
+fn residuals(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3) -> Vec<f64> {
+    w1.iter().zip(w2).map(|(a, b)| a.cross(j1).norm() - b.cross(j2).norm()).collect()
+}
+
+/// Robust Levenberg–Marquardt from one start; returns the axes and the final Huber cost.
+fn fit_from(w1: &[Vec3], w2: &[Vec3], mut j1: Vec3, mut j2: Vec3, params: &ImuCalibParams) -> (Vec3, Vec3, f64) {
+    let mut lambda = 1e-3;
+    let mut r = residuals(w1, w2, &j1, &j2);
+    for _ in 0..params.max_iterations {
+        let c = params.huber_k * robust_scale(&r);
+        let cost: f64 = r.iter().map(|&x| huber(x, c)).sum();
+        let (b1, b2) = (tangent_basis(&j1), tangent_basis(&j2));
+        let mut a = Matrix4::<f64>::zeros();
+        let mut g = Vector4::<f64>::zeros();
+        for (p, q) in w1.iter().zip(w2) {
+            let (ri, row) = residual_row(p, q, &j1, &j2, &b1, &b2);
+            let wt = if ri.abs() <= c { 1.0 } else { c / ri.abs() };
+            a += wt * row * row.transpose();
+            g += wt * ri * row;
+        }
+        let mut improved = false;
+        for _ in 0..10 {
+            let mut damped = a;
+            for k in 0..4 {
+                damped[(k, k)] += lambda * a[(k, k)].max(1e-12);
+            }
+            let Some(chol) = damped.cholesky() else {
+                lambda *= 10.0;
+                continue;
+            };
+            let d = chol.solve(&(-g));
+            let t1 = (j1 + b1[0] * d[0] + b1[1] * d[1]).normalize();
+            let t2 = (j2 + b2[0] * d[2] + b2[1] * d[3]).normalize();
+            let rt = residuals(w1, w2, &t1, &t2);
+            let cost_t: f64 = rt.iter().map(|&x| huber(x, c)).sum();
+            if cost_t < cost {
+                j1 = t1;
+                j2 = t2;
+                r = rt;
+                lambda = (lambda / 3.0).max(1e-9);
+                improved = d.norm() > 1e-10;
+                break;
+            }
+            lambda *= 4.0;
+        }
+        if !improved {
+            break;
+        }
+    }
+    let c = params.huber_k * robust_scale(&r);
+    (j1, j2, r.iter().map(|&x| huber(x, c)).sum::<f64>() / c.max(1e-12))
+}
+
+/// The dominant eigenvector of `Σ ω ωᵀ` and the other two: starts for the fit (for a planar
+/// movement the dominant one is the hinge axis).
+fn principal_axes(w: &[Vec3]) -> [Vec3; 3] {
+    let mut s = Mat3::zeros();
+    for v in w {
+        s += v * v.transpose();
+    }
+    let eig = SymmetricEigen::new(s);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    idx.map(|i| eig.eigenvectors.column(i).into_owned())
+}
+
+/// The hinge axis in both IMU frames from the two gyros during movement (Seel et al.): for a
+/// hinge the rotation rates off the axis are the same in both segments,
+///
+/// ```text
+/// |ω1 × j1| = |ω2 × j2|   at every sample,
+/// ```
+///
+/// solved for the unit vectors `j1`, `j2` by Levenberg–Marquardt on their tangent planes with
+/// Huber weights (iteratively reweighted), from several starts (the principal axes of each
+/// gyro's rates). The signs are not fixed here. Errors when either gyro barely moves or the
+/// solution is undetermined (a knee that did not bend).
+pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3]], params: &ImuCalibParams) -> Result<AxisFit> {
+    let n = gyro_thigh_rad_s.len();
+    check_len("shank gyro", n, gyro_shank_rad_s.len())?;
+    let stride = n.div_ceil(params.max_fit_samples.max(1)).max(1);
+    let (mut w1, mut w2) = (Vec::new(), Vec::new());
+    for i in (0..n).step_by(stride) {
+        let (a, b) = (Vec3::from(gyro_thigh_rad_s[i]), Vec3::from(gyro_shank_rad_s[i]));
+        if a.iter().chain(b.iter()).all(|x| x.is_finite()) {
+            w1.push(a);
+            w2.push(b);
+        }
+    }
+    let not_excited = |message: String| Error::NotExcited { start_s: f64::NAN, end_s: f64::NAN, message };
+    if w1.len() < params.min_functional_samples.max(4) {
+        return Err(not_excited(format!("{} usable gyro samples, need {}", w1.len(), params.min_functional_samples.max(4))));
+    }
+    let rms = |w: &[Vec3]| (w.iter().map(|v| v.norm_squared()).sum::<f64>() / w.len() as f64).sqrt();
+    let (rms1, rms2) = (rms(&w1), rms(&w2));
+    if rms1 < params.min_gyro_rms_rad_s || rms2 < params.min_gyro_rms_rad_s {
+        return Err(not_excited(format!(
+            "no movement: gyro RMS thigh {rms1:.3} rad/s, shank {rms2:.3} rad/s, need at least {} rad/s in each",
+            params.min_gyro_rms_rad_s
+        )));
+    }
+    let (p1, p2) = (principal_axes(&w1), principal_axes(&w2));
+    let mut best: Option<(Vec3, Vec3, f64)> = None;
+    for (a, b) in [(0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0), (2, 2), (1, 2), (2, 1)] {
+        let (j1, j2, cost) = fit_from(&w1, &w2, p1[a], p2[b], params);
+        if best.is_none_or(|(_, _, c)| cost < c) {
+            best = Some((j1, j2, cost));
+        }
+    }
+    let Some((j1, j2, _)) = best else {
+        return Err(not_excited("the axis fit found no solution".into()));
+    };
+    let r = residuals(&w1, &w2, &j1, &j2);
+    let residual_rms_rad_s = (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt();
+    let (b1, b2) = (tangent_basis(&j1), tangent_basis(&j2));
+    let mut a = Matrix4::<f64>::zeros();
+    for (p, q) in w1.iter().zip(&w2) {
+        let (_, row) = residual_row(p, q, &j1, &j2, &b1, &b2);
+        a += row * row.transpose();
+    }
+    let ev = SymmetricEigen::new(a).eigenvalues;
+    let (lo, hi) = (ev.min(), ev.max());
+    let conditioning = if hi > 0.0 { (lo / hi).max(0.0) } else { 0.0 };
+    if conditioning < params.min_conditioning {
+        return Err(not_excited(format!(
+            "the hinge axes are undetermined (normal-matrix conditioning {conditioning:.2e}, need ≥ {:.1e}): the knee must bend during the window",
+            params.min_conditioning
+        )));
+    }
+    Ok(AxisFit { hinge_thigh: j1.into(), hinge_shank: j2.into(), residual_rms_rad_s, conditioning, samples: w1.len() })
+}
+
+/// `M12_0` from two vectors known in both frames (TRIAD with gravity as the exact vector):
+/// gravity `g1`, `g2` and the hinge axis `h1`, `h2`. First the gravity–hinge angle is made
+/// equal in both frames (each axis turned, in its plane with gravity, to the mean angle), so
+/// that the result maps both exactly: `M·g1 = g2`, `M·h1' = h2'`. Returns `(M, h1', h2')`.
+pub fn m12_from_gravity_and_hinge(g1: [f64; 3], h1: [f64; 3], g2: [f64; 3], h2: [f64; 3]) -> Result<(Mat3, Vec3, Vec3)> {
+    let (g1, h1, g2, h2) = (unit(g1, "thigh gravity")?, unit(h1, "thigh hinge")?, unit(g2, "shank gravity")?, unit(h2, "shank hinge")?);
+    let perp = |g: &Vec3, h: &Vec3, seg: &str| {
+        let p = h - g * g.dot(h);
+        if p.norm() < 1e-6 {
+            Err(Error::DegenerateGeometry { message: format!("gravity is along the hinge axis in the {seg} frame: the rotation about it is undetermined") })
+        } else {
+            Ok(p.normalize())
+        }
+    };
+    let (p1, p2) = (perp(&g1, &h1, "thigh")?, perp(&g2, &h2, "shank")?);
+    let beta = 0.5 * (g1.dot(&h1).clamp(-1.0, 1.0).acos() + g2.dot(&h2).clamp(-1.0, 1.0).acos());
+    let t1 = Mat3::from_columns(&[g1, p1, g1.cross(&p1)]);
+    let t2 = Mat3::from_columns(&[g2, p2, g2.cross(&p2)]);
+    let m = t2 * t1.transpose();
+    let (c, s) = (beta.cos(), beta.sin());
+    Ok((m, g1 * c + p1 * s, g2 * c + p2 * s))
+}
+
+fn window(t_s: &[f64], range_s: [f64; 2]) -> std::ops::Range<usize> {
+    let start = t_s.partition_point(|&t| t < range_s[0]);
+    let end = t_s.partition_point(|&t| t <= range_s[1]);
+    start..end.max(start)
+}
+
+fn mean3(v: &[[f64; 3]]) -> Vec3 {
+    v.iter().fold(Vec3::zeros(), |acc, x| acc + Vec3::from(*x)) / v.len().max(1) as f64
+}
+
+fn rms_dev(v: &[[f64; 3]]) -> f64 {
+    let m = mean3(v);
+    (v.iter().map(|x| (Vec3::from(*x) - m).norm_squared()).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+/// Calibration from the IMUs alone.
+///
+/// 1. The hinge axis in each frame from the gyros over `functional_s` (default: everything
+///    after the static window), less the gyro biases measured over the static window, by
+///    [`fit_hinge_axes`].
+/// 2. Gravity in each frame from the mean accelerometer over the still `static_s` window
+///    (standing, knee angle 0 by definition); `M12_0` by [`m12_from_gravity_and_hinge`].
+/// 3. The signs: of the four sign choices, the paper's angle over the functional window is
+///    computed for each, and the one whose knee angle lies most to one side of standing and
+///    on the positive side (`Σ knee / Σ |knee|` largest) is kept: the knee flexes, it does not
+///    hyperextend (DESIGN §3). A wrong relative sign mixes in the thigh's own swing, which
+///    goes both ways.
+///
+/// Errors: streams that do not fit together, a window that is too short, a static window
+/// that is not still, a functional window with no knee movement, gravity along the hinge.
+pub fn calibrate_imu_only(
+    thigh: &ImuRecording<'_>,
+    shank: &ImuRecording<'_>,
+    static_s: [f64; 2],
+    functional_s: Option<[f64; 2]>,
+    params: &ImuCalibParams,
+) -> Result<(Calibration, CalibrationQuality)> {
+    check_pair(thigh, shank)?;
+    let t = thigh.t_s;
+    let st = window(t, static_s);
+    if st.len() < params.min_static_samples {
+        return Err(Error::WindowTooShort { what: "static".into(), start_s: static_s[0], end_s: static_s[1], found: st.len(), needed: params.min_static_samples });
+    }
+    let mut static_gyro = [0.0; 2];
+    let mut static_acc = [0.0; 2];
+    let mut gravity = [Vec3::zeros(); 2];
+    let mut bias = [Vec3::zeros(); 2];
+    for (k, (seg, r)) in [(Segment::Thigh, thigh), (Segment::Shank, shank)].into_iter().enumerate() {
+        let gyro = &r.gyro_rad_s[st.clone()];
+        let acc = &r.accel_m_s2[st.clone()];
+        let not_still = |quantity: &str, found: f64, limit: f64| Error::NotStill { segment: seg, quantity: quantity.into(), found, limit, start_s: static_s[0], end_s: static_s[1] };
+        let g_rms = rms_dev(gyro);
+        let g_mean = mean3(gyro).norm();
+        let a_rms = rms_dev(acc);
+        if !(g_rms <= params.max_static_gyro_rms_rad_s) {
+            return Err(not_still("gyro RMS deviation (rad/s)", g_rms, params.max_static_gyro_rms_rad_s));
+        }
+        if !(g_mean <= params.max_static_gyro_mean_rad_s) {
+            return Err(not_still("mean gyro rate (rad/s)", g_mean, params.max_static_gyro_mean_rad_s));
+        }
+        if !(a_rms <= params.max_static_accel_rms_m_s2) {
+            return Err(not_still("accelerometer RMS deviation (m/s²)", a_rms, params.max_static_accel_rms_m_s2));
+        }
+        static_gyro[k] = g_rms;
+        bias[k] = mean3(gyro);
+        static_acc[k] = a_rms;
+        gravity[k] = unit(mean3(acc).into(), &format!("{seg} mean accelerometer over the static window"))?;
+    }
+
+    let fw = functional_s.unwrap_or([t[st.end.saturating_sub(1)], f64::INFINITY]);
+    let fr = window(t, fw);
+    let functional_window_s = [t.get(fr.start).copied().unwrap_or(fw[0]), t.get(fr.end.saturating_sub(1)).copied().unwrap_or(fw[1])];
+    if fr.len() < params.min_functional_samples {
+        return Err(Error::WindowTooShort { what: "functional".into(), start_s: fw[0], end_s: fw[1], found: fr.len(), needed: params.min_functional_samples });
+    }
+    let with_window = |e: Error| match e {
+        Error::NotExcited { message, .. } => Error::NotExcited { start_s: functional_window_s[0], end_s: functional_window_s[1], message },
+        other => other,
+    };
+    // The still window's mean rate is the gyro bias; a bias breaks |ω1×j1| = |ω2×j2|.
+    let debias = |g: &[[f64; 3]], b: Vec3| -> Vec<[f64; 3]> { g.iter().map(|w| (Vec3::from(*w) - b).into()).collect() };
+    let gyro1 = debias(&thigh.gyro_rad_s[fr.clone()], bias[0]);
+    let gyro2 = debias(&shank.gyro_rad_s[fr.clone()], bias[1]);
+    let fit = fit_hinge_axes(&gyro1, &gyro2, params).map_err(with_window)?;
+    if !(fit.residual_rms_rad_s <= params.max_residual_rms_rad_s) {
+        return Err(with_window(Error::NotExcited {
+            start_s: f64::NAN,
+            end_s: f64::NAN,
+            message: format!(
+                "the movement does not fit a hinge: residual RMS {:.3} rad/s, limit {} rad/s (are the streams synchronised?)",
+                fit.residual_rms_rad_s, params.max_residual_rms_rad_s
+            ),
+        }));
+    }
+    let (j1, j2) = (Vec3::from(fit.hinge_thigh), Vec3::from(fit.hinge_shank));
+    let (g1, g2) = (gravity[0], gravity[1]);
+    let angle = |g: &Vec3, h: &Vec3| g.dot(h).clamp(-1.0, 1.0).acos().to_degrees();
+    for (g, h, seg) in [(&g1, &j1, Segment::Thigh), (&g2, &j2, Segment::Shank)] {
+        let a = angle(g, h);
+        let off = a.min(180.0 - a);
+        if off < params.min_gravity_hinge_angle_deg {
+            return Err(Error::DegenerateGeometry {
+                message: format!(
+                    "gravity is {off:.1}° from the hinge axis in the {seg} frame during the static window (need ≥ {}°): the rotation about it is undetermined",
+                    params.min_gravity_hinge_angle_deg
+                ),
+            });
+        }
+    }
+
+    // Sign choice by the flexion convention.
+    let step = fr.len().div_ceil(params.max_fit_samples.max(1)).max(1);
+    let mut candidates = Vec::new();
+    for (s1, s2) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        let (m, h1, h2) = m12_from_gravity_and_hinge(g1.into(), (j1 * s1).into(), g2.into(), (j2 * s2).into())?;
+        let (mut sum, mut sum_abs, mut prev) = (0.0, 0.0, 0.0);
+        for i in fr.clone().step_by(step) {
+            let (Ok(u), Ok(w)) = (unit(thigh.up[i], "up"), unit(shank.up[i], "up")) else { continue };
+            let sol = solve_hinge(&h2, &(m * u), &w);
+            let knee = unwrap_near(-sol.alpha_rad, prev);
+            prev = knee;
+            sum += knee;
+            sum_abs += knee.abs();
+        }
+        let asym = if sum_abs > 0.0 { sum / sum_abs } else { 0.0 };
+        candidates.push((asym, m, h1, h2, s1 * s2));
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (flexion_asymmetry, m, h1, h2, relative) = candidates[0];
+    let alternative_asymmetry = candidates.iter().filter(|c| c.4 != relative).map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
+
+    let mut rate_sq = 0.0;
+    let mut count = 0usize;
+    for (w1, w2) in gyro1.iter().zip(&gyro2) {
+        let r = h2.dot(&Vec3::from(*w2)) - h1.dot(&Vec3::from(*w1));
+        if r.is_finite() {
+            rate_sq += r * r;
+            count += 1;
+        }
+    }
+    let knee_rate_rms_rad_s = (rate_sq / count.max(1) as f64).sqrt();
+    if knee_rate_rms_rad_s < params.min_knee_rate_rms_rad_s {
+        return Err(with_window(Error::NotExcited {
+            start_s: f64::NAN,
+            end_s: f64::NAN,
+            message: format!("the knee barely moves: knee-rate RMS {knee_rate_rms_rad_s:.3} rad/s, need ≥ {} rad/s", params.min_knee_rate_rms_rad_s),
+        }));
+    }
+
+    let calib = Calibration { hinge_thigh: h1.into(), hinge_shank: h2.into(), m12_0: mat_to_rows(&m), knee0_deg: 0.0 };
+    let quality = CalibrationQuality {
+        hinge_residual_rms_rad_s: fit.residual_rms_rad_s,
+        conditioning: fit.conditioning,
+        fit_samples: fit.samples,
+        knee_rate_rms_rad_s,
+        flexion_asymmetry,
+        alternative_asymmetry,
+        gravity_hinge_angle_deg: 0.5 * (angle(&g1, &h1) + angle(&g2, &h2)),
+        gravity_hinge_mismatch_deg: (angle(&g1, &(j1 * 1.0)) - angle(&g2, &(j2 * relative))).abs(),
+        static_gyro_rms_rad_s: static_gyro,
+        static_accel_rms_m_s2: static_acc,
+        static_window_s: [t[st.start], t[st.end - 1]],
+        functional_window_s,
+    };
+    Ok((calib, quality))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Synth, SynthOptions, angle_deg, synth};
+
+    fn rec(s: &Synth, thigh: bool) -> ImuRecording<'_> {
+        if thigh {
+            ImuRecording { t_s: &s.t_s, gyro_rad_s: &s.gyro1, accel_m_s2: &s.acc1, up: &s.up1 }
+        } else {
+            ImuRecording { t_s: &s.t_s, gyro_rad_s: &s.gyro2, accel_m_s2: &s.acc2, up: &s.up2 }
+        }
+    }
+
+    fn calibrate(s: &Synth) -> Result<(Calibration, CalibrationQuality)> {
+        calibrate_imu_only(&rec(s, true), &rec(s, false), [0.2, 2.8], None, &ImuCalibParams::default())
+    }
+
+    fn check_against_truth(s: &Synth, c: &Calibration, tol_deg: f64) {
+        // Signed angles: the sign convention must come out right, not just the line.
+        let e1 = angle_deg(c.hinge_thigh, s.truth.hinge_thigh);
+        let e2 = angle_deg(c.hinge_shank, s.truth.hinge_shank);
+        assert!(e1 < tol_deg && e2 < tol_deg, "hinge errors {e1:.3}°, {e2:.3}°");
+        let (m, mt) = (c.m12().unwrap(), s.truth.m12().unwrap());
+        let d = nalgebra::Rotation3::from_matrix_unchecked(m * mt.transpose()).angle().to_degrees();
+        assert!(d < tol_deg, "M12_0 error {d:.3}°");
+    }
+
+    #[test]
+    fn recovers_axes_signs_and_m12_at_random_mountings() {
+        for seed in 1..=6 {
+            let s = synth(&SynthOptions { seed, ..Default::default() });
+            let (c, q) = calibrate(&s).unwrap();
+            check_against_truth(&s, &c, 1.0);
+            assert!(q.hinge_residual_rms_rad_s < 0.05, "{q:?}");
+            assert!(q.flexion_asymmetry > 0.8 && q.alternative_asymmetry < q.flexion_asymmetry, "{q:?}");
+            assert!(c.axis_inconsistency_deg().unwrap() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn planar_movement_without_turning_still_recovers_the_axes() {
+        let s = synth(&SynthOptions { seed: 11, out_of_plane_deg: 0.0, turn_rad_s: 0.0, ..Default::default() });
+        let (c, _) = calibrate(&s).unwrap();
+        check_against_truth(&s, &c, 1.0);
+    }
+
+    #[test]
+    fn a_window_that_is_not_still_is_an_error() {
+        let s = synth(&SynthOptions { seed: 2, ..Default::default() });
+        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [2.0, 6.0], Some([6.0, 20.0]), &ImuCalibParams::default()).unwrap_err();
+        assert!(matches!(e, Error::NotStill { .. }), "{e}");
+        assert!(e.to_string().contains("not still"), "{e}");
+    }
+
+    #[test]
+    fn no_movement_and_a_rigid_leg_are_not_excited() {
+        let s = synth(&SynthOptions { seed: 3, ..Default::default() });
+        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [0.2, 1.0], Some([1.0, 2.9]), &ImuCalibParams::default()).unwrap_err();
+        assert!(matches!(e, Error::NotExcited { .. }), "{e}");
+        assert!(e.to_string().contains("no movement"), "{e}");
+        let rigid = synth(&SynthOptions { seed: 3, knee_amp_deg: 0.0, ..Default::default() });
+        let e = calibrate(&rigid).unwrap_err();
+        assert!(matches!(e, Error::NotExcited { .. }), "{e}");
+    }
+
+    #[test]
+    fn gravity_along_the_hinge_at_calibration_is_an_error() {
+        let e = m12_from_gravity_and_hinge([0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap_err();
+        assert!(matches!(e, Error::DegenerateGeometry { .. }), "{e}");
+        // Lying on the side for the static window: gravity along the knee axis.
+        let s = synth(&SynthOptions { seed: 4, moving_s: 30.0, lie_on_side_s: Some((12.0, 20.0)), ..Default::default() });
+        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [14.0, 14.5], Some([3.0, 10.0]), &ImuCalibParams::default());
+        // Still while lying? The leg keeps moving there, so either error is a correct refusal.
+        assert!(matches!(e, Err(Error::DegenerateGeometry { .. }) | Err(Error::NotStill { .. })), "{e:?}");
+    }
+
+    #[test]
+    fn mismatched_streams_are_errors() {
+        let s = synth(&SynthOptions { seed: 5, moving_s: 5.0, ..Default::default() });
+        let p = ImuCalibParams::default();
+        let short = ImuRecording { t_s: &s.t_s[1..], gyro_rad_s: &s.gyro2[1..], accel_m_s2: &s.acc2[1..], up: &s.up2[1..] };
+        let e = calibrate_imu_only(&rec(&s, true), &short, [0.2, 2.8], None, &p).unwrap_err();
+        assert!(matches!(e, Error::LengthMismatch { .. }), "{e}");
+        let bad_gyro = ImuRecording { gyro_rad_s: &s.gyro2[1..], ..rec(&s, false) };
+        assert!(matches!(calibrate_imu_only(&rec(&s, true), &bad_gyro, [0.2, 2.8], None, &p), Err(Error::LengthMismatch { .. })));
+        let t_fast: Vec<f64> = s.t_s.iter().map(|t| t * 0.5).collect();
+        let fast = ImuRecording { t_s: &t_fast, ..rec(&s, false) };
+        let e = calibrate_imu_only(&rec(&s, true), &fast, [0.2, 2.8], None, &p).unwrap_err();
+        assert!(matches!(e, Error::RateMismatch { .. }), "{e}");
+        let t_late: Vec<f64> = s.t_s.iter().map(|t| t + 0.2).collect();
+        let late = ImuRecording { t_s: &t_late, ..rec(&s, false) };
+        let e = calibrate_imu_only(&rec(&s, true), &late, [0.2, 2.8], None, &p).unwrap_err();
+        assert!(matches!(e, Error::TimeMismatch { index: 0, .. }), "{e}");
+        let mut t_back = s.t_s.clone();
+        t_back[7] = t_back[5];
+        let back = ImuRecording { t_s: &t_back, ..rec(&s, false) };
+        assert!(matches!(calibrate_imu_only(&rec(&s, true), &back, [0.2, 2.8], None, &p), Err(Error::NonMonotonicTime { index: 7, .. })));
+        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [0.2, 0.25], None, &p).unwrap_err();
+        assert!(matches!(e, Error::WindowTooShort { .. }), "{e}");
+    }
+}
