@@ -39,6 +39,46 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// An IMUL log is malformed: in strict mode the first bad record; in every mode a header
+    /// that cannot be IMUL v1.
+    #[error("IMUL byte {offset}: {what}: expected {expected}, found {found}")]
+    Imul {
+        /// Byte offset in the file.
+        offset: u64,
+        /// The record type or header field.
+        what: String,
+        /// What was expected.
+        expected: String,
+        /// What was found.
+        found: String,
+    },
+    /// An error in one input of a multi-log decode.
+    #[error("{file}: {source}")]
+    InFile {
+        /// The input (file name as given).
+        file: String,
+        /// The error.
+        #[source]
+        source: Box<Error>,
+    },
+    /// The units cannot be aligned (no sync pulses, no overlap, unmatched trains).
+    #[error("alignment of `{unit}`: {message}")]
+    Align {
+        /// The unit's label.
+        unit: String,
+        /// What is missing and what to do.
+        message: String,
+    },
+    /// Bad options (for example a resampling rate that is not positive).
+    #[error("invalid option `{option}`: expected {expected}, found {found}")]
+    Option {
+        /// The option.
+        option: String,
+        /// What was expected.
+        expected: String,
+        /// What was found.
+        found: String,
+    },
     /// An Axivity CWA file could not be read.
     #[error(transparent)]
     Cwa(#[from] crate::cwa::CwaError),

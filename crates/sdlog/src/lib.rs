@@ -7,6 +7,7 @@
 
 pub mod cwa;
 pub mod error;
+pub mod imul;
 pub mod stream;
 
 pub use error::{Error, Result};
