@@ -1,0 +1,188 @@
+//! The sensor error model: scale and misalignment, constant bias plus random walk, white
+//! noise, heel-strike vibration bursts, saturation.
+//!
+//! Per unit and axis, with `S = I + diag(scale) + misalignment` drawn once per unit:
+//!
+//! ```text
+//! gyro  = S_g·ω_b + b_g + w_g(t) + n_g + burst_g(t)
+//! accel = S_a·f_b + b_a + w_a(t) + n_a + burst_a(t)
+//! ```
+//!
+//! where `b` is the constant bias, `w(t)` a random walk (`w_k = w_{k−1} + σ_w·√Δt·N(0,1)`,
+//! starting at 0), `n` white noise per sample, then each axis is clipped to the range and
+//! the sample flagged when it is at or beyond it.
+
+use nalgebra::{Matrix3, Vector3};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
+
+use kneel_sdlog::SampleFlags;
+
+use crate::config::{Bursts, SensorErrors};
+use crate::gait::{Schedule, running_fraction};
+use crate::jet::Jet;
+use crate::model::{LegModel, rng_for, streams};
+
+fn normal(rng: &mut ChaCha8Rng) -> f64 {
+    rng.sample::<f64, _>(StandardNormal)
+}
+
+fn normal3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    Vector3::new(normal(rng), normal(rng), normal(rng))
+}
+
+/// The errors of one unit, drawn once.
+#[derive(Debug, Clone)]
+pub(crate) struct UnitErrors {
+    cfg: SensorErrors,
+    gyro_matrix: Matrix3<f64>,
+    accel_matrix: Matrix3<f64>,
+    gyro_bias_rad_s: Vector3<f64>,
+    accel_bias_m_s2: Vector3<f64>,
+    gyro_walk_rad_s: Vector3<f64>,
+    accel_walk_m_s2: Vector3<f64>,
+    noise: ChaCha8Rng,
+}
+
+impl UnitErrors {
+    pub(crate) fn draw(cfg: &SensorErrors, params: &mut ChaCha8Rng, noise: ChaCha8Rng) -> UnitErrors {
+        let matrix = |rng: &mut ChaCha8Rng| {
+            Matrix3::from_fn(|i, j| if i == j { 1.0 + cfg.scale_std * normal(rng) } else { cfg.misalignment_std_rad * normal(rng) })
+        };
+        let gyro_matrix = matrix(params);
+        let accel_matrix = matrix(params);
+        let gyro_bias_rad_s = normal3(params) * cfg.gyro_bias_std_rad_s;
+        let accel_bias_m_s2 = normal3(params) * cfg.accel_bias_std_m_s2;
+        UnitErrors {
+            cfg: *cfg,
+            gyro_matrix,
+            accel_matrix,
+            gyro_bias_rad_s,
+            accel_bias_m_s2,
+            gyro_walk_rad_s: Vector3::zeros(),
+            accel_walk_m_s2: Vector3::zeros(),
+            noise,
+        }
+    }
+
+    /// One measured sample from the true rate and specific force (plus a burst), advancing
+    /// the bias random walks by `dt_s` (0 for the first sample).
+    pub(crate) fn measure(&mut self, dt_s: f64, gyro_rad_s: &Vector3<f64>, accel_m_s2: &Vector3<f64>, burst: &(Vector3<f64>, Vector3<f64>)) -> ([f64; 3], [f64; 3], SampleFlags) {
+        let c = &self.cfg;
+        let sqrt_dt = dt_s.max(0.0).sqrt();
+        if c.gyro_bias_walk_rad_s_per_sqrt_s > 0.0 {
+            self.gyro_walk_rad_s += normal3(&mut self.noise) * (c.gyro_bias_walk_rad_s_per_sqrt_s * sqrt_dt);
+        }
+        if c.accel_bias_walk_m_s2_per_sqrt_s > 0.0 {
+            self.accel_walk_m_s2 += normal3(&mut self.noise) * (c.accel_bias_walk_m_s2_per_sqrt_s * sqrt_dt);
+        }
+        let mut g = self.gyro_matrix * gyro_rad_s + self.gyro_bias_rad_s + self.gyro_walk_rad_s + burst.1;
+        let mut a = self.accel_matrix * accel_m_s2 + self.accel_bias_m_s2 + self.accel_walk_m_s2 + burst.0;
+        if c.gyro_noise_std_rad_s > 0.0 {
+            g += normal3(&mut self.noise) * c.gyro_noise_std_rad_s;
+        }
+        if c.accel_noise_std_m_s2 > 0.0 {
+            a += normal3(&mut self.noise) * c.accel_noise_std_m_s2;
+        }
+        let mut flags = 0u8;
+        if c.saturate {
+            if clip(&mut g, c.gyro_range_rad_s) {
+                flags |= SampleFlags::GYRO_SATURATED;
+            }
+            if clip(&mut a, c.accel_range_m_s2) {
+                flags |= SampleFlags::ACCEL_SATURATED;
+            }
+        }
+        ([g.x, g.y, g.z], [a.x, a.y, a.z], SampleFlags(flags))
+    }
+}
+
+/// Clip each axis to ±range; whether any axis was at or beyond it.
+fn clip(v: &mut Vector3<f64>, range: f64) -> bool {
+    let mut hit = false;
+    for x in v.iter_mut() {
+        if x.abs() >= range {
+            hit = true;
+            *x = x.clamp(-range, range);
+        }
+    }
+    hit
+}
+
+/// One heel strike: its true time and the burst it causes on each segment.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Strike {
+    pub(crate) t_s: f64,
+    /// Accelerometer amplitude and direction (segment frame), thigh then shank.
+    accel: [(f64, Vector3<f64>); 2],
+    /// Gyro direction (segment frame), thigh then shank.
+    gyro_dir: [Vector3<f64>; 2],
+}
+
+/// Segment index in [`Strike`] arrays.
+pub(crate) const THIGH: usize = 0;
+pub(crate) const SHANK: usize = 1;
+
+/// Heel strikes of the instrumented leg: the instants where the stride phase crosses an
+/// integer, found on a 1 kHz scan and refined by bisection to 1 ns.
+pub(crate) fn heel_strikes(sched: &Schedule, end_s: f64, bursts: &Bursts, seed: u64) -> Vec<Strike> {
+    let mut rng = rng_for(seed, streams::BURSTS);
+    let dt_s = 1e-3;
+    let mut out = Vec::new();
+    let mut t0 = sched.standing_end_s();
+    let mut n0 = sched.at(t0).phase.v.floor();
+    while t0 < end_s {
+        let t1 = (t0 + dt_s).min(end_s);
+        let n1 = sched.at(t1).phase.v.floor();
+        if n1 > n0 {
+            let (mut lo, mut hi) = (t0, t1);
+            while hi - lo > 1e-9 {
+                let mid = 0.5 * (lo + hi);
+                if sched.at(mid).phase.v >= n1 { hi = mid } else { lo = mid }
+            }
+            let s = sched.at(hi);
+            let run = running_fraction(Jet::constant(s.speed_mph.v)).v;
+            let base = bursts.shank_accel_m_s2 * (s.speed_mph.v / 3.0) * (1.0 + (bursts.running_gain - 1.0) * run) * s.amplitude.v;
+            let mut accel = [(0.0, Vector3::zeros()); 2];
+            let mut gyro_dir = [Vector3::zeros(); 2];
+            for seg in [THIGH, SHANK] {
+                let factor = 1.0 + bursts.amplitude_spread * (2.0 * rng.random::<f64>() - 1.0);
+                let amp = base * factor * if seg == THIGH { bursts.thigh_ratio } else { 1.0 };
+                // The shock travels along the segment, with some spread.
+                let dir = (Vector3::z() + normal3(&mut rng) * 0.3).normalize();
+                accel[seg] = (amp, dir);
+                gyro_dir[seg] = normal3(&mut rng).normalize();
+            }
+            out.push(Strike { t_s: hi, accel, gyro_dir });
+        }
+        t0 = t1;
+        n0 = n1;
+    }
+    out
+}
+
+/// Burst (accelerometer, gyro) in the sensor frame of segment `seg` at `t_s`.
+pub(crate) fn burst_at(strikes: &[Strike], bursts: &Bursts, seg: usize, mount: &Matrix3<f64>, t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
+    let freq_hz = if seg == THIGH { bursts.thigh_frequency_hz } else { bursts.shank_frequency_hz };
+    let horizon_s = 8.0 * bursts.decay_s;
+    let mut acc = Vector3::zeros();
+    let mut gyr = Vector3::zeros();
+    let end = strikes.partition_point(|s| s.t_s <= t_s);
+    for s in strikes[..end].iter().rev() {
+        let tau = t_s - s.t_s;
+        if tau >= horizon_s {
+            break;
+        }
+        let (amp, dir) = s.accel[seg];
+        let w = amp * (-tau / bursts.decay_s).exp() * (std::f64::consts::TAU * freq_hz * tau).sin();
+        acc += dir * w;
+        gyr += s.gyro_dir[seg] * (w * bursts.gyro_rad_s_per_m_s2);
+    }
+    (mount.transpose() * acc, mount.transpose() * gyr)
+}
+
+/// Both mountings of a model, indexed like [`Strike`] arrays.
+pub(crate) fn mounts(model: &LegModel) -> [Matrix3<f64>; 2] {
+    [model.mount_thigh(), model.mount_shank()]
+}
