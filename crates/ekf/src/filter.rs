@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::euler::{self, Sequence};
-use crate::params::Params;
+use crate::params::{AngleIntegration, Params};
 
 /// Number of filter states (paper eq. 1).
 pub const N_STATES: usize = 14;
@@ -146,6 +146,10 @@ pub struct Ekf {
     seq: Sequence,
     initialized: bool,
     samples_since_check: u32,
+    /// Running mean of the squared accelerometer innovations, per axis, (m/s²)².
+    accel_innov_ms: [f64; 3],
+    /// The time step of the last prediction, s (for the running mean's weight).
+    last_dt_s: f64,
 }
 
 /// Wrap an angle to (−π, π].
@@ -167,6 +171,8 @@ impl Ekf {
             seq: Sequence::E321,
             initialized: false,
             samples_since_check: 0,
+            accel_innov_ms: [0.0; 3],
+            last_dt_s: 0.0,
         })
     }
 
@@ -231,6 +237,7 @@ impl Ekf {
         self.yaw_rad = 0.0;
         self.p = self.derived.p0;
         self.initialized = true;
+        self.accel_innov_ms = [self.derived.accel_var; 3];
     }
 
     /// Propagate state and covariance over `dt_s` (paper eqs. 2–6, 8–10).
@@ -240,10 +247,33 @@ impl Ekf {
     /// Gauss–Markov `Q = q²(1 − e^(−2βΔt))` on a, ω, b and zero on v and the angles.
     /// F is block-sparse, so `F P Fᵀ` is done by row operations instead of dense products.
     /// A `dt_s` that is not finite or not positive does nothing.
+    ///
+    /// This is the paper's rectangle rule (eq. 6) whatever `angle_integration` says; [`Ekf::step`]
+    /// uses [`Ekf::predict_to`], which knows the next gyro sample.
     pub fn predict(&mut self, dt_s: f64) {
+        self.predict_inner(dt_s, None);
+    }
+
+    /// Propagate over `dt_s` to a sample whose gyro reading is `gyro_next_rad_s`.
+    ///
+    /// With `angle_integration = "midpoint"` (the default) the angles are integrated with the
+    /// mean of the current rate state and the next gyro sample less the bias estimate, by the
+    /// explicit midpoint rule: `ω_m = ½(ω + z_next − b)`, `Δ = Δt·rates(ω_m, angles + ½Δt·rates(ω_m, angles))`.
+    /// The paper's rectangle rule (eq. 6, `"paper"`) uses ω alone, which makes the angles lag
+    /// the truth by half a sample (ω·Δt/2: ~0.9° at 3 rad/s and 100 Hz). The midpoint rule's
+    /// angle rows of F gain ∂/∂b, and the angles get the gyro noise it brings in as process noise.
+    /// A missing or saturated next gyro sample falls back to the rectangle rule.
+    pub fn predict_to(&mut self, dt_s: f64, gyro_next_rad_s: [f64; 3]) {
+        let usable = gyro_next_rad_s.iter().all(|v| v.is_finite() && v.abs() < self.derived.gyro_range_rad_s);
+        let next = (self.params.angle_integration == AngleIntegration::Midpoint && usable).then_some(gyro_next_rad_s);
+        self.predict_inner(dt_s, next);
+    }
+
+    fn predict_inner(&mut self, dt_s: f64, gyro_next: Option<[f64; 3]>) {
         if !(dt_s.is_finite() && dt_s > 0.0) || !self.initialized {
             return;
         }
+        self.last_dt_s = dt_s;
         let pr = &self.params;
         let ea = (-pr.accel_corr_rate_1_s * dt_s).exp();
         let ew = (-pr.rate_corr_rate_1_s * dt_s).exp();
@@ -251,10 +281,25 @@ impl Ekf {
         let gamma = pr.velocity_damping_1_s2 * dt_s;
         let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
         let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
-        let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
-        let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &w, roll, pitch);
+        let (roll_dot, pitch_dot, yaw_dot, je, jw, w_share) = match gyro_next {
+            None => {
+                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
+                let (a, b, c) = euler::euler_rates(self.seq, &w, roll, pitch);
+                (a, b, c, je, jw, 1.0)
+            }
+            Some(z) => {
+                let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
+                let wm = 0.5 * (w + Vector3::from(z) - b);
+                let (a1, b1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
+                let (rh, ph) = (roll + 0.5 * dt_s * a1, pitch + 0.5 * dt_s * b1);
+                let (a, b, c) = euler::euler_rates(self.seq, &wm, rh, ph);
+                let (je, jw) = euler::euler_rates_jacobian(self.seq, &wm, rh, ph);
+                (a, b, c, je, jw, 0.5)
+            }
+        };
         let fee = Matrix2::identity() + je * dt_s;
-        let few = jw * dt_s;
+        let few = jw * (dt_s * w_share);
+        let feb = if gyro_next.is_some() { -few } else { nalgebra::Matrix2x3::zeros() };
 
         // State.
         for k in 0..3 {
@@ -270,7 +315,7 @@ impl Ekf {
         self.yaw_rad = wrap_pi(self.yaw_rad + yaw_dot * dt_s);
 
         // Covariance: M = F P, then P' = F Mᵀ (= F P Fᵀ, P symmetric).
-        let coeffs = TransitionCoeffs { dt_s, ea, ew, eg, gamma, fee, few };
+        let coeffs = TransitionCoeffs { dt_s, ea, ew, eg, gamma, fee, few, feb };
         let m = coeffs.apply_rows(&self.p);
         let mut p = coeffs.apply_rows(&m.transpose());
         let q = [
@@ -283,16 +328,41 @@ impl Ekf {
                 p[(off + k, off + k)] += var;
             }
         }
+        if gyro_next.is_some() {
+            // The next gyro sample's noise enters the angles: G·σ²·Gᵀ with G = ½Δt·J_ω.
+            let qa = few * few.transpose() * self.derived.gyro_var;
+            for r in 0..2 {
+                for c in 0..2 {
+                    p[(idx::ROLL + r, idx::ROLL + c)] += qa[(r, c)];
+                }
+            }
+        }
         symmetrize(&mut p);
         self.p = p;
     }
 
     /// The dense transition matrix F of [`Ekf::predict`] at the current state (for tests and
     /// reference implementations; the filter itself never forms it).
-    pub fn transition_matrix(&self, dt_s: f64) -> Covariance {
+    ///
+    /// With `gyro_next_rad_s` it is the F of [`Ekf::predict_to`] in midpoint mode, else that of
+    /// the rectangle rule.
+    pub fn transition_matrix(&self, dt_s: f64, gyro_next_rad_s: Option<[f64; 3]>) -> Covariance {
         let pr = &self.params;
         let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
-        let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, self.x[idx::ROLL], self.x[idx::PITCH]);
+        let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
+        let (je, jw, share) = match gyro_next_rad_s {
+            None => {
+                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
+                (je, jw, 1.0)
+            }
+            Some(z) => {
+                let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
+                let wm = 0.5 * (w + Vector3::from(z) - b);
+                let (a1, b1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
+                let (je, jw) = euler::euler_rates_jacobian(self.seq, &wm, roll + 0.5 * dt_s * a1, pitch + 0.5 * dt_s * b1);
+                (je, jw, 0.5)
+            }
+        };
         let mut f = Covariance::zeros();
         for k in 0..3 {
             f[(idx::VEL + k, idx::VEL + k)] = 1.0;
@@ -307,7 +377,10 @@ impl Ekf {
                 f[(idx::ROLL + r, idx::ROLL + s)] = if r == s { 1.0 } else { 0.0 } + je[(r, s)] * dt_s;
             }
             for k in 0..3 {
-                f[(idx::ROLL + r, idx::RATE + k)] = jw[(r, k)] * dt_s;
+                f[(idx::ROLL + r, idx::RATE + k)] = jw[(r, k)] * dt_s * share;
+                if gyro_next_rad_s.is_some() {
+                    f[(idx::ROLL + r, idx::BIAS + k)] = -jw[(r, k)] * dt_s * share;
+                }
             }
         }
         f
@@ -379,13 +452,36 @@ impl Ekf {
                     (idx::PITCH, je[(k, 1)]),
                 ];
                 let nu = z - f_pred[k] - lin_delta(&h, &self.x, &x0);
-                let var = self.derived.accel_var;
+                let var = self.adapted_accel_var(k, &h, nu);
                 flags.0 |= self.scalar_update(&h, nu, var, Some(gate)).0;
             }
         }
         self.x[idx::ROLL] = wrap_pi(self.x[idx::ROLL]);
         self.x[idx::PITCH] = wrap_pi(self.x[idx::PITCH]);
         flags
+    }
+
+    /// The accelerometer noise variance for axis `k`: the configured one, raised to what the
+    /// recent innovations show (vibration, impacts) when `accel_noise_adapt_s > 0`:
+    /// `r = max(r₀, m − hPhᵀ)`, `m` a running mean of `ν²` with time constant
+    /// `accel_noise_adapt_s`. This keeps the filter consistent when the accelerometer carries
+    /// disturbances the acceleration model cannot explain.
+    fn adapted_accel_var(&mut self, k: usize, h: &[(usize, f64)], nu: f64) -> f64 {
+        let r0 = self.derived.accel_var;
+        let tau = self.params.accel_noise_adapt_s;
+        if tau <= 0.0 || !nu.is_finite() {
+            return r0;
+        }
+        let w = (self.last_dt_s / tau).clamp(0.0, 1.0);
+        let m = self.accel_innov_ms[k] + w * (nu * nu - self.accel_innov_ms[k]);
+        self.accel_innov_ms[k] = m;
+        let mut hph = 0.0;
+        for &(i, hi) in h {
+            for &(j, hj) in h {
+                hph += hi * self.p[(i, j)] * hj;
+            }
+        }
+        r0.max(m - hph)
     }
 
     /// One scalar measurement `z = h·s + r` with innovation `nu`, variance `var`, optional
@@ -545,7 +641,7 @@ impl Ekf {
             flags.0 |= Flags::GAP;
             self.predict_substeps(dt_s);
         } else {
-            self.predict(dt_s);
+            self.predict_to(dt_s, gyro_rad_s);
         }
         flags.0 |= self.update(gyro_rad_s, accel_m_s2).0;
         if self.maybe_switch_sequence() {
@@ -628,6 +724,7 @@ struct TransitionCoeffs {
     gamma: f64,
     fee: Matrix2<f64>,
     few: nalgebra::Matrix2x3<f64>,
+    feb: nalgebra::Matrix2x3<f64>,
 }
 
 impl TransitionCoeffs {
@@ -647,12 +744,16 @@ impl TransitionCoeffs {
             }
             let (r, p) = (s[idx::ROLL], s[idx::PITCH]);
             let (w0, w1, w2) = (s[idx::RATE], s[idx::RATE + 1], s[idx::RATE + 2]);
+            let (b0, b1, b2) = (s[idx::BIAS], s[idx::BIAS + 1], s[idx::BIAS + 2]);
             for row in 0..2 {
                 o[idx::ROLL + row] = self.fee[(row, 0)] * r
                     + self.fee[(row, 1)] * p
                     + self.few[(row, 0)] * w0
                     + self.few[(row, 1)] * w1
-                    + self.few[(row, 2)] * w2;
+                    + self.few[(row, 2)] * w2
+                    + self.feb[(row, 0)] * b0
+                    + self.feb[(row, 1)] * b1
+                    + self.feb[(row, 2)] * b2;
             }
             out.set_column(col, &o);
         }

@@ -34,7 +34,7 @@ pub use batch::{incline, incline_into, initial_conditions, InitialConditions};
 pub use error::{Error, Result};
 pub use euler::Sequence;
 pub use filter::{idx, Covariance, Ekf, Flags, Output, StateVector, N_STATES};
-pub use params::Params;
+pub use params::{AngleIntegration, Params};
 
 /// Inclination error between two `up` vectors: the angle between them, degrees.
 pub fn inclination_error_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {

@@ -8,6 +8,16 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 
+/// How the angles are integrated over a step (see [`crate::Ekf::predict_to`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AngleIntegration {
+    /// The paper's eq. 6: rectangle rule with the current rate state (lags by half a sample).
+    Paper,
+    /// Explicit midpoint rule with the mean of the rate state and the next gyro sample.
+    Midpoint,
+}
+
 /// Every tunable of the inclination EKF. Field names carry their units.
 ///
 /// Missing fields take their defaults when read from TOML/JSON; unknown fields are an error
@@ -40,6 +50,9 @@ pub struct Params {
     pub accel_meas_std_m_s2: f64,
     /// Gyro measurement noise (1σ per axis), rad/s.
     pub gyro_meas_std_rad_s: f64,
+    /// Time constant of the running mean of squared accelerometer innovations that raises the
+    /// accelerometer noise during vibration and impacts, s; 0 keeps it fixed (the paper).
+    pub accel_noise_adapt_s: f64,
 
     /// Initial 1σ of the velocity, m/s.
     pub init_velocity_std_m_s: f64,
@@ -51,6 +64,9 @@ pub struct Params {
     pub init_bias_std_rad_s: f64,
     /// Initial 1σ of roll and pitch, degrees.
     pub init_angle_std_deg: f64,
+
+    /// Angle integration rule: `"midpoint"` (default) or `"paper"` (eq. 6 exactly).
+    pub angle_integration: AngleIntegration,
 
     /// Switch Euler sequence when the current sequence's singular angle (θ in 321, φ in 312)
     /// exceeds this, degrees. After a switch the new sequence's angle is at most 90° minus this,
@@ -93,11 +109,13 @@ impl Default for Params {
             bias_std_rad_s: 0.05,
             accel_meas_std_m_s2: 0.3,
             gyro_meas_std_rad_s: 0.01,
+            accel_noise_adapt_s: 0.3,
             init_velocity_std_m_s: 0.2,
             init_accel_std_m_s2: 1.0,
             init_rate_std_rad_s: 0.2,
             init_bias_std_rad_s: 0.05,
             init_angle_std_deg: 5.0,
+            angle_integration: AngleIntegration::Midpoint,
             switch_threshold_deg: 60.0,
             gyro_range_dps: 1200.0,
             accel_range_g: 5.0,
@@ -157,7 +175,7 @@ impl Params {
                 return Err(Error::InvalidParameter { name, expected: "a finite value > 0", found: v });
             }
         }
-        let non_negative: [(&'static str, f64); 8] = [
+        let non_negative: [(&'static str, f64); 9] = [
             ("accel_corr_rate_1_s", self.accel_corr_rate_1_s),
             ("velocity_damping_1_s2", self.velocity_damping_1_s2),
             ("rate_corr_rate_1_s", self.rate_corr_rate_1_s),
@@ -166,6 +184,7 @@ impl Params {
             ("still_gyro_max_rad_s", self.still_gyro_max_rad_s),
             ("still_accel_tol_m_s2", self.still_accel_tol_m_s2),
             ("outlier_reject_sigma", self.outlier_reject_sigma),
+            ("accel_noise_adapt_s", self.accel_noise_adapt_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

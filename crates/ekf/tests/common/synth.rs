@@ -1,0 +1,65 @@
+//! Synthetic IMU signals with exact truth, independent of the filter's Euler code: the
+//! orientation is integrated from a body rate with the exact exponential map.
+#![allow(dead_code)]
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+pub const G: f64 = 9.80665;
+
+pub struct Synth {
+    pub t_s: Vec<f64>,
+    pub gyro_rad_s: Vec<[f64; 3]>,
+    pub accel_m_s2: Vec<[f64; 3]>,
+    pub up_true: Vec<[f64; 3]>,
+}
+
+/// Sample a motion: `rate(t)` is the body angular rate (rad/s), `lin_acc(t)` the inertial
+/// linear acceleration (m/s²). Integrated on a 10× finer step; noise std in SI units; a constant
+/// gyro bias added.
+pub fn make(
+    r0: Matrix3<f64>,
+    duration_s: f64,
+    fs_hz: f64,
+    rate: impl Fn(f64) -> Vector3<f64>,
+    lin_acc: impl Fn(f64) -> Vector3<f64>,
+    gyro_noise: f64,
+    accel_noise: f64,
+    bias: [f64; 3],
+    seed: u64,
+) -> Synth {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let ng = Normal::new(0.0, gyro_noise.max(1e-300)).unwrap();
+    let na = Normal::new(0.0, accel_noise.max(1e-300)).unwrap();
+    let n = (duration_s * fs_hz).round() as usize;
+    let sub = 10;
+    let h = 1.0 / (fs_hz * sub as f64);
+    let mut r = Rotation3::from_matrix_unchecked(r0);
+    let mut s = Synth { t_s: vec![], gyro_rad_s: vec![], accel_m_s2: vec![], up_true: vec![] };
+    let mut t = 0.0;
+    for k in 0..n {
+        let tk = k as f64 / fs_hz;
+        while t < tk - 1e-12 {
+            // Midpoint rate over the sub-step: exact for rates that are linear over it.
+            let w = rate(t + 0.5 * h);
+            r = r * Rotation3::from_scaled_axis(w * h);
+            t += h;
+        }
+        let w = rate(tk);
+        let up = r.inverse() * Vector3::z();
+        let f = r.inverse() * (lin_acc(tk) + Vector3::z() * G);
+        let gn = if gyro_noise > 0.0 { [ng.sample(&mut rng), ng.sample(&mut rng), ng.sample(&mut rng)] } else { [0.0; 3] };
+        let an = if accel_noise > 0.0 { [na.sample(&mut rng), na.sample(&mut rng), na.sample(&mut rng)] } else { [0.0; 3] };
+        s.t_s.push(tk);
+        s.gyro_rad_s.push([w.x + bias[0] + gn[0], w.y + bias[1] + gn[1], w.z + bias[2] + gn[2]]);
+        s.accel_m_s2.push([f.x + an[0], f.y + an[1], f.z + an[2]]);
+        s.up_true.push([up.x, up.y, up.z]);
+    }
+    s
+}
+
+pub fn err_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    kneel_ekf::inclination_error_deg(a, b)
+}
