@@ -49,6 +49,13 @@ const DATA_PACKET_LENGTH: u16 = 508;
 /// Bytes of sample data in a data block (offset 30 to 510).
 const DATA_PAYLOAD_BYTES: usize = 480;
 const DATA_PAYLOAD_OFFSET: usize = 30;
+/// Temperature sensor: `T_c = (raw − 171) / 3.142` (the conversion of the reference reader).
+const TEMPERATURE_OFFSET_COUNTS: f64 = 171.0;
+#[allow(clippy::approx_constant)] // a sensor scale that happens to be close to π
+const TEMPERATURE_COUNTS_PER_C: f64 = 3.142;
+/// A value at or beyond this fraction of a sensor's range is flagged saturated (the largest
+/// count is one LSB short of the nominal range).
+const SATURATION_FRACTION: f64 = 0.999;
 
 /// Errors of the CWA reader. Offsets are byte offsets from the start of the file.
 #[derive(Debug, thiserror::Error)]
@@ -297,20 +304,21 @@ impl CwaLog {
     }
 
     /// The samples as an [`ImuStream`] in SI units: `t_s` = seconds since the first sample,
-    /// gyro in rad/s (NaN without a gyro), accelerometer `a_m_s2 = a_g · 9.80665`. Samples at
-    /// or beyond a sensor's range are flagged saturated.
+    /// gyro in rad/s (NaN without a gyro), accelerometer `a_m_s2 = a_g · 9.80665`. Samples
+    /// with an axis at 99.9 % of a sensor's header range or beyond are flagged saturated.
     pub fn to_stream(&self) -> ImuStream {
         let mut stream = ImuStream::new(self.label());
         let t0_s = self.start_unix_s().unwrap_or(0.0);
-        let gyro_range_dps = self.header.gyro_range_dps.unwrap_or(f64::INFINITY);
+        let accel_limit_g = self.header.accel_range_g * SATURATION_FRACTION;
+        let gyro_limit_dps = self.header.gyro_range_dps.map_or(f64::INFINITY, |r| r * SATURATION_FRACTION);
         for (i, (&t_unix_s, a_g)) in self.time_unix_s.iter().zip(&self.accel_g).enumerate() {
             let mut flags = 0u8;
-            if a_g.iter().any(|v| v.abs() >= self.header.accel_range_g) {
+            if a_g.iter().any(|v| v.abs() >= accel_limit_g) {
                 flags |= SampleFlags::ACCEL_SATURATED;
             }
             let gyro_rad_s = match self.gyro_dps.as_ref().and_then(|g| g.get(i)) {
                 Some(g_dps) => {
-                    if g_dps.iter().any(|v| v.abs() >= gyro_range_dps) {
+                    if g_dps.iter().any(|v| v.abs() >= gyro_limit_dps) {
                         flags |= SampleFlags::GYRO_SATURATED;
                     }
                     g_dps.map(f64::to_radians)
@@ -580,7 +588,7 @@ fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
     } else {
         rate_hz_of_code(rate_code)
     };
-    if !(rate_hz > 0.0) {
+    if rate_hz.is_nan() || rate_hz <= 0.0 {
         return Err(invalid("sample rate", "> 0 Hz", rate_hz));
     }
     let fractional = device_fractional & 0x8000 != 0;
@@ -607,7 +615,8 @@ fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
         fractional,
         accel_scale_g,
         gyro_scale_dps: gyro_range_dps / 32768.0,
-        temperature_c: (f64::from(temperature_raw & 0x3ff) - 171.0) / 3.142,
+        temperature_c: (f64::from(temperature_raw & 0x3ff) - TEMPERATURE_OFFSET_COUNTS)
+            / TEMPERATURE_COUNTS_PER_C,
         sample_count,
     })
 }
@@ -758,7 +767,7 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
     };
     let mut last_t = f64::NEG_INFINITY;
     for (i, &t) in times.iter().enumerate() {
-        if !(t > last_t) {
+        if t.is_nan() || t <= last_t {
             log.stats.non_monotonic_samples += 1;
             continue;
         }
@@ -788,43 +797,53 @@ fn reconstruct_times(blocks: &[Block], strict: bool, stats: &mut CwaStats) -> Re
     let mut measured_samples = 0.0;
     let mut measured_s = 0.0;
     while run_start < blocks.len() {
-        // Extend the run while blocks follow on in sequence and in time.
-        let mut run_end = run_start + 1;
-        let mut c_prev = 0usize;
-        while let (Some(prev), Some(next)) = (blocks.get(run_end - 1), blocks.get(run_end)) {
-            if next.sequence_id != prev.sequence_id.wrapping_add(1) {
-                break;
-            }
-            let c_next = c_prev + prev.sample_count;
-            let di = (c_next as f64 + next.anchor_index) - (c_prev as f64 + prev.anchor_index);
-            let dt_s = next.anchor_unix_s - prev.anchor_unix_s;
-            let rate_hz = di / dt_s;
-            if !(di > 0.0 && dt_s > 0.0 && rate_hz > 0.5 * prev.rate_hz && rate_hz < 2.0 * prev.rate_hz) {
-                if strict {
-                    return Err(CwaError::InvalidBlock {
-                        offset: next.offset,
-                        field: "timestamp",
-                        expected: format!(
-                            "{} s after the previous block's (at ~{} Hz)",
-                            di / prev.rate_hz,
-                            prev.rate_hz
-                        ),
-                        found: format!("{dt_s} s"),
-                    });
+        // Extend the run while blocks follow on in sequence and in time, collecting anchors.
+        let mut anchors: Vec<(f64, f64)> = Vec::new();
+        let mut run_end = run_start;
+        let mut c = 0usize;
+        while let Some(next) = blocks.get(run_end) {
+            let anchor = (c as f64 + next.anchor_index, next.anchor_unix_s);
+            let prev = run_end.checked_sub(1).and_then(|i| blocks.get(i)).filter(|_| run_end > run_start);
+            match (prev, anchors.last()) {
+                (Some(prev), Some(&(a0, t0))) => {
+                    if next.sequence_id != prev.sequence_id.wrapping_add(1) {
+                        break;
+                    }
+                    let di = anchor.0 - a0;
+                    let dt_s = anchor.1 - t0;
+                    let rate_hz = di / dt_s;
+                    // Whole-second firmware repeats the anchor of the last tick in blocks that
+                    // saw none: nothing new, but no jump either.
+                    let same_tick = di.abs() < 0.5 && dt_s == 0.0;
+                    let plausible = di > 0.0
+                        && dt_s > 0.0
+                        && rate_hz > 0.5 * prev.rate_hz
+                        && rate_hz < 2.0 * prev.rate_hz;
+                    if plausible {
+                        anchors.push(anchor);
+                    } else if !same_tick {
+                        if strict {
+                            return Err(CwaError::InvalidBlock {
+                                offset: next.offset,
+                                field: "timestamp",
+                                expected: format!(
+                                    "{:.4} s after the previous anchor (at ~{} Hz)",
+                                    di / prev.rate_hz,
+                                    prev.rate_hz
+                                ),
+                                found: format!("{dt_s:.4} s"),
+                            });
+                        }
+                        stats.timestamp_jumps.push(next.offset);
+                        break;
+                    }
                 }
-                stats.timestamp_jumps.push(next.offset);
-                break;
+                _ => anchors.push(anchor),
             }
-            c_prev = c_next;
+            c += next.sample_count;
             run_end += 1;
         }
         let run = blocks.get(run_start..run_end).unwrap_or(&[]);
-        let mut anchors: Vec<(f64, f64)> = Vec::with_capacity(run.len());
-        let mut c = 0usize;
-        for b in run {
-            anchors.push((c as f64 + b.anchor_index, b.anchor_unix_s));
-            c += b.sample_count;
-        }
         let run_samples = c;
         if let (Some(&(i0, t0)), Some(&(i1, t1))) = (anchors.first(), anchors.last()) {
             if anchors.len() >= 2 {
