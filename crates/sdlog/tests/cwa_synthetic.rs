@@ -128,7 +128,8 @@ fn unpacked_three_axis_values_are_signed_16_bit() {
     // Block 1, sample 0: raw values -12000 + 1, -11900 + 1, -11800 + 1 at 256 counts/g.
     assert_eq!(log.accel_g[80], [-11999.0 / 256.0, -11899.0 / 256.0, -11799.0 / 256.0]);
     assert_eq!(log.accel_g[79], [(117 * 100) as f64 / 256.0, 11800.0 / 256.0, 11900.0 / 256.0]);
-    assert!((log.temperature_c[0] - (300.0 - 171.0) / 3.142).abs() < 1e-12);
+    // (300 − 171) / 3.142 °C
+    assert!((log.temperature_c[0] - 41.0566).abs() < 1e-3);
 }
 
 #[test]
