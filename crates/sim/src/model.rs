@@ -59,6 +59,8 @@ pub struct SensorState {
     /// Specific force in the sensor frame, `Rᵀ·(a + g·e_z)`, m/s² (what a perfect
     /// accelerometer reads).
     pub accel_m_s2: Vector3<f64>,
+    /// Velocity of the sensor in the inertial frame (on a treadmill: relative to the room), m/s.
+    pub velocity_m_s: Vector3<f64>,
 }
 
 impl SensorState {
@@ -204,7 +206,7 @@ impl LegModel {
             let pos = knee_pos + seg.apply_const(lever);
             let rot = seg.then(&RotJet::constant(*mount));
             let f_inertial = pos.ddp + Vector3::new(0.0, 0.0, self.gravity_m_s2);
-            SensorState { rot_sensor_to_inertial: rot.r, gyro_rad_s: rot.body_rate(), accel_m_s2: rot.r.transpose() * f_inertial }
+            SensorState { rot_sensor_to_inertial: rot.r, gyro_rad_s: rot.body_rate(), accel_m_s2: rot.r.transpose() * f_inertial, velocity_m_s: pos.dp }
         };
         LegState {
             knee_rad: g.knee_rad.v,
