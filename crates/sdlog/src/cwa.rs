@@ -78,7 +78,9 @@ pub enum CwaError {
         found: String,
     },
     /// A block's 16-bit word sum is not zero.
-    #[error("CWA block at byte {offset}: checksum failed (word sum expected 0x0000, found 0x{sum:04x})")]
+    #[error(
+        "CWA block at byte {offset}: checksum failed (word sum expected 0x0000, found 0x{sum:04x})"
+    )]
     Checksum {
         /// Start of the block.
         offset: u64,
@@ -98,7 +100,9 @@ pub enum CwaError {
         found: String,
     },
     /// A sector is neither a data block nor a known non-data block.
-    #[error("CWA block at byte {offset}: expected a data block (\"AX\"), found header bytes {found:02x?}")]
+    #[error(
+        "CWA block at byte {offset}: expected a data block (\"AX\"), found header bytes {found:02x?}"
+    )]
     UnknownBlock {
         /// Start of the block.
         offset: u64,
@@ -116,7 +120,9 @@ pub enum CwaError {
         found: u32,
     },
     /// A block repeats or goes back to an earlier sequence id (strict mode only).
-    #[error("CWA block at byte {offset}: sequence id {found} repeats or goes back (last read {last})")]
+    #[error(
+        "CWA block at byte {offset}: sequence id {found} repeats or goes back (last read {last})"
+    )]
     Duplicate {
         /// Start of the block.
         offset: u64,
@@ -126,7 +132,9 @@ pub enum CwaError {
         last: u32,
     },
     /// The file ends inside a block (strict mode only).
-    #[error("CWA file truncated at byte {offset}: expected a {expected}-byte block, found {found} bytes")]
+    #[error(
+        "CWA file truncated at byte {offset}: expected a {expected}-byte block, found {found} bytes"
+    )]
     Truncated {
         /// Start of the partial block.
         offset: u64,
@@ -192,6 +200,8 @@ pub struct SequenceGap {
     pub sequence_id: u32,
     /// Number of missing blocks.
     pub missing_blocks: u64,
+    /// Samples those blocks would have held (missing blocks × samples in the block before).
+    pub missing_samples: u64,
     /// Time of the last sample before the gap, Unix s.
     pub start_unix_s: f64,
     /// Time of the first sample after the gap, Unix s.
@@ -310,7 +320,10 @@ impl CwaLog {
         let mut stream = ImuStream::new(self.label());
         let t0_s = self.start_unix_s().unwrap_or(0.0);
         let accel_limit_g = self.header.accel_range_g * SATURATION_FRACTION;
-        let gyro_limit_dps = self.header.gyro_range_dps.map_or(f64::INFINITY, |r| r * SATURATION_FRACTION);
+        let gyro_limit_dps = self
+            .header
+            .gyro_range_dps
+            .map_or(f64::INFINITY, |r| r * SATURATION_FRACTION);
         for (i, (&t_unix_s, a_g)) in self.time_unix_s.iter().zip(&self.accel_g).enumerate() {
             let mut flags = 0u8;
             if a_g.iter().any(|v| v.abs() >= accel_limit_g) {
@@ -338,8 +351,10 @@ impl CwaLog {
 
 /// Read and decode a CWA file (see [`decode`]).
 pub fn read_path(path: &Path, strict: bool) -> crate::Result<CwaLog> {
-    let bytes = std::fs::read(path)
-        .map_err(|source| crate::Error::Io { path: path.to_path_buf(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| crate::Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
     Ok(decode(&bytes, strict)?)
 }
 
@@ -412,7 +427,10 @@ fn rate_hz_of_code(code: u8) -> f64 {
 /// Parse the metadata header at the start of the file.
 pub fn parse_header(bytes: &[u8]) -> Result<CwaHeader, CwaError> {
     let Some(first) = bytes.get(..SECTOR_BYTES) else {
-        return Err(CwaError::TooShort { expected: SECTOR_BYTES, found: bytes.len() });
+        return Err(CwaError::TooShort {
+            expected: SECTOR_BYTES,
+            found: bytes.len(),
+        });
     };
     let magic = [first[0], first[1]];
     if magic != MAGIC_METADATA {
@@ -509,7 +527,11 @@ enum BlockIssue {
     Other,
     Unknown([u8; 2]),
     Checksum(u16),
-    Invalid { field: &'static str, expected: String, found: String },
+    Invalid {
+        field: &'static str,
+        expected: String,
+        found: String,
+    },
 }
 
 /// One decoded data block, before its samples get times.
@@ -532,18 +554,25 @@ struct Block {
 
 /// 16-bit little-endian word sum of a sector (0 for an intact block).
 fn word_sum(sector: &[u8]) -> u16 {
-    sector
-        .chunks_exact(2)
-        .fold(0u16, |acc, w| acc.wrapping_add(u16::from_le_bytes([w[0], w[1]])))
+    sector.chunks_exact(2).fold(0u16, |acc, w| {
+        acc.wrapping_add(u16::from_le_bytes([w[0], w[1]]))
+    })
 }
 
 fn invalid(field: &'static str, expected: impl Into<String>, found: impl ToString) -> BlockIssue {
-    BlockIssue::Invalid { field, expected: expected.into(), found: found.to_string() }
+    BlockIssue::Invalid {
+        field,
+        expected: expected.into(),
+        found: found.to_string(),
+    }
 }
 
 /// Parse a data block's fields (not its samples). `sector` is exactly 512 bytes.
 fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
-    let magic = [sector.first().copied().unwrap_or(0), sector.get(1).copied().unwrap_or(0)];
+    let magic = [
+        sector.first().copied().unwrap_or(0),
+        sector.get(1).copied().unwrap_or(0),
+    ];
     if magic == MAGIC_USAGE || magic == MAGIC_SESSION_INFO || magic == MAGIC_METADATA {
         return Err(BlockIssue::Other);
     }
@@ -557,7 +586,11 @@ fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
     let field = |v: Option<u32>| v.unwrap_or(0);
     let packet_length = u16_at(sector, 2).unwrap_or(0);
     if packet_length != DATA_PACKET_LENGTH {
-        return Err(invalid("packet length", DATA_PACKET_LENGTH.to_string(), packet_length));
+        return Err(invalid(
+            "packet length",
+            DATA_PACKET_LENGTH.to_string(),
+            packet_length,
+        ));
     }
     let device_fractional = u16_at(sector, 4).unwrap_or(0);
     let sequence_id = field(u32_at(sector, 10));
@@ -570,14 +603,26 @@ fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
     let sample_count = usize::from(u16_at(sector, 28).unwrap_or(0));
 
     let layout = Layout::from_byte(num_axes_bps).ok_or_else(|| {
-        invalid("sample format (numAxesBPS)", "0x30, 0x32, 0x62 or 0x92", format!("0x{num_axes_bps:02x}"))
+        invalid(
+            "sample format (numAxesBPS)",
+            "0x30, 0x32, 0x62 or 0x92",
+            format!("0x{num_axes_bps:02x}"),
+        )
     })?;
     let capacity = DATA_PAYLOAD_BYTES / layout.bytes_per_sample();
     if sample_count == 0 || sample_count > capacity {
-        return Err(invalid("sample count", format!("1..={capacity}"), sample_count));
+        return Err(invalid(
+            "sample count",
+            format!("1..={capacity}"),
+            sample_count,
+        ));
     }
     let Some(whole_unix_s) = packed_time_to_unix_s(packed_time) else {
-        return Err(invalid("timestamp", "a valid packed date-time", format!("0x{packed_time:08x}")));
+        return Err(invalid(
+            "timestamp",
+            "a valid packed date-time",
+            format!("0x{packed_time:08x}"),
+        ));
     };
     // Rate code 0 is the oldest format: the rate in whole Hz sits in the offset field and the
     // timestamp holds at the block start.
@@ -603,7 +648,11 @@ fn parse_block(sector: &[u8], offset: u64) -> Result<Block, BlockIssue> {
     }
     let accel_scale_g = 1.0 / f64::from(1u32 << (8 + u32::from((light >> 13) & 0x07)));
     let gyro_code = u32::from((light >> 10) & 0x07);
-    let gyro_range_dps = if gyro_code == 0 { 2000.0 } else { 8000.0 / f64::from(1u32 << gyro_code) };
+    let gyro_range_dps = if gyro_code == 0 {
+        2000.0
+    } else {
+        8000.0 / f64::from(1u32 << gyro_code)
+    };
     Ok(Block {
         offset,
         sequence_id,
@@ -629,22 +678,37 @@ fn unpack_10(word: u32, shift: u32, exponent: u32) -> i32 {
 }
 
 /// Append a block's samples to the output vectors.
-fn push_samples(block: &Block, sector: &[u8], accel_g: &mut Vec<[f64; 3]>, gyro_dps: &mut Vec<[f64; 3]>) {
+fn push_samples(
+    block: &Block,
+    sector: &[u8],
+    accel_g: &mut Vec<[f64; 3]>,
+    gyro_dps: &mut Vec<[f64; 3]>,
+) {
     let bps = block.layout.bytes_per_sample();
-    let payload = sector.get(DATA_PAYLOAD_OFFSET..DATA_PAYLOAD_OFFSET + DATA_PAYLOAD_BYTES).unwrap_or(&[]);
+    let payload = sector
+        .get(DATA_PAYLOAD_OFFSET..DATA_PAYLOAD_OFFSET + DATA_PAYLOAD_BYTES)
+        .unwrap_or(&[]);
     for s in payload.chunks_exact(bps).take(block.sample_count) {
         match block.layout {
             Layout::Packed3 => {
                 let w = u32::from_le_bytes([s[0], s[1], s[2], s[3]]);
                 let e = w >> 30;
-                accel_g.push([0, 10, 20].map(|sh| f64::from(unpack_10(w, sh, e)) * block.accel_scale_g));
+                accel_g.push(
+                    [0, 10, 20].map(|sh| f64::from(unpack_10(w, sh, e)) * block.accel_scale_g),
+                );
             }
             Layout::Unpacked3 => {
-                accel_g.push([0, 2, 4].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.accel_scale_g));
+                accel_g.push(
+                    [0, 2, 4].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.accel_scale_g),
+                );
             }
             Layout::Unpacked { .. } => {
-                gyro_dps.push([0, 2, 4].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.gyro_scale_dps));
-                accel_g.push([6, 8, 10].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.accel_scale_g));
+                gyro_dps.push(
+                    [0, 2, 4].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.gyro_scale_dps),
+                );
+                accel_g.push(
+                    [6, 8, 10].map(|o| f64::from(i16_at(s, o).unwrap_or(0)) * block.accel_scale_g),
+                );
             }
         }
     }
@@ -659,7 +723,10 @@ fn push_samples(block: &Block, sector: &[u8], accel_g: &mut Vec<[f64; 3]>, gyro_
 /// panics: every count read from the file is checked against the sector it is in.
 pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
     let header = parse_header(bytes)?;
-    let mut stats = CwaStats { file_bytes: bytes.len(), ..CwaStats::default() };
+    let mut stats = CwaStats {
+        file_bytes: bytes.len(),
+        ..CwaStats::default()
+    };
     let mut blocks: Vec<Block> = Vec::new();
     let mut accel_g: Vec<[f64; 3]> = Vec::new();
     let mut gyro_dps: Vec<[f64; 3]> = Vec::new();
@@ -671,7 +738,11 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
         let Some(sector) = bytes.get(offset..offset.saturating_add(SECTOR_BYTES)) else {
             let found = bytes.len() - offset;
             if strict {
-                return Err(CwaError::Truncated { offset: offset_u64, expected: SECTOR_BYTES, found });
+                return Err(CwaError::Truncated {
+                    offset: offset_u64,
+                    expected: SECTOR_BYTES,
+                    found,
+                });
             }
             stats.truncated = true;
             stats.trailing_bytes = found;
@@ -686,21 +757,36 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
             }
             Err(BlockIssue::Unknown(found)) => {
                 if strict {
-                    return Err(CwaError::UnknownBlock { offset: offset_u64, found });
+                    return Err(CwaError::UnknownBlock {
+                        offset: offset_u64,
+                        found,
+                    });
                 }
                 stats.unknown_blocks.push(offset_u64);
                 continue;
             }
             Err(BlockIssue::Checksum(sum)) => {
                 if strict {
-                    return Err(CwaError::Checksum { offset: offset_u64, sum });
+                    return Err(CwaError::Checksum {
+                        offset: offset_u64,
+                        sum,
+                    });
                 }
                 stats.checksum_failures.push(offset_u64);
                 continue;
             }
-            Err(BlockIssue::Invalid { field, expected, found }) => {
+            Err(BlockIssue::Invalid {
+                field,
+                expected,
+                found,
+            }) => {
                 if strict {
-                    return Err(CwaError::InvalidBlock { offset: offset_u64, field, expected, found });
+                    return Err(CwaError::InvalidBlock {
+                        offset: offset_u64,
+                        field,
+                        expected,
+                        found,
+                    });
                 }
                 stats.invalid_blocks.push(SkippedBlock {
                     offset: offset_u64,
@@ -711,14 +797,27 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
         };
         if let Some(first) = blocks.first() {
             if block.format != first.format {
-                let expected = format!("numAxesBPS 0x{:02x}, rate code 0x{:02x}", first.format.0, first.format.1);
-                let found = format!("numAxesBPS 0x{:02x}, rate code 0x{:02x}", block.format.0, block.format.1);
+                let expected = format!(
+                    "numAxesBPS 0x{:02x}, rate code 0x{:02x}",
+                    first.format.0, first.format.1
+                );
+                let found = format!(
+                    "numAxesBPS 0x{:02x}, rate code 0x{:02x}",
+                    block.format.0, block.format.1
+                );
                 if strict {
-                    return Err(CwaError::InvalidBlock { offset: offset_u64, field: "format", expected, found });
+                    return Err(CwaError::InvalidBlock {
+                        offset: offset_u64,
+                        field: "format",
+                        expected,
+                        found,
+                    });
                 }
                 stats.invalid_blocks.push(SkippedBlock {
                     offset: offset_u64,
-                    reason: format!("format: expected {expected} (as the first block), found {found}"),
+                    reason: format!(
+                        "format: expected {expected} (as the first block), found {found}"
+                    ),
                 });
                 continue;
             }
@@ -727,7 +826,11 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
             let last_id = last.sequence_id;
             if block.sequence_id <= last_id {
                 if strict {
-                    return Err(CwaError::Duplicate { offset: offset_u64, found: block.sequence_id, last: last_id });
+                    return Err(CwaError::Duplicate {
+                        offset: offset_u64,
+                        found: block.sequence_id,
+                        last: last_id,
+                    });
                 }
                 if seen.contains(&block.sequence_id) {
                     stats.duplicates.push(offset_u64);
@@ -755,8 +858,10 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
     let times = reconstruct_times(&blocks, strict, &mut stats)?;
 
     // Keep only samples whose time increases, so the stream has a usable time axis.
-    let temperature_all: Vec<f64> =
-        blocks.iter().flat_map(|b| std::iter::repeat_n(b.temperature_c, b.sample_count)).collect();
+    let temperature_all: Vec<f64> = blocks
+        .iter()
+        .flat_map(|b| std::iter::repeat_n(b.temperature_c, b.sample_count))
+        .collect();
     let mut log = CwaLog {
         header,
         time_unix_s: Vec::with_capacity(times.len()),
@@ -773,11 +878,13 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
         }
         last_t = t;
         log.time_unix_s.push(t);
-        log.accel_g.push(accel_g.get(i).copied().unwrap_or([f64::NAN; 3]));
+        log.accel_g
+            .push(accel_g.get(i).copied().unwrap_or([f64::NAN; 3]));
         if let Some(g) = log.gyro_dps.as_mut() {
             g.push(gyro_dps.get(i).copied().unwrap_or([f64::NAN; 3]));
         }
-        log.temperature_c.push(temperature_all.get(i).copied().unwrap_or(f64::NAN));
+        log.temperature_c
+            .push(temperature_all.get(i).copied().unwrap_or(f64::NAN));
     }
     Ok(log)
 }
@@ -790,7 +897,11 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
 /// gets `t = T_m + (s − A_m)·(T_{m+1} − T_m)/(A_{m+1} − A_m)` with `m` the anchor interval
 /// holding `s` (the first or last interval extrapolated at the run's ends). A run of one
 /// block uses the nominal rate. Gaps between runs are recorded in `stats`.
-fn reconstruct_times(blocks: &[Block], strict: bool, stats: &mut CwaStats) -> Result<Vec<f64>, CwaError> {
+fn reconstruct_times(
+    blocks: &[Block],
+    strict: bool,
+    stats: &mut CwaStats,
+) -> Result<Vec<f64>, CwaError> {
     let total: usize = blocks.iter().map(|b| b.sample_count).sum();
     let mut times = Vec::with_capacity(total);
     let mut run_start = 0usize;
@@ -803,7 +914,10 @@ fn reconstruct_times(blocks: &[Block], strict: bool, stats: &mut CwaStats) -> Re
         let mut c = 0usize;
         while let Some(next) = blocks.get(run_end) {
             let anchor = (c as f64 + next.anchor_index, next.anchor_unix_s);
-            let prev = run_end.checked_sub(1).and_then(|i| blocks.get(i)).filter(|_| run_end > run_start);
+            let prev = run_end
+                .checked_sub(1)
+                .and_then(|i| blocks.get(i))
+                .filter(|_| run_end > run_start);
             match (prev, anchors.last()) {
                 (Some(prev), Some(&(a0, t0))) => {
                     if next.sequence_id != prev.sequence_id.wrapping_add(1) {
@@ -857,7 +971,9 @@ fn reconstruct_times(blocks: &[Block], strict: bool, stats: &mut CwaStats) -> Re
         for s in 0..run_samples {
             let s_f = s as f64;
             let t = if anchors.len() < 2 {
-                anchors.first().map_or(f64::NAN, |&(a, t)| t + (s_f - a) / nominal_rate_hz)
+                anchors
+                    .first()
+                    .map_or(f64::NAN, |&(a, t)| t + (s_f - a) / nominal_rate_hz)
             } else {
                 while m + 2 < anchors.len() && anchors.get(m + 1).is_some_and(|&(a, _)| a <= s_f) {
                     m += 1;
@@ -870,14 +986,21 @@ fn reconstruct_times(blocks: &[Block], strict: bool, stats: &mut CwaStats) -> Re
             times.push(t);
         }
         // Record the gap between this run and the previous one.
-        if let (Some(prev), Some(first)) = (run_start.checked_sub(1).and_then(|i| blocks.get(i)), run.first()) {
-            let missing = first.sequence_id.wrapping_sub(prev.sequence_id).wrapping_sub(1);
+        if let (Some(prev), Some(first)) = (
+            run_start.checked_sub(1).and_then(|i| blocks.get(i)),
+            run.first(),
+        ) {
+            let missing = first
+                .sequence_id
+                .wrapping_sub(prev.sequence_id)
+                .wrapping_sub(1);
             if missing > 0 && first.sequence_id > prev.sequence_id {
                 stats.sequence_gaps.push(SequenceGap {
                     offset: first.offset,
                     after_sequence_id: prev.sequence_id,
                     sequence_id: first.sequence_id,
                     missing_blocks: u64::from(missing),
+                    missing_samples: u64::from(missing).saturating_mul(prev.sample_count as u64),
                     start_unix_s: first_time_index
                         .checked_sub(1)
                         .and_then(|i| times.get(i))

@@ -10,7 +10,10 @@ fn packed_time(unix_s: i64) -> u32 {
     // 2020-01-01T00:00:00Z; the tests stay within January 2020.
     const JAN_2020_UNIX_S: i64 = 1_577_836_800;
     let s = unix_s - JAN_2020_UNIX_S;
-    assert!((0..31 * 86_400).contains(&s), "test times stay in January 2020");
+    assert!(
+        (0..31 * 86_400).contains(&s),
+        "test times stay in January 2020"
+    );
     let day = (s / 86_400) as u32 + 1;
     let hour = ((s % 86_400) / 3600) as u32;
     let minute = ((s % 3600) / 60) as u32;
@@ -61,7 +64,9 @@ fn block(b: &BlockSpec) -> Vec<u8> {
     s[26..28].copy_from_slice(&b.timestamp_offset.to_le_bytes());
     s[28..30].copy_from_slice(&b.sample_count.to_le_bytes());
     s[30..30 + b.payload.len()].copy_from_slice(b.payload);
-    let sum = s.chunks_exact(2).fold(0u16, |a, w| a.wrapping_add(u16::from_le_bytes([w[0], w[1]])));
+    let sum = s.chunks_exact(2).fold(0u16, |a, w| {
+        a.wrapping_add(u16::from_le_bytes([w[0], w[1]]))
+    });
     s[510..512].copy_from_slice(&0u16.wrapping_sub(sum).to_le_bytes());
     s
 }
@@ -76,7 +81,9 @@ fn unpacked_ax3(blocks: u32, true_rate_hz: f64, fractional: bool) -> (Vec<u8>, V
     let mut file = header(0x17, 0x00, 0x0a);
     let mut truth = Vec::new();
     for k in 0..blocks {
-        let values: Vec<i16> = (0..240).map(|i| (i as i16 - 120) * 100 + k as i16).collect();
+        let values: Vec<i16> = (0..240)
+            .map(|i| (i as i16 - 120) * 100 + k as i16)
+            .collect();
         let first = f64::from(k * 80);
         for j in 0..80 {
             truth.push(T0_UNIX_S + (first + f64::from(j)) / true_rate_hz);
@@ -87,7 +94,11 @@ fn unpacked_ax3(blocks: u32, true_rate_hz: f64, fractional: bool) -> (Vec<u8>, V
             let whole = t.floor();
             let frac15 = ((t - whole) * 32768.0).round().min(32767.0) as u16;
             let shift = ((u32::from(frac15) << 1) * 100) >> 16;
-            (packed_time(whole as i64), 0x8000 | frac15, 80 - shift as i16)
+            (
+                packed_time(whole as i64),
+                0x8000 | frac15,
+                80 - shift as i16,
+            )
         } else {
             // The index at which the last whole second before the block's end began.
             let t_end = T0_UNIX_S + (first + 79.0) / true_rate_hz;
@@ -112,7 +123,10 @@ fn unpacked_ax3(blocks: u32, true_rate_hz: f64, fractional: bool) -> (Vec<u8>, V
 
 fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -126,8 +140,14 @@ fn unpacked_three_axis_values_are_signed_16_bit() {
     assert_eq!(log.len(), 240);
     assert!(log.gyro_dps.is_none());
     // Block 1, sample 0: raw values -12000 + 1, -11900 + 1, -11800 + 1 at 256 counts/g.
-    assert_eq!(log.accel_g[80], [-11999.0 / 256.0, -11899.0 / 256.0, -11799.0 / 256.0]);
-    assert_eq!(log.accel_g[79], [(117 * 100) as f64 / 256.0, 11800.0 / 256.0, 11900.0 / 256.0]);
+    assert_eq!(
+        log.accel_g[80],
+        [-11999.0 / 256.0, -11899.0 / 256.0, -11799.0 / 256.0]
+    );
+    assert_eq!(
+        log.accel_g[79],
+        [(117 * 100) as f64 / 256.0, 11800.0 / 256.0, 11900.0 / 256.0]
+    );
     // (300 − 171) / 3.142 °C
     assert!((log.temperature_c[0] - 41.0566).abs() < 1e-3);
 }
@@ -254,11 +274,17 @@ fn a_clock_jump_restarts_timing_and_backward_times_are_dropped() {
     sector[14..18].copy_from_slice(&earlier.to_le_bytes());
     sector[510] = 0;
     sector[511] = 0;
-    let sum = sector.chunks_exact(2).fold(0u16, |a, w| a.wrapping_add(u16::from_le_bytes([w[0], w[1]])));
+    let sum = sector.chunks_exact(2).fold(0u16, |a, w| {
+        a.wrapping_add(u16::from_le_bytes([w[0], w[1]]))
+    });
     sector[510..512].copy_from_slice(&0u16.wrapping_sub(sum).to_le_bytes());
 
     let log = cwa::decode(&jumped, false).expect("lossy decoding goes on");
-    assert!(log.stats.timestamp_jumps.contains(&(at as u64)), "{:?}", log.stats);
+    assert!(
+        log.stats.timestamp_jumps.contains(&(at as u64)),
+        "{:?}",
+        log.stats
+    );
     assert!(log.stats.non_monotonic_samples > 0);
     assert!(log.stats.data_loss());
     log.to_stream().validate().expect("a usable time axis");
@@ -276,15 +302,25 @@ fn impossible_fields_are_invalid_blocks() {
     sector[28..30].copy_from_slice(&81u16.to_le_bytes()); // more than 480 bytes of 16-bit triples
     sector[510] = 0;
     sector[511] = 0;
-    let sum = sector.chunks_exact(2).fold(0u16, |a, w| a.wrapping_add(u16::from_le_bytes([w[0], w[1]])));
+    let sum = sector.chunks_exact(2).fold(0u16, |a, w| {
+        a.wrapping_add(u16::from_le_bytes([w[0], w[1]]))
+    });
     sector[510..512].copy_from_slice(&0u16.wrapping_sub(sum).to_le_bytes());
     let log = cwa::decode(&file, false).expect("lossy decoding goes on");
     assert_eq!(log.stats.invalid_blocks.len(), 1);
     assert_eq!(log.stats.invalid_blocks[0].offset, at as u64);
     assert_eq!(log.len(), 3 * 80);
     match cwa::decode(&file, true) {
-        Err(CwaError::InvalidBlock { field, expected, found, offset }) => {
-            assert_eq!((field, expected.as_str(), found.as_str(), offset), ("sample count", "1..=80", "81", at as u64));
+        Err(CwaError::InvalidBlock {
+            field,
+            expected,
+            found,
+            offset,
+        }) => {
+            assert_eq!(
+                (field, expected.as_str(), found.as_str(), offset),
+                ("sample count", "1..=80", "81", at as u64)
+            );
         }
         other => panic!("expected an invalid-block error, found {other:?}"),
     }
