@@ -349,6 +349,49 @@ impl CwaLog {
     }
 }
 
+impl CwaLog {
+    /// Drop the samples whose time is NaN or does not exceed the last one kept, so that the
+    /// time axis is strictly increasing; count them in `stats.non_monotonic_samples`.
+    fn keep_increasing_times(&mut self) {
+        let n = self.time_unix_s.len();
+        let lengths_agree = self.accel_g.len() == n
+            && self.temperature_c.len() == n
+            && self.gyro_dps.as_ref().is_none_or(|g| g.len() == n);
+        let increasing = self.time_unix_s.first().is_none_or(|t| !t.is_nan())
+            && self.time_unix_s.windows(2).all(|w| w[1] > w[0]);
+        if increasing && lengths_agree {
+            return;
+        }
+        let mut keep = Vec::with_capacity(n);
+        let mut last_t = f64::NEG_INFINITY;
+        for &t in &self.time_unix_s {
+            let ok = !t.is_nan() && t > last_t;
+            if ok {
+                last_t = t;
+            }
+            keep.push(ok);
+        }
+        fn retain_by<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
+            let mut k = keep.iter();
+            v.retain(|_| k.next().copied().unwrap_or(false));
+        }
+        retain_by(&mut self.time_unix_s, &keep);
+        retain_by(&mut self.accel_g, &keep);
+        retain_by(&mut self.temperature_c, &keep);
+        if let Some(g) = self.gyro_dps.as_mut() {
+            retain_by(g, &keep);
+        }
+        self.stats.non_monotonic_samples += keep.iter().filter(|k| !**k).count();
+        // Only reachable through a decoder bug; keep the vectors the same length regardless.
+        let m = self.time_unix_s.len();
+        self.accel_g.resize(m, [f64::NAN; 3]);
+        self.temperature_c.resize(m, f64::NAN);
+        if let Some(g) = self.gyro_dps.as_mut() {
+            g.resize(m, [f64::NAN; 3]);
+        }
+    }
+}
+
 /// Read and decode a CWA file (see [`decode`]).
 pub fn read_path(path: &Path, strict: bool) -> crate::Result<CwaLog> {
     let bytes = std::fs::read(path).map_err(|source| crate::Error::Io {
@@ -857,35 +900,19 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
     stats.fractional_timestamps = blocks.iter().any(|b| b.fractional);
     let times = reconstruct_times(&blocks, strict, &mut stats)?;
 
-    // Keep only samples whose time increases, so the stream has a usable time axis.
-    let temperature_all: Vec<f64> = blocks
+    let temperature_c: Vec<f64> = blocks
         .iter()
         .flat_map(|b| std::iter::repeat_n(b.temperature_c, b.sample_count))
         .collect();
     let mut log = CwaLog {
         header,
-        time_unix_s: Vec::with_capacity(times.len()),
-        accel_g: Vec::with_capacity(times.len()),
-        gyro_dps: has_gyro.then(|| Vec::with_capacity(times.len())),
-        temperature_c: Vec::with_capacity(times.len()),
+        time_unix_s: times,
+        accel_g,
+        gyro_dps: has_gyro.then_some(gyro_dps),
+        temperature_c,
         stats,
     };
-    let mut last_t = f64::NEG_INFINITY;
-    for (i, &t) in times.iter().enumerate() {
-        if t.is_nan() || t <= last_t {
-            log.stats.non_monotonic_samples += 1;
-            continue;
-        }
-        last_t = t;
-        log.time_unix_s.push(t);
-        log.accel_g
-            .push(accel_g.get(i).copied().unwrap_or([f64::NAN; 3]));
-        if let Some(g) = log.gyro_dps.as_mut() {
-            g.push(gyro_dps.get(i).copied().unwrap_or([f64::NAN; 3]));
-        }
-        log.temperature_c
-            .push(temperature_all.get(i).copied().unwrap_or(f64::NAN));
-    }
+    log.keep_increasing_times();
     Ok(log)
 }
 

@@ -5,10 +5,16 @@
 //!
 //! Units: time in s, gyro in rad/s, accelerometer in m/s², unless a name says otherwise.
 
+pub mod align;
 pub mod cwa;
 pub mod error;
 pub mod imul;
+pub mod report;
 pub mod stream;
+pub mod sync;
 
+pub use align::{Aligned, DecodeOptions, FileBytes, Format, LogInput, UnitLog, decode_files, decode_logs, read_unit, resample};
 pub use error::{Error, Result};
+pub use imul::Mode;
+pub use report::{DecodeReport, UnitReport};
 pub use stream::{AccelUnit, CsvUnits, GyroUnit, ImuStream, SampleFlags};
