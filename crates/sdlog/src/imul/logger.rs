@@ -213,7 +213,7 @@ pub struct LoggedUnit {
 enum Tag {
     Sample(u64),
     Conflict(u64),
-    Edge,
+    Edge(u32),
     Other,
 }
 
@@ -317,7 +317,7 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             }
             edge_flag = true;
             if cfg.edge_records {
-                recs.push((EdgeRecord { seq: seq - 1, ticks: cfg.clock.ticks(te), to_active, edge_count }.to_bytes(), Tag::Edge));
+                recs.push((EdgeRecord { seq: seq - 1, ticks: cfg.clock.ticks(te), to_active, edge_count }.to_bytes(), Tag::Edge(edge_count)));
             }
         }
         if dropped.contains(&i) {
@@ -385,8 +385,7 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
         }
         out.extend_from_slice(chunk);
         if has(&|f| matches!(f, Fault::DuplicateSector { sector } if *sector == s)) {
-            truth.duplicates += chunk.iter().filter(|r| matches!(r.1, Tag::Sample(_) | Tag::Edge)).count() as u64;
-            out.extend(chunk.iter().map(|r| (r.0, Tag::Other)));
+            out.extend_from_slice(chunk);
         }
     }
     let mut bytes = header.to_bytes().to_vec();
@@ -416,16 +415,32 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
     }
     truth.corrupted_offsets.sort_unstable();
     let mut in_file: BTreeSet<u64> = BTreeSet::new();
+    let mut edges_in_file: BTreeSet<u32> = BTreeSet::new();
     for (r, ok) in out.iter().zip(&intact) {
         match (r.1, ok) {
+            // A second intact copy of a record (a re-written sector) is a duplicate.
             (Tag::Sample(s), true) => {
-                in_file.insert(s);
+                if !in_file.insert(s) {
+                    truth.duplicates += 1;
+                }
             }
-            (Tag::Conflict(s), true) => truth.conflicts.push(s),
+            (Tag::Edge(e), true) => {
+                if !edges_in_file.insert(e) {
+                    truth.duplicates += 1;
+                }
+            }
+            // The decoder keeps the first intact record of a seq: the conflicting copy is a
+            // conflict only if the original survived, else it stands in for it.
+            (Tag::Conflict(s), true) => {
+                if in_file.contains(&s) {
+                    truth.conflicts.push(s);
+                } else {
+                    in_file.insert(s);
+                }
+            }
             _ => {}
         }
     }
-    truth.conflicts.retain(|s| in_file.contains(s));
     truth.seqs_lost = (0..stream.len() as u64).filter(|s| !in_file.contains(s)).collect();
     truth.seqs_in_file = in_file.into_iter().collect();
     Ok(LoggedUnit { bytes, truth })
