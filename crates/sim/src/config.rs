@@ -351,7 +351,7 @@ impl SimConfig {
         }
         for (i, s) in self.segments.iter().enumerate() {
             pos(&format!("segments[{i}].speed_mph"), s.speed_mph)?;
-            if !(s.speed_mph <= 15.0) {
+            if s.speed_mph > 15.0 {
                 return Err(invalid(format!("segments[{i}].speed_mph"), "at most 15 mph", s.speed_mph));
             }
             pos(&format!("segments[{i}].duration_s"), s.duration_s)?;
@@ -398,7 +398,7 @@ impl SimConfig {
         }
         let duration_s = self.duration_s();
         for (name, u) in [("thigh", &self.thigh), ("shank", &self.shank)] {
-            if !(u.rate_error.abs() <= 0.05) {
+            if u.rate_error.is_nan() || u.rate_error.abs() > 0.05 {
                 return Err(invalid(format!("{name}.rate_error"), "a fraction within ±0.05", u.rate_error));
             }
             if !(u.start_offset_s >= 0.0 && u.start_offset_s < duration_s) {

@@ -285,6 +285,7 @@ pub fn gait(s: &ScheduleState, knee_scale: f64, hip_scale: f64) -> GaitState {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -248,6 +248,7 @@ impl RotJet {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -265,7 +266,7 @@ mod tests {
     fn scalar_jets_match_finite_differences() {
         let f = |t: f64| {
             let x = time(t);
-            ((x * 1.3).sin() * (x * x * 0.2).exp() + (x * 0.7).cos() * 2.0 + (x * 0.4).smootherstep()).clone()
+            (x * 1.3).sin() * (x * x * 0.2).exp() + (x * 0.7).cos() * 2.0 + (x * 0.4).smootherstep()
         };
         for &t in &[0.3, 1.1, 2.0] {
             let j = f(t);

@@ -124,7 +124,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
         let mut k = 0usize;
         loop {
             let t_s = unit.start_offset_s + k as f64 / rate_hz;
-            if !(t_s < end_s) {
+            if t_s >= end_s {
                 break;
             }
             let owned;

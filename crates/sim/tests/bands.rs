@@ -2,6 +2,8 @@
 //! accelerometer magnitudes fall in realistic bands (walking knee ≈ 0–65°, running ≈ 15–100°;
 //! stride 0.65 Hz at 1 mph to 1.35 Hz at 5 mph; the paper's ±1200 °/s and ±5 g sensors).
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sim::stats::segment_stats;
 use kneel_sim::{SimConfig, simulate};
 

@@ -1,5 +1,7 @@
 //! The project's sign conventions, pinned on the simulator's truth (DESIGN §1, §3).
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sim::{LegModel, SimConfig, TrueCalibration, simulate};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 

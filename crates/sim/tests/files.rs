@@ -1,5 +1,7 @@
 //! The files of DESIGN §4: IMU CSVs, truth CSV, calibration JSON.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use std::path::Path;
 
 use kneel_sdlog::{CsvUnits, ImuStream};

@@ -1,5 +1,7 @@
 //! The simulated gyro and accelerometer are consistent with the true motion.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sim::{LegModel, Path, SimConfig, simulate};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
@@ -30,7 +32,7 @@ fn integration_error_deg(gyro: &[[f64; 3]], rot: &[[[f64; 3]; 3]], h_s: f64, sta
         let k2 = qdot(&(q + k1 * (big_h / 2.0)), w1);
         let k3 = qdot(&(q + k2 * (big_h / 2.0)), w1);
         let k4 = qdot(&(q + k3 * big_h), w2);
-        q = q + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (big_h / 6.0);
+        q += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (big_h / 6.0);
         q = q.normalize();
         k += 2;
         steps += 1;
@@ -48,7 +50,9 @@ fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
     // Walking, running, and walking on a circle (heading turning); 60 s of gait each, 1 kHz.
     let mut circle = SimConfig::walking(3.0, 60.0, 3);
     circle.path = Path::Circle { radius_m: 4.0, left: true };
-    for (name, mut cfg) in [("walk 3 mph", SimConfig::walking(3.0, 60.0, 1)), ("run 5 mph", SimConfig::walking(5.0, 60.0, 2)), ("circle", circle)] {
+    let mut turns = SimConfig::walking(4.0, 60.0, 9);
+    turns.path = Path::Turns { turn_deg: -90.0, interval_s: 7.0, turn_s: 1.5 };
+    for (name, mut cfg) in [("walk 3 mph", SimConfig::walking(3.0, 60.0, 1)), ("run 5 mph", SimConfig::walking(5.0, 60.0, 2)), ("circle", circle), ("turns", turns)] {
         cfg = cfg.with_ideal_sensors();
         cfg.rate_hz = 1000.0;
         cfg.standing_s = 1.0;
@@ -67,8 +71,9 @@ fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
 fn integrating_the_specific_force_reproduces_the_true_velocity() {
     // a = R·f − g·e_z must integrate to the sensor's velocity: this checks the tangential and
     // centripetal terms of the lever arm and the path acceleration, including turning.
+    for path in [Path::Circle { radius_m: 6.0, left: false }, Path::Turns { turn_deg: 120.0, interval_s: 4.0, turn_s: 1.0 }] {
     let mut cfg = SimConfig::walking(5.0, 20.0, 4);
-    cfg.path = Path::Circle { radius_m: 6.0, left: false };
+    cfg.path = path;
     cfg.standing_s = 1.0;
     let model = LegModel::new(&cfg).unwrap();
     let g = cfg.gravity_m_s2;
@@ -92,9 +97,22 @@ fn integrating_the_specific_force_reproduces_the_true_velocity() {
             t += 2.0 * h_s;
             worst = worst.max((v - v2).norm());
         }
-        assert!(worst < 1e-6, "thigh={thigh}: velocity from the accelerometer off by {worst} m/s");
-        // The sensor really moves: the circle's speed is there.
+        assert!(worst < 1e-6, "{path:?} thigh={thigh}: velocity from the accelerometer off by {worst} m/s");
+        // The sensor really moves: the walking speed is there.
         assert!(accel(t1, thigh).1.norm() > 1.0);
+    }
+    }
+}
+
+#[test]
+fn periodic_turns_change_the_heading_by_the_turn_angle() {
+    let mut cfg = SimConfig::walking(3.0, 40.0, 10);
+    cfg.path = Path::Turns { turn_deg: 90.0, interval_s: 10.0, turn_s: 2.0 };
+    let model = LegModel::new(&cfg).unwrap();
+    // Gait starts at 10 s; turn j starts at 10 + 10·j s and lasts 2 s.
+    for (t, deg) in [(5.0, 0.0), (19.9, 0.0), (21.0, 45.0), (22.0, 90.0), (29.0, 90.0), (32.5, 180.0), (45.0, 270.0)] {
+        let h = model.state(t).heading_rad.to_degrees();
+        assert!((h - deg).abs() < 1e-9, "t = {t}: heading {h}°, expected {deg}°");
     }
 }
 

@@ -1,5 +1,7 @@
 //! The sensor error model: determinism, noise, saturation, bursts, unit clocks.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sdlog::SampleFlags;
 use kneel_sim::{LegModel, SensorErrors, SimConfig, simulate};
 
