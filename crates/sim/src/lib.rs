@@ -22,6 +22,7 @@
 pub mod config;
 pub mod error;
 pub mod gait;
+pub mod imul;
 pub mod jet;
 pub mod model;
 pub mod recording;
@@ -30,5 +31,6 @@ pub mod stats;
 
 pub use config::{Bursts, M_S_PER_MPH, Mounting, Path, STANDARD_GRAVITY_M_S2, SensorErrors, SimConfig, SpeedSegment, Subject, UnitConfig};
 pub use error::{Error, Result};
+pub use imul::{ImulOptions, ImulRecording, to_imul, write_imul};
 pub use model::{LegModel, LegState, SensorState, TrueCalibration};
 pub use recording::{Recording, Truth, simulate, write_calibration_json, write_recording, write_truth_csv};
