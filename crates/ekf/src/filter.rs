@@ -58,6 +58,8 @@ impl Flags {
     pub const COV_REPAIRED: u16 = 1 << 9;
     /// The time step was not finite or not positive: no prediction was made.
     pub const BAD_DT: u16 = 1 << 10;
+    /// The sensor was detected at rest: a zero-rate pseudo-measurement was applied.
+    pub const REST: u16 = 1 << 12;
     /// The time step was longer than `max_step_s` (a gap): propagated in sub-steps, or the
     /// filter re-initialised when longer than `max_gap_s`.
     pub const GAP: u16 = 1 << 11;
@@ -150,6 +152,16 @@ pub struct Ekf {
     accel_innov_ms: [f64; 3],
     /// The time step of the last prediction, s (for the running mean's weight).
     last_dt_s: f64,
+    rest: RestDetector,
+}
+
+/// Rest detection: low-passed gyro and accelerometer and how far the samples stray from them.
+#[derive(Debug, Clone, Default)]
+struct RestDetector {
+    gyro_lp: [f64; 3],
+    accel_lp: [f64; 3],
+    still_for_s: f64,
+    primed: bool,
 }
 
 /// Wrap an angle to (−π, π].
@@ -173,6 +185,7 @@ impl Ekf {
             samples_since_check: 0,
             accel_innov_ms: [0.0; 3],
             last_dt_s: 0.0,
+            rest: RestDetector::default(),
         })
     }
 
@@ -238,6 +251,46 @@ impl Ekf {
         self.p = self.derived.p0;
         self.initialized = true;
         self.accel_innov_ms = [self.derived.accel_var; 3];
+        self.rest = RestDetector::default();
+    }
+
+    /// Whether the sensor is at rest: for at least `rest_min_s`, the bias-corrected gyro norm
+    /// below `rest_gyro_max_rad_s`, the gyro and accelerometer within `rest_gyro_dev_rad_s` and
+    /// `rest_accel_dev_m_s2` of their 0.25 s low-pass, and the accelerometer norm within
+    /// `rest_accel_dev_m_s2` of gravity.
+    fn detect_rest(&mut self, gyro: &[f64; 3], accel: &[f64; 3]) -> bool {
+        let pr = &self.params;
+        if pr.rest_min_s <= 0.0 || !gyro.iter().chain(accel.iter()).all(|v| v.is_finite()) {
+            self.rest.still_for_s = 0.0;
+            return false;
+        }
+        let dt = self.last_dt_s;
+        let r = &mut self.rest;
+        if !r.primed {
+            r.gyro_lp = *gyro;
+            r.accel_lp = *accel;
+            r.primed = true;
+            return false;
+        }
+        let w = (dt / 0.25).clamp(0.0, 1.0);
+        let mut dg = 0.0;
+        let mut da = 0.0;
+        let mut corrected = 0.0;
+        let mut an = 0.0;
+        for k in 0..3 {
+            r.gyro_lp[k] += w * (gyro[k] - r.gyro_lp[k]);
+            r.accel_lp[k] += w * (accel[k] - r.accel_lp[k]);
+            dg += (gyro[k] - r.gyro_lp[k]).powi(2);
+            da += (accel[k] - r.accel_lp[k]).powi(2);
+            corrected += (gyro[k] - self.x[idx::BIAS + k]).powi(2);
+            an += accel[k] * accel[k];
+        }
+        let still = dg.sqrt() < pr.rest_gyro_dev_rad_s
+            && da.sqrt() < pr.rest_accel_dev_m_s2
+            && corrected.sqrt() < pr.rest_gyro_max_rad_s
+            && (an.sqrt() - pr.gravity_m_s2).abs() < pr.rest_accel_dev_m_s2;
+        r.still_for_s = if still { r.still_for_s + dt } else { 0.0 };
+        r.still_for_s >= pr.rest_min_s
     }
 
     /// Propagate state and covariance over `dt_s` (paper eqs. 2–6, 8–10).
@@ -280,26 +333,7 @@ impl Ekf {
         let eg = (-pr.bias_corr_rate_1_s * dt_s).exp();
         let gamma = pr.velocity_damping_1_s2 * dt_s;
         let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
-        let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
-        let (roll_dot, pitch_dot, yaw_dot, je, jw, w_share) = match gyro_next {
-            None => {
-                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
-                let (a, b, c) = euler::euler_rates(self.seq, &w, roll, pitch);
-                (a, b, c, je, jw, 1.0)
-            }
-            Some(z) => {
-                let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
-                let wm = 0.5 * (w + Vector3::from(z) - b);
-                let (a1, b1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
-                let (rh, ph) = (roll + 0.5 * dt_s * a1, pitch + 0.5 * dt_s * b1);
-                let (a, b, c) = euler::euler_rates(self.seq, &wm, rh, ph);
-                let (je, jw) = euler::euler_rates_jacobian(self.seq, &wm, rh, ph);
-                (a, b, c, je, jw, 0.5)
-            }
-        };
-        let fee = Matrix2::identity() + je * dt_s;
-        let few = jw * (dt_s * w_share);
-        let feb = if gyro_next.is_some() { -few } else { nalgebra::Matrix2x3::zeros() };
+        let AngleStep { roll_dot, pitch_dot, yaw_dot, fee, few, feb } = self.angle_step(dt_s, gyro_next);
 
         // State.
         for k in 0..3 {
@@ -348,21 +382,7 @@ impl Ekf {
     /// the rectangle rule.
     pub fn transition_matrix(&self, dt_s: f64, gyro_next_rad_s: Option<[f64; 3]>) -> Covariance {
         let pr = &self.params;
-        let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
-        let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
-        let (je, jw, share) = match gyro_next_rad_s {
-            None => {
-                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
-                (je, jw, 1.0)
-            }
-            Some(z) => {
-                let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
-                let wm = 0.5 * (w + Vector3::from(z) - b);
-                let (a1, b1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
-                let (je, jw) = euler::euler_rates_jacobian(self.seq, &wm, roll + 0.5 * dt_s * a1, pitch + 0.5 * dt_s * b1);
-                (je, jw, 0.5)
-            }
-        };
+        let st = self.angle_step(dt_s, gyro_next_rad_s);
         let mut f = Covariance::zeros();
         for k in 0..3 {
             f[(idx::VEL + k, idx::VEL + k)] = 1.0;
@@ -373,17 +393,50 @@ impl Ekf {
             f[(idx::BIAS + k, idx::BIAS + k)] = (-pr.bias_corr_rate_1_s * dt_s).exp();
         }
         for r in 0..2 {
-            for s in 0..2 {
-                f[(idx::ROLL + r, idx::ROLL + s)] = if r == s { 1.0 } else { 0.0 } + je[(r, s)] * dt_s;
+            for c in 0..2 {
+                f[(idx::ROLL + r, idx::ROLL + c)] = st.fee[(r, c)];
             }
             for k in 0..3 {
-                f[(idx::ROLL + r, idx::RATE + k)] = jw[(r, k)] * dt_s * share;
-                if gyro_next_rad_s.is_some() {
-                    f[(idx::ROLL + r, idx::BIAS + k)] = -jw[(r, k)] * dt_s * share;
-                }
+                f[(idx::ROLL + r, idx::RATE + k)] = st.few[(r, k)];
+                f[(idx::ROLL + r, idx::BIAS + k)] = st.feb[(r, k)];
             }
         }
         f
+    }
+
+    /// The angle increment over `dt_s` and its Jacobians (the angle rows of F).
+    ///
+    /// Rectangle rule (eq. 6): `Δ = Δt·r(ω, a)`. Midpoint rule: `ω_m = ½(ω + z − b)`,
+    /// `a_h = a + ½Δt·r(ω_m, a)`, `Δ = Δt·r(ω_m, a_h)`, differentiated exactly by the chain rule.
+    fn angle_step(&self, dt_s: f64, gyro_next: Option<[f64; 3]>) -> AngleStep {
+        let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
+        let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
+        match gyro_next {
+            None => {
+                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
+                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &w, roll, pitch);
+                AngleStep {
+                    roll_dot,
+                    pitch_dot,
+                    yaw_dot,
+                    fee: Matrix2::identity() + je * dt_s,
+                    few: jw * dt_s,
+                    feb: nalgebra::Matrix2x3::zeros(),
+                }
+            }
+            Some(z) => {
+                let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
+                let wm = 0.5 * (w + Vector3::from(z) - b);
+                let (r1, p1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
+                let (je0, jw0) = euler::euler_rates_jacobian(self.seq, &wm, roll, pitch);
+                let (rh, ph) = (roll + 0.5 * dt_s * r1, pitch + 0.5 * dt_s * p1);
+                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &wm, rh, ph);
+                let (jeh, jwh) = euler::euler_rates_jacobian(self.seq, &wm, rh, ph);
+                let fee = Matrix2::identity() + jeh * (Matrix2::identity() + je0 * (0.5 * dt_s)) * dt_s;
+                let d_wm = (jwh + jeh * jw0 * (0.5 * dt_s)) * dt_s;
+                AngleStep { roll_dot, pitch_dot, yaw_dot, fee, few: d_wm * 0.5, feb: d_wm * -0.5 }
+            }
+        }
     }
 
     /// Measurement update with one sample (paper eq. 7): `z = (f_b, ω_meas)`,
@@ -419,6 +472,18 @@ impl Ekf {
             let pred = x0[idx::RATE + k] + x0[idx::BIAS + k];
             let nu = z - pred - lin_delta(&h, &self.x, &x0);
             self.scalar_update(&h, nu, gyro_var, None);
+        }
+
+        // At rest the body rate is zero: a pseudo-measurement ω = 0 makes every gyro-bias axis
+        // observable, including the one along gravity that the accelerometer cannot see.
+        if self.detect_rest(&gyro_rad_s, &accel_m_s2) {
+            flags.0 |= Flags::REST;
+            let var = self.params.rest_rate_std_rad_s.powi(2);
+            for k in 0..3 {
+                let h = [(idx::RATE + k, 1.0)];
+                let nu = -x0[idx::RATE + k] - lin_delta(&h, &self.x, &x0);
+                self.scalar_update(&h, nu, var, None);
+            }
         }
 
         // Accelerometer: rows touch a_p (3) and the two angles.
@@ -715,6 +780,16 @@ fn symmetrize(p: &mut Covariance) {
     }
 }
 
+/// The angle increment's rates and the angle rows of F.
+struct AngleStep {
+    roll_dot: f64,
+    pitch_dot: f64,
+    yaw_dot: f64,
+    fee: Matrix2<f64>,
+    few: nalgebra::Matrix2x3<f64>,
+    feb: nalgebra::Matrix2x3<f64>,
+}
+
 /// The non-zero blocks of F.
 struct TransitionCoeffs {
     dt_s: f64,
@@ -758,5 +833,156 @@ impl TransitionCoeffs {
             out.set_column(col, &o);
         }
         out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    fn filter_in_motion(seq_pitch_deg: f64) -> Ekf {
+        let mut ekf = Ekf::new(Params::default()).unwrap();
+        let th = seq_pitch_deg.to_radians();
+        ekf.initialize([-th.sin() * 9.8, 0.3, th.cos() * 9.8], [0.01, -0.02, 0.03]).unwrap();
+        // Put every state away from zero and give P correlations.
+        for (i, v) in [0.3, -0.2, 0.1, 1.5, -2.0, 0.7, 1.1, -0.6, 2.2].iter().enumerate() {
+            ekf.x[i] = *v;
+        }
+        for _ in 0..5 {
+            ekf.predict_to(0.01, [1.0, -0.5, 2.0]);
+            ekf.update([1.0, -0.5, 2.0], [0.5, 0.3, 9.5]);
+        }
+        ekf
+    }
+
+    /// State propagation as a pure function, for finite differences.
+    fn propagate(ekf: &Ekf, x: &StateVector, dt: f64, gyro_next: Option<[f64; 3]>) -> StateVector {
+        let mut e = ekf.clone();
+        e.x = *x;
+        e.predict_inner(dt, gyro_next);
+        e.x
+    }
+
+    #[test]
+    fn transition_matrix_matches_finite_differences() {
+        for pitch in [10.0, 50.0] {
+            let ekf = filter_in_motion(pitch);
+            for gyro_next in [None, Some([1.2, -0.4, 1.9])] {
+                let f = ekf.transition_matrix(0.01, gyro_next);
+                let h = 1e-6;
+                for j in 0..N_STATES {
+                    let mut xp = ekf.x;
+                    let mut xm = ekf.x;
+                    xp[j] += h;
+                    xm[j] -= h;
+                    let col = (propagate(&ekf, &xp, 0.01, gyro_next) - propagate(&ekf, &xm, 0.01, gyro_next)) / (2.0 * h);
+                    for i in 0..N_STATES {
+                        assert!((f[(i, j)] - col[i]).abs() < 1e-8, "F[{i},{j}] = {} vs {} ({gyro_next:?})", f[(i, j)], col[i]);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn structured_covariance_prediction_equals_dense() {
+        for gyro_next in [None, Some([1.2, -0.4, 1.9])] {
+            let ekf = filter_in_motion(30.0);
+            let f = ekf.transition_matrix(0.01, gyro_next);
+            let mut e = ekf.clone();
+            e.predict_inner(0.01, gyro_next);
+            let mut q = Covariance::zeros();
+            let pr = &ekf.params;
+            for k in 0..3 {
+                q[(idx::ACC + k, idx::ACC + k)] = pr.accel_std_m_s2.powi(2) * (1.0 - (-2.0 * pr.accel_corr_rate_1_s * 0.01f64).exp());
+                q[(idx::RATE + k, idx::RATE + k)] = pr.rate_std_rad_s.powi(2) * (1.0 - (-2.0 * pr.rate_corr_rate_1_s * 0.01f64).exp());
+                q[(idx::BIAS + k, idx::BIAS + k)] = pr.bias_std_rad_s.powi(2) * (1.0 - (-2.0 * pr.bias_corr_rate_1_s * 0.01f64).exp());
+            }
+            if gyro_next.is_some() {
+                let g = f.fixed_view::<2, 3>(idx::ROLL, idx::RATE).into_owned();
+                let qa = g * g.transpose() * ekf.derived.gyro_var;
+                for r in 0..2 {
+                    for c in 0..2 {
+                        q[(idx::ROLL + r, idx::ROLL + c)] += qa[(r, c)];
+                    }
+                }
+            }
+            let dense = f * ekf.p * f.transpose() + q;
+            assert_relative_eq!(e.p, dense, epsilon = 1e-12, max_relative = 1e-10);
+            assert_eq!(e.p, e.p.transpose());
+        }
+    }
+
+    #[test]
+    fn sequential_update_equals_batch_joseph_update() {
+        // Without gating or adaptation, six sequential scalar updates on the model linearised at
+        // the prior equal the textbook batch EKF update with the Joseph form.
+        let params = Params { outlier_gate_sigma: 1e6, outlier_reject_sigma: 1e6, accel_noise_adapt_s: 0.0, ..Params::default() };
+        let mut ekf = filter_in_motion(40.0);
+        ekf.params = params.clone();
+        ekf.derived = Derived::new(&params);
+        let x0 = ekf.x;
+        let p0 = ekf.p;
+        let gyro = [1.1, -0.3, 2.4];
+        let accel = [0.9, 0.1, 9.3];
+        let mut seq = ekf.clone();
+        seq.update(gyro, accel);
+
+        let a = nalgebra::Vector3::new(x0[idx::ACC], x0[idx::ACC + 1], x0[idx::ACC + 2]);
+        let (fp, ja, je) = euler::specific_force(ekf.seq, x0[idx::ROLL], x0[idx::PITCH], ekf.yaw_rad, &a, params.gravity_m_s2);
+        let mut h = SMatrix::<f64, 6, N_STATES>::zeros();
+        let mut zp = SVector::<f64, 6>::zeros();
+        for k in 0..3 {
+            h[(k, idx::RATE + k)] = 1.0;
+            h[(k, idx::BIAS + k)] = 1.0;
+            zp[k] = x0[idx::RATE + k] + x0[idx::BIAS + k];
+            for c in 0..3 {
+                h[(3 + k, idx::ACC + c)] = ja[(k, c)];
+            }
+            h[(3 + k, idx::ROLL)] = je[(k, 0)];
+            h[(3 + k, idx::PITCH)] = je[(k, 1)];
+            zp[3 + k] = fp[k];
+        }
+        let mut r = SMatrix::<f64, 6, 6>::zeros();
+        for k in 0..3 {
+            r[(k, k)] = params.gyro_meas_std_rad_s.powi(2);
+            r[(3 + k, 3 + k)] = params.accel_meas_std_m_s2.powi(2);
+        }
+        let z = SVector::<f64, 6>::from_column_slice(&[gyro[0], gyro[1], gyro[2], accel[0], accel[1], accel[2]]);
+        let s = h * p0 * h.transpose() + r;
+        let k = p0 * h.transpose() * s.try_inverse().unwrap();
+        let x1 = x0 + k * (z - zp);
+        let ikh = Covariance::identity() - k * h;
+        let p1 = ikh * p0 * ikh.transpose() + k * r * k.transpose();
+        let mut xs = seq.x;
+        xs[idx::ROLL] = x1[idx::ROLL]; // compare before wrapping (angles are small here anyway)
+        xs[idx::PITCH] = seq.x[idx::PITCH];
+        assert_relative_eq!(seq.x, x1, epsilon = 1e-9);
+        assert_relative_eq!(seq.p, p1, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn sequence_switch_keeps_attitude_and_transforms_covariance() {
+        let mut ekf = filter_in_motion(20.0);
+        ekf.x[idx::PITCH] = 70f64.to_radians();
+        let before_up = ekf.up();
+        let seq = ekf.seq;
+        let p_before = ekf.p;
+        let (r, p) = (ekf.x[idx::ROLL], ekf.x[idx::PITCH]);
+        assert!(ekf.maybe_switch_sequence());
+        assert_ne!(ekf.seq, seq);
+        assert_relative_eq!(ekf.up(), before_up, epsilon = 1e-12);
+        let (_, j) = euler::convert(seq, r, p, 0.0);
+        let mut t = Covariance::identity();
+        t.fixed_view_mut::<2, 2>(idx::ROLL, idx::ROLL).copy_from(&j);
+        assert_relative_eq!(ekf.p, t * p_before * t.transpose(), epsilon = 1e-12);
+        // The inclination uncertainty is a property of the attitude, not of the sequence.
+        let mut e2 = ekf.clone();
+        e2.p = p_before;
+        e2.seq = seq;
+        e2.x[idx::ROLL] = r;
+        e2.x[idx::PITCH] = p;
+        assert_relative_eq!(ekf.inclination_sigma_rad(), e2.inclination_sigma_rad(), epsilon = 1e-12);
     }
 }

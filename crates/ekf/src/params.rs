@@ -88,6 +88,18 @@ pub struct Params {
     /// A time step longer than this (a gap in the data) re-initialises the filter, s.
     pub max_gap_s: f64,
 
+    /// Rest detection: how long the still conditions must hold before a zero-rate
+    /// pseudo-measurement is applied, s; 0 disables it (the paper has none).
+    pub rest_min_s: f64,
+    /// Rest: bias-corrected gyro norm below this, rad/s.
+    pub rest_gyro_max_rad_s: f64,
+    /// Rest: gyro within this of its 0.25 s low-pass, rad/s.
+    pub rest_gyro_dev_rad_s: f64,
+    /// Rest: accelerometer within this of its low-pass, and its norm within this of gravity, m/s².
+    pub rest_accel_dev_m_s2: f64,
+    /// Rest: 1σ of the zero-rate pseudo-measurement, rad/s.
+    pub rest_rate_std_rad_s: f64,
+
     /// Length of the window at the start searched for still samples to initialise from, s.
     pub init_window_s: f64,
     /// A start sample is still when its gyro norm is below this, rad/s.
@@ -100,16 +112,16 @@ impl Default for Params {
     fn default() -> Self {
         Self {
             gravity_m_s2: 9.80665,
-            accel_corr_rate_1_s: 2.0,
-            accel_std_m_s2: 4.0,
-            velocity_damping_1_s2: 4.0,
-            rate_corr_rate_1_s: 20.0,
-            rate_std_rad_s: 6.0,
+            accel_corr_rate_1_s: 2.181,
+            accel_std_m_s2: 3.364,
+            velocity_damping_1_s2: 49.35,
+            rate_corr_rate_1_s: 12.97,
+            rate_std_rad_s: 37.01,
             bias_corr_rate_1_s: 1.0 / 600.0,
-            bias_std_rad_s: 0.05,
-            accel_meas_std_m_s2: 0.3,
-            gyro_meas_std_rad_s: 0.01,
-            accel_noise_adapt_s: 0.3,
+            bias_std_rad_s: 0.01051,
+            accel_meas_std_m_s2: 3.701,
+            gyro_meas_std_rad_s: 0.01091,
+            accel_noise_adapt_s: 0.5502,
             init_velocity_std_m_s: 0.2,
             init_accel_std_m_s2: 1.0,
             init_rate_std_rad_s: 0.2,
@@ -119,10 +131,15 @@ impl Default for Params {
             switch_threshold_deg: 60.0,
             gyro_range_dps: 1200.0,
             accel_range_g: 5.0,
-            outlier_gate_sigma: 5.0,
+            outlier_gate_sigma: 3.242,
             outlier_reject_sigma: 30.0,
-            max_step_s: 0.05,
+            max_step_s: 0.02,
             max_gap_s: 5.0,
+            rest_min_s: 0.5,
+            rest_gyro_max_rad_s: 0.1,
+            rest_gyro_dev_rad_s: 0.03,
+            rest_accel_dev_m_s2: 0.4,
+            rest_rate_std_rad_s: 0.005,
             init_window_s: 1.0,
             still_gyro_max_rad_s: 0.3,
             still_accel_tol_m_s2: 0.5,
@@ -152,7 +169,7 @@ impl Params {
 
     /// Check every value is in its valid range.
     pub fn validate(&self) -> Result<()> {
-        let positive: [(&'static str, f64); 16] = [
+        let positive: [(&'static str, f64); 20] = [
             ("gravity_m_s2", self.gravity_m_s2),
             ("accel_std_m_s2", self.accel_std_m_s2),
             ("rate_std_rad_s", self.rate_std_rad_s),
@@ -169,13 +186,17 @@ impl Params {
             ("outlier_gate_sigma", self.outlier_gate_sigma),
             ("max_step_s", self.max_step_s),
             ("max_gap_s", self.max_gap_s),
+            ("rest_gyro_max_rad_s", self.rest_gyro_max_rad_s),
+            ("rest_gyro_dev_rad_s", self.rest_gyro_dev_rad_s),
+            ("rest_accel_dev_m_s2", self.rest_accel_dev_m_s2),
+            ("rest_rate_std_rad_s", self.rest_rate_std_rad_s),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
                 return Err(Error::InvalidParameter { name, expected: "a finite value > 0", found: v });
             }
         }
-        let non_negative: [(&'static str, f64); 9] = [
+        let non_negative: [(&'static str, f64); 10] = [
             ("accel_corr_rate_1_s", self.accel_corr_rate_1_s),
             ("velocity_damping_1_s2", self.velocity_damping_1_s2),
             ("rate_corr_rate_1_s", self.rate_corr_rate_1_s),
@@ -185,6 +206,7 @@ impl Params {
             ("still_accel_tol_m_s2", self.still_accel_tol_m_s2),
             ("outlier_reject_sigma", self.outlier_reject_sigma),
             ("accel_noise_adapt_s", self.accel_noise_adapt_s),
+            ("rest_min_s", self.rest_min_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -203,6 +225,16 @@ impl Params {
                 name: "outlier_reject_sigma",
                 expected: "at least outlier_gate_sigma",
                 found: self.outlier_reject_sigma,
+            });
+        }
+        // The discrete velocity/acceleration model (eqs. 2–3) is a damped oscillator whose
+        // forward-Euler step is stable only while γΔt² < 1 − e^(−β_a Δt): keep every step so.
+        let h = self.max_step_s;
+        if self.velocity_damping_1_s2 * h * h >= 1.0 - (-self.accel_corr_rate_1_s * h).exp() {
+            return Err(Error::InvalidParameter {
+                name: "max_step_s",
+                expected: "short enough that velocity_damping_1_s2·max_step_s² < 1 − exp(−accel_corr_rate_1_s·max_step_s) (a stable acceleration model)",
+                found: h,
             });
         }
         if self.max_gap_s < self.max_step_s {

@@ -1,5 +1,7 @@
-//! Shared helpers for the EKF's integration tests: reading the BROAD trials.
+//! Shared helpers for the EKF's integration tests: BROAD trials and synthetic motions.
 #![allow(dead_code)]
+
+pub mod synth;
 
 use std::path::PathBuf;
 
