@@ -41,6 +41,28 @@ impl Default for Subject {
     }
 }
 
+impl Subject {
+    /// A random adult subject around the defaults, for studies over "subjects": thigh length
+    /// N(0.45, 0.03) m, hip half-width N(0.09, 0.01) m, knee and hip scales N(1, 0.06), cadence
+    /// scale N(1, 0.04), each clipped to ±2.5σ. Deterministic in `seed`.
+    pub fn sample(seed: u64) -> Subject {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        rng.set_stream(SUBJECT_STREAM);
+        let mut draw = |mean: f64, std: f64| mean + std * rng.sample::<f64, _>(rand_distr::StandardNormal).clamp(-2.5, 2.5);
+        Subject {
+            thigh_length_m: draw(0.45, 0.03),
+            hip_half_width_m: draw(0.09, 0.01),
+            knee_scale: draw(1.0, 0.06),
+            hip_scale: draw(1.0, 0.06),
+            cadence_scale: draw(1.0, 0.04),
+        }
+    }
+}
+
+/// RNG stream of [`Subject::sample`] (apart from the simulator's own streams).
+const SUBJECT_STREAM: u64 = 101;
+
 /// Where the subject goes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 #[serde(tag = "kind", rename_all = "snake_case")]

@@ -64,3 +64,22 @@ fn stride_frequency_rises_from_0_65_hz_at_1_mph_to_1_35_hz_at_5_mph() {
         assert!((hz - expected_hz).abs() < 0.01, "{} mph: stride {hz:.3} Hz, expected {expected_hz}", s.speed_mph);
     }
 }
+
+#[test]
+fn sampled_subjects_differ_but_stay_realistic() {
+    let a = kneel_sim::Subject::sample(1);
+    let b = kneel_sim::Subject::sample(2);
+    assert_ne!(a, b);
+    assert_eq!(a, kneel_sim::Subject::sample(1));
+    for seed in 0..50 {
+        let s = kneel_sim::Subject::sample(seed);
+        assert!((0.375..=0.525).contains(&s.thigh_length_m) && (0.85..=1.15).contains(&s.knee_scale) && (0.9..=1.1).contains(&s.cadence_scale), "{s:?}");
+    }
+    // The knee curve scales with the subject's knee scale.
+    let knee_max = |cfg: &SimConfig| simulate(cfg).unwrap().truth.knee_deg.iter().cloned().fold(f64::MIN, f64::max);
+    let mut cfg = SimConfig::walking(3.0, 20.0, 5);
+    let reference = knee_max(&cfg);
+    cfg.subject = a;
+    let max = knee_max(&cfg);
+    assert!((max - reference * a.knee_scale).abs() < 0.5, "knee max {max}, default subject {reference}, knee scale {}", a.knee_scale);
+}
