@@ -26,7 +26,7 @@
 //! and what was expected and found; with `strict = false` it skips and counts the damage in
 //! [`CwaStats`].
 
-use std::collections::HashSet;
+use std::collections::HashMap;
 use std::path::Path;
 
 use serde::Serialize;
@@ -232,8 +232,11 @@ pub struct CwaStats {
     pub invalid_blocks: Vec<SkippedBlock>,
     /// Byte offsets of sectors that are not data blocks (unknown type or erased).
     pub unknown_blocks: Vec<u64>,
-    /// Byte offsets of blocks whose sequence id was already read (skipped).
+    /// Byte offsets of blocks that repeat, byte for byte, a block already read (skipped).
     pub duplicates: Vec<u64>,
+    /// Byte offsets of blocks whose sequence id was already read with other contents (skipped;
+    /// the first one read is kept).
+    pub conflicts: Vec<u64>,
     /// Byte offsets of blocks whose sequence id goes back to one not yet read (skipped).
     pub out_of_order: Vec<u64>,
     /// Missing blocks, by sequence id.
@@ -261,6 +264,7 @@ impl CwaStats {
             || !self.invalid_blocks.is_empty()
             || !self.unknown_blocks.is_empty()
             || !self.duplicates.is_empty()
+            || !self.conflicts.is_empty()
             || !self.out_of_order.is_empty()
             || !self.sequence_gaps.is_empty()
             || !self.timestamp_jumps.is_empty()
@@ -773,7 +777,8 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
     let mut blocks: Vec<Block> = Vec::new();
     let mut accel_g: Vec<[f64; 3]> = Vec::new();
     let mut gyro_dps: Vec<[f64; 3]> = Vec::new();
-    let mut seen: HashSet<u32> = HashSet::new();
+    // Sequence id → byte offset of the block read with it, to tell copies from conflicts.
+    let mut seen: HashMap<u32, usize> = HashMap::new();
 
     let mut offset = header.header_bytes;
     while offset < bytes.len() {
@@ -875,8 +880,13 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
                         last: last_id,
                     });
                 }
-                if seen.contains(&block.sequence_id) {
-                    stats.duplicates.push(offset_u64);
+                if let Some(&first_at) = seen.get(&block.sequence_id) {
+                    let first = bytes.get(first_at..first_at.saturating_add(SECTOR_BYTES));
+                    if first == Some(sector) {
+                        stats.duplicates.push(offset_u64);
+                    } else {
+                        stats.conflicts.push(offset_u64);
+                    }
                 } else {
                     stats.out_of_order.push(offset_u64);
                 }
@@ -890,7 +900,7 @@ pub fn decode(bytes: &[u8], strict: bool) -> Result<CwaLog, CwaError> {
                 });
             }
         }
-        seen.insert(block.sequence_id);
+        seen.insert(block.sequence_id, offset - SECTOR_BYTES);
         push_samples(&block, sector, &mut accel_g, &mut gyro_dps);
         blocks.push(block);
     }

@@ -325,3 +325,28 @@ fn impossible_fields_are_invalid_blocks() {
         other => panic!("expected an invalid-block error, found {other:?}"),
     }
 }
+
+#[test]
+fn a_repeated_sequence_id_with_other_contents_is_a_conflict() {
+    let (file, _) = unpacked_ax3(6, 100.0, true);
+    let at = 1024 + 3 * SECTOR_BYTES;
+    let mut other = file[at..at + SECTOR_BYTES].to_vec();
+    other[40] ^= 0x55;
+    other[510] = 0;
+    other[511] = 0;
+    let sum = other.chunks_exact(2).fold(0u16, |a, w| {
+        a.wrapping_add(u16::from_le_bytes([w[0], w[1]]))
+    });
+    other[510..512].copy_from_slice(&0u16.wrapping_sub(sum).to_le_bytes());
+    // Block 3, then a copy of it, then a different block 3, then the rest.
+    let mut damaged = file[..at + SECTOR_BYTES].to_vec();
+    damaged.extend_from_slice(&file[at..at + SECTOR_BYTES]);
+    damaged.extend_from_slice(&other);
+    damaged.extend_from_slice(&file[at + SECTOR_BYTES..]);
+    let log = cwa::decode(&damaged, false).expect("lossy decoding goes on");
+    assert_eq!(log.stats.duplicates, vec![(at + SECTOR_BYTES) as u64]);
+    assert_eq!(log.stats.conflicts, vec![(at + 2 * SECTOR_BYTES) as u64]);
+    let intact = cwa::decode(&file, true).expect("intact");
+    assert_eq!(log.accel_g, intact.accel_g, "the first block read is kept");
+    assert!(log.stats.data_loss());
+}
