@@ -1,0 +1,53 @@
+//! The paper's Table 2 on the simulator: knee RMS error per treadmill speed, mean ± SD over
+//! seeds, for (a) the paper's estimator with the true calibration, (b) the same with the
+//! IMU-only calibration, (c) the gyro-aided fusion with the true calibration, (d) fusion with
+//! the IMU-only calibration; plus the IMU-only hinge-axis errors.
+//!
+//! ```sh
+//! cargo run --release --example table2 -- [SEEDS] [SECONDS_PER_SPEED]   # default 6 60
+//! ```
+
+#[path = "../tests/knee_support/mod.rs"]
+mod knee_support;
+
+use knee_support::{PAPER_TABLE2_DEG, mean_sd, run_seed};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let seeds: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(6);
+    let segment_s: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(60.0);
+    let mut results = Vec::new();
+    for seed in 1..=seeds {
+        let r = run_seed(seed, segment_s)?;
+        eprintln!(
+            "seed {seed} ({:?}): hinge error thigh {:.2}°, shank {:.2}°, M12_0 {:.2}°, residual {:.3} rad/s, EKF inclination RMS {:.2}° / {:.2}°",
+            r.variant, r.hinge_error_deg[0], r.hinge_error_deg[1], r.m12_error_deg, r.quality.hinge_residual_rms_rad_s, r.inclination_rms_deg[0], r.inclination_rms_deg[1]
+        );
+        results.push(r);
+    }
+    let Some(first) = results.first() else { return Ok(()) };
+    println!("Knee RMS error, degrees, mean ± SD over {seeds} seeds ({segment_s} s per speed)");
+    println!("| speed | paper Table 2 | (a) paper, true cal. | (b) paper, IMU-only cal. | (c) fusion, true cal. | (d) fusion, IMU-only cal. |");
+    println!("|---|---|---|---|---|---|");
+    for (k, v) in first.speeds_mph.iter().enumerate() {
+        let col = |f: &dyn Fn(&knee_support::SeedResult) -> f64| {
+            let (m, s) = mean_sd(&results.iter().map(f).collect::<Vec<_>>());
+            format!("{m:.2} ± {s:.2}")
+        };
+        println!(
+            "| {v} mph | {} | {} | {} | {} | {} |",
+            PAPER_TABLE2_DEG.get(k).map_or("".into(), |x| format!("{x:.1}")),
+            col(&|r| r.paper_true[k]),
+            col(&|r| r.paper_imu[k]),
+            col(&|r| r.fused_true[k]),
+            col(&|r| r.fused_imu[k]),
+        );
+    }
+    let (t_m, t_s) = mean_sd(&results.iter().map(|r| r.hinge_error_deg[0]).collect::<Vec<_>>());
+    let (s_m, s_s) = mean_sd(&results.iter().map(|r| r.hinge_error_deg[1]).collect::<Vec<_>>());
+    let (m_m, m_s) = mean_sd(&results.iter().map(|r| r.m12_error_deg).collect::<Vec<_>>());
+    let worst = results.iter().map(|r| r.hinge_error_deg[0].max(r.hinge_error_deg[1])).fold(0.0, f64::max);
+    println!();
+    println!("IMU-only hinge axis error: thigh {t_m:.2} ± {t_s:.2}°, shank {s_m:.2} ± {s_s:.2}°, worst {worst:.2}°; M12_0 error {m_m:.2} ± {m_s:.2}°");
+    Ok(())
+}

@@ -1,0 +1,55 @@
+//! The knee estimators on the simulated paper protocol (standing, then 1–5 mph), several
+//! seeds with default and random mountings and with turning: the acceptance figures of the
+//! knee issue. `cargo run --release --example table2` prints the full table.
+
+mod knee_support;
+
+use knee_support::{PAPER_TABLE2_DEG, SeedResult, mean_sd, run_seed};
+
+/// Seconds per speed: long enough for several dozen strides per speed, short enough for the
+/// dev profile.
+const SEGMENT_S: f64 = 30.0;
+const SEEDS: [u64; 3] = [1, 2, 3];
+
+fn results() -> Vec<SeedResult> {
+    SEEDS.iter().map(|&s| run_seed(s, SEGMENT_S).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect()
+}
+
+fn mean_of(r: &[SeedResult], f: impl Fn(&SeedResult) -> f64) -> f64 {
+    mean_sd(&r.iter().map(f).collect::<Vec<_>>()).0
+}
+
+#[test]
+fn table2_acceptance() {
+    let r = results();
+    let speeds = r[0].speeds_mph.clone();
+    let mut report = String::new();
+    let mut failures = Vec::new();
+    for (k, v) in speeds.iter().enumerate() {
+        let a = mean_of(&r, |x| x.paper_true[k]);
+        let b = mean_of(&r, |x| x.paper_imu[k]);
+        let c = mean_of(&r, |x| x.fused_true[k]);
+        report += &format!("{v} mph: (a) {a:.2}  (b) {b:.2}  (c) {c:.2}  paper {:.1}\n", PAPER_TABLE2_DEG[k]);
+        if a > PAPER_TABLE2_DEG[k] {
+            failures.push(format!("(a) {a:.2}° > paper's {:.1}° at {v} mph", PAPER_TABLE2_DEG[k]));
+        }
+        if (b - a).abs() > 0.5 {
+            failures.push(format!("(b) {b:.2}° not within 0.5° of (a) {a:.2}° at {v} mph"));
+        }
+        if c > a + 1e-9 {
+            failures.push(format!("(c) {c:.2}° worse than (a) {a:.2}° at {v} mph"));
+        }
+        if *v >= 4.0 && c > 0.5 * a {
+            failures.push(format!("(c) {c:.2}° above half of (a) {a:.2}° at {v} mph"));
+        }
+    }
+    for x in &r {
+        for (seg, e) in ["thigh", "shank"].iter().zip(x.hinge_error_deg) {
+            if e > 2.0 {
+                failures.push(format!("seed {} {seg} hinge axis {e:.2}° from the truth", x.seed));
+            }
+        }
+    }
+    eprintln!("{report}");
+    assert!(failures.is_empty(), "{}\n{report}", failures.join("\n"));
+}
