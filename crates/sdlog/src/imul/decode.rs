@@ -240,7 +240,7 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
     let tail = body.len() % RECORD_SIZE;
 
     // Pass 1: slots → raw records (file order).
-    let mut raw_samples: Vec<(SampleRecord, u64, [u8; 25])> = Vec::with_capacity(n_slots);
+    let mut raw_samples: Vec<(SampleRecord, u64)> = Vec::with_capacity(n_slots);
     let mut raw_edges: Vec<(EdgeRecord, u64)> = Vec::new();
     let mut raw_anchors: Vec<AnchorRecord> = Vec::new();
     let mut end: Option<EndRecord> = None;
@@ -275,11 +275,7 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
                     st.records_after_end += 1;
                 }
                 match rec {
-                    Record::Sample(s) => {
-                        let mut payload = [0u8; 25];
-                        payload.copy_from_slice(&slot[3..28]);
-                        raw_samples.push((s, offset, payload));
-                    }
+                    Record::Sample(s) => raw_samples.push((s, offset)),
                     Record::Edge(e) => raw_edges.push((e, offset)),
                     Record::Anchor(a) => raw_anchors.push(a),
                     Record::End(e) => {
@@ -304,11 +300,13 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
         st.warnings.push(format!("{} valid records after the end-of-session record (kept)", st.records_after_end));
     }
 
-    // Pass 2: unwrap seq in file order, drop duplicates, keep the first of a conflict.
+    // Pass 2: unwrap seq in file order, drop duplicates, keep the first of a conflict. `kept`
+    // stays sorted by seq; only a seq at or below the highest so far needs a search.
+    let payload_at = |offset: u64| &bytes[offset as usize + 3..offset as usize + 28];
     let mut kept: Vec<(u64, SampleRecord, u64)> = Vec::with_capacity(raw_samples.len());
-    let mut by_seq: HashMap<u64, (u64, [u8; 25])> = HashMap::with_capacity(raw_samples.len());
     let mut prev_raw: Option<(u32, i64)> = None;
-    for (s, offset, payload) in raw_samples {
+    let mut reordered = 0u64;
+    for (s, offset) in raw_samples {
         let seq_u = match prev_raw {
             None => i64::from(s.seq),
             Some((raw, u)) => u + i64::from(s.seq.wrapping_sub(raw) as i32),
@@ -322,29 +320,33 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
             continue;
         }
         let seq_u = seq_u as u64;
-        if let Some((first_offset, first_payload)) = by_seq.get(&seq_u) {
+        prev_raw = Some((s.seq, seq_u as i64));
+        if kept.last().is_none_or(|l| l.0 < seq_u) {
+            kept.push((seq_u, s, offset));
+            continue;
+        }
+        let pos = kept.partition_point(|k| k.0 < seq_u);
+        if pos < kept.len() && kept[pos].0 == seq_u {
+            let first_offset = kept[pos].2;
             if strict {
                 return Err(imul_err(offset, "sample seq", format!("a seq not seen before (seq {seq_u} first at byte {first_offset})"), "a repeat".into()));
             }
-            if *first_payload == payload {
+            if payload_at(first_offset) == payload_at(offset) {
                 st.duplicates += 1;
             } else {
-                st.conflicts.push(Conflict { seq: seq_u, kept_offset: *first_offset, dropped_offset: offset });
+                st.conflicts.push(Conflict { seq: seq_u, kept_offset: first_offset, dropped_offset: offset });
             }
             continue;
         }
-        if strict && kept.last().is_some_and(|l| l.0 > seq_u) {
+        if strict {
             return Err(imul_err(offset, "sample seq", "increasing seq".into(), format!("{seq_u} after {}", kept.last().map(|l| l.0).unwrap_or(0))));
         }
-        by_seq.insert(seq_u, (offset, payload));
-        prev_raw = Some((s.seq, seq_u as i64));
-        kept.push((seq_u, s, offset));
+        // A new seq below the highest so far: a misplaced sector.
+        kept.insert(pos, (seq_u, s, offset));
+        reordered += 1;
     }
-    drop(by_seq);
-    // Records are written in seq order; a stable sort only acts on misplaced sectors.
-    if kept.windows(2).any(|w| w[1].0 < w[0].0) {
-        kept.sort_by_key(|k| k.0);
-        st.warnings.push("samples out of seq order in the file (sorted)".into());
+    if reordered > 0 {
+        st.warnings.push(format!("{reordered} samples out of seq order in the file (put in order)"));
     }
 
     // Pass 3: unwrap ticks along seq, compute times and SI values.
