@@ -1,0 +1,1 @@
+//! kneel Python bindings (being written).
