@@ -42,6 +42,15 @@ pub struct FusionParams {
     pub inclination_sigma_deg: f64,
     /// Ceiling of the inclination angle's σ, degrees.
     pub max_sigma_deg: f64,
+    /// Time constant of the measurement-noise adaptation, s (0: off). The inclination
+    /// filters' σ sets the relative weight of each sample; one scale factor λ on that
+    /// variance is learnt from the innovations (`E[ν²] = P + λ·R`), so that the fusion follows
+    /// the inclination angle closely where it is good and leans on the gyros where it is not.
+    pub adapt_time_s: f64,
+    /// Range of the adaptive scale λ.
+    pub adapt_scale_min: f64,
+    /// Range of the adaptive scale λ.
+    pub adapt_scale_max: f64,
 }
 
 impl Default for FusionParams {
@@ -51,11 +60,14 @@ impl Default for FusionParams {
             rate_scale_std: 0.01,
             bias_random_walk_rad_s_sqrt_s: 0.0005,
             initial_bias_std_rad_s: 0.05,
-            angle_std_floor_deg: 4.0,
+            angle_std_floor_deg: 0.5,
             gate_sigma: 3.0,
             min_observability: 0.1,
             inclination_sigma_deg: 1.0,
             max_sigma_deg: 180.0,
+            adapt_time_s: 10.0,
+            adapt_scale_min: 0.01,
+            adapt_scale_max: 100.0,
         }
     }
 }
@@ -75,11 +87,18 @@ impl FusionParams {
                 return Err(Error::InvalidParameter { name: name.into(), found, expected: "a positive finite number".into() });
             }
         }
-        let non_negative = [("rate_scale_std", self.rate_scale_std), ("bias_random_walk_rad_s_sqrt_s", self.bias_random_walk_rad_s_sqrt_s)];
+        let non_negative = [
+            ("rate_scale_std", self.rate_scale_std),
+            ("bias_random_walk_rad_s_sqrt_s", self.bias_random_walk_rad_s_sqrt_s),
+            ("adapt_time_s", self.adapt_time_s),
+        ];
         for (name, found) in non_negative {
             if !(found >= 0.0 && found.is_finite()) {
                 return Err(Error::InvalidParameter { name: name.into(), found, expected: "a finite number ≥ 0".into() });
             }
+        }
+        if !(self.adapt_scale_min > 0.0 && self.adapt_scale_min <= 1.0 && self.adapt_scale_max >= 1.0 && self.adapt_scale_max.is_finite()) {
+            return Err(Error::InvalidParameter { name: "adapt_scale_min/adapt_scale_max".into(), found: self.adapt_scale_min, expected: format!("0 < min ≤ 1 ≤ max < ∞, found max {}", self.adapt_scale_max) });
         }
         if !(0.0..1.0).contains(&self.min_observability) {
             return Err(Error::InvalidParameter { name: "min_observability".into(), found: self.min_observability, expected: "0 ≤ A_min < 1".into() });
@@ -111,6 +130,10 @@ pub struct KneeFusion {
     p: Cov,
     initialised: bool,
     previous_rate_rad_s: Option<f64>,
+    /// Adaptive scale λ of the measurement variance.
+    noise_scale: f64,
+    /// Time since the previous update, s (for the adaptation's step).
+    since_update_s: f64,
 }
 
 impl KneeFusion {
@@ -118,7 +141,12 @@ impl KneeFusion {
     pub fn new(calib: &Calibration, params: FusionParams) -> Result<Self> {
         params.validate()?;
         let model = HingeModel::new(calib)?;
-        Ok(KneeFusion { x: State::new(model.knee0_rad, 0.0), model, params, p: Cov::zeros(), initialised: false, previous_rate_rad_s: None })
+        Ok(KneeFusion { x: State::new(model.knee0_rad, 0.0), model, params, p: Cov::zeros(), initialised: false, previous_rate_rad_s: None, noise_scale: 1.0, since_update_s: 0.0 })
+    }
+
+    /// The current adaptive scale λ of the inclination angle's variance.
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_scale
     }
 
     /// The current relative gyro-bias estimate `h2·b2 − h1·b1`, rad/s.
@@ -154,6 +182,7 @@ impl KneeFusion {
                 (Some(r), true) => {
                     let r_mean = self.previous_rate_rad_s.map_or(r, |p| 0.5 * (p + r));
                     self.predict(dt_s, r_mean);
+                    self.since_update_s += dt_s;
                 }
                 (_, false) => flags.insert(KneeFlags::INVALID_INPUT),
                 (None, true) => {
@@ -209,10 +238,20 @@ impl KneeFusion {
         self.p = 0.5 * (self.p + self.p.transpose());
     }
 
-    /// Scalar update with `z` of variance `var`; returns whether it was down-weighted.
+    /// Scalar update with `z` of nominal variance `var` (scaled by the adaptive λ); returns
+    /// whether it was down-weighted.
     fn update(&mut self, z: f64, var: f64) -> bool {
         let h = RowVector2::new(1.0, 0.0);
         let nu = z - self.x[KNEE];
+        if self.params.adapt_time_s > 0.0 {
+            // λ̂ = (ν² − P)/R from this innovation, clipped at the gate so that one impact
+            // cannot swing it; exponential average over adapt_time_s.
+            let observed = ((nu * nu - self.p[(KNEE, KNEE)]) / var).clamp(0.0, self.params.gate_sigma.powi(2) * self.noise_scale.max(1.0));
+            let a = (self.since_update_s / self.params.adapt_time_s).min(1.0);
+            self.noise_scale = (self.noise_scale + a * (observed - self.noise_scale)).clamp(self.params.adapt_scale_min, self.params.adapt_scale_max);
+        }
+        self.since_update_s = 0.0;
+        let var = var * self.noise_scale;
         let s0 = self.p[(KNEE, KNEE)] + var;
         let gate2 = self.params.gate_sigma.powi(2) * s0;
         // Huber-like: an outlier keeps a bounded pull of gate·σ instead of being dropped, so
