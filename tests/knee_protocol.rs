@@ -19,6 +19,17 @@ fn mean_of(r: &[SeedResult], f: impl Fn(&SeedResult) -> f64) -> f64 {
     mean_sd(&r.iter().map(f).collect::<Vec<_>>()).0
 }
 
+/// The sign convention and the geometry against the simulator's own truth, independent of the
+/// inclination filter: default and random mountings, treadmill and turning.
+#[test]
+fn estimators_reproduce_the_simulated_truth() {
+    for seed in SEEDS {
+        let (max_paper, rms_fused) = knee_support::truth_consistency(seed, 10.0).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert!(max_paper < 1e-3, "seed {seed}: paper estimator on true up vectors off by up to {max_paper}°");
+        assert!(rms_fused < 0.2, "seed {seed}: fusion on true inputs off by {rms_fused}° RMS");
+    }
+}
+
 #[test]
 fn table2_acceptance() {
     let r = results();

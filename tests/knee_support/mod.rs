@@ -212,3 +212,27 @@ pub fn diagnose(seed: u64, segment_s: f64) -> Result<Vec<(f64, [f64; 4])>, Box<d
     }
     Ok(out)
 }
+
+/// On the simulator's true `up` vectors and noise-free gyro rates: the largest error of the
+/// paper's estimator and the RMS error of the fusion, both with the true calibration, degrees.
+pub fn truth_consistency(seed: u64, segment_s: f64) -> Result<(f64, f64), Box<dyn std::error::Error>> {
+    let cfg = protocol(seed, segment_s);
+    let rec = sim::simulate(&cfg)?;
+    let t = &rec.truth;
+    let cal = to_calibration(&rec.calibration);
+    let paper = knee::knee_paper(&t.up_thigh, &t.up_shank, &cal)?;
+    let input = FusionInput {
+        t_s: &t.t_s,
+        gyro_thigh_rad_s: &t.gyro_thigh_rad_s,
+        gyro_shank_rad_s: &t.gyro_shank_rad_s,
+        up_thigh: &t.up_thigh,
+        up_shank: &t.up_shank,
+        sigma_thigh_deg: None,
+        sigma_shank_deg: None,
+    };
+    let fused = knee::knee_fused(&input, &cal, FusionParams::default())?;
+    let reference = |i: usize| t.knee_deg[i] - rec.calibration.knee0_deg;
+    let max_paper = (0..t.len()).map(|i| (paper[i].knee_deg - reference(i)).abs()).fold(0.0, f64::max);
+    let rms_fused = ((0..t.len()).map(|i| (fused[i].knee_deg - reference(i)).powi(2)).sum::<f64>() / t.len() as f64).sqrt();
+    Ok((max_paper, rms_fused))
+}
