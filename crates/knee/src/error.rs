@@ -121,12 +121,10 @@ pub enum Error {
         end_s: f64,
     },
     /// The functional window does not move the knee enough to identify the hinge axis.
-    #[error("functional window {start_s}..{end_s} s does not excite the hinge axis: {message}")]
+    #[error("the movement{} does not excite the hinge axis: {message}", window_s.map(|w| format!(" in {}..{} s", w[0], w[1])).unwrap_or_default())]
     NotExcited {
-        /// Window start.
-        start_s: f64,
-        /// Window end.
-        end_s: f64,
+        /// The functional window, s, when known.
+        window_s: Option<[f64; 2]>,
         /// What was measured against which limit.
         message: String,
     },

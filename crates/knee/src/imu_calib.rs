@@ -287,7 +287,7 @@ pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3
             w2.push(b);
         }
     }
-    let not_excited = |message: String| Error::NotExcited { start_s: f64::NAN, end_s: f64::NAN, message };
+    let not_excited = |message: String| Error::NotExcited { window_s: None, message };
     if w1.len() < params.min_functional_samples.max(4) {
         return Err(not_excited(format!("{} usable gyro samples, need {}", w1.len(), params.min_functional_samples.max(4))));
     }
@@ -393,8 +393,9 @@ pub fn calibrate_imu_only(
     check_pair(thigh, shank)?;
     let t = thigh.t_s;
     let st = window(t, static_s);
-    if st.len() < params.min_static_samples {
-        return Err(Error::WindowTooShort { what: "static".into(), start_s: static_s[0], end_s: static_s[1], found: st.len(), needed: params.min_static_samples });
+    let needed = params.min_static_samples.max(2);
+    if st.len() < needed {
+        return Err(Error::WindowTooShort { what: "static".into(), start_s: static_s[0], end_s: static_s[1], found: st.len(), needed });
     }
     let mut static_gyro = [0.0; 2];
     let mut static_acc = [0.0; 2];
@@ -425,11 +426,12 @@ pub fn calibrate_imu_only(
     let fw = functional_s.unwrap_or([t[st.end.saturating_sub(1)], f64::INFINITY]);
     let fr = window(t, fw);
     let functional_window_s = [t.get(fr.start).copied().unwrap_or(fw[0]), t.get(fr.end.saturating_sub(1)).copied().unwrap_or(fw[1])];
-    if fr.len() < params.min_functional_samples {
-        return Err(Error::WindowTooShort { what: "functional".into(), start_s: fw[0], end_s: fw[1], found: fr.len(), needed: params.min_functional_samples });
+    let needed = params.min_functional_samples.max(4);
+    if fr.len() < needed {
+        return Err(Error::WindowTooShort { what: "functional".into(), start_s: fw[0], end_s: fw[1], found: fr.len(), needed });
     }
     let with_window = |e: Error| match e {
-        Error::NotExcited { message, .. } => Error::NotExcited { start_s: functional_window_s[0], end_s: functional_window_s[1], message },
+        Error::NotExcited { message, .. } => Error::NotExcited { window_s: Some(functional_window_s), message },
         other => other,
     };
     // The still window's mean rate is the gyro bias; a bias breaks |ω1×j1| = |ω2×j2|.
@@ -439,8 +441,7 @@ pub fn calibrate_imu_only(
     let fit = fit_hinge_axes(&gyro1, &gyro2, params).map_err(with_window)?;
     if !(fit.residual_rms_rad_s <= params.max_residual_rms_rad_s) {
         return Err(with_window(Error::NotExcited {
-            start_s: f64::NAN,
-            end_s: f64::NAN,
+            window_s: None,
             message: format!(
                 "the movement does not fit a hinge: residual RMS {:.3} rad/s, limit {} rad/s (are the streams synchronised?)",
                 fit.residual_rms_rad_s, params.max_residual_rms_rad_s
@@ -496,8 +497,7 @@ pub fn calibrate_imu_only(
     let knee_rate_rms_rad_s = (rate_sq / count.max(1) as f64).sqrt();
     if knee_rate_rms_rad_s < params.min_knee_rate_rms_rad_s {
         return Err(with_window(Error::NotExcited {
-            start_s: f64::NAN,
-            end_s: f64::NAN,
+            window_s: None,
             message: format!("the knee barely moves: knee-rate RMS {knee_rate_rms_rad_s:.3} rad/s, need ≥ {} rad/s", params.min_knee_rate_rms_rad_s),
         }));
     }
@@ -511,7 +511,7 @@ pub fn calibrate_imu_only(
         flexion_asymmetry,
         alternative_asymmetry,
         gravity_hinge_angle_deg: 0.5 * (angle(&g1, &h1) + angle(&g2, &h2)),
-        gravity_hinge_mismatch_deg: (angle(&g1, &(j1 * 1.0)) - angle(&g2, &(j2 * relative))).abs(),
+        gravity_hinge_mismatch_deg: (angle(&g1, &j1) - angle(&g2, &(j2 * relative))).abs(),
         static_gyro_rms_rad_s: static_gyro,
         static_accel_rms_m_s2: static_acc,
         static_window_s: [t[st.start], t[st.end - 1]],
@@ -589,11 +589,12 @@ mod tests {
     fn gravity_along_the_hinge_at_calibration_is_an_error() {
         let e = m12_from_gravity_and_hinge([0.0, 1.0, 0.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]).unwrap_err();
         assert!(matches!(e, Error::DegenerateGeometry { .. }), "{e}");
-        // Lying on the side for the static window: gravity along the knee axis.
-        let s = synth(&SynthOptions { seed: 4, moving_s: 30.0, lie_on_side_s: Some((12.0, 20.0)), ..Default::default() });
-        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [14.0, 14.5], Some([3.0, 10.0]), &ImuCalibParams::default());
-        // Still while lying? The leg keeps moving there, so either error is a correct refusal.
-        assert!(matches!(e, Err(Error::DegenerateGeometry { .. }) | Err(Error::NotStill { .. })), "{e:?}");
+        // Lying still on the side for the static window (gravity along the knee axis), then
+        // getting up and walking.
+        let s = synth(&SynthOptions { seed: 4, standing_s: 5.0, lie_on_side_s: Some((-10.0, 2.5)), ..Default::default() });
+        let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [0.2, 1.4], Some([5.0, 20.0]), &ImuCalibParams::default()).unwrap_err();
+        assert!(matches!(e, Error::DegenerateGeometry { .. }), "{e}");
+        assert!(e.to_string().contains("hinge axis"), "{e}");
     }
 
     #[test]
