@@ -127,6 +127,7 @@ fn sync_report(d: &SyncDetection) -> SyncReport {
         edges_from_capture: d.edges_from_capture,
         glitches: d.glitches,
         captures_unmatched: d.captures_unmatched,
+        trains_refined: d.trains_refined,
         codes: d.trains.iter().map(|t| t.code.clone()).collect(),
         train_starts_s: d.trains.iter().map(|t| t.start_s()).collect(),
     }

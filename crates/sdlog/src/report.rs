@@ -32,6 +32,8 @@ pub struct SyncReport {
     pub glitches: u64,
     /// Captures that matched no accepted edge.
     pub captures_unmatched: u64,
+    /// Trains timed from level bits whose edges were refined by the protocol's template.
+    pub trains_refined: u64,
     /// Width code of each train (units of 100 ms).
     pub codes: Vec<Vec<u8>>,
     /// Local start time of each train, s.

@@ -39,6 +39,8 @@ pub struct SyncEdge {
     pub before_s: f64,
     /// Time of the first sample after the edge, s.
     pub after_s: f64,
+    /// Whether the time was refined by the train's template (see [`refine_train`]).
+    pub refined: bool,
 }
 
 /// A decoded pulse train.
@@ -72,6 +74,8 @@ pub struct SyncDetection {
     pub edges_from_capture: u64,
     /// Capture records that matched no accepted edge.
     pub captures_unmatched: u64,
+    /// Trains whose level-bit edge times were refined by the template.
+    pub trains_refined: u64,
 }
 
 /// Detect sync edges, pulses and trains in one unit.
@@ -139,9 +143,9 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
             Some(k) => {
                 cap_used[k] = true;
                 out.edges_from_capture += 1;
-                SyncEdge { t_s: caps[k].0, to_active: new, from_capture: true, before_s: t[i - 1], after_s: t[i] }
+                SyncEdge { t_s: caps[k].0, to_active: new, from_capture: true, before_s: t[i - 1], after_s: t[i], refined: false }
             }
-            None => SyncEdge { t_s: mid, to_active: new, from_capture: false, before_s: t[i - 1], after_s: t[i] },
+            None => SyncEdge { t_s: mid, to_active: new, from_capture: false, before_s: t[i - 1], after_s: t[i], refined: false },
         };
         edges.push((new, Some(edge)));
         i = j;
@@ -179,7 +183,11 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
         if group.len() >= 2 {
             let code = group.iter().map(|(r, f)| ((f.t_s - r.t_s) / CODE_UNIT_S).round().clamp(0.0, 255.0) as u8).collect();
             let edges = group.iter().flat_map(|(r, f)| [*r, *f]).collect();
-            out.trains.push(Train { code, edges });
+            let mut train = Train { code, edges };
+            if refine_train(&mut train) {
+                out.trains_refined += 1;
+            }
+            out.trains.push(train);
         } else {
             out.edges_rejected += 2 * group.len() as u64;
         }
@@ -195,6 +203,43 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
     }
     flush(&mut group, &mut out);
     out
+}
+
+/// Gap between the pulses of a protocol train, s.
+pub const TRAIN_GAP_S: f64 = 0.3;
+
+/// Refine the edge times of a train timed from level bits alone, using the protocol's
+/// template: pulse `j` is `code_j · 100 ms` wide and pulses are 300 ms apart, so edge `k` lies
+/// at `T + d_k` for one train start `T`. Each edge's two samples bound it,
+/// `before_k < T + d_k ≤ after_k`, so `T ∈ [max(before_k − d_k), min(after_k − d_k)]`; with
+/// the phases of six edges spread over the sample period this interval is a fraction of a
+/// period, and its midpoint replaces the per-edge midpoints. Trains with captured edges are
+/// left alone, and so is a train whose bounds contradict the template (a box off the
+/// protocol's timing). Returns whether the train was refined.
+pub fn refine_train(train: &mut Train) -> bool {
+    if train.edges.iter().any(|e| e.from_capture) || train.edges.len() != 2 * train.code.len() {
+        return false;
+    }
+    let mut d = Vec::with_capacity(train.edges.len());
+    let mut at = 0.0;
+    for c in &train.code {
+        d.push(at);
+        at += f64::from(*c) * CODE_UNIT_S;
+        d.push(at);
+        at += TRAIN_GAP_S;
+    }
+    let lo = train.edges.iter().zip(&d).map(|(e, d)| e.before_s - d).fold(f64::NEG_INFINITY, f64::max);
+    let hi = train.edges.iter().zip(&d).map(|(e, d)| e.after_s - d).fold(f64::INFINITY, f64::min);
+    // Ticks quantise sample times: allow 0.1 ms of slack before calling the bounds inconsistent.
+    if !(lo <= hi + 1e-4) {
+        return false;
+    }
+    let t0 = 0.5 * (lo + hi);
+    for (e, d) in train.edges.iter_mut().zip(&d) {
+        e.t_s = t0 + d;
+        e.refined = true;
+    }
+    true
 }
 
 fn median_step(t: &[f64]) -> f64 {
@@ -431,6 +476,24 @@ mod tests {
     }
 
     #[test]
+    fn the_template_narrows_level_bit_edges() {
+        let at = 1.00437;
+        let (t, seq, level) = unit(101.3, 500, &standard(at));
+        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        assert_eq!(d.trains_refined, 1);
+        let tr = &d.trains[0];
+        assert!(tr.edges.iter().all(|e| e.refined && e.before_s < e.t_s && e.t_s <= e.after_s + 1e-4));
+        // Six phases spread over the period bound the start far tighter than one period.
+        assert!((tr.start_s() - at).abs() < 0.25 / 101.3, "{} vs {at}", tr.start_s());
+        // Inconsistent with the template (a 350 ms gap): left as midpoints.
+        let odd = vec![(at, at + 0.1), (at + 0.45, at + 0.65), (at + 0.95, at + 1.25)];
+        let (t, seq, level) = unit(101.3, 500, &odd);
+        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        assert_eq!(d.trains.len(), 1);
+        assert_eq!(d.trains_refined, 0);
+    }
+
+    #[test]
     fn captures_replace_midpoints() {
         let at = 1.0037;
         let (t, seq, level) = unit(100.0, 500, &standard(at));
@@ -449,7 +512,7 @@ mod tests {
             edges: standard(at)
                 .iter()
                 .flat_map(|(a, b)| [(*a, true), (*b, false)])
-                .map(|(x, up)| SyncEdge { t_s: f(x), to_active: up, from_capture: true, before_s: 0.0, after_s: 0.0 })
+                .map(|(x, up)| SyncEdge { t_s: f(x), to_active: up, from_capture: true, before_s: 0.0, after_s: 0.0, refined: false })
                 .collect(),
         };
         let r = vec![mk(&|x| x, 10.0), mk(&|x| x, 600.0)];

@@ -14,10 +14,14 @@ struct Setup {
 }
 
 fn setup(edge_records: bool, trains: Vec<SyncTrain>, faults_b: Vec<Fault>) -> Setup {
+    setup_rates(edge_records, trains, faults_b, 101.3, 98.6)
+}
+
+fn setup_rates(edge_records: bool, trains: Vec<SyncTrain>, faults_b: Vec<Fault>, rate_a_hz: f64, rate_b_hz: f64) -> Setup {
     let header = |label: &str, id| Header { unit_label: label.into(), unit_id: id, session_id: 77, ..Header::default() };
     // Sensor rates 1.3 % fast and 1.4 % slow; the two units start at different true times.
-    let sa = logger::smooth_motion("R_THIGH", 101.3, DURATION_S, 0.0);
-    let sb = logger::smooth_motion("R_SHANK", 98.6, DURATION_S - 0.5, 0.37);
+    let sa = logger::smooth_motion("R_THIGH", rate_a_hz, DURATION_S, 0.0);
+    let sb = logger::smooth_motion("R_SHANK", rate_b_hz, DURATION_S - 0.5, 0.37);
     let ca = LoggerConfig {
         header: header("R_THIGH", 1),
         clock: ClockModel { offset_s: 2.5, drift_ppm: 30.0, tick_hz: 32768, start_ticks: 1000 },
@@ -82,8 +86,33 @@ fn level_bits_alone_align_within_5_ms_and_drift_within_3_ppm() {
     eprintln!("level bits: max aligned-time error {err_ms:.4} ms, drift error {drift_err_ppm:.4} ppm, map {:?}", u.clock_map);
     assert_eq!(u.sync.edges_from_capture, 0);
     assert_eq!(u.sync.trains, 2);
+    assert_eq!(u.sync.trains_refined, 2);
     assert!(err_ms <= 5.0, "aligned-time error {err_ms} ms");
     assert!(drift_err_ppm.abs() <= 3.0, "drift error {drift_err_ppm} ppm");
+}
+
+/// Level bits alone, across sensor rates 0 to 2 % off nominal. With trains only at start and
+/// end, the drift error is set by how the six edges of a train fall between samples: when
+/// `0.1 s × rate` has a fractional part near a simple fraction (102 Hz: 10.2 periods per
+/// 100 ms) the edges share a few phases and a 10 ms sample period bounds each train's time to
+/// ±2 ms, which over 10 minutes is up to ~5 ppm. The protocol's optional train every 60 s
+/// brings every case within 3 ppm.
+#[test]
+fn level_bits_across_sensor_rates() {
+    for (ra, rb) in [(100.5, 99.2), (102.0, 98.0), (99.7, 100.9), (98.3, 101.6), (100.8, 100.3), (101.0, 99.0), (100.0, 100.0), (101.7, 98.9)] {
+        let s = setup_rates(false, start_end(), vec![], ra, rb);
+        let (err_ms, drift_err_ppm, _) = errors(&s, &DecodeOptions::default());
+        let every_minute: Vec<SyncTrain> =
+            (0..10).map(|k| SyncTrain::standard(1.0 + 60.0 * k as f64)).chain([SyncTrain::standard(DURATION_S - 3.0)]).collect();
+        let s = setup_rates(false, every_minute, vec![], ra, rb);
+        let (err60_ms, drift60_err_ppm, al) = errors(&s, &DecodeOptions::default());
+        eprintln!(
+            "level bits, {ra} / {rb} Hz: start+end {err_ms:.3} ms, {drift_err_ppm:+.3} ppm; every 60 s {err60_ms:.3} ms, {drift60_err_ppm:+.3} ppm"
+        );
+        assert_eq!(al.report.units[1].clock_map.method, ClockMethod::EdgesRobust);
+        assert!(err_ms <= 5.0 && drift_err_ppm.abs() <= 5.0, "{ra}/{rb} Hz, start+end: {err_ms} ms, {drift_err_ppm} ppm");
+        assert!(err60_ms <= 5.0 && drift60_err_ppm.abs() <= 3.0, "{ra}/{rb} Hz, every 60 s: {err60_ms} ms, {drift60_err_ppm} ppm");
+    }
 }
 
 #[test]

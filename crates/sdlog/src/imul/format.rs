@@ -485,7 +485,7 @@ impl EndRecord {
     }
 }
 
-/// A free-text marker record (0x04, reserved in v1): up to 21 bytes of UTF-8 at bytes 4..25 after
+/// A free-text marker record (0x04, reserved in v1): up to 24 bytes of UTF-8 at bytes 4..28 after
 /// a `u8` length at byte 3. Decoders skip it.
 pub fn marker_to_bytes(text: &str) -> [u8; RECORD_SIZE] {
     let mut b = [0u8; RECORD_SIZE];
