@@ -198,7 +198,7 @@ mod tests {
         for i in 0..200 {
             let h = random_unit(&mut rng);
             let u = random_unit(&mut rng);
-            let truth = -3.14 + 6.28 * f64::from(i) / 199.0;
+            let truth = std::f64::consts::PI * (-2.5 + 5.0 * f64::from(i) / 199.0);
             let w = axis_angle(&h, truth) * u;
             let sol = solve_hinge(&h, &u, &w);
             let expected_amp = 1.0 - h.dot(&u).powi(2);

@@ -128,7 +128,7 @@ pub struct AxisFit {
 /// Checks that a time axis is finite and strictly increasing.
 pub(crate) fn check_time_axis(segment: Segment, t_s: &[f64]) -> Result<()> {
     for (i, w) in t_s.windows(2).enumerate() {
-        if !(w[1] > w[0]) || !w[1].is_finite() || !w[0].is_finite() {
+        if w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater) || !w[1].is_finite() || !w[0].is_finite() {
             return Err(Error::NonMonotonicTime { segment, index: i + 1, t_s: w[1], previous_s: w[0] });
         }
     }
@@ -408,13 +408,13 @@ pub fn calibrate_imu_only(
         let g_rms = rms_dev(gyro);
         let g_mean = mean3(gyro).norm();
         let a_rms = rms_dev(acc);
-        if !(g_rms <= params.max_static_gyro_rms_rad_s) {
+        if g_rms.is_nan() || g_rms > params.max_static_gyro_rms_rad_s {
             return Err(not_still("gyro RMS deviation (rad/s)", g_rms, params.max_static_gyro_rms_rad_s));
         }
-        if !(g_mean <= params.max_static_gyro_mean_rad_s) {
+        if g_mean.is_nan() || g_mean > params.max_static_gyro_mean_rad_s {
             return Err(not_still("mean gyro rate (rad/s)", g_mean, params.max_static_gyro_mean_rad_s));
         }
-        if !(a_rms <= params.max_static_accel_rms_m_s2) {
+        if a_rms.is_nan() || a_rms > params.max_static_accel_rms_m_s2 {
             return Err(not_still("accelerometer RMS deviation (m/s²)", a_rms, params.max_static_accel_rms_m_s2));
         }
         static_gyro[k] = g_rms;
@@ -439,7 +439,7 @@ pub fn calibrate_imu_only(
     let gyro1 = debias(&thigh.gyro_rad_s[fr.clone()], bias[0]);
     let gyro2 = debias(&shank.gyro_rad_s[fr.clone()], bias[1]);
     let fit = fit_hinge_axes(&gyro1, &gyro2, params).map_err(with_window)?;
-    if !(fit.residual_rms_rad_s <= params.max_residual_rms_rad_s) {
+    if fit.residual_rms_rad_s.is_nan() || fit.residual_rms_rad_s > params.max_residual_rms_rad_s {
         return Err(with_window(Error::NotExcited {
             window_s: None,
             message: format!(

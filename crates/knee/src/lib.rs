@@ -13,6 +13,8 @@
 //! The crate depends on no other kneel crate: it takes `up` vectors, gyro rates and sample
 //! times as slices. Angles at the interface are in degrees (`knee_deg`), inside in radians.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 mod calib;
 mod error;
 mod fusion;
