@@ -97,7 +97,8 @@ fn seq_from_times(t: &[f64]) -> Vec<u64> {
     let med = if d.is_empty() {
         0.0
     } else {
-        let m = d.len() / 2;
+        // The lower median: with few steps, a gap must not become the typical step.
+        let m = (d.len() - 1) / 2;
         *d.select_nth_unstable_by(m, f64::total_cmp).1
     };
     let mut seq = Vec::with_capacity(t.len());
@@ -105,7 +106,7 @@ fn seq_from_times(t: &[f64]) -> Vec<u64> {
     for (i, &x) in t.iter().enumerate() {
         if i > 0 {
             let step = x - t[i - 1];
-            s += if med > 0.0 && step > 1.5 * med { (step / med).round().max(1.0) as u64 } else { 1 };
+            s = s.saturating_add(if med > 0.0 && step > 1.5 * med { (step / med).round().max(1.0) as u64 } else { 1 });
         }
         seq.push(s);
     }
@@ -114,7 +115,7 @@ fn seq_from_times(t: &[f64]) -> Vec<u64> {
 
 fn gaps_from_seq(t: &[f64], seq: &[u64]) -> Vec<GapReport> {
     (1..t.len().min(seq.len()))
-        .filter(|&i| seq[i] > seq[i - 1] + 1)
+        .filter(|&i| seq[i] > seq[i - 1].saturating_add(1))
         .map(|i| GapReport { start_s: t[i - 1], end_s: t[i], missing: seq[i] - seq[i - 1] - 1 })
         .collect()
 }
@@ -446,7 +447,20 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
                 message: format!("the units share no time: common span [{start:.3}, {end:.3}] s in reference time"),
             });
         }
-        let n = ((end - start) * rate_hz).floor() as usize + 1;
+        let span = ((end - start) * rate_hz).floor();
+        // A grid far longer than the inputs means a wrong rate or a broken time axis: refuse it
+        // rather than allocate it.
+        let inputs: f64 = units.iter().map(|u| u.stream.len() as f64).sum();
+        let limit = 16.0 * inputs + 1e6;
+        if !(span < limit) {
+            return Err(Error::Align {
+                unit: ref_label.clone(),
+                message: format!(
+                    "the common grid would hold {span:.3e} samples at {rate_hz} Hz over [{start:.3}, {end:.3}] s for {inputs} input samples: check the rate and the time axes"
+                ),
+            });
+        }
+        let n = span as usize + 1;
         let grid: Vec<f64> = (0..n).map(|k| start + k as f64 / rate_hz).collect();
         for (u, m) in units.into_iter().zip(maps) {
             let t_ref: Vec<f64> = u.stream.t_s.iter().map(|&t| m.apply(t)).collect();

@@ -122,7 +122,7 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
         }
         accepted = new;
         out.edges += 1;
-        if input.seq[i] != input.seq[i - 1] + 1 {
+        if input.seq[i].wrapping_sub(input.seq[i - 1]) != 1 {
             edges.push((new, None));
             i = j;
             continue;
@@ -320,28 +320,46 @@ impl ClockMap {
 /// time). Returns (reference train index, unit train index) pairs in time order.
 pub fn match_trains(reference: &[Train], unit: &[Train]) -> Vec<(usize, usize)> {
     let tol = |t: f64| 0.25 + 200e-6 * t.abs();
+    // Reference trains by start time, for a binary search per unit train.
+    let mut order: Vec<usize> = (0..reference.len()).filter(|&i| reference[i].start_s().is_finite()).collect();
+    order.sort_by(|&a, &b| reference[a].start_s().total_cmp(&reference[b].start_s()));
+    let starts: Vec<f64> = order.iter().map(|&i| reference[i].start_s()).collect();
+    let match_with = |off: f64| -> Vec<(usize, usize)> {
+        let mut used = vec![false; reference.len()];
+        let mut pairs = Vec::new();
+        for (uj, u2) in unit.iter().enumerate() {
+            let want = u2.start_s() + off;
+            if !want.is_finite() {
+                continue;
+            }
+            let w = tol(want);
+            let lo = starts.partition_point(|&s| s < want - w);
+            let hi = starts.partition_point(|&s| s <= want + w);
+            let cand = order[lo..hi]
+                .iter()
+                .copied()
+                .filter(|&rj| !used[rj] && reference[rj].code == u2.code)
+                .min_by(|&a, &b| (reference[a].start_s() - want).abs().total_cmp(&(reference[b].start_s() - want).abs()));
+            if let Some(rj) = cand {
+                used[rj] = true;
+                pairs.push((rj, uj));
+            }
+        }
+        pairs
+    };
+    // Candidate offsets: every same-code pair among the first few unit trains (a unit that saw
+    // any train saw the first ones; this bounds the work on pathological inputs).
     let mut best: (usize, f64, Vec<(usize, usize)>) = (0, f64::INFINITY, Vec::new());
-    for (ri, r) in reference.iter().enumerate() {
-        for (ui, u) in unit.iter().enumerate() {
+    for u in unit.iter().take(8) {
+        for r in reference.iter().take(2000) {
             if r.code != u.code {
                 continue;
             }
-            let _ = (ri, ui);
             let off = r.start_s() - u.start_s();
-            let mut pairs = Vec::new();
-            let mut used = vec![false; reference.len()];
-            for (uj, u2) in unit.iter().enumerate() {
-                let want = u2.start_s() + off;
-                let cand = reference
-                    .iter()
-                    .enumerate()
-                    .filter(|(rj, r2)| !used[*rj] && r2.code == u2.code && (r2.start_s() - want).abs() < tol(want))
-                    .min_by(|a, b| (a.1.start_s() - want).abs().total_cmp(&(b.1.start_s() - want).abs()));
-                if let Some((rj, _)) = cand {
-                    used[rj] = true;
-                    pairs.push((rj, uj));
-                }
+            if !off.is_finite() {
+                continue;
             }
+            let pairs = match_with(off);
             if pairs.len() > best.0 || (pairs.len() == best.0 && off.abs() < best.1) {
                 best = (pairs.len(), off.abs(), pairs);
             }

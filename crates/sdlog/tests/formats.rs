@@ -161,3 +161,15 @@ fn short_gaps_are_interpolated_and_flagged() {
     assert!((2..=4).contains(&r.gap_samples), "{r:?}");
     assert!(al.report.data_loss);
 }
+
+/// Regression: a CSV whose time axis jumps by 1e300 s made the grid length overflow (and would
+/// have allocated it), and the seq counter overflow on the huge step.
+#[test]
+fn a_huge_time_span_is_an_error_not_an_allocation() {
+    let text = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,1\n0.01,0,0,0,0,0,1\n1e300,0,0,0,0,0,1\n";
+    let opts = DecodeOptions { rate_hz: Some(100.0), ..DecodeOptions::default() };
+    let e = decode_logs(&[LogInput { file: "huge.csv", bytes: text.as_bytes() }], &opts).unwrap_err().to_string();
+    assert!(e.contains("grid would hold"), "{e}");
+    let u = read_unit("huge.csv", text.as_bytes(), &DecodeOptions::default()).unwrap();
+    assert_eq!(u.report.gaps.len(), 1);
+}
