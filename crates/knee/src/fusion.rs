@@ -32,6 +32,10 @@ pub struct FusionParams {
     /// Added in quadrature to the inclination angle's σ: the error that the inclination
     /// filters' covariance does not describe (linear accelerations), degrees.
     pub angle_std_floor_deg: f64,
+    /// Weight of the hinge-model residual ε (eq. 13 at its optimum) in the inclination
+    /// angle's variance: `(k_ε·ε)²` is added. Inclination errors normal to the hinge plane show
+    /// as ε; those in it, which move the knee angle, come with them.
+    pub residual_gain: f64,
     /// Inclination angles whose innovation exceeds this many σ are down-weighted
     /// (their variance scaled so that they sit on the gate).
     pub gate_sigma: f64,
@@ -61,6 +65,7 @@ impl Default for FusionParams {
             bias_random_walk_rad_s_sqrt_s: 0.0005,
             initial_bias_std_rad_s: 0.05,
             angle_std_floor_deg: 0.5,
+            residual_gain: 0.0,
             gate_sigma: 3.0,
             min_observability: 0.1,
             inclination_sigma_deg: 1.0,
@@ -91,6 +96,7 @@ impl FusionParams {
             ("rate_scale_std", self.rate_scale_std),
             ("bias_random_walk_rad_s_sqrt_s", self.bias_random_walk_rad_s_sqrt_s),
             ("adapt_time_s", self.adapt_time_s),
+            ("residual_gain", self.residual_gain),
         ];
         for (name, found) in non_negative {
             if !(found >= 0.0 && found.is_finite()) {
@@ -208,7 +214,9 @@ impl KneeFusion {
                 flags.insert(KneeFlags::LOW_OBSERVABILITY | KneeFlags::BRIDGED);
             }
             Some(raw) => {
-                let var = raw.sigma_rad.powi(2) + self.params.angle_std_floor_deg.to_radians().powi(2);
+                let var = raw.sigma_rad.powi(2)
+                    + self.params.angle_std_floor_deg.to_radians().powi(2)
+                    + (self.params.residual_gain * raw.residual_rad).powi(2);
                 if self.initialised {
                     let z = unwrap_near(raw.knee_rad, self.x[KNEE]);
                     if self.update(z, var) {

@@ -100,6 +100,9 @@ pub(crate) struct RawAngle {
     pub sigma_rad: f64,
     /// Observability A.
     pub amplitude: f64,
+    /// The error angle ε of eq. 13 left at the optimum, radians: how far the two inclinations
+    /// disagree with the hinge model, `|acos(h2·w) − acos(h2·u)|`.
+    pub residual_rad: f64,
 }
 
 /// The geometry shared by the paper estimator and the fusion filter.
@@ -128,7 +131,9 @@ impl HingeModel {
         let sol = solve_hinge(&self.h2, &(self.m12 * u), &w);
         let var = (sigma1_rad / sol.u_perp.max(1e-9)).powi(2) + (sigma2_rad / sol.w_perp.max(1e-9)).powi(2);
         let sigma_rad = if var.is_finite() { var.sqrt().min(max_sigma_rad) } else { max_sigma_rad };
-        Some(RawAngle { knee_rad: self.knee0_rad - sol.alpha_rad, sigma_rad, amplitude: sol.amplitude })
+        let cone = |v: &Vec3| self.h2.dot(v).clamp(-1.0, 1.0).acos();
+        let residual_rad = (cone(&w) - cone(&(self.m12 * u))).abs();
+        Some(RawAngle { knee_rad: self.knee0_rad - sol.alpha_rad, sigma_rad, amplitude: sol.amplitude, residual_rad })
     }
 }
 
