@@ -188,7 +188,7 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 stream,
                 seq,
                 sync,
-                start_unix_s: (h.start_unix_us != 0).then(|| h.start_unix_us as f64 * 1e-6),
+                start_unix_s: (h.start_unix_us != 0).then_some(h.start_unix_us as f64 * 1e-6),
                 tolerance_ppm: f64::from(h.clock_tolerance_ppm),
                 report,
             })

@@ -15,6 +15,10 @@
 //!
 //! Units: time in s, gyro in rad/s, accelerometer in m/s², unless a name says otherwise.
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+// `!(a < b)` is how a NaN fails a check on input values: keep that form.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod align;
 pub mod cwa;
 pub mod error;

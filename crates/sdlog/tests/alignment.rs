@@ -1,6 +1,8 @@
 //! Clock alignment against the logger model's ground truth: two units with +30 ppm and
 //! −25 ppm clocks over 10 minutes, sync trains at start and end.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sdlog::imul::logger::{self, ClockModel, Fault, LoggedUnit, LoggerConfig, SyncTrain};
 use kneel_sdlog::imul::{self, Header, Mode};
 use kneel_sdlog::sync::ClockMethod;

@@ -1,6 +1,8 @@
 //! The format-detecting entry point: IMUL, the real CWA samples, CSV; files (memory-mapped
 //! when large) and damaged copies.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use std::io::Write;
 use std::path::PathBuf;
 

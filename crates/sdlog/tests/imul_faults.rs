@@ -1,5 +1,7 @@
 //! IMUL round trips and every fault of the logger model, found in the decode report.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sdlog::imul::logger::{self, ClockModel, Fault, LoggedUnit, LoggerConfig};
 use kneel_sdlog::imul::{self, AnchorRecord, EdgeRecord, EndRecord, Header, Mode, SampleRecord, Writer, sample_flag};
 use kneel_sdlog::{DecodeOptions, Error, LogInput, SampleFlags, decode_logs};

@@ -1,5 +1,7 @@
 //! Property tests: no input bytes panic the decoders or the format-detecting entry point.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 use kneel_sdlog::imul::logger::{self, Fault, LoggerConfig};
 use kneel_sdlog::imul::{self, Header, Mode};
 use kneel_sdlog::{DecodeOptions, LogInput, cwa, decode_logs, read_unit};

@@ -375,7 +375,7 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
     let per_sector = SECTOR_SIZE / RECORD_SIZE;
     let mut out: Vec<([u8; RECORD_SIZE], Tag)> = Vec::with_capacity(recs.len() + 32);
     for (s, chunk) in recs.chunks(per_sector).enumerate() {
-        let has = |want: &dyn Fn(&Fault) -> bool| cfg.faults.iter().any(|f| want(f));
+        let has = |want: &dyn Fn(&Fault) -> bool| cfg.faults.iter().any(want);
         if has(&|f| matches!(f, Fault::DropSector { sector } if *sector == s)) {
             continue;
         }
@@ -419,16 +419,8 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
     for (r, ok) in out.iter().zip(&intact) {
         match (r.1, ok) {
             // A second intact copy of a record (a re-written sector) is a duplicate.
-            (Tag::Sample(s), true) => {
-                if !in_file.insert(s) {
-                    truth.duplicates += 1;
-                }
-            }
-            (Tag::Edge(e), true) => {
-                if !edges_in_file.insert(e) {
-                    truth.duplicates += 1;
-                }
-            }
+            (Tag::Sample(s), true) if !in_file.insert(s) => truth.duplicates += 1,
+            (Tag::Edge(e), true) if !edges_in_file.insert(e) => truth.duplicates += 1,
             // The decoder keeps the first intact record of a seq: the conflicting copy is a
             // conflict only if the original survived, else it stands in for it.
             (Tag::Conflict(s), true) => {
