@@ -140,6 +140,8 @@ pub struct KneeFusion {
     noise_scale: f64,
     /// Time since the previous update, s (for the adaptation's step).
     since_update_s: f64,
+    /// This sample's prediction `(F, x⁻, P⁻)`, kept for the smoother.
+    last_prior: (Cov, State, Cov),
 }
 
 impl KneeFusion {
@@ -147,7 +149,7 @@ impl KneeFusion {
     pub fn new(calib: &Calibration, params: FusionParams) -> Result<Self> {
         params.validate()?;
         let model = HingeModel::new(calib)?;
-        Ok(KneeFusion { x: State::new(model.knee0_rad, 0.0), model, params, p: Cov::zeros(), initialised: false, previous_rate_rad_s: None, noise_scale: 1.0, since_update_s: 0.0 })
+        Ok(KneeFusion { x: State::new(model.knee0_rad, 0.0), model, params, p: Cov::zeros(), initialised: false, previous_rate_rad_s: None, noise_scale: 1.0, since_update_s: 0.0, last_prior: (Cov::identity(), State::zeros(), Cov::zeros()) })
     }
 
     /// The current adaptive scale λ of the inclination angle's variance.
@@ -175,6 +177,7 @@ impl KneeFusion {
         sigma_shank_deg: f64,
     ) -> KneeSample {
         let mut flags = KneeFlags::NONE;
+        self.last_prior = (Cov::identity(), self.x, self.p);
         let rate = {
             let (w1, w2) = (Vec3::from(gyro_thigh_rad_s), Vec3::from(gyro_shank_rad_s));
             let r = self.model.h2.dot(&w2) - self.model.h1.dot(&w1);
@@ -188,12 +191,14 @@ impl KneeFusion {
                 (Some(r), true) => {
                     let r_mean = self.previous_rate_rad_s.map_or(r, |p| 0.5 * (p + r));
                     self.predict(dt_s, r_mean);
+                    self.last_prior = (Cov::new(1.0, -dt_s, 0.0, 1.0), self.x, self.p);
                     self.since_update_s += dt_s;
                 }
                 (_, false) => flags.insert(KneeFlags::INVALID_INPUT),
                 (None, true) => {
                     // No rate: only let the uncertainty grow, as for an unmodelled motion.
                     self.p[(KNEE, KNEE)] += (self.params.max_sigma_deg.to_radians() * 0.01).powi(2);
+                    self.last_prior = (Cov::identity(), self.x, self.p);
                 }
             }
         }
@@ -295,9 +300,55 @@ pub struct FusionInput<'a> {
     pub sigma_shank_deg: Option<&'a [f64]>,
 }
 
-/// Batch form of [`KneeFusion`]; every array must have the length of `t_s`, and `t_s` must
-/// increase.
+/// Batch form of [`KneeFusion`] (forward filter, causal); every array must have the length
+/// of `t_s`, and `t_s` must increase.
 pub fn knee_fused(input: &FusionInput<'_>, calib: &Calibration, params: FusionParams) -> Result<Vec<KneeSample>> {
+    Ok(run_forward(input, calib, params)?.into_iter().map(|r| r.sample).collect())
+}
+
+/// Batch form with a Rauch–Tung–Striebel backward pass over the forward filter (offline use:
+/// each sample then uses the whole recording):
+///
+/// ```text
+/// C_k = P_k · F_{k+1}ᵀ · (P⁻_{k+1})⁻¹
+/// x̂_k = x_k + C_k · (x̂_{k+1} − x⁻_{k+1}),   P̂_k = P_k + C_k · (P̂_{k+1} − P⁻_{k+1}) · C_kᵀ
+/// ```
+///
+/// Samples before the filter's first inclination angle keep their forward output.
+pub fn knee_fused_smoothed(input: &FusionInput<'_>, calib: &Calibration, params: FusionParams) -> Result<Vec<KneeSample>> {
+    let fwd = run_forward(input, calib, params)?;
+    let mut out: Vec<KneeSample> = fwd.iter().map(|r| r.sample).collect();
+    let Some(first) = fwd.iter().position(|r| r.initialised) else { return Ok(out) };
+    let n = fwd.len();
+    let (mut xs, mut ps) = (fwd[n - 1].x, fwd[n - 1].p);
+    for k in (first..n - 1).rev() {
+        let (f, x_prior, p_prior) = fwd[k + 1].prior;
+        // P⁻ is 2×2 and positive definite after any prediction; solve instead of inverting.
+        let Some(chol) = p_prior.cholesky() else {
+            xs = fwd[k].x;
+            ps = fwd[k].p;
+            continue;
+        };
+        let c: Cov = chol.solve(&(f * fwd[k].p)).transpose();
+        xs = fwd[k].x + c * (xs - x_prior);
+        ps = fwd[k].p + c * (ps - p_prior) * c.transpose();
+        ps = 0.5 * (ps + ps.transpose());
+        out[k].knee_deg = xs[KNEE].to_degrees();
+        out[k].sigma_deg = ps[(KNEE, KNEE)].max(0.0).sqrt().to_degrees();
+    }
+    Ok(out)
+}
+
+/// One forward step's output and what the smoother needs.
+struct ForwardRecord {
+    sample: KneeSample,
+    initialised: bool,
+    x: State,
+    p: Cov,
+    prior: (Cov, State, Cov),
+}
+
+fn run_forward(input: &FusionInput<'_>, calib: &Calibration, params: FusionParams) -> Result<Vec<ForwardRecord>> {
     let n = input.t_s.len();
     check_len("gyro_thigh_rad_s", n, input.gyro_thigh_rad_s.len())?;
     check_len("gyro_shank_rad_s", n, input.gyro_shank_rad_s.len())?;
@@ -316,7 +367,8 @@ pub fn knee_fused(input: &FusionInput<'_>, calib: &Calibration, params: FusionPa
         let dt_s = if i == 0 { 0.0 } else { input.t_s[i] - input.t_s[i - 1] };
         let s1 = input.sigma_thigh_deg.map_or(f64::NAN, |s| s[i]);
         let s2 = input.sigma_shank_deg.map_or(f64::NAN, |s| s[i]);
-        out.push(filter.step(dt_s, input.gyro_thigh_rad_s[i], input.gyro_shank_rad_s[i], input.up_thigh[i], input.up_shank[i], s1, s2));
+        let sample = filter.step(dt_s, input.gyro_thigh_rad_s[i], input.gyro_shank_rad_s[i], input.up_thigh[i], input.up_shank[i], s1, s2);
+        out.push(ForwardRecord { sample, initialised: filter.initialised, x: filter.x, p: filter.p, prior: filter.last_prior });
     }
     Ok(out)
 }
@@ -345,6 +397,18 @@ mod tests {
         let (ep, ef) = (err_rms(&paper, &s, after.clone()), err_rms(&fused, &s, after));
         assert!(ep > 1.5, "the test needs a visible inclination error: {ep}");
         assert!(ef < 0.5 * ep, "fused {ef:.3}° vs paper {ep:.3}°");
+    }
+
+    #[test]
+    fn smoothing_improves_on_the_forward_filter() {
+        let s = synth(&SynthOptions { seed: 12, moving_s: 30.0, incl_error_deg: 6.0, up_noise_deg: 1.0, ..Default::default() });
+        let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
+        let fwd = knee_fused(&input, &s.truth, FusionParams::default()).unwrap();
+        let smooth = knee_fused_smoothed(&input, &s.truth, FusionParams::default()).unwrap();
+        let all = 0..s.t_s.len();
+        let (ef, es) = (err_rms(&fwd, &s, all.clone()), err_rms(&smooth, &s, all));
+        assert!(es < ef, "smoothed {es:.3}° vs forward {ef:.3}°");
+        assert!(smooth.iter().zip(&fwd).skip(10).all(|(a, b)| a.sigma_deg <= b.sigma_deg + 1e-9));
     }
 
     #[test]
