@@ -1,7 +1,8 @@
 //! The paper's Table 2 on the simulator: knee RMS error per treadmill speed, mean ± SD over
 //! seeds, for (a) the paper's estimator with the true calibration, (b) the same with the
 //! IMU-only calibration, (c) the gyro-aided fusion with the true calibration, (d) fusion with
-//! the IMU-only calibration; plus the IMU-only hinge-axis errors.
+//! the IMU-only calibration, (e) the smoothed (forward–backward) fusion with the true
+//! calibration; plus the IMU-only hinge-axis errors.
 //!
 //! ```sh
 //! cargo run --release --example table2 -- [SEEDS] [SECONDS_PER_SPEED]   # default 6 60
@@ -27,20 +28,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let Some(first) = results.first() else { return Ok(()) };
     println!("Knee RMS error, degrees, mean ± SD over {seeds} seeds ({segment_s} s per speed)");
-    println!("| speed | paper Table 2 | (a) paper, true cal. | (b) paper, IMU-only cal. | (c) fusion, true cal. | (d) fusion, IMU-only cal. |");
-    println!("|---|---|---|---|---|---|");
+    println!("| speed | paper Table 2 | (a) paper, true cal. | (b) paper, IMU-only cal. | (c) fusion, true cal. | (d) fusion, IMU-only cal. | (e) smoothed fusion, true cal. |");
+    println!("|---|---|---|---|---|---|---|");
     for (k, v) in first.speeds_mph.iter().enumerate() {
         let col = |f: &dyn Fn(&knee_support::SeedResult) -> f64| {
             let (m, s) = mean_sd(&results.iter().map(f).collect::<Vec<_>>());
             format!("{m:.2} ± {s:.2}")
         };
         println!(
-            "| {v} mph | {} | {} | {} | {} | {} |",
+            "| {v} mph | {} | {} | {} | {} | {} | {} |",
             PAPER_TABLE2_DEG.get(k).map_or("".into(), |x| format!("{x:.1}")),
             col(&|r| r.paper_true[k]),
             col(&|r| r.paper_imu[k]),
             col(&|r| r.fused_true[k]),
             col(&|r| r.fused_imu[k]),
+            col(&|r| r.smoothed_true[k]),
         );
     }
     let (t_m, t_s) = mean_sd(&results.iter().map(|r| r.hinge_error_deg[0]).collect::<Vec<_>>());

@@ -2,7 +2,8 @@
 //! `tests/knee_protocol.rs` and `examples/table2.rs`): simulate → inclination EKF per IMU →
 //! knee angle by (a) the paper's estimator with the true calibration, (b) the same with the
 //! IMU-only calibration, (c) the gyro-aided fusion with the true calibration, (d) fusion with
-//! the IMU-only calibration; RMS error per speed segment as in the paper's Table 2.
+//! the IMU-only calibration, (e) the smoothed fusion with the true calibration; RMS error per
+//! speed segment as in the paper's Table 2.
 
 #![allow(dead_code)]
 
@@ -50,6 +51,8 @@ pub struct SeedResult {
     pub fused_true: Vec<f64>,
     /// (d) fusion + IMU-only calibration.
     pub fused_imu: Vec<f64>,
+    /// (e) smoothed fusion (forward–backward) + true calibration.
+    pub smoothed_true: Vec<f64>,
     /// Angle between the IMU-only and the true hinge axis, thigh and shank, degrees.
     pub hinge_error_deg: [f64; 2],
     /// Angle of `M12_0(IMU-only) · M12_0(true)ᵀ`, degrees.
@@ -158,6 +161,7 @@ pub fn run_seed(seed: u64, segment_s: f64) -> Result<SeedResult, Box<dyn std::er
     };
     let fused_true = knee::knee_fused(&input, &truth_cal, FusionParams::default())?;
     let fused_imu = knee::knee_fused(&input, &imu_cal, FusionParams::default())?;
+    let smoothed_true = knee::knee_fused_smoothed(&input, &truth_cal, FusionParams::default())?;
 
     let speeds: Vec<f64> = cfg.segments.iter().map(|s| s.speed_mph).collect();
     Ok(SeedResult {
@@ -167,6 +171,7 @@ pub fn run_seed(seed: u64, segment_s: f64) -> Result<SeedResult, Box<dyn std::er
         paper_imu: rms_per_speed(&paper_imu, &rec, &speeds),
         fused_true: rms_per_speed(&fused_true, &rec, &speeds),
         fused_imu: rms_per_speed(&fused_imu, &rec, &speeds),
+        smoothed_true: rms_per_speed(&smoothed_true, &rec, &speeds),
         speeds_mph: speeds,
         hinge_error_deg: [angle_deg(imu_cal.hinge_thigh, truth_cal.hinge_thigh), angle_deg(imu_cal.hinge_shank, truth_cal.hinge_shank)],
         m12_error_deg: rotation_angle_deg(&imu_cal.m12_0, &truth_cal.m12_0),
