@@ -82,6 +82,8 @@ pub struct UnitLog {
     pub start_unix_s: Option<f64>,
     /// Declared (or assumed) clock tolerance, ppm.
     pub tolerance_ppm: f64,
+    /// Session id from the log header (IMUL, CWA), None when the format has none.
+    pub session_id: Option<u32>,
     /// The report, clock map still the identity.
     pub report: UnitReport,
 }
@@ -190,6 +192,7 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 sync,
                 start_unix_s: (h.start_unix_us != 0).then_some(h.start_unix_us as f64 * 1e-6),
                 tolerance_ppm: f64::from(h.clock_tolerance_ppm),
+                session_id: Some(h.session_id),
                 report,
             })
         }
@@ -239,7 +242,15 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 warnings,
                 decoder: serde_json::to_value(st).unwrap_or(serde_json::Value::Null),
             };
-            Ok(UnitLog { stream, seq, sync: SyncDetection::default(), start_unix_s: Some(t0), tolerance_ppm: ASSUMED_TOLERANCE_PPM, report })
+            Ok(UnitLog {
+                stream,
+                seq,
+                sync: SyncDetection::default(),
+                start_unix_s: Some(t0),
+                tolerance_ppm: ASSUMED_TOLERANCE_PPM,
+                session_id: Some(log.header.session_id),
+                report,
+            })
         }
         Format::Csv => {
             let label = file_stem(file);
@@ -270,7 +281,15 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 warnings: vec!["CSV streams carry no sync pulses".to_string()],
                 decoder: serde_json::Value::Null,
             };
-            Ok(UnitLog { stream, seq, sync: SyncDetection::default(), start_unix_s: None, tolerance_ppm: ASSUMED_TOLERANCE_PPM, report })
+            Ok(UnitLog {
+                stream,
+                seq,
+                sync: SyncDetection::default(),
+                start_unix_s: None,
+                tolerance_ppm: ASSUMED_TOLERANCE_PPM,
+                session_id: None,
+                report,
+            })
         }
     }
 }
@@ -350,6 +369,16 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
     };
     let ref_label = reference.report.label.clone();
     let mut warnings = Vec::new();
+    for (i, u) in units.iter().enumerate() {
+        if units[..i].iter().any(|o| o.report.label == u.report.label) {
+            warnings.push(format!("two inputs share the label `{}` ({})", u.report.label, u.report.file));
+        }
+        if let (Some(a), Some(b)) = (reference.session_id, u.session_id) {
+            if a != b && reference.report.format == u.report.format {
+                warnings.push(format!("{}: session id {b} differs from the reference's {a}: a different recording?", u.report.label));
+            }
+        }
+    }
     let mut maps = vec![ClockMap::reference()];
     for u in units.iter().skip(1) {
         let duration_s = match (u.stream.t_s.first(), u.stream.t_s.last()) {

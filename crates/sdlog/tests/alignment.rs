@@ -76,6 +76,7 @@ fn capture_edges_align_within_1_ms_and_drift_within_1_ppm() {
     assert!(drift_err_ppm.abs() <= 1.0, "drift error {drift_err_ppm} ppm");
     assert!((u.clock_map.drift_ppm - 55.0).abs() < 2.0, "{}", u.clock_map.drift_ppm);
     assert_eq!(al.report.units[0].clock_map.method, ClockMethod::Reference);
+    assert!(al.report.warnings.is_empty(), "{:?}", al.report.warnings);
     assert!(s.b.truth.true_t_s.len() > 50_000);
     assert!(al.report.units[1].decoder["tick_wraps"].as_u64() == Some(1), "{}", al.report.units[1].decoder["tick_wraps"]);
 }
@@ -183,4 +184,19 @@ fn aligned_streams_share_one_grid() {
         }
     }
     assert!(worst < 0.05, "max accel difference {worst} m/s²");
+}
+
+#[test]
+fn a_different_session_is_warned_about() {
+    let s = logger::smooth_motion("A", 100.0, 20.0, 0.0);
+    let mk = |label: &str, session_id| {
+        let header = Header { unit_label: label.into(), session_id, ..Header::default() };
+        logger::log_unit(&s, &LoggerConfig { header, sync: logger::start_and_end_trains(0.0, 20.0), ..LoggerConfig::default() }).unwrap()
+    };
+    let (a, b) = (mk("A", 1), mk("B", 2));
+    let al = decode_logs(&[LogInput { file: "a.imul", bytes: &a.bytes }, LogInput { file: "b.imul", bytes: &b.bytes }], &DecodeOptions::default()).unwrap();
+    assert!(al.report.warnings.iter().any(|w| w.contains("session id 2 differs")), "{:?}", al.report.warnings);
+    // Same clocks, same trains: the identity map.
+    let m = al.report.units[1].clock_map;
+    assert!((m.a - 1.0).abs() < 1e-9 && m.b.abs() < 1e-4, "{m:?}");
 }

@@ -71,6 +71,8 @@ fn two_cwa_logs_need_start_time_alignment() {
     assert_eq!(al.streams[0].len(), al.streams[1].len());
     assert!(al.streams[1].gyro_rad_s.iter().all(|g| g.iter().all(|v| v.is_nan())), "AX3 has no gyro");
     assert!(al.report.warnings.iter().any(|w| w.contains("start time")));
+    assert!(!al.report.warnings.iter().any(|w| w.contains("session id")), "same file, same session");
+    assert!(al.report.warnings.iter().any(|w| w.contains("share the label")), "{:?}", al.report.warnings);
 }
 
 #[test]
