@@ -54,6 +54,28 @@ impl std::fmt::Display for Sequence {
     }
 }
 
+/// Sines and cosines of roll and pitch, computed once and shared by the functions below.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Trig {
+    /// sin φ
+    pub sf: f64,
+    /// cos φ
+    pub cf: f64,
+    /// sin θ
+    pub st: f64,
+    /// cos θ
+    pub ct: f64,
+}
+
+impl Trig {
+    /// The sines and cosines of `roll_rad` and `pitch_rad`.
+    pub fn new(roll_rad: f64, pitch_rad: f64) -> Trig {
+        let (sf, cf) = roll_rad.sin_cos();
+        let (st, ct) = pitch_rad.sin_cos();
+        Trig { sf, cf, st, ct }
+    }
+}
+
 fn rx(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c)
@@ -65,16 +87,6 @@ fn ry(a: f64) -> Matrix3<f64> {
 fn rz(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0)
-}
-/// d/da of `rx(a)ᵀ`.
-fn drx_t(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(0.0, 0.0, 0.0, 0.0, -s, c, 0.0, -c, -s)
-}
-/// d/da of `ry(a)ᵀ`.
-fn dry_t(a: f64) -> Matrix3<f64> {
-    let (s, c) = a.sin_cos();
-    Matrix3::new(-s, 0.0, -c, 0.0, 0.0, 0.0, c, 0.0, -s)
 }
 
 /// `R_body→inertial` for the given sequence and angles (rad).
@@ -89,8 +101,12 @@ pub fn rotation(seq: Sequence, roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> M
 ///
 /// 321: `(−sinθ, sinφ·cosθ, cosφ·cosθ)`; 312: `(−sinθ·cosφ, sinφ, cosφ·cosθ)`.
 pub fn up(seq: Sequence, roll_rad: f64, pitch_rad: f64) -> Vector3<f64> {
-    let (sf, cf) = roll_rad.sin_cos();
-    let (st, ct) = pitch_rad.sin_cos();
+    up_trig(seq, &Trig::new(roll_rad, pitch_rad))
+}
+
+/// [`up`] from precomputed sines and cosines.
+pub fn up_trig(seq: Sequence, t: &Trig) -> Vector3<f64> {
+    let Trig { sf, cf, st, ct } = *t;
     match seq {
         Sequence::E321 => Vector3::new(-st, sf * ct, cf * ct),
         Sequence::E312 => Vector3::new(-st * cf, sf, cf * ct),
@@ -99,8 +115,12 @@ pub fn up(seq: Sequence, roll_rad: f64, pitch_rad: f64) -> Vector3<f64> {
 
 /// ∂up/∂(φ, θ), a 3×2 matrix.
 pub fn up_jacobian(seq: Sequence, roll_rad: f64, pitch_rad: f64) -> Matrix3x2<f64> {
-    let (sf, cf) = roll_rad.sin_cos();
-    let (st, ct) = pitch_rad.sin_cos();
+    up_jacobian_trig(seq, &Trig::new(roll_rad, pitch_rad))
+}
+
+/// [`up_jacobian`] from precomputed sines and cosines.
+pub fn up_jacobian_trig(seq: Sequence, t: &Trig) -> Matrix3x2<f64> {
+    let Trig { sf, cf, st, ct } = *t;
     match seq {
         Sequence::E321 => Matrix3x2::new(0.0, -ct, cf * ct, -sf * st, -sf * ct, -cf * st),
         Sequence::E312 => Matrix3x2::new(st * sf, -ct * cf, cf, 0.0, -sf * ct, -cf * st),
@@ -154,8 +174,12 @@ pub fn angles_from_up_jacobian(seq: Sequence, u: &Vector3<f64>) -> Matrix2x3<f64
 /// `ψ̇ = (ωy sinφ + ωz cosφ)/cosθ`.
 /// 312: `φ̇ = ωx cosθ + ωz sinθ`, `ψ̇ = (−ωx sinθ + ωz cosθ)/cosφ`, `θ̇ = ωy − ψ̇ sinφ`.
 pub fn euler_rates(seq: Sequence, w: &Vector3<f64>, roll_rad: f64, pitch_rad: f64) -> (f64, f64, f64) {
-    let (sf, cf) = roll_rad.sin_cos();
-    let (st, ct) = pitch_rad.sin_cos();
+    euler_rates_trig(seq, w, &Trig::new(roll_rad, pitch_rad))
+}
+
+/// [`euler_rates`] from precomputed sines and cosines.
+pub fn euler_rates_trig(seq: Sequence, w: &Vector3<f64>, t: &Trig) -> (f64, f64, f64) {
+    let Trig { sf, cf, st, ct } = *t;
     match seq {
         Sequence::E321 => {
             let q = w.y * sf + w.z * cf;
@@ -176,8 +200,12 @@ pub fn euler_rates_jacobian(
     roll_rad: f64,
     pitch_rad: f64,
 ) -> (Matrix2<f64>, Matrix2x3<f64>) {
-    let (sf, cf) = roll_rad.sin_cos();
-    let (st, ct) = pitch_rad.sin_cos();
+    euler_rates_jacobian_trig(seq, w, &Trig::new(roll_rad, pitch_rad))
+}
+
+/// [`euler_rates_jacobian`] from precomputed sines and cosines.
+pub fn euler_rates_jacobian_trig(seq: Sequence, w: &Vector3<f64>, t: &Trig) -> (Matrix2<f64>, Matrix2x3<f64>) {
+    let Trig { sf, cf, st, ct } = *t;
     match seq {
         Sequence::E321 => {
             let tt = st / ct;
@@ -235,10 +263,25 @@ pub fn specific_force(
     accel_p_m_s2: &Vector3<f64>,
     gravity_m_s2: f64,
 ) -> (Vector3<f64>, Matrix3<f64>, Matrix3x2<f64>) {
-    let rzt = rz(yaw_rad).transpose();
+    specific_force_trig(seq, &Trig::new(roll_rad, pitch_rad), yaw_rad.sin_cos(), accel_p_m_s2, gravity_m_s2)
+}
+
+/// [`specific_force`] from precomputed sines and cosines (`yaw_sin_cos` = (sin ψ, cos ψ)).
+pub fn specific_force_trig(
+    seq: Sequence,
+    t: &Trig,
+    yaw_sin_cos: (f64, f64),
+    accel_p_m_s2: &Vector3<f64>,
+    gravity_m_s2: f64,
+) -> (Vector3<f64>, Matrix3<f64>, Matrix3x2<f64>) {
+    let Trig { sf, cf, st, ct } = *t;
+    let (sy, cy) = yaw_sin_cos;
+    let rzt = Matrix3::new(cy, sy, 0.0, -sy, cy, 0.0, 0.0, 0.0, 1.0);
     let b = rzt * (accel_p_m_s2 + Vector3::new(0.0, 0.0, gravity_m_s2));
-    let (rxt, ryt) = (rx(roll_rad).transpose(), ry(pitch_rad).transpose());
-    let (dxt, dyt) = (drx_t(roll_rad), dry_t(pitch_rad));
+    let rxt = Matrix3::new(1.0, 0.0, 0.0, 0.0, cf, sf, 0.0, -sf, cf);
+    let ryt = Matrix3::new(ct, 0.0, -st, 0.0, 1.0, 0.0, st, 0.0, ct);
+    let dxt = Matrix3::new(0.0, 0.0, 0.0, 0.0, -sf, cf, 0.0, -cf, -sf);
+    let dyt = Matrix3::new(-st, 0.0, -ct, 0.0, 0.0, 0.0, ct, 0.0, -st);
     let (m, d_roll, d_pitch) = match seq {
         Sequence::E321 => (rxt * ryt, dxt * ryt * b, rxt * dyt * b),
         Sequence::E312 => (ryt * rxt, ryt * dxt * b, dyt * rxt * b),

@@ -153,6 +153,38 @@ pub struct Ekf {
     /// The time step of the last prediction, s (for the running mean's weight).
     last_dt_s: f64,
     rest: RestDetector,
+    step_cache: StepCache,
+}
+
+/// Per-step constants of the propagation, recomputed only when Δt changes.
+#[derive(Debug, Clone, Copy)]
+struct StepCache {
+    dt_s: f64,
+    ea: f64,
+    ew: f64,
+    eg: f64,
+    gamma: f64,
+    q_acc: f64,
+    q_rate: f64,
+    q_bias: f64,
+}
+
+impl StepCache {
+    fn new(p: &Params, dt_s: f64) -> StepCache {
+        let ea = (-p.accel_corr_rate_1_s * dt_s).exp();
+        let ew = (-p.rate_corr_rate_1_s * dt_s).exp();
+        let eg = (-p.bias_corr_rate_1_s * dt_s).exp();
+        StepCache {
+            dt_s,
+            ea,
+            ew,
+            eg,
+            gamma: p.velocity_damping_1_s2 * dt_s,
+            q_acc: p.accel_std_m_s2.powi(2) * (1.0 - ea * ea),
+            q_rate: p.rate_std_rad_s.powi(2) * (1.0 - ew * ew),
+            q_bias: p.bias_std_rad_s.powi(2) * (1.0 - eg * eg),
+        }
+    }
 }
 
 /// Rest detection: low-passed gyro and accelerometer and how far the samples stray from them.
@@ -166,7 +198,14 @@ struct RestDetector {
 
 /// Wrap an angle to (−π, π].
 fn wrap_pi(a: f64) -> f64 {
-    a.sin().atan2(a.cos())
+    use std::f64::consts::{PI, TAU};
+    if a > PI {
+        a - TAU * ((a + PI) / TAU).floor()
+    } else if a <= -PI {
+        a + TAU * ((PI - a) / TAU).floor()
+    } else {
+        a
+    }
 }
 
 impl Ekf {
@@ -186,6 +225,7 @@ impl Ekf {
             accel_innov_ms: [0.0; 3],
             last_dt_s: 0.0,
             rest: RestDetector::default(),
+            step_cache: StepCache { dt_s: f64::NAN, ea: 1.0, ew: 1.0, eg: 1.0, gamma: 0.0, q_acc: 0.0, q_rate: 0.0, q_bias: 0.0 },
         })
     }
 
@@ -327,11 +367,10 @@ impl Ekf {
             return;
         }
         self.last_dt_s = dt_s;
-        let pr = &self.params;
-        let ea = (-pr.accel_corr_rate_1_s * dt_s).exp();
-        let ew = (-pr.rate_corr_rate_1_s * dt_s).exp();
-        let eg = (-pr.bias_corr_rate_1_s * dt_s).exp();
-        let gamma = pr.velocity_damping_1_s2 * dt_s;
+        if dt_s != self.step_cache.dt_s {
+            self.step_cache = StepCache::new(&self.params, dt_s);
+        }
+        let StepCache { ea, ew, eg, gamma, q_acc, q_rate, q_bias, .. } = self.step_cache;
         let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
         let AngleStep { roll_dot, pitch_dot, yaw_dot, fee, few, feb } = self.angle_step(dt_s, gyro_next);
 
@@ -350,14 +389,9 @@ impl Ekf {
 
         // Covariance: M = F P, then P' = F Mᵀ (= F P Fᵀ, P symmetric).
         let coeffs = TransitionCoeffs { dt_s, ea, ew, eg, gamma, fee, few, feb };
-        let m = coeffs.apply_rows(&self.p);
-        let mut p = coeffs.apply_rows(&m.transpose());
-        let q = [
-            (idx::ACC, pr.accel_std_m_s2.powi(2) * (1.0 - ea * ea)),
-            (idx::RATE, pr.rate_std_rad_s.powi(2) * (1.0 - ew * ew)),
-            (idx::BIAS, pr.bias_std_rad_s.powi(2) * (1.0 - eg * eg)),
-        ];
-        for (off, var) in q {
+        let mut p = self.p;
+        coeffs.propagate(&mut p.data.0);
+        for (off, var) in [(idx::ACC, q_acc), (idx::RATE, q_rate), (idx::BIAS, q_bias)] {
             for k in 0..3 {
                 p[(off + k, off + k)] += var;
             }
@@ -413,8 +447,9 @@ impl Ekf {
         let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
         match gyro_next {
             None => {
-                let (je, jw) = euler::euler_rates_jacobian(self.seq, &w, roll, pitch);
-                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &w, roll, pitch);
+                let t0 = euler::Trig::new(roll, pitch);
+                let (je, jw) = euler::euler_rates_jacobian_trig(self.seq, &w, &t0);
+                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates_trig(self.seq, &w, &t0);
                 AngleStep {
                     roll_dot,
                     pitch_dot,
@@ -427,11 +462,12 @@ impl Ekf {
             Some(z) => {
                 let b = Vector3::new(self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]);
                 let wm = 0.5 * (w + Vector3::from(z) - b);
-                let (r1, p1, _) = euler::euler_rates(self.seq, &wm, roll, pitch);
-                let (je0, jw0) = euler::euler_rates_jacobian(self.seq, &wm, roll, pitch);
-                let (rh, ph) = (roll + 0.5 * dt_s * r1, pitch + 0.5 * dt_s * p1);
-                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates(self.seq, &wm, rh, ph);
-                let (jeh, jwh) = euler::euler_rates_jacobian(self.seq, &wm, rh, ph);
+                let t0 = euler::Trig::new(roll, pitch);
+                let (r1, p1, _) = euler::euler_rates_trig(self.seq, &wm, &t0);
+                let (je0, jw0) = euler::euler_rates_jacobian_trig(self.seq, &wm, &t0);
+                let th = euler::Trig::new(roll + 0.5 * dt_s * r1, pitch + 0.5 * dt_s * p1);
+                let (roll_dot, pitch_dot, yaw_dot) = euler::euler_rates_trig(self.seq, &wm, &th);
+                let (jeh, jwh) = euler::euler_rates_jacobian_trig(self.seq, &wm, &th);
                 let fee = Matrix2::identity() + jeh * (Matrix2::identity() + je0 * (0.5 * dt_s)) * dt_s;
                 let d_wm = (jwh + jeh * jw0 * (0.5 * dt_s)) * dt_s;
                 AngleStep { roll_dot, pitch_dot, yaw_dot, fee, few: d_wm * 0.5, feb: d_wm * -0.5 }
@@ -554,9 +590,13 @@ impl Ekf {
     /// `P' = P − K cᵀ − c Kᵀ + (hPhᵀ + r) K Kᵀ`, `c = P hᵀ`, `K = c / S_eff`.
     fn scalar_update(&mut self, h: &[(usize, f64)], nu: f64, var: f64, gate: Option<(f64, f64)>) -> Flags {
         let mut flags = Flags::default();
-        let mut c = StateVector::zeros();
+        let a = &mut self.p.data.0; // column-major: a[col][row]
+        let mut c = [0.0f64; N_STATES];
         for &(j, hj) in h {
-            c += self.p.column(j) * hj;
+            let col = &a[j];
+            for i in 0..N_STATES {
+                c[i] += hj * col[i];
+            }
         }
         let hph: f64 = h.iter().map(|&(j, hj)| hj * c[j]).sum();
         let s = hph + var;
@@ -575,16 +615,19 @@ impl Ekf {
                 s_eff = nu * nu / (g * g);
             }
         }
-        let k = c / s_eff;
-        self.x += k * nu;
-        // κ·c cᵀ with κ = 2/S_eff − S/S_eff², written per entry so P stays exactly symmetric.
-        let kappa = 2.0 / s_eff - s / (s_eff * s_eff);
+        let gain = nu / s_eff;
         for i in 0..N_STATES {
-            let ci = kappa * c[i];
-            for j in i..N_STATES {
-                let v = self.p[(i, j)] - ci * c[j];
-                self.p[(i, j)] = v;
-                self.p[(j, i)] = v;
+            self.x[i] += c[i] * gain;
+        }
+        // P −= κ·c cᵀ with κ = 2/S_eff − S/S_eff² = (2 S_eff − S)/S_eff² > 0, as d dᵀ with
+        // d = √κ·c: d_i·d_j is the same float as d_j·d_i, so P stays exactly symmetric.
+        let sq = ((2.0 * s_eff - s) / (s_eff * s_eff)).sqrt();
+        let d = c.map(|v| v * sq);
+        for j in 0..N_STATES {
+            let dj = d[j];
+            let col = &mut a[j];
+            for i in 0..N_STATES {
+                col[i] -= d[i] * dj;
             }
         }
         flags
@@ -621,7 +664,11 @@ impl Ekf {
 
     /// 1σ inclination uncertainty, rad: `sqrt(trace(G P_θθ Gᵀ))` with `G = ∂up/∂(φ, θ)`.
     pub fn inclination_sigma_rad(&self) -> f64 {
-        let g = euler::up_jacobian(self.seq, self.x[idx::ROLL], self.x[idx::PITCH]);
+        self.sigma_from_trig(&euler::Trig::new(self.x[idx::ROLL], self.x[idx::PITCH]))
+    }
+
+    fn sigma_from_trig(&self, t: &euler::Trig) -> f64 {
+        let g = euler::up_jacobian_trig(self.seq, t);
         let pa = self.p.fixed_view::<2, 2>(idx::ROLL, idx::ROLL);
         let gtg = g.transpose() * g;
         let t = gtg[(0, 0)] * pa[(0, 0)] + 2.0 * gtg[(0, 1)] * pa[(0, 1)] + gtg[(1, 1)] * pa[(1, 1)];
@@ -750,13 +797,14 @@ impl Ekf {
                 yaw_deg: f64::NAN,
             };
         }
-        let u = self.up();
+        let t = euler::Trig::new(self.x[idx::ROLL], self.x[idx::PITCH]);
+        let u = euler::up_trig(self.seq, &t);
         Output {
             roll_deg: self.x[idx::ROLL].to_degrees(),
             pitch_deg: self.x[idx::PITCH].to_degrees(),
             seq: self.seq,
             up: [u.x, u.y, u.z],
-            sigma_deg: self.inclination_sigma_rad().to_degrees(),
+            sigma_deg: self.sigma_from_trig(&t).to_degrees(),
             flags,
             gyro_bias_rad_s: [self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]],
             rate_rad_s: [self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]],
@@ -803,36 +851,54 @@ struct TransitionCoeffs {
 }
 
 impl TransitionCoeffs {
-    /// `F · src`, by rows, using F's block structure.
-    fn apply_rows(&self, src: &Covariance) -> Covariance {
-        let mut out = Covariance::zeros();
-        for col in 0..N_STATES {
-            let s = src.column(col);
-            let mut o = StateVector::zeros();
-            for k in 0..3 {
-                let v = s[idx::VEL + k];
-                let a = s[idx::ACC + k];
-                o[idx::VEL + k] = v + self.dt_s * a;
-                o[idx::ACC + k] = self.ea * a - self.gamma * v;
-                o[idx::RATE + k] = self.ew * s[idx::RATE + k];
-                o[idx::BIAS + k] = self.eg * s[idx::BIAS + k];
+    /// `Y = F·X` for X given by its rows (`x[r]` = row r), written as rows of Y, using F's
+    /// block structure: every row of Y is a short combination of whole rows of X.
+    fn rows(&self, x: &[[f64; N_STATES]; N_STATES], y: &mut [[f64; N_STATES]; N_STATES]) {
+        fn comb(out: &mut [f64; N_STATES], terms: &[(f64, &[f64; N_STATES])]) {
+            *out = [0.0; N_STATES];
+            for &(c, row) in terms {
+                for i in 0..N_STATES {
+                    out[i] += c * row[i];
+                }
             }
-            let (r, p) = (s[idx::ROLL], s[idx::PITCH]);
-            let (w0, w1, w2) = (s[idx::RATE], s[idx::RATE + 1], s[idx::RATE + 2]);
-            let (b0, b1, b2) = (s[idx::BIAS], s[idx::BIAS + 1], s[idx::BIAS + 2]);
-            for row in 0..2 {
-                o[idx::ROLL + row] = self.fee[(row, 0)] * r
-                    + self.fee[(row, 1)] * p
-                    + self.few[(row, 0)] * w0
-                    + self.few[(row, 1)] * w1
-                    + self.few[(row, 2)] * w2
-                    + self.feb[(row, 0)] * b0
-                    + self.feb[(row, 1)] * b1
-                    + self.feb[(row, 2)] * b2;
-            }
-            out.set_column(col, &o);
         }
-        out
+        for k in 0..3 {
+            let (v, a, w, b) = (idx::VEL + k, idx::ACC + k, idx::RATE + k, idx::BIAS + k);
+            comb(&mut y[v], &[(1.0, &x[v]), (self.dt_s, &x[a])]);
+            comb(&mut y[a], &[(self.ea, &x[a]), (-self.gamma, &x[v])]);
+            comb(&mut y[w], &[(self.ew, &x[w])]);
+            comb(&mut y[b], &[(self.eg, &x[b])]);
+        }
+        for r in 0..2 {
+            let terms = [
+                (self.fee[(r, 0)], &x[idx::ROLL]),
+                (self.fee[(r, 1)], &x[idx::PITCH]),
+                (self.few[(r, 0)], &x[idx::RATE]),
+                (self.few[(r, 1)], &x[idx::RATE + 1]),
+                (self.few[(r, 2)], &x[idx::RATE + 2]),
+                (self.feb[(r, 0)], &x[idx::BIAS]),
+                (self.feb[(r, 1)], &x[idx::BIAS + 1]),
+                (self.feb[(r, 2)], &x[idx::BIAS + 2]),
+            ];
+            comb(&mut y[idx::ROLL + r], &terms);
+        }
+    }
+
+    /// `P ← F P Fᵀ` in place for a symmetric P (column-major storage, `p[col][row]`).
+    ///
+    /// P symmetric, so its storage read as rows is P. `X = F P` by row combinations; its
+    /// transpose's rows are X's columns; `F Xᵀ = (X Fᵀ)ᵀ = F P Fᵀ` (symmetric) by row
+    /// combinations again, stored as columns. Contiguous 14-element row operations throughout.
+    fn propagate(&self, p: &mut [[f64; N_STATES]; N_STATES]) {
+        let mut x = [[0.0; N_STATES]; N_STATES];
+        self.rows(p, &mut x);
+        let mut xt = [[0.0; N_STATES]; N_STATES];
+        for r in 0..N_STATES {
+            for c in 0..N_STATES {
+                xt[c][r] = x[r][c];
+            }
+        }
+        self.rows(&xt, p);
     }
 }
 
