@@ -11,12 +11,27 @@ use knee_support::{PAPER_TABLE2_DEG, SeedResult, mean_sd, run_seed};
 const SEGMENT_S: f64 = 30.0;
 const SEEDS: [u64; 3] = [1, 2, 3];
 
-fn results() -> Vec<SeedResult> {
-    SEEDS.iter().map(|&s| run_seed(s, SEGMENT_S).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect()
+fn results() -> &'static [SeedResult] {
+    static RESULTS: std::sync::OnceLock<Vec<SeedResult>> = std::sync::OnceLock::new();
+    RESULTS.get_or_init(|| SEEDS.iter().map(|&s| run_seed(s, SEGMENT_S).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect())
 }
 
 fn mean_of(r: &[SeedResult], f: impl Fn(&SeedResult) -> f64) -> f64 {
     mean_sd(&r.iter().map(f).collect::<Vec<_>>()).0
+}
+
+fn table(r: &[SeedResult]) -> String {
+    let mut report = String::new();
+    for (k, v) in r[0].speeds_mph.iter().enumerate() {
+        report += &format!(
+            "{v} mph: (a) {:.2}  (b) {:.2}  (c) {:.2}  paper {:.1}\n",
+            mean_of(r, |x| x.paper_true[k]),
+            mean_of(r, |x| x.paper_imu[k]),
+            mean_of(r, |x| x.fused_true[k]),
+            PAPER_TABLE2_DEG[k]
+        );
+    }
+    report
 }
 
 /// The sign convention and the geometry against the simulator's own truth, independent of the
@@ -30,37 +45,46 @@ fn estimators_reproduce_the_simulated_truth() {
     }
 }
 
+/// (b) within 0.5° of (a) at each speed, and the IMU-only hinge axes within 2° of the truth.
 #[test]
-fn table2_acceptance() {
+fn imu_only_calibration_is_as_good_as_the_true_one() {
     let r = results();
-    let speeds = r[0].speeds_mph.clone();
-    let mut report = String::new();
     let mut failures = Vec::new();
-    for (k, v) in speeds.iter().enumerate() {
-        let a = mean_of(&r, |x| x.paper_true[k]);
-        let b = mean_of(&r, |x| x.paper_imu[k]);
-        let c = mean_of(&r, |x| x.fused_true[k]);
-        report += &format!("{v} mph: (a) {a:.2}  (b) {b:.2}  (c) {c:.2}  paper {:.1}\n", PAPER_TABLE2_DEG[k]);
-        if a > PAPER_TABLE2_DEG[k] {
-            failures.push(format!("(a) {a:.2}° > paper's {:.1}° at {v} mph", PAPER_TABLE2_DEG[k]));
-        }
+    for (k, v) in r[0].speeds_mph.iter().enumerate() {
+        let a = mean_of(r, |x| x.paper_true[k]);
+        let b = mean_of(r, |x| x.paper_imu[k]);
         if (b - a).abs() > 0.5 {
             failures.push(format!("(b) {b:.2}° not within 0.5° of (a) {a:.2}° at {v} mph"));
         }
-        if c > a + 1e-9 {
-            failures.push(format!("(c) {c:.2}° worse than (a) {a:.2}° at {v} mph"));
+    }
+    for x in r {
+        for (seg, e) in ["thigh", "shank"].iter().zip(x.hinge_error_deg) {
+            if e > 2.0 {
+                failures.push(format!("seed {} ({:?}) {seg} hinge axis {e:.2}° from the truth", x.seed, x.variant));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
+}
+
+/// The Table-2 targets: (a) at or below the paper's own figures, (c) never worse than (a)
+/// and at most half of it at 4 and 5 mph. These depend on the inclination filter's accuracy.
+#[test]
+fn table2_targets() {
+    let r = results();
+    let mut failures = Vec::new();
+    for (k, v) in r[0].speeds_mph.iter().enumerate() {
+        let a = mean_of(r, |x| x.paper_true[k]);
+        let c = mean_of(r, |x| x.fused_true[k]);
+        if a > PAPER_TABLE2_DEG[k] {
+            failures.push(format!("(a) {a:.2}° > paper's {:.1}° at {v} mph", PAPER_TABLE2_DEG[k]));
+        }
+        if c > a {
+            failures.push(format!("(c) {c:.3}° worse than (a) {a:.3}° at {v} mph"));
         }
         if *v >= 4.0 && c > 0.5 * a {
             failures.push(format!("(c) {c:.2}° above half of (a) {a:.2}° at {v} mph"));
         }
     }
-    for x in &r {
-        for (seg, e) in ["thigh", "shank"].iter().zip(x.hinge_error_deg) {
-            if e > 2.0 {
-                failures.push(format!("seed {} {seg} hinge axis {e:.2}° from the truth", x.seed));
-            }
-        }
-    }
-    eprintln!("{report}");
-    assert!(failures.is_empty(), "{}\n{report}", failures.join("\n"));
+    assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
 }
