@@ -67,6 +67,16 @@ fn imu_only_calibration_is_as_good_as_the_true_one() {
     assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
 }
 
+/// A calibration from 20 s of slow walking right after standing is as good: axes and `M12_0`
+/// within 2° of the truth, signs included.
+#[test]
+fn imu_only_calibration_from_a_short_walk() {
+    for seed in SEEDS {
+        let (hinge, m12) = knee_support::short_window_calibration(seed, 20.0).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        assert!(hinge[0] < 2.0 && hinge[1] < 2.0 && m12 < 2.0, "seed {seed}: hinge {hinge:?}°, M12_0 {m12:.2}°");
+    }
+}
+
 /// The Table-2 targets: (a) at or below the paper's own figures, (c) never worse than (a)
 /// and at most half of it at 4 and 5 mph. These depend on the inclination filter's accuracy.
 #[test]

@@ -241,3 +241,25 @@ pub fn truth_consistency(seed: u64, segment_s: f64) -> Result<(f64, f64), Box<dy
     let rms_fused = ((0..t.len()).map(|i| (fused[i].knee_deg - reference(i)).powi(2)).sum::<f64>() / t.len() as f64).sqrt();
     Ok((max_paper, rms_fused))
 }
+
+/// IMU-only calibration from a short functional window, `functional_s` seconds of walking at
+/// 1 mph right after standing: hinge-axis errors (thigh, shank) and `M12_0` error, degrees.
+pub fn short_window_calibration(seed: u64, functional_s: f64) -> Result<([f64; 2], f64), Box<dyn std::error::Error>> {
+    let mut cfg = protocol(seed, 30.0);
+    cfg.segments.truncate(1);
+    let rec = sim::simulate(&cfg)?;
+    let params = ekf::Params::default();
+    let inc1 = ekf::incline(&rec.thigh.t_s, &rec.thigh.gyro_rad_s, &rec.thigh.accel_m_s2, &params)?;
+    let inc2 = ekf::incline(&rec.shank.t_s, &rec.shank.gyro_rad_s, &rec.shank.accel_m_s2, &params)?;
+    let up1: Vec<[f64; 3]> = inc1.iter().map(|o| o.up).collect();
+    let up2: Vec<[f64; 3]> = inc2.iter().map(|o| o.up).collect();
+    let thigh = ImuRecording { t_s: &rec.thigh.t_s, gyro_rad_s: &rec.thigh.gyro_rad_s, accel_m_s2: &rec.thigh.accel_m_s2, up: &up1 };
+    let shank = ImuRecording { t_s: &rec.shank.t_s, gyro_rad_s: &rec.shank.gyro_rad_s, accel_m_s2: &rec.shank.accel_m_s2, up: &up2 };
+    let (w0, w1) = rec.standing_window_s;
+    let (cal, _) = knee::calibrate_imu_only(&thigh, &shank, [w0 + 1.0, w1 - 0.5], Some([w1, w1 + functional_s]), &ImuCalibParams::default())?;
+    let truth = to_calibration(&rec.calibration);
+    Ok((
+        [angle_deg(cal.hinge_thigh, truth.hinge_thigh), angle_deg(cal.hinge_shank, truth.hinge_shank)],
+        rotation_angle_deg(&cal.m12_0, &truth.m12_0),
+    ))
+}
