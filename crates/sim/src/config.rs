@@ -12,6 +12,7 @@ pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
 
 /// One treadmill speed held for a while.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SpeedSegment {
     /// Belt speed, mph (> 0). Walking below about 4.5 mph, running above.
     pub speed_mph: f64,
@@ -21,7 +22,7 @@ pub struct SpeedSegment {
 
 /// The subject's anthropometry and gait scaling.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Subject {
     /// Hip joint centre to knee joint centre, m. Default 0.45.
     pub thigh_length_m: f64,
@@ -65,7 +66,7 @@ const SUBJECT_STREAM: u64 = 101;
 
 /// Where the subject goes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Path {
     /// On a treadmill: the pelvis stays in place on average, heading fixed (the paper).
     #[default]
@@ -92,7 +93,7 @@ pub enum Path {
 
 /// How a sensor is fixed to its segment.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Mounting {
     /// Sensor x along the segment, pointing up when standing; sensor z pointing laterally
     /// (to the subject's right, as on the outside of a right leg); then turned about the
@@ -121,7 +122,7 @@ impl Default for Mounting {
 
 /// Sensor errors of one unit. Noise values are per output sample.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SensorErrors {
     /// Gyro white noise, rad/s per sample (1σ). Default 0.006 (≈ 0.34 °/s).
     pub gyro_noise_std_rad_s: f64,
@@ -189,7 +190,7 @@ impl SensorErrors {
 
 /// One IMU: where it sits, how it errs, how its clock runs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct UnitConfig {
     /// Stream label.
     pub label: String,
@@ -243,7 +244,7 @@ impl Default for UnitConfig {
 /// sinusoid `A·e^(−τ/decay)·sin(2π·f·τ)` (τ = time since the strike) is added to the
 /// accelerometer, mostly along the segment axis, and a smaller one to the gyro.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Bursts {
     /// Shank burst amplitude when walking at 3 mph, m/s². Default 10. The amplitude grows in
     /// proportion to speed and by `running_gain` when running.
@@ -282,7 +283,7 @@ impl Default for Bursts {
 /// The whole simulation. `Default` is the paper's protocol (Cooper et al. 2009, §3): standing
 /// 10 s, then 1, 2, 3, 4, 5 mph for 60 s each on a treadmill, sampled at 100 Hz, seed 1.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     /// Seed of every random choice (mountings, sensor errors, noise, bursts).
     pub seed: u64,

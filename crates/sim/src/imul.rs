@@ -17,7 +17,7 @@ use crate::recording::Recording;
 
 /// How the two units log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ImulOptions {
     /// Thigh unit's clock. Default: local time = true time, +15 ppm, 32768 Hz ticks.
     pub thigh_clock: ClockModel,

@@ -84,4 +84,11 @@ fn a_partial_config_fills_in_the_defaults() {
     assert!(Path::new("x").is_relative());
     assert_eq!(SimConfig::default(), SimConfig::paper_protocol(1));
     assert_eq!(SimConfig::default().duration_s(), 310.0);
+    // Typos are errors, not silently ignored.
+    let e = serde_json::from_str::<SimConfig>(r#"{ "sed": 9 }"#).unwrap_err().to_string();
+    assert!(e.contains("sed"), "{e}");
+    let e = serde_json::from_str::<SimConfig>(r#"{ "thigh": { "errors": { "gyro_noise_std": 0.1 } } }"#).unwrap_err().to_string();
+    assert!(e.contains("gyro_noise_std"), "{e}");
+    let e = serde_json::from_str::<SimConfig>(r#"{ "path": { "kind": "circle", "radius": 3.0, "left": true } }"#).unwrap_err().to_string();
+    assert!(e.contains("radius"), "{e}");
 }
