@@ -45,6 +45,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             col(&|r| r.smoothed_true[k]),
         );
     }
+    println!();
+    println!("What limits (a): the paper's estimator, true calibration, with one IMU's EKF `up` replaced by the simulator's truth");
+    println!("| speed | (a) | true thigh up, EKF shank | EKF thigh, true shank up |");
+    println!("|---|---|---|---|");
+    for (k, v) in first.speeds_mph.iter().enumerate() {
+        let col = |f: &dyn Fn(&knee_support::SeedResult) -> f64| {
+            let (m, s) = mean_sd(&results.iter().map(f).collect::<Vec<_>>());
+            format!("{m:.2} ± {s:.2}")
+        };
+        println!("| {v} mph | {} | {} | {} |", col(&|r| r.paper_true[k]), col(&|r| r.paper_true_thigh_up[k]), col(&|r| r.paper_true_shank_up[k]));
+    }
     let (t_m, t_s) = mean_sd(&results.iter().map(|r| r.hinge_error_deg[0]).collect::<Vec<_>>());
     let (s_m, s_s) = mean_sd(&results.iter().map(|r| r.hinge_error_deg[1]).collect::<Vec<_>>());
     let (m_m, m_s) = mean_sd(&results.iter().map(|r| r.m12_error_deg).collect::<Vec<_>>());

@@ -53,6 +53,11 @@ pub struct SeedResult {
     pub fused_imu: Vec<f64>,
     /// (e) smoothed fusion (forward–backward) + true calibration.
     pub smoothed_true: Vec<f64>,
+    /// (a) with the simulator's true thigh `up` in place of the thigh EKF's: what the shank
+    /// EKF alone costs.
+    pub paper_true_thigh_up: Vec<f64>,
+    /// (a) with the true shank `up`: what the thigh EKF alone costs.
+    pub paper_true_shank_up: Vec<f64>,
     /// Angle between the IMU-only and the true hinge axis, thigh and shank, degrees.
     pub hinge_error_deg: [f64; 2],
     /// Angle of `M12_0(IMU-only) · M12_0(true)ᵀ`, degrees.
@@ -162,6 +167,8 @@ pub fn run_seed(seed: u64, segment_s: f64) -> Result<SeedResult, Box<dyn std::er
     let fused_true = knee::knee_fused(&input, &truth_cal, FusionParams::default())?;
     let fused_imu = knee::knee_fused(&input, &imu_cal, FusionParams::default())?;
     let smoothed_true = knee::knee_fused_smoothed(&input, &truth_cal, FusionParams::default())?;
+    let true_thigh = knee::knee_paper(&rec.truth.up_thigh[..n], &up2[..n], &truth_cal)?;
+    let true_shank = knee::knee_paper(&up1[..n], &rec.truth.up_shank[..n], &truth_cal)?;
 
     let speeds: Vec<f64> = cfg.segments.iter().map(|s| s.speed_mph).collect();
     Ok(SeedResult {
@@ -172,6 +179,8 @@ pub fn run_seed(seed: u64, segment_s: f64) -> Result<SeedResult, Box<dyn std::er
         fused_true: rms_per_speed(&fused_true, &rec, &speeds),
         fused_imu: rms_per_speed(&fused_imu, &rec, &speeds),
         smoothed_true: rms_per_speed(&smoothed_true, &rec, &speeds),
+        paper_true_thigh_up: rms_per_speed(&true_thigh, &rec, &speeds),
+        paper_true_shank_up: rms_per_speed(&true_shank, &rec, &speeds),
         speeds_mph: speeds,
         hinge_error_deg: [angle_deg(imu_cal.hinge_thigh, truth_cal.hinge_thigh), angle_deg(imu_cal.hinge_shank, truth_cal.hinge_shank)],
         m12_error_deg: rotation_angle_deg(&imu_cal.m12_0, &truth_cal.m12_0),
