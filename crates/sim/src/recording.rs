@@ -90,6 +90,9 @@ pub struct Recording {
     pub calibration: TrueCalibration,
     /// The still standing window `(start_s, end_s)` (the calibration window).
     pub standing_window_s: (f64, f64),
+    /// True times of the instrumented leg's heel strikes (where the stride phase reaches
+    /// 1, 2, 3, …; phase 0 is the gait onset), s.
+    pub heel_strikes_s: Vec<f64>,
     /// The config that made this recording.
     pub config: SimConfig,
 }
@@ -109,7 +112,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
         truth.push(t_s, &s, segment, speed);
         states.push(s);
     }
-    let strikes = if cfg.thigh.errors.bursts || cfg.shank.errors.bursts { heel_strikes(model.schedule(), end_s, &cfg.bursts, cfg.seed) } else { Vec::new() };
+    let strikes = heel_strikes(model.schedule(), end_s, &cfg.bursts, cfg.seed);
     let mounts = mounts(&model);
     let mut streams_out = Vec::with_capacity(2);
     for (seg, unit, param_stream, noise_stream) in [
@@ -146,7 +149,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
     }
     let shank = streams_out.pop().unwrap_or_default();
     let thigh = streams_out.pop().unwrap_or_default();
-    Ok(Recording { thigh, shank, truth, calibration: model.calibration(), standing_window_s: (0.0, cfg.standing_s), config: cfg.clone() })
+    Ok(Recording { thigh, shank, truth, calibration: model.calibration(), standing_window_s: (0.0, cfg.standing_s), heel_strikes_s: strikes.iter().map(|s| s.t_s).collect(), config: cfg.clone() })
 }
 
 /// Samples `k / rate` strictly before `end_s`.

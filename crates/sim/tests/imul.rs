@@ -43,3 +43,18 @@ fn imul_logs_decode_back_to_the_simulated_samples() {
     assert!((map.a - a).abs() < 2e-6, "clock map a = {}, expected {a}", map.a);
     assert!(aligned.report.units[1].sync.trains >= 2);
 }
+
+#[test]
+fn write_imul_writes_both_logs() {
+    let rec = simulate(&SimConfig::walking(2.0, 6.0, 42)).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let logs = kneel_sim::write_imul(&rec, &ImulOptions::default(), dir.path()).unwrap();
+    assert_eq!(std::fs::read(dir.path().join("thigh.imul")).unwrap(), logs.thigh.bytes);
+    assert_eq!(std::fs::read(dir.path().join("shank.imul")).unwrap(), logs.shank.bytes);
+    assert_eq!(&logs.thigh.bytes[..4], b"IMUL");
+    // A too-long label cannot go into an IMUL header.
+    let mut cfg = SimConfig::walking(2.0, 6.0, 42);
+    cfg.thigh.label = "A_VERY_LONG_UNIT_LABEL".into();
+    let e = to_imul(&simulate(&cfg).unwrap(), &ImulOptions::default()).unwrap_err().to_string();
+    assert!(e.contains("thigh.label") && e.contains("16 bytes"), "{e}");
+}

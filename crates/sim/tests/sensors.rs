@@ -195,3 +195,25 @@ fn invalid_configs_are_errors_that_name_the_field() {
     cfg.thigh.errors = SensorErrors { gyro_noise_std_rad_s: -1.0, ..SensorErrors::default() };
     assert!(simulate(&cfg).unwrap_err().to_string().contains("thigh.errors.gyro_noise_std_rad_s"));
 }
+
+#[test]
+fn heel_strikes_come_once_per_stride_and_start_the_bursts() {
+    let mut cfg = SimConfig::walking(2.0, 30.0, 28).with_ideal_sensors();
+    cfg.shank.errors.bursts = true;
+    let rec = simulate(&cfg).unwrap();
+    let hs = &rec.heel_strikes_s;
+    // 2 mph: 0.825 strides per second, from the end of standing.
+    let stride_s = 1.0 / 0.825;
+    assert_eq!(hs.len(), (30.0 / stride_s) as usize);
+    assert!((hs[0] - (cfg.standing_s + stride_s)).abs() < 1e-8, "first strike {}", hs[0]);
+    for w in hs.windows(2) {
+        assert!((w[1] - w[0] - stride_s).abs() < 1e-8);
+    }
+    // The shank's burst begins at the first strike: nothing before, something right after.
+    let residual = |i: usize| (0..3).map(|k| (rec.shank.accel_m_s2[i][k] - rec.truth.accel_shank_m_s2[i][k]).abs()).sum::<f64>();
+    let first = rec.shank.t_s.partition_point(|&t| t <= hs[0]);
+    assert!((0..first).all(|i| residual(i) == 0.0));
+    assert!((first..first + 5).any(|i| residual(i) > 0.5));
+    // Heel strikes do not depend on the sensor error settings.
+    assert_eq!(simulate(&SimConfig::walking(2.0, 30.0, 28)).unwrap().heel_strikes_s, *hs);
+}
