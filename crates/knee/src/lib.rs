@@ -10,6 +10,23 @@
 //! - [`KneeFusion`] / [`knee_fused`]: the gyro-aided estimator (knee rate `h2·ω2 − h1·ω1`
 //!   fused with the inclination angle).
 //!
+//! ```
+//! use kneel_knee::{Calibration, KneeEstimator, PaperParams};
+//! // Both IMUs aligned with the segments, hinge along y (the subject's left).
+//! let calib = Calibration {
+//!     hinge_thigh: [0.0, 1.0, 0.0],
+//!     hinge_shank: [0.0, 1.0, 0.0],
+//!     m12_0: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+//!     knee0_deg: 0.0,
+//! };
+//! let mut est = KneeEstimator::new(&calib, PaperParams::default())?;
+//! // Thigh upright; shank flexed by 30°: gravity turns by −30° about y in the shank frame.
+//! let a = 30f64.to_radians();
+//! let s = est.step([0.0, 0.0, 1.0], [-a.sin(), 0.0, a.cos()]);
+//! assert!((s.knee_deg - 30.0).abs() < 1e-9);
+//! # Ok::<(), kneel_knee::Error>(())
+//! ```
+//!
 //! The crate depends on no other kneel crate: it takes `up` vectors, gyro rates and sample
 //! times as slices. Angles at the interface are in degrees (`knee_deg`), inside in radians.
 
