@@ -1,0 +1,141 @@
+//! Tuning of the EKF parameters: a coordinate search with multiplicative steps that minimises
+//! the mean RMS inclination error over simulated treadmill gait (the paper's protocol, several
+//! seeds and mountings, both segments, every speed) plus the BROAD trials when present.
+//!
+//! `cargo run --release --example tune [start.toml] > tuned.toml`
+//! Progress goes to stderr; the tuned parameters, as TOML, to stdout.
+use kneel::ekf::{incline, inclination_error_deg, Params};
+use kneel::sim::{simulate, Mounting, SimConfig};
+use std::path::PathBuf;
+
+struct Case {
+    t_s: Vec<f64>,
+    gyro: Vec<[f64; 3]>,
+    accel: Vec<[f64; 3]>,
+    up: Vec<Option<[f64; 3]>>,
+    /// Score groups: each sample's group (None = not scored); RMS is taken per group.
+    group: Vec<Option<usize>>,
+    groups: usize,
+}
+
+fn score_case(c: &Case, p: &Params) -> Vec<f64> {
+    let Ok(out) = incline(&c.t_s, &c.gyro, &c.accel, p) else { return vec![f64::INFINITY; c.groups] };
+    let mut s = vec![0.0; c.groups];
+    let mut n = vec![0usize; c.groups];
+    for i in 0..out.len() {
+        if let (Some(g), Some(u)) = (c.group[i], c.up[i]) {
+            let e = inclination_error_deg(&u, &out[i].up);
+            s[g] += e * e;
+            n[g] += 1;
+        }
+    }
+    s.iter().zip(&n).map(|(s, &n)| if n > 0 { (s / n as f64).sqrt() } else { 0.0 }).collect()
+}
+
+fn broad_cases() -> Vec<Case> {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/broad");
+    let Ok(rd) = std::fs::read_dir(&dir) else {
+        eprintln!("BROAD data not found at ../shared/data/broad: tuning on simulated gait only");
+        return vec![];
+    };
+    let mut paths: Vec<PathBuf> = rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "csv")).collect();
+    paths.sort();
+    paths
+        .iter()
+        .map(|p| {
+            let mut rdr = csv::Reader::from_path(p).expect("BROAD csv");
+            let mut c = Case { t_s: vec![], gyro: vec![], accel: vec![], up: vec![], group: vec![], groups: 1 };
+            for rec in rdr.records() {
+                let rec = rec.expect("record");
+                let f = |i: usize| rec.get(i).and_then(|s| s.parse::<f64>().ok());
+                c.t_s.push(f(0).unwrap_or(f64::NAN));
+                c.gyro.push([f(1), f(2), f(3)].map(|v| v.unwrap_or(f64::NAN)));
+                c.accel.push([f(4), f(5), f(6)].map(|v| v.unwrap_or(f64::NAN)));
+                c.up.push(match (f(7), f(8), f(9)) {
+                    (Some(x), Some(y), Some(z)) => Some([x, y, z]),
+                    _ => None,
+                });
+                c.group.push((f(10) == Some(1.0)).then_some(0));
+            }
+            c
+        })
+        .collect()
+}
+
+fn sim_cases(seeds: &[u64]) -> Vec<Case> {
+    let mut v = vec![];
+    for &seed in seeds {
+        let mut cfg = SimConfig::paper_protocol(seed);
+        if seed % 2 == 0 {
+            for u in [&mut cfg.thigh, &mut cfg.shank] {
+                u.mounting = Mounting::Random;
+            }
+        }
+        let rec = simulate(&cfg).expect("simulate");
+        // Groups: the five speeds (segments 1..=5); standing is not scored.
+        let group: Vec<Option<usize>> = rec.truth.segment.iter().map(|&s| (s >= 1).then(|| (s - 1) as usize)).collect();
+        for (imu, up) in [(&rec.thigh, &rec.truth.up_thigh), (&rec.shank, &rec.truth.up_shank)] {
+            v.push(Case { t_s: imu.t_s.clone(), gyro: imu.gyro_rad_s.clone(), accel: imu.accel_m_s2.clone(), up: up.iter().map(|u| Some(*u)).collect(), group: group.clone(), groups: 5 });
+        }
+    }
+    v
+}
+
+/// The objective: mean over gait cases and speeds, plus the BROAD mean when present.
+fn objective(sim: &[Case], broad: &[Case], p: &Params) -> (f64, f64, f64) {
+    let gait: Vec<f64> = sim.iter().flat_map(|c| score_case(c, p)).collect();
+    let gait = gait.iter().sum::<f64>() / gait.len() as f64;
+    let b = if broad.is_empty() { 0.0 } else { broad.iter().map(|c| score_case(c, p)[0]).sum::<f64>() / broad.len() as f64 };
+    (gait + b, gait, b)
+}
+
+fn main() {
+    let mut p = match std::env::args().nth(1) {
+        Some(f) => Params::from_toml_str(&std::fs::read_to_string(f).expect("read")).expect("params"),
+        None => Params::default(),
+    };
+    let sim = sim_cases(&[101, 102, 103]);
+    let broad = broad_cases();
+    let (mut best, g, b) = objective(&sim, &broad, &p);
+    eprintln!("start: objective {best:.4} (gait {g:.4}, BROAD {b:.4})");
+    type Knob = fn(&mut Params) -> &mut f64;
+    let knobs: Vec<(&str, Knob)> = vec![
+        ("accel_std_m_s2", |p| &mut p.accel_std_m_s2),
+        ("accel_corr_rate_1_s", |p| &mut p.accel_corr_rate_1_s),
+        ("velocity_damping_1_s2", |p| &mut p.velocity_damping_1_s2),
+        ("accel_meas_std_m_s2", |p| &mut p.accel_meas_std_m_s2),
+        ("accel_noise_adapt_s", |p| &mut p.accel_noise_adapt_s),
+        ("rate_std_rad_s", |p| &mut p.rate_std_rad_s),
+        ("rate_corr_rate_1_s", |p| &mut p.rate_corr_rate_1_s),
+        ("bias_std_rad_s", |p| &mut p.bias_std_rad_s),
+        ("gyro_meas_std_rad_s", |p| &mut p.gyro_meas_std_rad_s),
+        ("outlier_gate_sigma", |p| &mut p.outlier_gate_sigma),
+    ];
+    let rounds: usize = std::env::var("ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(4);
+    let mut factor: f64 = std::env::var("FACTOR").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
+    for round in 0..rounds {
+        for (name, knob) in &knobs {
+            for f in [factor, 1.0 / factor] {
+                let mut q = p.clone();
+                *knob(&mut q) *= f;
+                if q.outlier_reject_sigma < q.outlier_gate_sigma {
+                    q.outlier_reject_sigma = 10.0 * q.outlier_gate_sigma;
+                }
+                if q.validate().is_err() {
+                    continue;
+                }
+                let (s, g, b) = objective(&sim, &broad, &q);
+                if s < best {
+                    best = s;
+                    p = q;
+                    eprintln!("round {round}: {name} ×{f:.3} → {best:.4} (gait {g:.4}, BROAD {b:.4})");
+                    break;
+                }
+            }
+        }
+        factor = factor.sqrt();
+    }
+    let (s, g, b) = objective(&sim, &broad, &p);
+    eprintln!("final: objective {s:.4} (gait {g:.4}, BROAD {b:.4})");
+    print!("{}", p.to_toml_string());
+}
