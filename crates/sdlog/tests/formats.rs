@@ -44,14 +44,21 @@ fn real_cwa_decodes_through_the_entry_point_to_its_reference() {
     assert_eq!(rows.len(), u.stream.len());
     let t0 = rows[0][0];
     let period = 1.0 / 100.0;
+    let (mut worst_a, mut worst_g, mut worst_t) = (0.0f64, 0.0f64, 0.0f64);
     for (k, row) in rows.iter().enumerate() {
         for ax in 0..3 {
-            assert!((u.stream.accel_m_s2[k][ax] - row[1 + ax] * 9.80665).abs() < 1e-4, "accel {k}");
-            assert!((u.stream.gyro_rad_s[k][ax] - row[4 + ax].to_radians()).abs() < 1e-5, "gyro {k}");
+            let da = (u.stream.accel_m_s2[k][ax] - row[1 + ax] * 9.80665).abs();
+            let dg = (u.stream.gyro_rad_s[k][ax] - row[4 + ax].to_radians()).abs();
+            assert!(da < 1e-4, "accel {k}");
+            assert!(dg < 1e-5, "gyro {k}");
+            worst_a = worst_a.max(da);
+            worst_g = worst_g.max(dg);
         }
         let t = u.stream.t_s[k] + u.start_unix_s.unwrap();
+        worst_t = worst_t.max((t - row[0]).abs());
         assert!((t - row[0]).abs() <= 1.5 * period, "time {k}: {t} vs {} (start {t0})", row[0]);
     }
+    eprintln!("AX6 vs reference: accel {worst_a:.2e} m/s², gyro {worst_g:.2e} rad/s, time {:.2} ms", worst_t * 1e3);
     assert!((u.report.effective_rate_hz - 98.39).abs() < 0.5, "{}", u.report.effective_rate_hz);
 }
 
