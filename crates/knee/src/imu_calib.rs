@@ -198,11 +198,20 @@ fn robust_scale(r: &[f64]) -> f64 {
     (1.4826 * a.get(a.len() / 2).copied().unwrap_or(0.0)).max(1e-6)
 }
 
+/// Mean of the smallest 90 % of the squared residuals.
+fn trimmed_mean_square(r: &[f64]) -> f64 {
+    let mut sq: Vec<f64> = r.iter().map(|x| x * x).collect();
+    sq.sort_by(f64::total_cmp);
+    let keep = (sq.len() * 9).div_ceil(10).max(1).min(sq.len());
+    sq[..keep].iter().sum::<f64>() / keep.max(1) as f64
+}
+
 fn residuals(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3) -> Vec<f64> {
     w1.iter().zip(w2).map(|(a, b)| a.cross(j1).norm() - b.cross(j2).norm()).collect()
 }
 
-/// Robust Levenberg–Marquardt from one start; returns the axes and the final Huber cost.
+/// Robust Levenberg–Marquardt from one start; returns the axes and their trimmed mean square
+/// residual (comparable between starts, unlike Huber costs with different thresholds).
 fn fit_from(w1: &[Vec3], w2: &[Vec3], mut j1: Vec3, mut j2: Vec3, params: &ImuCalibParams) -> (Vec3, Vec3, f64) {
     let mut lambda = 1e-3;
     let mut r = residuals(w1, w2, &j1, &j2);
@@ -247,8 +256,7 @@ fn fit_from(w1: &[Vec3], w2: &[Vec3], mut j1: Vec3, mut j2: Vec3, params: &ImuCa
             break;
         }
     }
-    let c = params.huber_k * robust_scale(&r);
-    (j1, j2, r.iter().map(|&x| huber(x, c)).sum::<f64>() / c.max(1e-12))
+    (j1, j2, trimmed_mean_square(&r))
 }
 
 /// The dominant eigenvector of `Σ ω ωᵀ` and the other two: starts for the fit (for a planar
