@@ -1,1 +1,47 @@
-//! kneel Python bindings (being written).
+//! kneel's Python bindings: the native module `kneel._core` behind the Python package
+//! `kneel` (see `python/kneel/__init__.py` for the public API and `docs/python.md`).
+//!
+//! Thin wrappers: arguments are converted (NumPy arrays read in place where their layout
+//! allows), the GIL is released around the library call (`Python::detach`), and results come
+//! back as dicts of NumPy arrays that the Python layer wraps in small typed result classes.
+//! Library errors become the `kneel.KneelError` hierarchy ([`errors`]).
+
+pub mod convert;
+pub mod ekf;
+pub mod errors;
+pub mod json;
+pub mod knee;
+pub mod sdlog;
+pub mod sim;
+
+use pyo3::prelude::*;
+
+/// Native part of kneel (private; use the `kneel` package).
+#[pymodule]
+mod _core {
+    #[pymodule_export]
+    use crate::errors::{CalibrationError, DecodeError, FilterError, KneelError, ParameterError, SimulationError};
+
+    #[pymodule_export]
+    use crate::ekf::{PyEkf, PySample, check_params, default_params, incline, params_from_toml, params_to_toml};
+
+    #[pymodule_export]
+    use crate::knee::{calibrate, calibration_from_json, calibration_to_json, check_calibration, default_knee_params, knee_angle};
+
+    #[pymodule_export]
+    use crate::sdlog::{read_logs, write_imu_csv};
+
+    #[pymodule_export]
+    use crate::sim::{default_sim_config, simulate};
+
+    use pyo3::prelude::*;
+
+    #[pymodule_init]
+    fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
+        m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+        Ok(())
+    }
+}
+
+#[allow(unused_imports)]
+use _core as _;

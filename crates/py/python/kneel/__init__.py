@@ -1,0 +1,797 @@
+"""kneel — knee flexion/extension angle from two body-worn IMUs (Cooper et al. 2009).
+
+One inclination filter (an extended Kalman filter) per IMU estimates roll, pitch and the
+``up`` vector from a 3-axis gyro and a 3-axis accelerometer; a hinge-joint model turns the
+thigh's and the shank's inclinations into the knee angle, sample by sample.
+
+Units: time in s, gyro in rad/s, accelerometer in m/s², angles in degrees where a name ends
+in ``_deg``. Arrays are NumPy arrays, (N, 3) for vectors; float32 or float64 in C or Fortran
+order are accepted. Every computation releases the GIL, so a thread pool over recordings
+uses every core.
+
+    >>> import kneel
+    >>> sim = kneel.simulate(seed=1, segment_s=10.0)
+    >>> inc = kneel.incline(sim.thigh.gyro_rad_s, sim.thigh.accel_m_s2, fs=100.0)
+    >>> knee = kneel.knee_angle(sim.thigh, sim.shank, static_s=(1.0, 9.5))
+
+See docs/python.md in the repository for a tour.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import os
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Literal, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+from . import _core
+from ._core import (
+    CalibrationError,
+    DecodeError,
+    Ekf,
+    FilterError,
+    InclinationSample,
+    KneelError,
+    ParameterError,
+    SimulationError,
+    __version__,
+)
+
+if TYPE_CHECKING:
+    import pandas
+
+__all__ = [
+    "AngleIntegration",
+    "Calibration",
+    "CalibrationError",
+    "Decoded",
+    "DecodeError",
+    "Ekf",
+    "EkfFlags",
+    "FilterError",
+    "ImuData",
+    "Inclination",
+    "InclinationSample",
+    "Knee",
+    "KneeFlags",
+    "KneelError",
+    "ParameterError",
+    "Params",
+    "Simulation",
+    "SimulationError",
+    "Truth",
+    "__version__",
+    "calibrate",
+    "default_config_toml",
+    "incline",
+    "knee_angle",
+    "read_log",
+    "read_logs",
+    "simulate",
+]
+
+FloatArray = npt.NDArray[np.float64]
+PathLike = Union[str, "os.PathLike[str]"]
+AngleIntegration = Literal["midpoint", "paper"]
+"""How the filter integrates the angles over a step: ``"midpoint"`` or ``"paper"`` (eq. 6)."""
+
+_DEFAULTS: Dict[str, Any] = _core.default_params()
+
+
+def _pandas() -> Any:
+    try:
+        import pandas
+    except ImportError as e:  # pandas is optional
+        raise ImportError("to_pandas() needs pandas: pip install pandas") from e
+    return pandas
+
+
+class EkfFlags(enum.IntFlag):
+    """Per-sample flags of the inclination filter (the ``flags`` column; a bit set)."""
+
+    INIT = 1 << 0
+    """The filter was (re-)initialised on this sample."""
+    SEQ_SWITCH = 1 << 1
+    """The Euler sequence switched (321 ↔ 312) on this sample."""
+    ACCEL_MISSING = 1 << 2
+    """An accelerometer component was NaN and not used."""
+    GYRO_MISSING = 1 << 3
+    """A gyro component was NaN and not used."""
+    ACCEL_SATURATED = 1 << 4
+    """An accelerometer component was at its range and not used."""
+    GYRO_SATURATED = 1 << 5
+    """A gyro component was at its range and not used."""
+    ACCEL_INVALID = 1 << 6
+    """The accelerometer vector was zero or absurd and not used."""
+    OUTLIER_DOWNWEIGHTED = 1 << 7
+    """An accelerometer innovation was an outlier and was down-weighted."""
+    OUTLIER_REJECTED = 1 << 8
+    """An accelerometer innovation was far outside its covariance and was rejected."""
+    COV_REPAIRED = 1 << 9
+    """The covariance stopped being positive definite and was repaired."""
+    BAD_DT = 1 << 10
+    """The time step was not finite or not positive: no prediction."""
+    GAP = 1 << 11
+    """The time step was longer than max_step_s (sub-steps) or max_gap_s (re-initialised)."""
+    REST = 1 << 12
+    """The sensor was at rest: a zero-rate pseudo-measurement was applied."""
+
+
+class KneeFlags(enum.IntFlag):
+    """Per-sample flags of the knee estimate (the ``flags`` column; a bit set)."""
+
+    LOW_OBSERVABILITY = 1
+    """Gravity near the hinge axis: the inclination-based angle is not to be trusted."""
+    INVALID_INPUT = 2
+    """An input was NaN, infinite or zero; the previous angle was held."""
+    BRIDGED = 4
+    """Fusion: the angle is the gyro prediction alone."""
+    DOWNWEIGHTED = 8
+    """Fusion: the inclination angle disagreed beyond the gate and was down-weighted."""
+
+
+@dataclass(frozen=True)
+class Params:
+    """Parameters of the inclination filter, with the same names, units and defaults as the
+    CLI's TOML (``kneel config``). Build with keywords, change with :meth:`replace`; values
+    are checked on construction (:class:`ParameterError` names the bad one).
+
+    >>> kneel.Params(accel_meas_std_m_s2=3.0).replace(gyro_range_dps=2000.0)
+    """
+
+    gravity_m_s2: float = _DEFAULTS["gravity_m_s2"]
+    """Magnitude of gravity, m/s²."""
+    accel_corr_rate_1_s: float = _DEFAULTS["accel_corr_rate_1_s"]
+    """β_a, the Gauss–Markov correlation rate of the pseudo-inertial acceleration (eq. 2), 1/s."""
+    accel_std_m_s2: float = _DEFAULTS["accel_std_m_s2"]
+    """q_a, the long-term RMS of the acceleration (eq. 10), m/s²."""
+    velocity_damping_1_s2: float = _DEFAULTS["velocity_damping_1_s2"]
+    """γ of eq. 2 per second: the velocity feedback is γ·v_p with γ = velocity_damping_1_s2·Δt, so the model means the same thing at every sample rate. It bounds the long-term velocity."""
+    rate_corr_rate_1_s: float = _DEFAULTS["rate_corr_rate_1_s"]
+    """β_ω, correlation rate of the body angular rate (eq. 4), 1/s."""
+    rate_std_rad_s: float = _DEFAULTS["rate_std_rad_s"]
+    """q_ω, long-term RMS of the body angular rate, rad/s."""
+    bias_corr_rate_1_s: float = _DEFAULTS["bias_corr_rate_1_s"]
+    """β_g, correlation rate of the gyro bias (eq. 4), 1/s."""
+    bias_std_rad_s: float = _DEFAULTS["bias_std_rad_s"]
+    """q_g, long-term RMS of the gyro bias, rad/s."""
+    accel_meas_std_m_s2: float = _DEFAULTS["accel_meas_std_m_s2"]
+    """Accelerometer measurement noise (1σ per axis), m/s²."""
+    gyro_meas_std_rad_s: float = _DEFAULTS["gyro_meas_std_rad_s"]
+    """Gyro measurement noise (1σ per axis), rad/s."""
+    accel_noise_adapt_s: float = _DEFAULTS["accel_noise_adapt_s"]
+    """Time constant of the running mean of squared accelerometer innovations that raises the accelerometer noise during vibration and impacts, s; 0 keeps it fixed (the paper)."""
+    init_velocity_std_m_s: float = _DEFAULTS["init_velocity_std_m_s"]
+    """Initial 1σ of the velocity, m/s."""
+    init_accel_std_m_s2: float = _DEFAULTS["init_accel_std_m_s2"]
+    """Initial 1σ of the acceleration, m/s²."""
+    init_rate_std_rad_s: float = _DEFAULTS["init_rate_std_rad_s"]
+    """Initial 1σ of the angular rate, rad/s."""
+    init_bias_std_rad_s: float = _DEFAULTS["init_bias_std_rad_s"]
+    """Initial 1σ of the gyro bias, rad/s."""
+    init_angle_std_deg: float = _DEFAULTS["init_angle_std_deg"]
+    """Initial 1σ of roll and pitch, degrees."""
+    angle_integration: AngleIntegration = _DEFAULTS["angle_integration"]
+    """Angle integration rule: "midpoint" (default) or "paper" (eq. 6 exactly)."""
+    switch_threshold_deg: float = _DEFAULTS["switch_threshold_deg"]
+    """Switch Euler sequence when the current sequence's singular angle (θ in 321, φ in 312) exceeds this, degrees. After a switch the new sequence's angle is at most 90° minus this, which gives the hysteresis."""
+    gyro_range_dps: float = _DEFAULTS["gyro_range_dps"]
+    """Gyro full scale, °/s: a component at or beyond it is saturated and not used."""
+    accel_range_g: float = _DEFAULTS["accel_range_g"]
+    """Accelerometer full scale, g: a component at or beyond it is saturated and not used."""
+    outlier_gate_sigma: float = _DEFAULTS["outlier_gate_sigma"]
+    """An accelerometer innovation beyond this many σ is down-weighted (Huber), σ."""
+    outlier_reject_sigma: float = _DEFAULTS["outlier_reject_sigma"]
+    """An accelerometer innovation beyond this many σ is rejected, σ."""
+    max_step_s: float = _DEFAULTS["max_step_s"]
+    """A time step longer than this is propagated in sub-steps, s."""
+    max_gap_s: float = _DEFAULTS["max_gap_s"]
+    """A time step longer than this (a gap in the data) re-initialises the filter, s."""
+    rest_min_s: float = _DEFAULTS["rest_min_s"]
+    """Rest detection: how long the still conditions must hold before a zero-rate pseudo-measurement is applied, s; 0 disables it (the paper has none)."""
+    rest_gyro_max_rad_s: float = _DEFAULTS["rest_gyro_max_rad_s"]
+    """Rest: bias-corrected gyro norm below this, rad/s."""
+    rest_gyro_dev_rad_s: float = _DEFAULTS["rest_gyro_dev_rad_s"]
+    """Rest: gyro within this of its 0.25 s low-pass, rad/s."""
+    rest_accel_dev_m_s2: float = _DEFAULTS["rest_accel_dev_m_s2"]
+    """Rest: accelerometer within this of its low-pass, and its norm within this of gravity, m/s²."""
+    rest_rate_std_rad_s: float = _DEFAULTS["rest_rate_std_rad_s"]
+    """Rest: 1σ of the zero-rate pseudo-measurement, rad/s."""
+    init_window_s: float = _DEFAULTS["init_window_s"]
+    """Length of the window at the start searched for still samples to initialise from, s."""
+    still_gyro_max_rad_s: float = _DEFAULTS["still_gyro_max_rad_s"]
+    """A start sample is still when its gyro norm is below this, rad/s."""
+    still_accel_tol_m_s2: float = _DEFAULTS["still_accel_tol_m_s2"]
+    """... and its accelerometer norm is within this of gravity, m/s²."""
+
+    def __post_init__(self) -> None:
+        _core.check_params(self.to_dict())
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The parameters as a plain dict (the TOML keys)."""
+        return dataclasses.asdict(self)
+
+    def replace(self, **changes: Any) -> "Params":
+        """A copy with some values changed (checked)."""
+        return dataclasses.replace(self, **changes)
+
+    def to_toml(self) -> str:
+        """The parameters as TOML text, readable by ``kneel incline --config``."""
+        return _core.params_to_toml(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, text: str) -> "Params":
+        """Parse TOML text; missing keys take their defaults, unknown keys are an error."""
+        return cls(**_core.params_from_toml(text))
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "Params":
+        """From a mapping of names to values; missing keys take their defaults."""
+        _core.check_params(dict(values))
+        return cls(**values)
+
+    @classmethod
+    def read(cls, path: PathLike) -> "Params":
+        """Read a TOML parameter file."""
+        with open(path, encoding="utf-8") as f:
+            return cls.from_toml(f.read())
+
+
+def default_config_toml() -> str:
+    """The default parameters as TOML text (what ``kneel config`` prints)."""
+    return Params().to_toml()
+
+
+def _params_dict(params: Union[Params, Mapping[str, Any], None], overrides: Mapping[str, Any]) -> Dict[str, Any]:
+    base: Dict[str, Any] = {}
+    if isinstance(params, Params):
+        base = params.to_dict()
+    elif params is not None:
+        base = dict(params)
+    base.update(overrides)
+    return base
+
+
+def _frame(columns: Mapping[str, Any]) -> "pandas.DataFrame":
+    return _pandas().DataFrame(dict(columns))
+
+
+def _split3(prefix: str, a: FloatArray, names: Sequence[str] = ("x", "y", "z")) -> Dict[str, FloatArray]:
+    return {f"{prefix}{n}": a[:, k] for k, n in enumerate(names)}
+
+
+@dataclass(frozen=True, eq=False)
+class ImuData:
+    """One IMU's samples: times (s), gyro (rad/s) and accelerometer (m/s²) in the sensor
+    frame, and per-sample flags (saturation, gap, interpolated; see the IMU CSV format)."""
+
+    label: str
+    """Unit label (from the log header, else the file stem)."""
+    t_s: FloatArray
+    """Sample times, s, strictly increasing, shape (N,)."""
+    gyro_rad_s: FloatArray
+    """Angular rate, rad/s, shape (N, 3); NaN for an accelerometer-only device."""
+    accel_m_s2: FloatArray
+    """Specific force, m/s², shape (N, 3)."""
+    flags: npt.NDArray[np.uint8] = field(default_factory=lambda: np.zeros(0, dtype=np.uint8))
+    """Per-sample flags: 1 gyro saturated, 2 accelerometer saturated, 4 gap, 8 interpolated."""
+    report: Optional[Dict[str, Any]] = None
+    """The decode report of this unit (read_log), else None."""
+
+    def __post_init__(self) -> None:
+        n = len(self.t_s)
+        if self.flags.shape != (n,):
+            object.__setattr__(self, "flags", np.zeros(n, dtype=np.uint8))
+
+    @classmethod
+    def from_arrays(
+        cls,
+        gyr: npt.ArrayLike,
+        acc: npt.ArrayLike,
+        fs: Optional[float] = None,
+        *,
+        t: Optional[npt.ArrayLike] = None,
+        label: str = "",
+    ) -> "ImuData":
+        """Wrap arrays: gyro (rad/s) and accelerometer (m/s²), (N, 3), with the sample rate
+        ``fs`` (Hz; times k/fs) or the sample times ``t`` (s)."""
+        g = np.asarray(gyr, dtype=np.float64)
+        a = np.asarray(acc, dtype=np.float64)
+        for name, x in (("gyr", g), ("acc", a)):
+            if x.ndim != 2 or x.shape[1] != 3:
+                raise ValueError(f"{name}: expected shape (N, 3), found shape {x.shape}")
+        if len(a) != len(g):
+            raise ValueError(f"acc: expected {len(g)} samples (the length of gyr), found {len(a)}")
+        if (fs is None) == (t is None):
+            raise TypeError("give either fs (Hz) or t (s)")
+        if t is not None:
+            ts = np.asarray(t, dtype=np.float64)
+            if ts.shape != (len(g),):
+                raise ValueError(f"t: expected shape ({len(g)},), found shape {ts.shape}")
+        else:
+            assert fs is not None
+            if not (np.isfinite(fs) and fs > 0):
+                raise ValueError(f"fs: expected a sample rate > 0 Hz, found {fs}")
+            ts = np.arange(len(g), dtype=np.float64) / float(fs)
+        return cls(label, ts, g, a, np.zeros(len(g), dtype=np.uint8))
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def rate_hz(self) -> float:
+        """Median sample rate, Hz (NaN with fewer than two samples)."""
+        if len(self.t_s) < 2:
+            return float("nan")
+        return float(1.0 / np.median(np.diff(self.t_s)))
+
+    def window(self, start_s: float, end_s: float) -> "ImuData":
+        """The samples whose time lies in [start_s, end_s]."""
+        k = (self.t_s >= start_s) & (self.t_s <= end_s)
+        return ImuData(self.label, self.t_s[k], self.gyro_rad_s[k], self.accel_m_s2[k], self.flags[k], self.report)
+
+    def incline(self, params: Union[Params, Mapping[str, Any], None] = None, **overrides: Any) -> "Inclination":
+        """The inclination filter over this stream (see :func:`incline`)."""
+        return incline(self.gyro_rad_s, self.accel_m_s2, t=self.t_s, params=params, **overrides)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Columns of the IMU CSV: t, gx, gy, gz, ax, ay, az, flags."""
+        return {
+            "t": self.t_s,
+            **_split3("g", self.gyro_rad_s),
+            **_split3("a", self.accel_m_s2),
+            "flags": self.flags,
+        }
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """A DataFrame with the IMU CSV's columns (needs pandas)."""
+        return _frame(self.to_dict())
+
+    def to_csv(self, path: PathLike) -> None:
+        """Write the IMU CSV (t,gx,gy,gz,ax,ay,az,flags; s, rad/s, m/s²)."""
+        _core.write_imu_csv(os.fspath(path), self.t_s, self.gyro_rad_s, self.accel_m_s2, self.flags)
+
+    def __repr__(self) -> str:
+        return f"ImuData(label={self.label!r}, samples={len(self)}, rate_hz={self.rate_hz:.6g})"
+
+
+def _imu_from(d: Mapping[str, Any], report: Optional[Dict[str, Any]] = None) -> ImuData:
+    return ImuData(d["label"], d["t_s"], d["gyro_rad_s"], d["accel_m_s2"], d["flags"], report)
+
+
+@dataclass(frozen=True, eq=False)
+class Inclination:
+    """The inclination filter's output per sample (the inclination CSV's columns)."""
+
+    t_s: FloatArray
+    """Sample times, s."""
+    roll_deg: FloatArray
+    """Roll in the sample's Euler sequence, degrees."""
+    pitch_deg: FloatArray
+    """Pitch in the sample's Euler sequence, degrees."""
+    seq: npt.NDArray[np.uint16]
+    """The Euler sequence of each sample: 321 or 312."""
+    up: FloatArray
+    """The inertial z axis in the sensor frame (unit vectors), shape (N, 3)."""
+    sigma_deg: FloatArray
+    """1-σ inclination uncertainty, degrees."""
+    flags: npt.NDArray[np.uint16]
+    """What the filter did with each sample (:class:`EkfFlags`)."""
+    gyro_bias_rad_s: FloatArray
+    """Estimated gyro bias, rad/s, shape (N, 3)."""
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Columns of the inclination CSV (t, roll_deg, pitch_deg, seq, up_x, up_y, up_z,
+        sigma_deg, flags) and the bias (bias_x, bias_y, bias_z, rad/s)."""
+        return {
+            "t": self.t_s,
+            "roll_deg": self.roll_deg,
+            "pitch_deg": self.pitch_deg,
+            "seq": self.seq,
+            **_split3("up_", self.up),
+            "sigma_deg": self.sigma_deg,
+            "flags": self.flags,
+            **_split3("bias_", self.gyro_bias_rad_s),
+        }
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """A DataFrame with the columns of :meth:`to_dict` (needs pandas)."""
+        return _frame(self.to_dict())
+
+    def __repr__(self) -> str:
+        return f"Inclination(samples={len(self)})"
+
+
+def _inclination(d: Mapping[str, Any], t_s: Optional[FloatArray] = None) -> Inclination:
+    t = d["t_s"] if "t_s" in d else t_s
+    return Inclination(t, d["roll_deg"], d["pitch_deg"], d["seq"], d["up"], d["sigma_deg"], d["flags"], d["gyro_bias_rad_s"])
+
+
+def incline(
+    gyr: npt.ArrayLike,
+    acc: npt.ArrayLike,
+    fs: Optional[float] = None,
+    *,
+    t: Optional[npt.ArrayLike] = None,
+    params: Union[Params, Mapping[str, Any], None] = None,
+    **overrides: Any,
+) -> Inclination:
+    """Run the inclination filter over a whole recording (``kneel incline``).
+
+    Args:
+        gyr: gyro, rad/s, shape (N, 3), sensor frame.
+        acc: accelerometer (specific force), m/s², shape (N, 3), sensor frame.
+        fs: sample rate, Hz (sample k at k/fs s) — or give ``t`` instead.
+        t: sample times, s, shape (N,), strictly increasing (each sample's own step is used).
+        params: a :class:`Params` or a mapping of parameter names to values.
+        **overrides: parameter values by name, e.g. ``accel_meas_std_m_s2=3.0``.
+
+    The filter starts from the still samples at the beginning (roll, pitch and gyro bias
+    from their means). NaN components are missing data. Raises ValueError for wrong shapes or
+    a bad time axis, :class:`ParameterError` for a bad parameter, :class:`FilterError` when no
+    sample has a usable accelerometer vector.
+    """
+    d = _core.incline(gyr, acc, fs, t=t, params=_params_dict(params, overrides))
+    return _inclination(d)
+
+
+@dataclass(frozen=True, eq=False)
+class Calibration:
+    """The hinge calibration (the calibration JSON): the knee's hinge axis in both IMU frames
+    and ``m12_0``, the rotation from thigh-IMU to shank-IMU coordinates in the standing pose,
+    where the knee angle is ``knee0_deg``. The axis points to the subject's left; flexion is a
+    right-handed rotation of the shank relative to the thigh about it."""
+
+    hinge_thigh: FloatArray
+    """Hinge axis in the thigh-IMU frame (unit vector), shape (3,)."""
+    hinge_shank: FloatArray
+    """Hinge axis in the shank-IMU frame (unit vector), shape (3,)."""
+    m12_0: FloatArray
+    """Rotation thigh-IMU → shank-IMU coordinates at the calibration instant, (3, 3) rows."""
+    knee0_deg: float = 0.0
+    """Knee angle at the calibration instant, degrees."""
+    quality: Optional[Dict[str, Any]] = None
+    """How good an IMU-only calibration is (residuals, conditioning, windows), else None."""
+
+    def __post_init__(self) -> None:
+        d = _core.check_calibration(self.to_dict())
+        object.__setattr__(self, "hinge_thigh", np.asarray(self.hinge_thigh, dtype=np.float64))
+        object.__setattr__(self, "hinge_shank", np.asarray(self.hinge_shank, dtype=np.float64))
+        object.__setattr__(self, "m12_0", np.asarray(self.m12_0, dtype=np.float64))
+        object.__setattr__(self, "knee0_deg", float(d["knee0_deg"]))
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The calibration JSON's layout as plain lists."""
+        return {
+            "hinge_thigh": np.asarray(self.hinge_thigh, dtype=np.float64).tolist(),
+            "hinge_shank": np.asarray(self.hinge_shank, dtype=np.float64).tolist(),
+            "m12_0": np.asarray(self.m12_0, dtype=np.float64).tolist(),
+            "knee0_deg": float(self.knee0_deg),
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any], quality: Optional[Dict[str, Any]] = None) -> "Calibration":
+        """From the calibration JSON's layout."""
+        return cls(np.asarray(d["hinge_thigh"]), np.asarray(d["hinge_shank"]), np.asarray(d["m12_0"]), float(d["knee0_deg"]), quality)
+
+    def to_json(self) -> str:
+        """The calibration JSON (``kneel calibrate -o``)."""
+        return _core.calibration_to_json(self.to_dict())
+
+    @classmethod
+    def from_json(cls, text: str) -> "Calibration":
+        """Parse calibration JSON (raises :class:`CalibrationError` for a bad one)."""
+        return cls.from_dict(_core.calibration_from_json(text))
+
+    @classmethod
+    def read(cls, path: PathLike) -> "Calibration":
+        """Read a calibration JSON file."""
+        with open(path, encoding="utf-8") as f:
+            return cls.from_json(f.read())
+
+    def write(self, path: PathLike) -> None:
+        """Write the calibration JSON file."""
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(self.to_json() + "\n")
+
+    def __repr__(self) -> str:
+        h = np.round(self.hinge_shank, 4).tolist()
+        return f"Calibration(hinge_shank={h}, knee0_deg={self.knee0_deg})"
+
+
+def _imu_args(name: str, imu: ImuData) -> Tuple[Any, Any, Any]:
+    if not all(hasattr(imu, a) for a in ("t_s", "gyro_rad_s", "accel_m_s2")):
+        raise TypeError(f"{name}: expected an ImuData (t_s, gyro_rad_s, accel_m_s2), found {type(imu).__name__}")
+    return imu.t_s, imu.gyro_rad_s, imu.accel_m_s2
+
+
+def _window(w: Optional[Tuple[float, float]]) -> Optional[Tuple[float, float]]:
+    if w is None:
+        return None
+    a, b = w
+    return (float(a), float(b))
+
+
+def calibrate(
+    thigh: ImuData,
+    shank: ImuData,
+    static_s: Tuple[float, float],
+    functional_s: Optional[Tuple[float, float]] = None,
+    *,
+    params: Union[Params, Mapping[str, Any], None] = None,
+    calib_params: Optional[Mapping[str, Any]] = None,
+) -> Calibration:
+    """The hinge calibration from the IMUs alone (``kneel calibrate``).
+
+    Args:
+        thigh, shank: the two IMUs' streams on one time base (see :func:`read_logs`).
+        static_s: a still standing window (start_s, end_s) on the streams' time axis; the
+            knee angle there is 0 by definition.
+        functional_s: the movement window the hinge axis is fitted on (default: everything
+            after the static window).
+        params: inclination filter parameters.
+        calib_params: settings and acceptance limits of the IMU-only calibration
+            (``kneel._core.default_knee_params()["calibration"]`` lists them).
+
+    Raises :class:`CalibrationError` when a window is too short, not still, does not move the
+    knee, or when gravity is along the hinge axis.
+    """
+    t1, g1, a1 = _imu_args("thigh", thigh)
+    t2, g2, a2 = _imu_args("shank", shank)
+    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, _window(static_s), _window(functional_s), _params_dict(params, {}), calib_params)
+    return Calibration.from_dict(c, q)
+
+
+@dataclass(frozen=True, eq=False)
+class Knee:
+    """The knee angle per sample (the knee CSV's columns)."""
+
+    t_s: FloatArray
+    """Sample times, s."""
+    knee_deg: FloatArray
+    """Knee flexion, degrees, positive in flexion, knee0_deg in the calibration pose."""
+    sigma_deg: FloatArray
+    """1-σ uncertainty of knee_deg, degrees."""
+    observability: FloatArray
+    """Observability amplitude A in [0, 1] (0: gravity along the hinge axis)."""
+    flags: npt.NDArray[np.uint32]
+    """Per-sample flags (:class:`KneeFlags`)."""
+    calibration: Calibration
+    """The calibration used."""
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Columns of the knee CSV: t, knee_deg, sigma_deg, observability, flags."""
+        return {"t": self.t_s, "knee_deg": self.knee_deg, "sigma_deg": self.sigma_deg, "observability": self.observability, "flags": self.flags}
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """A DataFrame with the knee CSV's columns (needs pandas)."""
+        return _frame(self.to_dict())
+
+    def __repr__(self) -> str:
+        return f"Knee(samples={len(self)})"
+
+
+def knee_angle(
+    thigh: ImuData,
+    shank: ImuData,
+    calib: Optional[Calibration] = None,
+    *,
+    static_s: Optional[Tuple[float, float]] = None,
+    functional_s: Optional[Tuple[float, float]] = None,
+    method: Literal["fused", "paper"] = "fused",
+    params: Union[Params, Mapping[str, Any], None] = None,
+    fusion_params: Optional[Mapping[str, Any]] = None,
+    paper_params: Optional[Mapping[str, Any]] = None,
+    calib_params: Optional[Mapping[str, Any]] = None,
+) -> Knee:
+    """The knee flexion/extension angle (``kneel angle``).
+
+    Runs the inclination filter on both IMUs, then either the paper's hinge estimator
+    (``method="paper"``: eq. 13's closed-form minimiser, sample by sample) or the gyro-aided
+    fusion (``method="fused"``, the default: the knee rate ``h2·ω2 − h1·ω1`` from the gyros
+    fused with the paper's angle).
+
+    Args:
+        thigh, shank: the two IMUs' streams on one time base.
+        calib: a :class:`Calibration` — or give ``static_s`` to calibrate from the IMUs.
+        static_s, functional_s: windows for the IMU-only calibration (see :func:`calibrate`).
+        params: inclination filter parameters.
+        fusion_params, paper_params, calib_params: settings of the fusion filter, the paper
+            estimator and the IMU-only calibration by name
+            (``kneel._core.default_knee_params()`` lists them).
+    """
+    t1, g1, a1 = _imu_args("thigh", thigh)
+    t2, g2, a2 = _imu_args("shank", shank)
+    cal = calib.to_dict() if isinstance(calib, Calibration) else calib
+    d = _core.knee_angle(
+        t1, g1, a1, t2, g2, a2, cal, _window(static_s), _window(functional_s), method,
+        _params_dict(params, {}), fusion_params, paper_params, calib_params,
+    )
+    used = calib if isinstance(calib, Calibration) else Calibration.from_dict(d["calibration"], d["quality"])
+    return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used)
+
+
+@dataclass(frozen=True, eq=False)
+class Decoded:
+    """Logs decoded onto one time base: the units in input order and the decode report."""
+
+    units: List[ImuData]
+    """One stream per input log, in input order."""
+    report: Dict[str, Any]
+    """The decode report (``report.json`` of ``kneel decode``)."""
+
+    def __getitem__(self, key: Union[int, str]) -> ImuData:
+        """A unit by position or by label."""
+        if isinstance(key, int):
+            return self.units[key]
+        for u in self.units:
+            if u.label == key:
+                return u
+        raise KeyError(f"no unit labelled {key!r}; labels: {[u.label for u in self.units]}")
+
+    def __iter__(self) -> Iterator[ImuData]:
+        return iter(self.units)
+
+    def __len__(self) -> int:
+        return len(self.units)
+
+    @property
+    def data_loss(self) -> bool:
+        """Whether any unit lost data (gaps, CRC failures, truncation)."""
+        return bool(self.report.get("data_loss", False))
+
+
+GyroUnit = Literal["rad", "dps"]
+AccelUnit = Literal["ms2", "g"]
+
+
+def read_logs(
+    paths: Sequence[PathLike],
+    *,
+    rate_hz: Optional[float] = None,
+    align_by_start_time: bool = False,
+    strict: bool = False,
+    gyro_unit: GyroUnit = "rad",
+    acc_unit: AccelUnit = "ms2",
+) -> Decoded:
+    """Decode logs (IMUL v1, Axivity CWA or IMU CSV, detected by content) and align them on
+    the first one's clock by their sync pulses (``kneel decode``).
+
+    Several logs are resampled onto one grid (``rate_hz``, default the first log's nominal
+    rate); a single log keeps its own samples unless ``rate_hz`` is given. ``strict`` fails on
+    the first damaged record instead of recovering. ``gyro_unit``/``acc_unit`` are the units
+    of CSV inputs. Raises :class:`DecodeError` (with the file and byte offset or line) or
+    OSError.
+    """
+    units, report = _core.read_logs(
+        [os.fspath(p) for p in paths], rate_hz=rate_hz, align_by_start_time=align_by_start_time,
+        strict=strict, gyro_unit=gyro_unit, acc_unit=acc_unit,
+    )
+    per_unit = report.get("units", [])
+    return Decoded([_imu_from(u, per_unit[i] if i < len(per_unit) else None) for i, u in enumerate(units)], report)
+
+
+def read_log(
+    path: PathLike,
+    *,
+    rate_hz: Optional[float] = None,
+    strict: bool = False,
+    gyro_unit: GyroUnit = "rad",
+    acc_unit: AccelUnit = "ms2",
+) -> ImuData:
+    """Decode one log (IMUL v1, CWA or IMU CSV) with its reconstructed sample times; the
+    unit's decode report is ``.report``. See :func:`read_logs` for several units."""
+    return read_logs([path], rate_hz=rate_hz, strict=strict, gyro_unit=gyro_unit, acc_unit=acc_unit)[0]
+
+
+@dataclass(frozen=True, eq=False)
+class Truth:
+    """The simulator's ground truth per sample (the truth CSV's content and more)."""
+
+    t_s: FloatArray
+    """Sample times, s."""
+    knee_deg: FloatArray
+    """True knee flexion, degrees (0 standing)."""
+    speed_mph: FloatArray
+    """Nominal treadmill speed of the segment, mph (0 while standing)."""
+    belt_speed_mph: FloatArray
+    """Actual speed including the transitions, mph."""
+    segment: npt.NDArray[np.uint32]
+    """Segment index: 0 standing, then 1, 2, ... per speed."""
+    up_thigh: FloatArray
+    """True thigh up vector, shape (N, 3)."""
+    up_shank: FloatArray
+    """True shank up vector, shape (N, 3)."""
+    gyro_thigh_rad_s: FloatArray
+    """Error-free thigh gyro, rad/s."""
+    gyro_shank_rad_s: FloatArray
+    """Error-free shank gyro, rad/s."""
+    accel_thigh_m_s2: FloatArray
+    """Error-free thigh accelerometer, m/s²."""
+    accel_shank_m_s2: FloatArray
+    """Error-free shank accelerometer, m/s²."""
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Columns of the truth CSV: t, knee_deg, speed_mph, up1_x..up2_z."""
+        return {"t": self.t_s, "knee_deg": self.knee_deg, "speed_mph": self.speed_mph, **_split3("up1_", self.up_thigh), **_split3("up2_", self.up_shank)}
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """A DataFrame with the truth CSV's columns (needs pandas)."""
+        return _frame(self.to_dict())
+
+
+@dataclass(frozen=True, eq=False)
+class Simulation:
+    """A simulated recording: both IMUs' streams, the truth and the true calibration."""
+
+    thigh: ImuData
+    """Thigh IMU stream."""
+    shank: ImuData
+    """Shank IMU stream."""
+    truth: Truth
+    """Ground truth."""
+    calibration: Calibration
+    """The true calibration."""
+    standing_window_s: Tuple[float, float]
+    """The still standing window at the start, s."""
+    config: Dict[str, Any]
+    """The full simulator config used."""
+
+
+def simulate(
+    *,
+    seed: int = 1,
+    speeds_mph: Sequence[float] = (1.0, 2.0, 3.0, 4.0, 5.0),
+    segment_s: float = 60.0,
+    standing_s: float = 10.0,
+    rate_hz: float = 100.0,
+    ideal_sensors: bool = False,
+    random_mountings: bool = False,
+    config: Optional[Mapping[str, Any]] = None,
+) -> Simulation:
+    """Simulate a treadmill recording with ground truth (``kneel simulate``).
+
+    The paper's protocol by default: standing ``standing_s`` s, then each speed in
+    ``speeds_mph`` for ``segment_s`` s, sampled at ``rate_hz``; seeded and deterministic.
+    ``ideal_sensors`` turns off every sensor error; ``random_mountings`` mounts both IMUs in
+    random orientations. ``config`` overrides any other field of the simulator's config
+    (nested mappings merge; ``kneel._core.default_sim_config()`` shows them all).
+    """
+    cfg: Dict[str, Any] = {
+        "seed": int(seed),
+        "rate_hz": float(rate_hz),
+        "standing_s": float(standing_s),
+        "segments": [{"speed_mph": float(v), "duration_s": float(segment_s)} for v in speeds_mph],
+    }
+    over = dict(config or {})
+    d = _core.simulate(_merge(cfg, over), ideal_sensors=ideal_sensors, random_mountings=random_mountings)
+    tr = d["truth"]
+    truth = Truth(
+        tr["t_s"], tr["knee_deg"], tr["speed_mph"], tr["belt_speed_mph"], tr["segment"], tr["up_thigh"], tr["up_shank"],
+        tr["gyro_thigh_rad_s"], tr["gyro_shank_rad_s"], tr["accel_thigh_m_s2"], tr["accel_shank_m_s2"],
+    )
+    w = d["standing_window_s"]
+    return Simulation(_imu_from(d["thigh"]), _imu_from(d["shank"]), truth, Calibration.from_dict(d["calibration"]), (float(w[0]), float(w[1])), d["config"])
+
+
+def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = _merge(dict(out[k]), v)
+        else:
+            out[k] = v
+    return out

@@ -1,0 +1,132 @@
+# Type stubs of the native module kneel._core (private: use the kneel package).
+# Checked against the compiled module by `python -m mypy.stubtest kneel`.
+
+from os import PathLike
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class KneelError(Exception):
+    """Base of the errors kneel raises about data or configuration."""
+
+class DecodeError(KneelError):
+    """A log or IMU file could not be decoded (format, CRC, alignment)."""
+
+class CalibrationError(KneelError):
+    """The hinge calibration could not be made or read."""
+
+class FilterError(KneelError):
+    """The inclination or knee filter could not run on this input."""
+
+class ParameterError(KneelError):
+    """A parameter is unknown or out of its valid range."""
+
+class SimulationError(KneelError):
+    """The simulator could not run or write its files."""
+
+@final
+class InclinationSample:
+    """One sample's estimate from the streaming filter."""
+
+    @property
+    def roll_deg(self) -> float: ...
+    @property
+    def pitch_deg(self) -> float: ...
+    @property
+    def seq(self) -> int: ...
+    @property
+    def up(self) -> Tuple[float, float, float]: ...
+    @property
+    def sigma_deg(self) -> float: ...
+    @property
+    def flags(self) -> int: ...
+    @property
+    def gyro_bias_rad_s(self) -> Tuple[float, float, float]: ...
+
+@final
+class Ekf:
+    """One IMU's inclination filter, fed sample by sample."""
+
+    def __new__(cls, params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> Ekf: ...
+    def initialize(self, accel_m_s2: npt.ArrayLike, gyro_bias_rad_s: Optional[npt.ArrayLike] = None) -> None: ...
+    def step(self, dt_s: float, gyro_rad_s: Sequence[float], accel_m_s2: Sequence[float]) -> InclinationSample: ...
+    def run(self, gyr: npt.ArrayLike, acc: npt.ArrayLike, dt_s: Union[float, npt.ArrayLike]) -> Dict[str, Any]: ...
+    @property
+    def initialized(self) -> bool: ...
+    @property
+    def sequence(self) -> int: ...
+    @property
+    def up(self) -> Tuple[float, float, float]: ...
+    @property
+    def state(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def covariance(self) -> npt.NDArray[np.float64]: ...
+    @property
+    def params(self) -> Dict[str, Any]: ...
+
+def incline(
+    gyr: npt.ArrayLike,
+    acc: npt.ArrayLike,
+    fs: Optional[float] = None,
+    *,
+    t: Optional[npt.ArrayLike] = None,
+    params: Optional[Mapping[str, Any]] = None,
+    **overrides: Any,
+) -> Dict[str, Any]: ...
+def check_params(params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> None: ...
+def default_params() -> Dict[str, Any]: ...
+def params_to_toml(params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> str: ...
+def params_from_toml(text: str) -> Dict[str, Any]: ...
+def calibrate(
+    thigh_t: npt.ArrayLike,
+    thigh_gyr: npt.ArrayLike,
+    thigh_acc: npt.ArrayLike,
+    shank_t: npt.ArrayLike,
+    shank_gyr: npt.ArrayLike,
+    shank_acc: npt.ArrayLike,
+    static_s: Tuple[float, float],
+    functional_s: Optional[Tuple[float, float]] = None,
+    params: Optional[Mapping[str, Any]] = None,
+    calib_params: Optional[Mapping[str, Any]] = None,
+) -> Tuple[Dict[str, Any], Dict[str, Any]]: ...
+def knee_angle(
+    thigh_t: npt.ArrayLike,
+    thigh_gyr: npt.ArrayLike,
+    thigh_acc: npt.ArrayLike,
+    shank_t: npt.ArrayLike,
+    shank_gyr: npt.ArrayLike,
+    shank_acc: npt.ArrayLike,
+    calib: Optional[Mapping[str, Any]] = None,
+    static_s: Optional[Tuple[float, float]] = None,
+    functional_s: Optional[Tuple[float, float]] = None,
+    method: str = "fused",
+    params: Optional[Mapping[str, Any]] = None,
+    fusion_params: Optional[Mapping[str, Any]] = None,
+    paper_params: Optional[Mapping[str, Any]] = None,
+    calib_params: Optional[Mapping[str, Any]] = None,
+) -> Dict[str, Any]: ...
+def check_calibration(calib: Mapping[str, Any]) -> Dict[str, Any]: ...
+def calibration_from_json(text: str) -> Dict[str, Any]: ...
+def calibration_to_json(calib: Mapping[str, Any]) -> str: ...
+def default_knee_params() -> Dict[str, Dict[str, Any]]: ...
+def read_logs(
+    paths: Sequence[Union[str, PathLike[str]]],
+    *,
+    rate_hz: Optional[float] = None,
+    align_by_start_time: bool = False,
+    strict: bool = False,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]: ...
+def write_imu_csv(
+    path: Union[str, PathLike[str]],
+    t_s: npt.ArrayLike,
+    gyro_rad_s: npt.ArrayLike,
+    accel_m_s2: npt.ArrayLike,
+    flags: Optional[npt.ArrayLike] = None,
+) -> None: ...
+def simulate(config: Optional[Mapping[str, Any]] = None, *, ideal_sensors: bool = False, random_mountings: bool = False) -> Dict[str, Any]: ...
+def default_sim_config() -> Dict[str, Any]: ...

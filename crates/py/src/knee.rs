@@ -1,0 +1,262 @@
+//! `calibrate` and `knee_angle` (kneel-knee), each running the inclination filter on both
+//! IMUs first, as the CLI does.
+
+use kneel_ekf::Params;
+use kneel_knee::{Calibration, CalibrationQuality, FusionInput, FusionParams, ImuCalibParams, ImuRecording, KneeSample, PaperParams};
+use numpy::PyArray1;
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{Rows3, out1, rows3, vec1};
+use crate::{errors, json};
+
+/// Failures inside the GIL-free part, turned into exceptions afterwards.
+#[derive(Debug)]
+enum Failure {
+    Ekf(&'static str, kneel_ekf::Error),
+    Knee(kneel_knee::Error),
+}
+
+impl Failure {
+    fn into_py(self) -> PyErr {
+        match self {
+            Failure::Ekf(seg, e) => errors::ekf_in(&format!("{seg}: "), e),
+            Failure::Knee(e) => errors::knee(e),
+        }
+    }
+}
+
+/// One IMU's arrays as given.
+struct Imu<'py> {
+    t_s: Vec<f64>,
+    gyro: Rows3<'py>,
+    accel: Rows3<'py>,
+}
+
+fn imu<'py>(seg: &str, t: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>) -> PyResult<Imu<'py>> {
+    let gyro = rows3(gyr, &format!("{seg}.gyro_rad_s"))?;
+    let accel = rows3(acc, &format!("{seg}.accel_m_s2"))?;
+    let t_s = vec1(t, &format!("{seg}.t_s"))?;
+    if gyro.len() != t_s.len() || accel.len() != t_s.len() {
+        return Err(PyValueError::new_err(format!(
+            "{seg}: expected gyro_rad_s and accel_m_s2 with {} samples (the length of t_s), found {} and {}",
+            t_s.len(),
+            gyro.len(),
+            accel.len()
+        )));
+    }
+    Ok(Imu { t_s, gyro, accel })
+}
+
+/// Up vectors and σ of one IMU.
+struct Incl {
+    up: Vec<[f64; 3]>,
+    sigma_deg: Vec<f64>,
+}
+
+fn incl(seg: &'static str, t_s: &[f64], g: &[[f64; 3]], a: &[[f64; 3]], p: &Params) -> Result<Incl, Failure> {
+    let mut up = Vec::with_capacity(t_s.len());
+    let mut sigma_deg = Vec::with_capacity(t_s.len());
+    kneel_ekf::incline_into(t_s, g, a, p, |o| {
+        up.push(o.up);
+        sigma_deg.push(o.sigma_deg);
+    })
+    .map_err(|e| Failure::Ekf(seg, e))?;
+    Ok(Incl { up, sigma_deg })
+}
+
+fn window(w: Option<(f64, f64)>, name: &str) -> PyResult<Option<[f64; 2]>> {
+    match w {
+        None => Ok(None),
+        Some((a, b)) if a.is_finite() && b.is_finite() && a < b => Ok(Some([a, b])),
+        Some((a, b)) => Err(PyValueError::new_err(format!("{name}: expected (start_s, end_s) with start < end, found ({a}, {b})"))),
+    }
+}
+
+fn calibration_from(obj: &Bound<'_, PyAny>) -> PyResult<Calibration> {
+    let v = json::to_json(obj, "calib")?;
+    let c: Calibration = serde_json::from_value(v).map_err(|e| errors::CalibrationError::new_err(format!("calib: {e}")))?;
+    c.validate().map_err(errors::knee)?;
+    Ok(c)
+}
+
+fn calib_dict<'py>(py: Python<'py>, c: &Calibration) -> PyResult<Bound<'py, PyAny>> {
+    json::struct_to_py(py, c)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_calibration(
+    t1: &[f64],
+    g1: &[[f64; 3]],
+    a1: &[[f64; 3]],
+    up1: &Incl,
+    g2: &[[f64; 3]],
+    a2: &[[f64; 3]],
+    t2: &[f64],
+    up2: &Incl,
+    static_s: [f64; 2],
+    functional_s: Option<[f64; 2]>,
+    cp: &ImuCalibParams,
+) -> Result<(Calibration, CalibrationQuality), Failure> {
+    let thigh = ImuRecording { t_s: t1, gyro_rad_s: g1, accel_m_s2: a1, up: &up1.up };
+    let shank = ImuRecording { t_s: t2, gyro_rad_s: g2, accel_m_s2: a2, up: &up2.up };
+    kneel_knee::calibrate_imu_only(&thigh, &shank, static_s, functional_s, cp).map_err(Failure::Knee)
+}
+
+/// The hinge calibration from the IMUs alone (kneel_knee::calibrate_imu_only).
+#[pyfunction]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, static_s, functional_s=None, params=None, calib_params=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn calibrate<'py>(
+    py: Python<'py>,
+    thigh_t: &Bound<'py, PyAny>,
+    thigh_gyr: &Bound<'py, PyAny>,
+    thigh_acc: &Bound<'py, PyAny>,
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    shank_acc: &Bound<'py, PyAny>,
+    static_s: (f64, f64),
+    functional_s: Option<(f64, f64)>,
+    params: Option<&Bound<'py, PyAny>>,
+    calib_params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let p = crate::ekf::params(params, None)?;
+    let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
+    let st = window(Some(static_s), "static_s")?.unwrap_or([0.0, 0.0]);
+    let fw = window(functional_s, "functional_s")?;
+    let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
+    let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
+    let (t1, g1, a1, t2, g2, a2) = (&th.t_s[..], th.gyro.rows(), th.accel.rows(), &sh.t_s[..], sh.gyro.rows(), sh.accel.rows());
+    let r = py.detach(|| {
+        let i1 = incl("thigh", t1, g1, a1, &p)?;
+        let i2 = incl("shank", t2, g2, a2, &p)?;
+        run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)
+    });
+    let (c, q) = r.map_err(Failure::into_py)?;
+    Ok((calib_dict(py, &c)?, json::struct_to_py(py, &q)?))
+}
+
+/// The knee angle, paper estimator or gyro-aided fusion.
+#[pyfunction]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn knee_angle<'py>(
+    py: Python<'py>,
+    thigh_t: &Bound<'py, PyAny>,
+    thigh_gyr: &Bound<'py, PyAny>,
+    thigh_acc: &Bound<'py, PyAny>,
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    shank_acc: &Bound<'py, PyAny>,
+    calib: Option<&Bound<'py, PyAny>>,
+    static_s: Option<(f64, f64)>,
+    functional_s: Option<(f64, f64)>,
+    method: &str,
+    params: Option<&Bound<'py, PyAny>>,
+    fusion_params: Option<&Bound<'py, PyAny>>,
+    paper_params: Option<&Bound<'py, PyAny>>,
+    calib_params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let fused = match method {
+        "fused" => true,
+        "paper" => false,
+        other => return Err(PyValueError::new_err(format!("method: expected \"fused\" or \"paper\", found {other:?}"))),
+    };
+    let p = crate::ekf::params(params, None)?;
+    let fp: FusionParams = json::build(&FusionParams::default(), fusion_params, None, "fusion_params")?;
+    let pp: PaperParams = json::build(&PaperParams::default(), paper_params, None, "paper_params")?;
+    let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
+    let given = match (calib.filter(|c| !c.is_none()), static_s) {
+        (Some(c), None) => Some(calibration_from(c)?),
+        (None, Some(_)) => None,
+        (Some(_), Some(_)) => return Err(PyTypeError::new_err("give either calib or static_s (to calibrate from the IMUs), not both")),
+        (None, None) => return Err(PyTypeError::new_err("give calib (a Calibration) or static_s (a still standing window, s)")),
+    };
+    let st = window(static_s, "static_s")?;
+    let fw = window(functional_s, "functional_s")?;
+    let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
+    let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
+    let (t1, g1, a1, t2, g2, a2) = (&th.t_s[..], th.gyro.rows(), th.accel.rows(), &sh.t_s[..], sh.gyro.rows(), sh.accel.rows());
+    let r = py.detach(|| -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
+        let i1 = incl("thigh", t1, g1, a1, &p)?;
+        let i2 = incl("shank", t2, g2, a2, &p)?;
+        let (c, q) = match (&given, st) {
+            (Some(c), _) => (c.clone(), None),
+            (None, Some(st)) => {
+                let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
+                (c, Some(q))
+            }
+            (None, None) => unreachable_calibration()?,
+        };
+        // Both streams must be on one time base (resampled by read_logs when they are not).
+        let check = ImuRecording { t_s: t1, gyro_rad_s: g1, accel_m_s2: a1, up: &i1.up };
+        let check2 = ImuRecording { t_s: t2, gyro_rad_s: g2, accel_m_s2: a2, up: &i2.up };
+        kneel_knee::check_pair(&check, &check2).map_err(Failure::Knee)?;
+        let samples = if fused {
+            let input = FusionInput {
+                t_s: t1,
+                gyro_thigh_rad_s: g1,
+                gyro_shank_rad_s: g2,
+                up_thigh: &i1.up,
+                up_shank: &i2.up,
+                sigma_thigh_deg: Some(&i1.sigma_deg),
+                sigma_shank_deg: Some(&i2.sigma_deg),
+            };
+            kneel_knee::knee_fused(&input, &c, fp).map_err(Failure::Knee)?
+        } else {
+            kneel_knee::knee_paper_with(&i1.up, &i2.up, Some((&i1.sigma_deg, &i2.sigma_deg)), &c, pp).map_err(Failure::Knee)?
+        };
+        Ok((samples, c, q))
+    });
+    let (samples, c, q) = r.map_err(Failure::into_py)?;
+    let d = PyDict::new(py);
+    d.set_item("t_s", out1(py, th.t_s.clone()))?;
+    d.set_item("knee_deg", out1(py, samples.iter().map(|s| s.knee_deg).collect()))?;
+    d.set_item("sigma_deg", out1(py, samples.iter().map(|s| s.sigma_deg).collect()))?;
+    d.set_item("observability", out1(py, samples.iter().map(|s| s.observability).collect()))?;
+    d.set_item("flags", PyArray1::from_vec(py, samples.iter().map(|s| s.flags.0).collect::<Vec<u32>>()))?;
+    d.set_item("calibration", calib_dict(py, &c)?)?;
+    match q {
+        Some(q) => d.set_item("quality", json::struct_to_py(py, &q)?)?,
+        None => d.set_item("quality", py.None())?,
+    }
+    Ok(d)
+}
+
+/// Checked before the GIL is released: either a calibration or a static window is given.
+fn unreachable_calibration<T>() -> Result<T, Failure> {
+    Err(Failure::Knee(kneel_knee::Error::InvalidParameter {
+        name: "static_s".into(),
+        found: f64::NAN,
+        expected: "a still standing window when no calibration is given".into(),
+    }))
+}
+
+/// Check a calibration mapping; returns it normalised (as the library reads it).
+#[pyfunction]
+pub fn check_calibration<'py>(py: Python<'py>, calib: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+    calib_dict(py, &calibration_from(calib)?)
+}
+
+/// Parse calibration JSON text (DESIGN §3) into a dict.
+#[pyfunction]
+pub fn calibration_from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+    calib_dict(py, &Calibration::from_json_str(text).map_err(errors::knee)?)
+}
+
+/// Calibration JSON text (DESIGN §3) from a mapping.
+#[pyfunction]
+pub fn calibration_to_json(calib: &Bound<'_, PyAny>) -> PyResult<String> {
+    calibration_from(calib)?.to_json_string().map_err(errors::knee)
+}
+
+/// The default settings of the knee estimators and the IMU-only calibration, as dicts.
+#[pyfunction]
+pub fn default_knee_params(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("fusion", json::struct_to_py(py, &FusionParams::default())?)?;
+    d.set_item("paper", json::struct_to_py(py, &PaperParams::default())?)?;
+    d.set_item("calibration", json::struct_to_py(py, &ImuCalibParams::default())?)?;
+    Ok(d)
+}

@@ -1,0 +1,108 @@
+//! `read_log` / `read_logs` (kneel-sdlog): IMUL v1, Axivity CWA and IMU CSV, with multi-unit
+//! alignment onto the first log's clock.
+
+use std::path::PathBuf;
+
+use kneel_sdlog::{AccelUnit, CsvUnits, DecodeOptions, GyroUnit, ImuStream, Mode};
+use numpy::PyArray1;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::convert::{out1, out3, rows3, vec1};
+use crate::{errors, json};
+
+/// An IMU stream as a dict of arrays (`label`, `t_s`, `gyro_rad_s`, `accel_m_s2`, `flags`).
+pub fn stream_dict<'py>(py: Python<'py>, s: ImuStream) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("label", s.label)?;
+    d.set_item("t_s", out1(py, s.t_s))?;
+    d.set_item("gyro_rad_s", out3(py, s.gyro_rad_s)?)?;
+    d.set_item("accel_m_s2", out3(py, s.accel_m_s2)?)?;
+    d.set_item("flags", PyArray1::from_vec(py, s.flags.into_iter().map(|f| f.0).collect::<Vec<u8>>()))?;
+    Ok(d)
+}
+
+fn options(strict: bool, rate_hz: Option<f64>, align_by_start_time: bool, gyro_unit: &str, acc_unit: &str) -> PyResult<DecodeOptions> {
+    let gyro = match gyro_unit {
+        "rad" | "rad/s" => GyroUnit::Rad,
+        "dps" | "deg/s" => GyroUnit::Dps,
+        other => return Err(PyValueError::new_err(format!("gyro_unit: expected \"rad\" or \"dps\", found {other:?}"))),
+    };
+    let accel = match acc_unit {
+        "ms2" | "m/s2" | "m/s^2" => AccelUnit::Ms2,
+        "g" => AccelUnit::G,
+        other => return Err(PyValueError::new_err(format!("acc_unit: expected \"ms2\" or \"g\", found {other:?}"))),
+    };
+    Ok(DecodeOptions {
+        mode: if strict { Mode::Strict } else { Mode::Lossy },
+        rate_hz,
+        align_by_start_time,
+        csv_units: CsvUnits { gyro, accel },
+    })
+}
+
+/// Decode logs (any mix of IMUL, CWA and CSV) and align them on the first one's clock.
+#[pyfunction]
+#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2"))]
+pub fn read_logs<'py>(
+    py: Python<'py>,
+    paths: Vec<PathBuf>,
+    rate_hz: Option<f64>,
+    align_by_start_time: bool,
+    strict: bool,
+    gyro_unit: &str,
+    acc_unit: &str,
+) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyAny>)> {
+    if paths.is_empty() {
+        return Err(PyValueError::new_err("paths: expected at least one log file, found none"));
+    }
+    let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit)?;
+    let aligned = py.detach(|| kneel_sdlog::decode_files(&paths, &opts)).map_err(errors::sdlog)?;
+    let list = PyList::empty(py);
+    for s in aligned.streams {
+        list.append(stream_dict(py, s)?)?;
+    }
+    Ok((list, json::struct_to_py(py, &aligned.report)?))
+}
+
+/// Write an IMU CSV (DESIGN §4; SI units, with a `flags` column).
+#[pyfunction]
+#[pyo3(signature = (path, t_s, gyro_rad_s, accel_m_s2, flags=None))]
+pub fn write_imu_csv(
+    py: Python<'_>,
+    path: PathBuf,
+    t_s: &Bound<'_, PyAny>,
+    gyro_rad_s: &Bound<'_, PyAny>,
+    accel_m_s2: &Bound<'_, PyAny>,
+    flags: Option<&Bound<'_, PyAny>>,
+) -> PyResult<()> {
+    let t = vec1(t_s, "t_s")?;
+    let g = rows3(gyro_rad_s, "gyro_rad_s")?;
+    let a = rows3(accel_m_s2, "accel_m_s2")?;
+    let n = t.len();
+    if g.len() != n || a.len() != n {
+        return Err(PyValueError::new_err(format!("expected gyro_rad_s and accel_m_s2 with {n} samples (the length of t_s), found {} and {}", g.len(), a.len())));
+    }
+    let f: Vec<u8> = match flags {
+        Some(f) if !f.is_none() => {
+            let v: Vec<u8> = f.call_method0("tolist")?.extract().or_else(|_| f.extract())?;
+            if v.len() != n {
+                return Err(PyValueError::new_err(format!("flags: expected {n} samples, found {}", v.len())));
+            }
+            v
+        }
+        _ => vec![0; n],
+    };
+    let label = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut s = ImuStream::new(label);
+    for i in 0..n {
+        s.push(t[i], g.rows()[i], a.rows()[i], kneel_sdlog::SampleFlags(f[i]));
+    }
+    s.validate().map_err(errors::sdlog)?;
+    py.detach(|| {
+        let file = std::fs::File::create(&path).map_err(|e| (path.clone(), e))?;
+        s.write_csv_to(file).map_err(|e| (path.clone(), e))
+    })
+    .map_err(|(p, e)| errors::io_error(&p, &e))
+}
