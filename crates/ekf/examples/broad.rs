@@ -14,6 +14,7 @@ fn main() {
         return;
     };
     let mut sum = 0.0;
+    let mut sum_s = 0.0;
     for path in &trials {
         let tr = common::read_trial(path);
         let t0 = std::time::Instant::now();
@@ -21,8 +22,12 @@ fn main() {
         let el = t0.elapsed().as_secs_f64();
         let up: Vec<[f64; 3]> = out.iter().map(|o| o.up).collect();
         let rms = common::broad_rms_deg(&tr, &up);
+        let sm = kneel_ekf::smooth(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).expect("smooth");
+        let ups: Vec<[f64; 3]> = sm.iter().map(|o| o.up).collect();
+        let rms_s = common::broad_rms_deg(&tr, &ups);
         sum += rms;
-        println!("{:40} {:7.3} deg  ({:.1} M samples/s)", tr.name, rms, tr.t_s.len() as f64 / el / 1e6);
+        sum_s += rms_s;
+        println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg  ({:.2} M samples/s causal)", tr.name, rms, rms_s, tr.t_s.len() as f64 / el / 1e6);
     }
-    println!("{:40} {:7.3} deg", "mean", sum / trials.len() as f64);
+    println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg", "mean", sum / trials.len() as f64, sum_s / trials.len() as f64);
 }

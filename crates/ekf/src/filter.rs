@@ -60,6 +60,8 @@ impl Flags {
     pub const BAD_DT: u16 = 1 << 10;
     /// The sensor was detected at rest: a zero-rate pseudo-measurement was applied.
     pub const REST: u16 = 1 << 12;
+    /// The estimate is smoothed: it combines the forward and the backward filter.
+    pub const SMOOTHED: u16 = 1 << 13;
     /// The time step was longer than `max_step_s` (a gap): propagated in sub-steps, or the
     /// filter re-initialised when longer than `max_gap_s`.
     pub const GAP: u16 = 1 << 11;

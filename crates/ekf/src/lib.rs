@@ -29,12 +29,14 @@ pub mod error;
 pub mod euler;
 pub mod filter;
 pub mod params;
+pub mod smooth;
 
 pub use batch::{incline, incline_into, initial_conditions, InitialConditions};
 pub use error::{Error, Result};
 pub use euler::Sequence;
 pub use filter::{idx, Covariance, Ekf, Flags, Output, StateVector, N_STATES};
 pub use params::{AngleIntegration, Params};
+pub use smooth::{smooth, smooth_into};
 
 /// Inclination error between two `up` vectors: the angle between them, degrees.
 pub fn inclination_error_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {

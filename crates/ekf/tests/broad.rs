@@ -12,15 +12,23 @@ fn broad_trials_mean_rms_inclination_error() {
     assert!(!trials.is_empty(), "no BROAD trials found");
     let params = kneel_ekf::Params::default();
     let mut sum = 0.0;
+    let mut sum_smoothed = 0.0;
     for path in &trials {
         let tr = common::read_trial(path);
         let out = kneel_ekf::incline(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).unwrap();
         let up: Vec<[f64; 3]> = out.iter().map(|o| o.up).collect();
         let rms = common::broad_rms_deg(&tr, &up);
-        eprintln!("{:40} {rms:.3} deg", tr.name);
+        let sm = kneel_ekf::smooth(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).unwrap();
+        assert!(sm.iter().all(|o| o.up.iter().all(|v| v.is_finite()) && o.flags.contains(kneel_ekf::Flags::SMOOTHED)));
+        let up: Vec<[f64; 3]> = sm.iter().map(|o| o.up).collect();
+        let rms_s = common::broad_rms_deg(&tr, &up);
+        eprintln!("{:40} causal {rms:.3} deg, smoothed {rms_s:.3} deg", tr.name);
         sum += rms;
+        sum_smoothed += rms_s;
     }
     let mean = sum / trials.len() as f64;
-    eprintln!("mean RMS inclination error over {} BROAD trials: {mean:.3} deg (VQF: 0.56)", trials.len());
+    let mean_s = sum_smoothed / trials.len() as f64;
+    eprintln!("mean RMS inclination error over {} BROAD trials: causal {mean:.3} deg, smoothed {mean_s:.3} deg (VQF: 0.56, offline 0.49)", trials.len());
     assert!(mean < 1.5, "mean BROAD RMS inclination error {mean:.3} deg");
+    assert!(mean_s < mean, "smoothing made BROAD worse: {mean_s:.3} vs {mean:.3} deg");
 }

@@ -125,6 +125,18 @@ fn thirty_minutes_of_swinging_with_noise_stay_bounded() {
     let rms = (sum2 / s.t_s.len() as f64).sqrt();
     eprintln!("30-min swing: rms {rms:.3} deg, worst {worst:.3} deg");
     assert!(worst < 2.0, "inclination error reached {worst:.3} deg");
+
+    // The offline smoother on the same recording: finite, and no worse than the causal filter.
+    let sm = kneel_ekf::smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &Params::default()).unwrap();
+    let causal = kneel_ekf::incline(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &Params::default()).unwrap();
+    let rms_of = |o: &[kneel_ekf::Output]| {
+        let v: f64 = o.iter().zip(&s.up_true).skip(1000).map(|(o, u)| inclination_error_deg(u, &o.up).powi(2)).sum();
+        (v / (o.len() - 1000) as f64).sqrt()
+    };
+    let (rc, rs) = (rms_of(&causal), rms_of(&sm));
+    eprintln!("30-min swing, batch: causal rms {rc:.3} deg, smoothed {rs:.3} deg");
+    assert!(sm.iter().all(|o| o.up.iter().all(|v| v.is_finite())));
+    assert!(rs < rc, "smoothed {rs:.3} not better than causal {rc:.3}");
 }
 
 #[test]

@@ -1,0 +1,90 @@
+//! Offline smoothing: a two-filter (forward–backward) smoother over the inclination EKF.
+//!
+//! For recordings processed after the fact, each sample's inclination can use the data after it
+//! as well as before. The filter runs forward in time and, independently, backward over the
+//! time-reversed recording (time reversal negates the body rate and keeps the specific force:
+//! `ω(−t) = −ω(t)`, `f(−t) = f(t)`); the two estimates of `up` are combined per sample in
+//! information form, `up ∝ up_f/σ_f² + up_b/σ_b²`, `σ = (σ_f⁻² + σ_b⁻²)^(−½)` (the Fraser–Potter
+//! form of the fixed-interval smoother). The 321/312 switching needs no special care because
+//! the combination works on the sequence-free `up` vector.
+//!
+//! Memory: the backward pass keeps 40 bytes per sample (an hour at 100 Hz: 14 MB) besides the
+//! reversed copy of the input while it runs.
+
+use crate::batch::{check_inputs, incline_into};
+use crate::error::Result;
+use crate::euler;
+use crate::filter::{Flags, Output};
+use crate::params::Params;
+
+/// What the backward pass keeps of each sample.
+#[derive(Clone, Copy)]
+struct Backward {
+    up: [f64; 3],
+    sigma_rad: f64,
+    flags: u16,
+}
+
+/// Smoothed inclination over a whole recording: the same inputs and outputs as
+/// [`crate::incline`], each output combining the forward and the backward filter
+/// (flagged [`Flags::SMOOTHED`]). Roll and pitch are given in the forward filter's sequence;
+/// the rate and bias fields are the forward filter's.
+pub fn smooth(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params) -> Result<Vec<Output>> {
+    let mut out = Vec::with_capacity(t_s.len());
+    smooth_into(t_s, gyro_rad_s, accel_m_s2, params, |o| out.push(o))?;
+    Ok(out)
+}
+
+/// [`smooth`], handing each output to `sink` in time order.
+pub fn smooth_into(
+    t_s: &[f64],
+    gyro_rad_s: &[[f64; 3]],
+    accel_m_s2: &[[f64; 3]],
+    params: &Params,
+    mut sink: impl FnMut(Output),
+) -> Result<()> {
+    check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
+    let n = t_s.len();
+    if n == 0 {
+        return Ok(());
+    }
+    let mut backward: Vec<Backward> = Vec::with_capacity(n);
+    {
+        let t_rev: Vec<f64> = t_s.iter().rev().map(|t| -t).collect();
+        let g_rev: Vec<[f64; 3]> = gyro_rad_s.iter().rev().map(|g| [-g[0], -g[1], -g[2]]).collect();
+        let a_rev: Vec<[f64; 3]> = accel_m_s2.iter().rev().copied().collect();
+        incline_into(&t_rev, &g_rev, &a_rev, params, |o| {
+            backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 })
+        })?;
+    }
+    backward.reverse();
+    let mut i = 0usize;
+    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
+        let b = backward[i];
+        i += 1;
+        sink(combine(&f, &b));
+    })
+}
+
+fn combine(f: &Output, b: &Backward) -> Output {
+    let sf = f.sigma_deg.to_radians();
+    let wf = if sf.is_finite() && sf > 0.0 { 1.0 / (sf * sf) } else { 0.0 };
+    let wb = if b.sigma_rad.is_finite() && b.sigma_rad > 0.0 { 1.0 / (b.sigma_rad * b.sigma_rad) } else { 0.0 };
+    let mut o = *f;
+    o.flags = Flags(f.flags.0 | b.flags | Flags::SMOOTHED);
+    if wf + wb <= 0.0 {
+        return o;
+    }
+    let u = nalgebra::Vector3::from(f.up) * wf + nalgebra::Vector3::from(b.up) * wb;
+    let norm = u.norm();
+    if !(norm.is_finite() && norm > 0.0) {
+        return o;
+    }
+    let u = u / norm;
+    let (roll, pitch) = euler::angles_from_up(f.seq, &u);
+    o.up = [u.x, u.y, u.z];
+    o.roll_deg = roll.to_degrees();
+    o.pitch_deg = pitch.to_degrees();
+    o.sigma_deg = (1.0 / (wf + wb)).sqrt().to_degrees();
+    o
+}
