@@ -22,8 +22,9 @@ type Cov = Matrix2<f64>;
 pub struct FusionParams {
     /// White noise of the relative rate `h2·ω2 − h1·ω1` as an angle random walk, rad/√s.
     pub angle_random_walk_rad_sqrt_s: f64,
-    /// Relative error of the rate (gyro scale factor, axis error, soft tissue), as a fraction
-    /// of |rate|: adds `(k·|rate|·Δt)²` to the angle's process variance.
+    /// Relative error of the rate (gyro scale factor, axis misalignment, soft tissue), as a
+    /// fraction of the segments' rates: adds `(k·(|ω1| + |ω2|)·Δt)²` to the angle's process
+    /// variance (misalignment couples each gyro's whole rate into `h·ω`, not only the knee's).
     pub rate_scale_std: f64,
     /// Random walk of the relative gyro bias `h2·b2 − h1·b1`, rad/s/√s.
     pub bias_random_walk_rad_s_sqrt_s: f64,
@@ -123,7 +124,7 @@ impl FusionParams {
 /// ```
 ///
 /// (`r̄` the mean of this and the previous sample's rate, `h1 = M12_0ᵀ·h2`), process noise
-/// `q_knee = ARW²·Δt + (k_scale·|r̄|·Δt)²`, `q_b = BRW²·Δt`. Update with the paper's angle
+/// `q_knee = ARW²·Δt + (k_scale·(|ω1| + |ω2|)·Δt)²`, `q_b = BRW²·Δt`. Update with the paper's angle
 /// `z = knee0 − α` (eq. 13 closed form), `H = (1, 0)`, variance
 /// `R = σ1²/|u⊥|² + σ2²/|w⊥|² + σ_floor²` from the inclination filters' σ and the hinge
 /// geometry; Joseph-form covariance update. Samples with observability below the limit are
@@ -178,11 +179,12 @@ impl KneeFusion {
     ) -> KneeSample {
         let mut flags = KneeFlags::NONE;
         self.last_prior = (Cov::identity(), self.x, self.p);
+        let (w1, w2) = (Vec3::from(gyro_thigh_rad_s), Vec3::from(gyro_shank_rad_s));
         let rate = {
-            let (w1, w2) = (Vec3::from(gyro_thigh_rad_s), Vec3::from(gyro_shank_rad_s));
             let r = self.model.h2.dot(&w2) - self.model.h1.dot(&w1);
             r.is_finite().then_some(r)
         };
+        let magnitude_rad_s = w1.norm() + w2.norm();
         if rate.is_none() {
             flags.insert(KneeFlags::INVALID_INPUT);
         }
@@ -190,7 +192,7 @@ impl KneeFusion {
             match (rate, dt_s.is_finite() && dt_s > 0.0) {
                 (Some(r), true) => {
                     let r_mean = self.previous_rate_rad_s.map_or(r, |p| 0.5 * (p + r));
-                    self.predict(dt_s, r_mean);
+                    self.predict(dt_s, r_mean, magnitude_rad_s);
                     self.last_prior = (Cov::new(1.0, -dt_s, 0.0, 1.0), self.x, self.p);
                     self.since_update_s += dt_s;
                 }
@@ -242,10 +244,10 @@ impl KneeFusion {
     }
 
     /// `x' = F·x + (r̄·Δt, 0)`, `F = [[1, −Δt], [0, 1]]`, `P' = F·P·Fᵀ + Q`.
-    fn predict(&mut self, dt_s: f64, rate_rad_s: f64) {
+    fn predict(&mut self, dt_s: f64, rate_rad_s: f64, magnitude_rad_s: f64) {
         let f = Cov::new(1.0, -dt_s, 0.0, 1.0);
         self.x = f * self.x + State::new(rate_rad_s * dt_s, 0.0);
-        let q_knee = self.params.angle_random_walk_rad_sqrt_s.powi(2) * dt_s + (self.params.rate_scale_std * rate_rad_s * dt_s).powi(2);
+        let q_knee = self.params.angle_random_walk_rad_sqrt_s.powi(2) * dt_s + (self.params.rate_scale_std * magnitude_rad_s * dt_s).powi(2);
         let q_bias = self.params.bias_random_walk_rad_s_sqrt_s.powi(2) * dt_s;
         self.p = f * self.p * f.transpose() + Cov::new(q_knee, 0.0, 0.0, q_bias);
         self.p = 0.5 * (self.p + self.p.transpose());
