@@ -235,3 +235,14 @@ fn a_header_that_is_not_imul_is_an_error_in_both_modes() {
     let lossy = imul::decode(&h, Mode::Lossy).unwrap();
     assert!(!lossy.stats.header_crc_ok && lossy.stats.data_loss());
 }
+
+#[test]
+fn strict_errors_through_the_entry_point_name_the_file() {
+    let u = unit(vec![Fault::BitFlip { record: 100, byte: 5, bit: 1 }]);
+    let opts = DecodeOptions { mode: Mode::Strict, ..DecodeOptions::default() };
+    let e = decode_logs(&[LogInput { file: "left_shank.imul", bytes: &u.bytes }], &opts).unwrap_err();
+    let msg = e.to_string();
+    assert!(msg.starts_with("left_shank.imul: IMUL byte "), "{msg}");
+    assert!(msg.contains(&u.truth.corrupted_offsets[0].to_string()), "{msg}");
+    assert!(matches!(e, Error::InFile { .. }));
+}
