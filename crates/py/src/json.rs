@@ -130,16 +130,29 @@ pub fn build<T>(default: &T, obj: Option<&Bound<'_, PyAny>>, overrides: Option<&
 where
     T: serde::Serialize + serde::de::DeserializeOwned,
 {
-    let mut v = serde_json::to_value(default).map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    let base = serde_json::to_value(default).map_err(|e| PyTypeError::new_err(e.to_string()))?;
+    let mut v = base.clone();
+    let mut given = Map::new();
     for src in [obj.map(|o| o.clone()), overrides.map(|o| o.clone().into_any())].into_iter().flatten() {
         if src.is_none() {
             continue;
         }
-        let j = to_json(&src, what)?;
-        if !j.is_object() {
-            return Err(PyTypeError::new_err(format!("{what}: expected a mapping of names to values, found {}", src.get_type().name()?)));
+        match to_json(&src, what)? {
+            Value::Object(m) => given.extend(m),
+            _ => return Err(PyTypeError::new_err(format!("{what}: expected a mapping of names to values, found {}", src.get_type().name()?))),
         }
-        merge(&mut v, j);
     }
-    serde_json::from_value(v).map_err(|e| crate::errors::ParameterError::new_err(format!("{what}: {e}")))
+    merge(&mut v, Value::Object(given.clone()));
+    serde_json::from_value(v).map_err(|e| {
+        // serde's message for a bad value does not say which key held it: find the key.
+        let key = given.iter().find_map(|(k, x)| {
+            let mut one = base.clone();
+            merge(&mut one, Value::Object(Map::from_iter([(k.clone(), x.clone())])));
+            serde_json::from_value::<T>(one).is_err().then(|| k.clone())
+        });
+        match key {
+            Some(k) if !e.to_string().contains(&format!("`{k}`")) => crate::errors::ParameterError::new_err(format!("{what}: `{k}`: {e}")),
+            _ => crate::errors::ParameterError::new_err(format!("{what}: {e}")),
+        }
+    })
 }

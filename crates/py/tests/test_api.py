@@ -1,0 +1,211 @@
+"""Shapes, dtypes, memory layouts, result objects and parameters."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import kneel
+from kneel import _core
+
+
+def test_incline_shapes_and_dtypes(short_sim: kneel.Simulation) -> None:
+    th = short_sim.thigh
+    n = len(th)
+    inc = kneel.incline(th.gyro_rad_s, th.accel_m_s2, fs=100.0)
+    assert len(inc) == n
+    for name in ("t_s", "roll_deg", "pitch_deg", "sigma_deg"):
+        a = getattr(inc, name)
+        assert a.shape == (n,) and a.dtype == np.float64, name
+    for name in ("up", "gyro_bias_rad_s"):
+        a = getattr(inc, name)
+        assert a.shape == (n, 3) and a.dtype == np.float64 and a.flags.c_contiguous, name
+    assert inc.seq.dtype == np.uint16 and set(np.unique(inc.seq)) <= {321, 312}
+    assert inc.flags.dtype == np.uint16
+    # up is a unit vector; the time axis is k / fs.
+    np.testing.assert_allclose(np.linalg.norm(inc.up, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_array_equal(inc.t_s, np.arange(n) / 100.0)
+    # The first sample initialises the filter; a thigh sensor along the leg starts in 312.
+    assert inc.flags[0] & kneel.EkfFlags.INIT
+    assert inc.seq[0] == 312
+
+
+def test_fs_and_t_give_the_same_result(short_sim: kneel.Simulation) -> None:
+    th = short_sim.thigh
+    a = kneel.incline(th.gyro_rad_s, th.accel_m_s2, fs=100.0)
+    b = kneel.incline(th.gyro_rad_s, th.accel_m_s2, t=np.arange(len(th)) / 100.0)
+    np.testing.assert_array_equal(a.up, b.up)
+    c = th.incline()
+    np.testing.assert_array_equal(c.t_s, th.t_s)
+
+
+def test_layouts_float32_fortran_strided_and_lists_agree(short_sim: kneel.Simulation) -> None:
+    th = short_sim.thigh.window(0.0, 15.0)
+    g, a = th.gyro_rad_s, th.accel_m_s2
+    ref = kneel.incline(g, a, fs=100.0)
+    # Fortran order and a strided view hold the same float64 values: identical output.
+    for gg, aa in [(np.asfortranarray(g), np.asfortranarray(a)), (np.repeat(g, 2, axis=0)[::2], np.repeat(a, 2, axis=0)[::2]), (g.tolist(), a.tolist())]:
+        out = kneel.incline(gg, aa, fs=100.0)
+        np.testing.assert_array_equal(out.up, ref.up)
+        np.testing.assert_array_equal(out.roll_deg, ref.roll_deg)
+    # float32 is widened exactly: the same as float64 arrays of the float32 values.
+    g32, a32 = g.astype(np.float32), a.astype(np.float32)
+    out32 = kneel.incline(g32, a32, fs=100.0)
+    out64 = kneel.incline(g32.astype(np.float64), a32.astype(np.float64), fs=100.0)
+    np.testing.assert_array_equal(out32.up, out64.up)
+    # ... and close to the float64 original.
+    assert np.max(np.abs(out32.pitch_deg - ref.pitch_deg)) < 0.05
+
+
+def test_inputs_are_not_modified(short_sim: kneel.Simulation) -> None:
+    g = short_sim.thigh.gyro_rad_s.copy()
+    a = short_sim.thigh.accel_m_s2.copy()
+    g0, a0 = g.copy(), a.copy()
+    kneel.incline(g, a, fs=100.0)
+    np.testing.assert_array_equal(g, g0)
+    np.testing.assert_array_equal(a, a0)
+
+
+def test_results_convert_to_pandas(short_sim: kneel.Simulation) -> None:
+    pd = pytest.importorskip("pandas", reason="pandas is an optional dependency; the test command installs it")
+    inc = short_sim.thigh.incline()
+    df = inc.to_pandas()
+    assert list(df.columns)[:9] == ["t", "roll_deg", "pitch_deg", "seq", "up_x", "up_y", "up_z", "sigma_deg", "flags"]
+    assert len(df) == len(inc)
+    np.testing.assert_array_equal(df["up_z"].to_numpy(), inc.up[:, 2])
+    knee = kneel.knee_angle(short_sim.thigh, short_sim.shank, short_sim.calibration)
+    kdf = knee.to_pandas()
+    assert list(kdf.columns) == ["t", "knee_deg", "sigma_deg", "observability", "flags"]
+    imu = short_sim.shank.to_pandas()
+    assert list(imu.columns) == ["t", "gx", "gy", "gz", "ax", "ay", "az", "flags"]
+    truth = short_sim.truth.to_pandas()
+    assert "knee_deg" in truth.columns and isinstance(truth, pd.DataFrame)
+
+
+def test_params_have_the_libraries_fields_and_defaults() -> None:
+    rust = _core.default_params()
+    p = kneel.Params()
+    assert p.to_dict() == rust
+    assert sorted(f.name for f in dataclasses.fields(kneel.Params)) == sorted(rust)
+    # Every field is documented.
+    src = Path(kneel.__file__).read_text(encoding="utf-8")
+    for name in rust:
+        assert f'    {name}: ' in src
+
+
+def test_params_toml_round_trip_and_replace(tmp: Path) -> None:
+    p = kneel.Params(accel_meas_std_m_s2=2.5, angle_integration="paper")
+    text = p.to_toml()
+    assert "accel_meas_std_m_s2 = 2.5" in text
+    assert kneel.Params.from_toml(text) == p
+    f = tmp / "params.toml"
+    f.write_text("gyro_range_dps = 2000.0\n", encoding="utf-8")
+    q = kneel.Params.read(f)
+    assert q.gyro_range_dps == 2000.0 and q.accel_std_m_s2 == kneel.Params().accel_std_m_s2
+    assert p.replace(gyro_range_dps=2000.0).gyro_range_dps == 2000.0
+    assert kneel.default_config_toml() == kneel.Params().to_toml()
+
+
+def test_params_change_the_result(short_sim: kneel.Simulation) -> None:
+    th = short_sim.thigh
+    base = th.incline()
+    a = th.incline(kneel.Params(accel_meas_std_m_s2=1.0))
+    b = th.incline(accel_meas_std_m_s2=1.0)
+    c = th.incline({"accel_meas_std_m_s2": 1.0})
+    np.testing.assert_array_equal(a.up, b.up)
+    np.testing.assert_array_equal(a.up, c.up)
+    assert np.max(np.abs(a.pitch_deg - base.pitch_deg)) > 1e-3
+
+
+def test_calibration_json_round_trip(short_sim: kneel.Simulation, tmp: Path) -> None:
+    c = short_sim.calibration
+    f = tmp / "calib.json"
+    c.write(f)
+    r = kneel.Calibration.read(f)
+    np.testing.assert_array_equal(r.m12_0, c.m12_0)
+    np.testing.assert_array_equal(r.hinge_shank, c.hinge_shank)
+    assert r.m12_0.shape == (3, 3)
+    assert set(__import__("json").loads(f.read_text())) == {"hinge_thigh", "hinge_shank", "m12_0", "knee0_deg"}
+
+
+def test_imu_csv_round_trip_through_read_log(short_sim: kneel.Simulation, tmp: Path) -> None:
+    th = short_sim.thigh
+    f = tmp / "thigh.csv"
+    th.to_csv(f)
+    r = kneel.read_log(f)
+    assert r.label == "thigh"
+    np.testing.assert_array_equal(r.t_s, th.t_s)
+    np.testing.assert_array_equal(r.gyro_rad_s, th.gyro_rad_s)
+    np.testing.assert_array_equal(r.accel_m_s2, th.accel_m_s2)
+    assert r.report is not None and r.report["format"] == "csv"
+
+
+def test_from_arrays_and_window() -> None:
+    n = 500
+    g = np.zeros((n, 3))
+    a = np.tile([0.0, 0.0, 9.80665], (n, 1))
+    imu = kneel.ImuData.from_arrays(g, a, fs=50.0, label="x")
+    assert abs(imu.rate_hz - 50.0) < 1e-9 and len(imu) == n
+    w = imu.window(1.0, 2.0)
+    assert len(w) == 51 and w.t_s[0] == 1.0
+    inc = imu.incline()
+    np.testing.assert_allclose(inc.up, np.tile([0.0, 0.0, 1.0], (n, 1)), atol=1e-9)
+
+
+def test_streaming_ekf_state_and_samples() -> None:
+    e = kneel.Ekf(gyro_range_dps=2000.0)
+    assert not e.initialized and e.params["gyro_range_dps"] == 2000.0
+    s = e.step(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+    assert e.initialized and s.seq == 321 and s.flags & kneel.EkfFlags.INIT
+    for _ in range(200):
+        s = e.step(0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+    assert abs(s.roll_deg) < 1e-6 and abs(s.pitch_deg) < 1e-6 and abs(s.up[2] - 1.0) < 1e-12
+    assert e.state.shape == (14,) and e.covariance.shape == (14, 14)
+    np.testing.assert_allclose(e.covariance, e.covariance.T, atol=1e-15)
+    assert isinstance(s, kneel.InclinationSample) and "roll_deg" in repr(s)
+    # Lying on its side: a sensor axis along gravity switches to 312 near pitch 90°.
+    e2 = kneel.Ekf()
+    e2.initialize([9.80665, 0.0, 0.0])
+    assert e2.sequence == 312
+
+
+def test_flags_enums_match_the_library() -> None:
+    # A saturated accelerometer component is flagged (range 5 g).
+    e = kneel.Ekf()
+    e.step(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+    s = e.step(0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 6 * 9.80665))
+    assert s.flags & kneel.EkfFlags.ACCEL_SATURATED
+    s = e.step(0.01, (float("nan"), 0.0, 0.0), (0.0, 0.0, 9.80665))
+    assert s.flags & kneel.EkfFlags.GYRO_MISSING
+    s = e.step(10.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+    assert s.flags & kneel.EkfFlags.GAP and s.flags & kneel.EkfFlags.INIT
+    s = e.step(-1.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.80665))
+    assert s.flags & kneel.EkfFlags.BAD_DT
+
+
+def test_simulation_object(short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    assert s.thigh.label == "THIGH" and s.shank.label == "SHANK"
+    assert len(s.truth) == len(s.thigh) == len(s.shank) == 3000
+    assert s.standing_window_s == (0.0, 10.0)
+    assert s.config["seed"] == 7 and s.config["segments"][0]["speed_mph"] == 3.0
+    assert s.truth.up_thigh.shape == (3000, 3)
+    # Deterministic in the seed, different across seeds.
+    again = kneel.simulate(seed=7, speeds_mph=(3.0,), segment_s=20.0)
+    np.testing.assert_array_equal(again.thigh.gyro_rad_s, s.thigh.gyro_rad_s)
+    other = kneel.simulate(seed=8, speeds_mph=(3.0,), segment_s=20.0)
+    assert not np.array_equal(other.thigh.gyro_rad_s, s.thigh.gyro_rad_s)
+    ideal = kneel.simulate(seed=7, speeds_mph=(3.0,), segment_s=20.0, ideal_sensors=True)
+    np.testing.assert_allclose(ideal.thigh.gyro_rad_s, ideal.truth.gyro_thigh_rad_s, atol=1e-12)
+    # Any config field by name.
+    fast = kneel.simulate(seed=7, speeds_mph=(3.0,), segment_s=5.0, config={"rate_hz": 50.0})
+    assert abs(fast.thigh.rate_hz - 50.0) < 1e-9
+
+
+def test_version_and_all() -> None:
+    assert kneel.__version__ == _core.__version__
+    for name in kneel.__all__:
+        assert hasattr(kneel, name), name
