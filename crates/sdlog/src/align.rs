@@ -190,7 +190,12 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 stream,
                 seq,
                 sync,
-                start_unix_s: (h.start_unix_us != 0).then_some(h.start_unix_us as f64 * 1e-6),
+                // The header's wall clock, else the first time anchor's.
+                start_unix_s: if h.start_unix_us != 0 {
+                    Some(h.start_unix_us as f64 * 1e-6)
+                } else {
+                    log.anchors.first().map(|a| a.record.unix_us as f64 * 1e-6 - a.t_s)
+                },
                 tolerance_ppm: f64::from(h.clock_tolerance_ppm),
                 session_id: Some(h.session_id),
                 report,
@@ -594,5 +599,54 @@ impl std::ops::Deref for FileBytes {
             FileBytes::Mapped(m) => m,
             FileBytes::Read(v) => v,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(t: &[f64]) -> ImuStream {
+        let mut s = ImuStream::new("r");
+        for &x in t {
+            s.push(x, [x, 2.0 * x, -x], [3.0 * x, 0.0, 9.8], SampleFlags::default());
+        }
+        s
+    }
+
+    #[test]
+    fn resampling_a_ramp_is_exact_and_gaps_are_masked() {
+        let t: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).chain((12..20).map(|k| k as f64 * 0.1)).chain((24..30).map(|k| k as f64 * 0.1)).collect();
+        // Seq 9 → 12: two missing (interpolated); 19 → 24: four missing (a gap).
+        let mut seq: Vec<u64> = (0..10).chain(12..20).chain(24..30).collect();
+        let mut s = ramp(&t);
+        s.flags[5] = SampleFlags(SampleFlags::GYRO_SATURATED);
+        let grid: Vec<f64> = (0..60).map(|k| -0.05 + k as f64 * 0.05).collect();
+        let (r, rep) = resample(&s, &t, &seq, &grid);
+        assert_eq!(rep.samples, 60);
+        for (k, &g) in grid.iter().enumerate() {
+            let f = r.flags[k];
+            if g < 0.0 || g > 2.9 + 1e-12 || (g > 1.9 + 1e-9 && g < 2.4 - 1e-9) {
+                assert!(f.contains(SampleFlags::GAP) && r.gyro_rad_s[k][0].is_nan(), "t = {g}: {f:?}");
+            } else {
+                assert!(!f.contains(SampleFlags::GAP), "t = {g}");
+                assert!((r.gyro_rad_s[k][1] - 2.0 * g).abs() < 1e-12 && (r.accel_m_s2[k][0] - 3.0 * g).abs() < 1e-12, "t = {g}");
+                assert_eq!(f.contains(SampleFlags::INTERPOLATED), g > t[9] && g < t[10], "t = {g}");
+            }
+        }
+        // Saturation of sample 5 (t = 0.5) reaches the grid samples beside it.
+        assert!(r.flags[11].contains(SampleFlags::GYRO_SATURATED) && r.flags[12].contains(SampleFlags::GYRO_SATURATED));
+        assert!(!r.flags[14].contains(SampleFlags::GYRO_SATURATED));
+        assert_eq!(rep.gap_samples as usize, r.flags.iter().filter(|f| f.contains(SampleFlags::GAP)).count());
+        // Seq, not time, decides: the same times with contiguous seqs interpolate everywhere.
+        seq = (0..t.len() as u64).collect();
+        let (r, _) = resample(&s, &t, &seq, &grid);
+        assert_eq!(r.flags.iter().filter(|f| f.contains(SampleFlags::GAP)).count(), 1, "only the grid time before the first sample");
+    }
+
+    #[test]
+    fn seq_from_times_counts_missing_samples() {
+        let t = [0.0, 0.01, 0.02, 0.05, 0.06, 0.5];
+        assert_eq!(seq_from_times(&t), vec![0, 1, 2, 5, 6, 50]);
     }
 }

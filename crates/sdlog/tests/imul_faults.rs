@@ -246,3 +246,18 @@ fn strict_errors_through_the_entry_point_name_the_file() {
     assert!(msg.contains(&u.truth.corrupted_offsets[0].to_string()), "{msg}");
     assert!(matches!(e, Error::InFile { .. }));
 }
+
+#[test]
+fn a_time_anchor_gives_the_start_time_when_the_header_has_none() {
+    let h = Header { unit_label: "A".into(), start_ticks: 0, start_unix_us: 0, ..Header::default() };
+    let mut w = Writer::to_vec(&h);
+    for k in 0..10u32 {
+        w.sample(&SampleRecord { seq: k, ticks: 32768 + 328 * k, ..SampleRecord::default() }).unwrap();
+    }
+    w.anchor(&AnchorRecord { seq: 9, ticks: 32768 + 328 * 9, unix_us: 1_600_000_000_000_000, source: 2 }).unwrap();
+    let bytes = w.into_bytes();
+    let u = kneel_sdlog::read_unit("a.imul", &bytes, &DecodeOptions::default()).unwrap();
+    let t_anchor = (32768.0 + 328.0 * 9.0) / 32768.0;
+    assert!((u.start_unix_s.unwrap() - (1_600_000_000.0 - t_anchor)).abs() < 1e-6);
+    assert!(u.report.truncated, "no end record");
+}
