@@ -1,0 +1,538 @@
+//! The command line's grammar (clap derive): every subcommand, its inputs, units and outputs.
+
+use std::path::PathBuf;
+use std::str::FromStr;
+
+use clap::{ArgGroup, Args, Parser, Subcommand, ValueEnum};
+
+/// kneel: knee flexion/extension angle from a thigh and a shank IMU (gyro + accelerometer, no
+/// magnetometer), by the method of Cooper et al. 2009.
+#[derive(Debug, Parser)]
+#[command(name = "kneel", version, propagate_version = true, max_term_width = 100)]
+#[command(after_help = "Units: time in s, gyro in rad/s, accelerometer in m/s² unless --gyro-unit/--acc-unit say \
+otherwise; angles in degrees. Messages and progress go to stderr, data to files (or stdout with `-o -`).\n\
+Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data loss (listed on stderr).")]
+pub struct Cli {
+    /// Options every subcommand accepts.
+    #[command(flatten)]
+    pub global: GlobalArgs,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options shared by all subcommands.
+#[derive(Debug, Clone, Args)]
+pub struct GlobalArgs {
+    /// No progress bars and no informational messages (warnings and errors still go to stderr).
+    #[arg(short, long, global = true)]
+    pub quiet: bool,
+    /// Overwrite output files that already exist.
+    #[arg(short, long, global = true)]
+    pub force: bool,
+    /// Parameter file (TOML, sections [ekf], [knee], [fusion], [calibrate]; `kneel config`
+    /// prints the defaults). Missing keys take their defaults; unknown keys are an error.
+    #[arg(long, global = true, value_name = "params.toml")]
+    pub config: Option<PathBuf>,
+    /// Override one parameter after --config, e.g. `--set ekf.accel_std_m_s2=2.5` (repeatable).
+    #[arg(long = "set", global = true, value_name = "SECTION.KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// The subcommands of DESIGN §4.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Simulate the paper's protocol end to end and print a Table-2-style report.
+    ///
+    /// Simulates standing then 1–5 mph on a treadmill (one minute each), writes both units'
+    /// IMUL logs (with clock drift and sync pulses), decodes and aligns them, runs both
+    /// inclination filters, calibrates from the IMUs alone (standing window + walking),
+    /// estimates the knee angle (paper estimator and gyro-aided fusion) and scores everything
+    /// against the simulator's truth. Writes into --out: the logs, decoded IMU CSVs,
+    /// inclination and knee CSVs, calib.json, report.json, table.csv, report.md and plots.
+    /// The table goes to stdout.
+    Demo(DemoArgs),
+    /// Simulate a recording with ground truth.
+    ///
+    /// Writes into --out: thigh and shank IMU CSVs (t s, gyro rad/s, accelerometer m/s²) or
+    /// IMUL logs (`--format imul`, with clock drift and sync pulses), truth.csv
+    /// (t,knee_deg,speed_mph,up1_*,up2_*; for IMUL on the thigh unit's clock),
+    /// calibration.json (the true calibration) and config.json (everything the simulator used).
+    Simulate(SimulateArgs),
+    /// Decode raw logs (IMUL, Axivity CWA, or IMU CSV) into aligned IMU CSVs.
+    ///
+    /// Several logs are put on the first log's clock by their sync pulses and resampled onto
+    /// one grid (--rate, default the first log's nominal rate); a single log keeps its own
+    /// samples. Writes DIR/<label>.csv per unit (t s, gyro rad/s, accelerometer m/s², flags)
+    /// and DIR/report.json (records, CRC failures, gaps, sync, clock maps). Exits 3 when data
+    /// was lost or repaired, listing what.
+    Decode(DecodeArgs),
+    /// Inclination (roll, pitch, up vector) of one IMU by the extended Kalman filter.
+    ///
+    /// Input: an IMU CSV (t,gx,gy,gz,ax,ay,az; s, rad/s, m/s²) or a raw log; `-` reads stdin.
+    /// Output: t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags (`-o -` for stdout).
+    Incline(InclineArgs),
+    /// Calibrate the knee from the IMUs alone: hinge axis from movement, M12_0 from standing.
+    ///
+    /// Inputs: thigh and shank IMU CSVs on one time base (or raw logs, decoded together), a
+    /// still standing window (--static A:B, seconds of the streams' time) and optionally the
+    /// movement window (--functional C:D, default everything after the static window).
+    /// Output: the calibration JSON (hinge_thigh, hinge_shank, m12_0, knee0_deg).
+    Calibrate(CalibrateArgs),
+    /// Knee flexion angle from a thigh and a shank IMU.
+    ///
+    /// Inputs: thigh and shank IMU CSVs on one time base or raw logs (decoded together), and
+    /// either a calibration file (--calib) or a standing window to calibrate from (--static).
+    /// Output: t,knee_deg,sigma_deg,observability,flags (degrees; `-o -` for stdout).
+    #[command(group(ArgGroup::new("calibration").required(true).args(["calib", "static_s"])))]
+    Angle(AngleArgs),
+    /// Score an estimate against a reference: RMS error overall and per group.
+    ///
+    /// The estimate is a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z, with
+    /// --segment); the reference is a truth CSV (t,knee_deg,up1_*,up2_*, …), interpolated
+    /// onto the estimate's times. Knee error = knee_est − (knee_ref − knee_ref at calibration);
+    /// inclination error = angle between the up vectors. Prints the table to stdout; --json
+    /// and --csv write it to files.
+    Eval(EvalArgs),
+    /// Plot a knee CSV (and the reference and the error beneath) as PNG or SVG.
+    ///
+    /// The format follows the extension of -o (.png or .svg). Each --window adds one panel
+    /// pair (angle above, error below) for that time range; without one the whole recording.
+    Plot(PlotArgs),
+    /// Print the parameters as TOML: the defaults, or the result of --config and --set.
+    Config,
+    /// Process every recording in a folder tree, in parallel.
+    ///
+    /// A recording is a folder holding a thigh and a shank log or IMU CSV: files whose names
+    /// contain `thigh` and `shank` (.csv, .imul, .cwa), or the files named in a `kneel.toml`
+    /// manifest there (thigh, shank, static = [A, B], functional, calib, method). Writes one
+    /// result folder per recording under --out (inclination, calibration, knee CSV, decode and
+    /// eval reports) and summary.csv. A recording that fails is reported and the rest go on;
+    /// the exit code is then 1 (3 when some only lost data).
+    Batch(BatchArgs),
+    /// Measure this machine's throughput (samples/s) per stage on simulated data.
+    ///
+    /// Stages: the inclination filter per IMU, the knee estimators, decoding IMUL logs, and
+    /// the whole pipeline (decode, two filters, calibration, fused knee angle). Prints a
+    /// table; --json prints JSON instead.
+    Bench(BenchArgs),
+}
+
+/// A time range `A:B` in seconds of a stream's own time axis; an empty end is open.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeRange {
+    /// Start, s.
+    pub start_s: f64,
+    /// End, s (infinite when open).
+    pub end_s: f64,
+}
+
+impl TimeRange {
+    /// Whether `t_s` lies in the range (both ends included).
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s <= self.end_s
+    }
+}
+
+impl std::fmt::Display for TimeRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.end_s.is_infinite() { write!(f, "{}:", self.start_s) } else { write!(f, "{}:{}", self.start_s, self.end_s) }
+    }
+}
+
+impl FromStr for TimeRange {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (a, b) = s.split_once(':').ok_or_else(|| format!("expected a time range A:B in seconds, found `{s}`"))?;
+        let parse = |x: &str, open: f64| -> Result<f64, String> {
+            let x = x.trim();
+            if x.is_empty() {
+                return Ok(open);
+            }
+            x.parse::<f64>().map_err(|_| format!("expected a number of seconds, found `{x}` in `{s}`"))
+        };
+        let start_s = parse(a, f64::NEG_INFINITY)?;
+        let end_s = parse(b, f64::INFINITY)?;
+        if start_s.is_nan() || end_s.is_nan() || end_s <= start_s {
+            return Err(format!("expected A < B in the time range, found `{s}`"));
+        }
+        Ok(TimeRange { start_s, end_s })
+    }
+}
+
+/// Gyro column unit of CSV inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum GyroUnitArg {
+    /// rad/s.
+    Rad,
+    /// °/s.
+    Dps,
+}
+
+/// Accelerometer column unit of CSV inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AccUnitArg {
+    /// m/s².
+    Ms2,
+    /// Standard gravities.
+    G,
+}
+
+/// How raw inputs are read.
+#[derive(Debug, Clone, Copy, Args)]
+pub struct InputArgs {
+    /// Unit of the gyro columns of CSV inputs.
+    #[arg(long, value_enum, default_value_t = GyroUnitArg::Rad)]
+    pub gyro_unit: GyroUnitArg,
+    /// Unit of the accelerometer columns of CSV inputs.
+    #[arg(long, value_enum, default_value_t = AccUnitArg::Ms2)]
+    pub acc_unit: AccUnitArg,
+    /// Raw logs: stop at the first bad record instead of recovering (and counting) the rest.
+    #[arg(long)]
+    pub strict: bool,
+    /// Raw logs: resample onto this rate, Hz (default: the first log's nominal rate when
+    /// several logs are aligned; a single log keeps its own samples).
+    #[arg(long, value_name = "HZ")]
+    pub rate: Option<f64>,
+    /// Raw logs without a matching sync pulse: align by the units' start times (with a
+    /// warning) instead of failing.
+    #[arg(long)]
+    pub align_by_start_time: bool,
+}
+
+/// The knee estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// Gyro-aided fusion of the hinge angle with the knee rate the gyros measure.
+    Fused,
+    /// The paper's estimator: the hinge angle from the two inclinations alone.
+    Paper,
+}
+
+impl Method {
+    /// `fused` or `paper`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Fused => "fused",
+            Method::Paper => "paper",
+        }
+    }
+}
+
+/// `kneel demo`.
+#[derive(Debug, Clone, Args)]
+pub struct DemoArgs {
+    /// Output folder (default: a new folder kneel-demo-<unix time> in the current directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Seed of the simulation.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Duration of each speed, s.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    pub segment_s: f64,
+}
+
+/// Simulated protocols.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Protocol {
+    /// The paper's: standing, then each --speeds for --segment-s on a treadmill.
+    Treadmill,
+    /// Like treadmill, over ground with a 90° turn every 20 s.
+    Turns,
+}
+
+/// Output formats of `simulate`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SimFormat {
+    /// IMU CSVs thigh.csv and shank.csv (true sample times).
+    Csv,
+    /// IMUL logs thigh.imul and shank.imul (unit clocks with drift, sync pulses).
+    Imul,
+}
+
+/// `kneel simulate`.
+#[derive(Debug, Clone, Args)]
+pub struct SimulateArgs {
+    /// Output folder (created if needed).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// The movement protocol.
+    #[arg(long, value_enum, default_value_t = Protocol::Treadmill)]
+    pub protocol: Protocol,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// IMU CSVs or IMUL logs.
+    #[arg(long, value_enum, default_value_t = SimFormat::Csv)]
+    pub format: SimFormat,
+    /// Treadmill speeds after standing, mph (comma separated; running from about 4.5 mph).
+    #[arg(long, value_delimiter = ',', default_values_t = [1.0, 2.0, 3.0, 4.0, 5.0], value_name = "MPH")]
+    pub speeds: Vec<f64>,
+    /// Duration of each speed, s.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    pub segment_s: f64,
+    /// Still standing period at the start, s.
+    #[arg(long, default_value_t = 10.0, value_name = "S")]
+    pub standing_s: f64,
+    /// Output sample rate, Hz.
+    #[arg(long, default_value_t = 100.0, value_name = "HZ")]
+    pub rate: f64,
+    /// Mount both sensors in random orientations (default: x along the segment).
+    #[arg(long)]
+    pub random_mountings: bool,
+    /// Perfect sensors: no noise, bias, scale error, saturation or vibration.
+    #[arg(long)]
+    pub ideal: bool,
+    /// A full simulator configuration (JSON or TOML, as in the config.json it writes) instead
+    /// of the protocol options above; keys left out take their defaults.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["protocol", "seed", "speeds", "segment_s", "standing_s", "rate", "random_mountings", "ideal"])]
+    pub sim_config: Option<PathBuf>,
+}
+
+/// `kneel decode`.
+#[derive(Debug, Clone, Args)]
+pub struct DecodeArgs {
+    /// The logs (IMUL, CWA or IMU CSV); the first one is the reference clock.
+    #[arg(required = true, value_name = "LOG")]
+    pub logs: Vec<PathBuf>,
+    /// Output folder (created if needed).
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Input options.
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// `kneel incline`.
+#[derive(Debug, Clone, Args)]
+pub struct InclineArgs {
+    /// The IMU CSV or raw log (`-` for stdin).
+    #[arg(value_name = "IMU")]
+    pub input: PathBuf,
+    /// The inclination CSV to write (`-` for stdout).
+    #[arg(short, long, value_name = "OUT.csv")]
+    pub output: PathBuf,
+    /// Input options.
+    #[command(flatten)]
+    pub input_opts: InputArgs,
+}
+
+/// `kneel calibrate`.
+#[derive(Debug, Clone, Args)]
+pub struct CalibrateArgs {
+    /// Thigh IMU CSV or raw log.
+    #[arg(long, value_name = "T")]
+    pub thigh: PathBuf,
+    /// Shank IMU CSV or raw log.
+    #[arg(long, value_name = "S")]
+    pub shank: PathBuf,
+    /// Still standing window A:B, s (knee angle 0 by definition).
+    #[arg(long = "static", value_name = "A:B")]
+    pub static_s: TimeRange,
+    /// Movement window C:D, s, for the hinge axis (default: after the static window).
+    #[arg(long, value_name = "C:D")]
+    pub functional: Option<TimeRange>,
+    /// The calibration JSON to write (`-` for stdout).
+    #[arg(short, long, value_name = "calib.json")]
+    pub output: PathBuf,
+    /// Input options.
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// `kneel angle`.
+#[derive(Debug, Clone, Args)]
+pub struct AngleArgs {
+    /// Thigh IMU CSV or raw log.
+    #[arg(long, value_name = "T")]
+    pub thigh: PathBuf,
+    /// Shank IMU CSV or raw log.
+    #[arg(long, value_name = "S")]
+    pub shank: PathBuf,
+    /// Calibration file (as written by `kneel calibrate` or `kneel simulate`).
+    #[arg(long, value_name = "calib.json")]
+    pub calib: Option<PathBuf>,
+    /// Calibrate from this still standing window A:B, s, instead of a file.
+    #[arg(long = "static", value_name = "A:B", conflicts_with = "calib")]
+    pub static_s: Option<TimeRange>,
+    /// Movement window C:D, s, for the hinge axis with --static (default: after it).
+    #[arg(long, value_name = "C:D", requires = "static_s")]
+    pub functional: Option<TimeRange>,
+    /// With --static: also write the calibration found here.
+    #[arg(long, value_name = "calib.json", requires = "static_s")]
+    pub save_calib: Option<PathBuf>,
+    /// The knee estimator.
+    #[arg(long, value_enum, default_value_t = Method::Fused)]
+    pub method: Method,
+    /// The knee CSV to write (`-` for stdout).
+    #[arg(short, long, value_name = "knee.csv")]
+    pub output: PathBuf,
+    /// Input options.
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// Which IMU an inclination estimate belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SegmentArg {
+    /// IMU 1 (truth columns up1_*).
+    Thigh,
+    /// IMU 2 (truth columns up2_*).
+    Shank,
+}
+
+/// `kneel eval`.
+#[derive(Debug, Clone, Args)]
+pub struct EvalArgs {
+    /// The estimate: a knee CSV, or an inclination CSV with --segment.
+    #[arg(long, value_name = "knee.csv")]
+    pub estimate: PathBuf,
+    /// The reference: a truth CSV with t and knee_deg (and up1_*/up2_* for inclinations).
+    #[arg(long, value_name = "truth.csv")]
+    pub reference: PathBuf,
+    /// Also score per value of this reference column (e.g. speed_mph).
+    #[arg(long, value_name = "COLUMN")]
+    pub by: Option<String>,
+    /// For an inclination estimate: which IMU it is.
+    #[arg(long, value_enum)]
+    pub segment: Option<SegmentArg>,
+    /// Score only the samples in this time range A:B, s.
+    #[arg(long, value_name = "A:B")]
+    pub window: Option<TimeRange>,
+    /// The calibration window A:B, s: the reference's mean knee angle there is the knee_ref
+    /// at calibration (default 0, as for the simulator's truth).
+    #[arg(long, value_name = "A:B")]
+    pub zero: Option<TimeRange>,
+    /// Write the table as JSON (`-` for stdout instead of the text table).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Write the table as CSV (`-` for stdout instead of the text table).
+    #[arg(long, value_name = "FILE")]
+    pub csv: Option<PathBuf>,
+}
+
+/// `kneel plot`.
+#[derive(Debug, Clone, Args)]
+pub struct PlotArgs {
+    /// The knee CSV to plot.
+    #[arg(value_name = "knee.csv")]
+    pub input: PathBuf,
+    /// A truth CSV (t, knee_deg) to draw beside it, with the error beneath.
+    #[arg(long, value_name = "truth.csv")]
+    pub reference: Option<PathBuf>,
+    /// Time range A:B, s, of one panel (repeatable: one panel per range).
+    #[arg(long, value_name = "A:B")]
+    pub window: Vec<TimeRange>,
+    /// Title above the plot.
+    #[arg(long)]
+    pub title: Option<String>,
+    /// Image size in pixels, WIDTHxHEIGHT.
+    #[arg(long, default_value = "1600x900", value_name = "WxH")]
+    pub size: String,
+    /// The image to write: .png or .svg.
+    #[arg(short, long, value_name = "knee.png")]
+    pub output: PathBuf,
+}
+
+/// `kneel batch`.
+#[derive(Debug, Clone, Args)]
+pub struct BatchArgs {
+    /// The folder tree to search for recordings.
+    #[arg(value_name = "DIR")]
+    pub dir: PathBuf,
+    /// Output folder: one result folder per recording (same relative path) and summary.csv.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Still standing window A:B, s, for recordings whose manifest names none.
+    #[arg(long = "static", value_name = "A:B")]
+    pub static_s: Option<TimeRange>,
+    /// Movement window C:D, s, for the hinge axis (default: after the static window).
+    #[arg(long, value_name = "C:D")]
+    pub functional: Option<TimeRange>,
+    /// The knee estimator (a manifest may choose another).
+    #[arg(long, value_enum, default_value_t = Method::Fused)]
+    pub method: Method,
+    /// Worker threads (default: one per core).
+    #[arg(long, short = 'j', value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Input options.
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// `kneel bench`.
+#[derive(Debug, Clone, Args)]
+pub struct BenchArgs {
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Length of the simulated walking recording, s.
+    #[arg(long, default_value_t = 60.0, value_name = "S")]
+    pub seconds: f64,
+    /// Sample rate of the simulated recording, Hz.
+    #[arg(long, default_value_t = 100.0, value_name = "HZ")]
+    pub rate: f64,
+    /// Least time spent measuring each stage, s.
+    #[arg(long, default_value_t = 1.0, value_name = "S")]
+    pub min_time_s: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn command_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    fn parse(args: &[&str]) -> Result<Cli, clap::Error> {
+        Cli::try_parse_from(std::iter::once("kneel").chain(args.iter().copied()))
+    }
+
+    #[test]
+    fn time_ranges_parse_and_reject_nonsense() {
+        let r: TimeRange = "1.5:9".parse().unwrap();
+        assert_eq!((r.start_s, r.end_s), (1.5, 9.0));
+        let open: TimeRange = "10:".parse().unwrap();
+        assert!(open.end_s.is_infinite() && open.contains(1e9) && !open.contains(9.9));
+        assert!("9:1".parse::<TimeRange>().unwrap_err().contains("A < B"));
+        assert!("5".parse::<TimeRange>().unwrap_err().contains("A:B"));
+        assert!("a:b".parse::<TimeRange>().unwrap_err().contains("`a`"));
+    }
+
+    #[test]
+    fn angle_needs_exactly_one_calibration_source() {
+        let base = ["angle", "--thigh", "t.csv", "--shank", "s.csv", "-o", "k.csv"];
+        let e = parse(&base).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::MissingRequiredArgument);
+        let mut both = base.to_vec();
+        both.extend(["--calib", "c.json", "--static", "0:5"]);
+        assert_eq!(parse(&both).unwrap_err().kind(), clap::error::ErrorKind::ArgumentConflict);
+        let mut ok = base.to_vec();
+        ok.extend(["--static", "1:9", "--method", "paper", "--gyro-unit", "dps"]);
+        let cli = parse(&ok).unwrap();
+        let Command::Angle(a) = cli.command else { panic!("not angle") };
+        assert_eq!(a.static_s, Some(TimeRange { start_s: 1.0, end_s: 9.0 }));
+        assert_eq!(a.method, Method::Paper);
+        assert_eq!(a.input.gyro_unit, GyroUnitArg::Dps);
+    }
+
+    #[test]
+    fn globals_work_after_the_subcommand_and_bad_values_are_usage_errors() {
+        let cli = parse(&["incline", "x.csv", "-o", "-", "--quiet", "--force", "--set", "ekf.gravity_m_s2=9.81"]).unwrap();
+        assert!(cli.global.quiet && cli.global.force);
+        assert_eq!(cli.global.set, vec!["ekf.gravity_m_s2=9.81".to_string()]);
+        let e = parse(&["calibrate", "--thigh", "t", "--shank", "s", "--static", "oops", "-o", "c.json"]).unwrap_err();
+        assert_eq!(e.kind(), clap::error::ErrorKind::ValueValidation);
+        assert_eq!(e.exit_code(), 2);
+        let cli = parse(&["simulate", "--out", "d", "--speeds", "2,4.5", "--format", "imul"]).unwrap();
+        let Command::Simulate(s) = cli.command else { panic!("not simulate") };
+        assert_eq!(s.speeds, vec![2.0, 4.5]);
+        assert_eq!(s.format, SimFormat::Imul);
+        assert!(parse(&["decode", "--out", "d"]).is_err());
+    }
+}

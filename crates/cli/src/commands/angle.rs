@@ -1,0 +1,37 @@
+//! `kneel angle`: the knee angle from a thigh and a shank IMU.
+
+use anyhow::{Context, Result};
+
+use super::calibrate::load_pair;
+use super::{Ctx, data_loss_exit, write_calibration};
+use crate::cli::AngleArgs;
+use crate::exit::{Exit, usage};
+use crate::{out, pipeline};
+
+pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
+    out::check_new(&a.output, ctx.force)?;
+    if let Some(p) = &a.save_calib {
+        out::check_new(p, ctx.force)?;
+    }
+    let file_calib = match &a.calib {
+        Some(p) => Some(kneel_knee::Calibration::read(p).with_context(|| format!("{}: calibration file", p.display()))?),
+        None => None,
+    };
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input)?;
+    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
+    let calib = match (file_calib, a.static_s) {
+        (Some(c), _) => c,
+        (None, Some(w)) => {
+            let (c, q) = pair.calibrate(w, a.functional, &ctx.cfg)?;
+            ctx.ui.info(format!("calibration: {}", pipeline::quality_line(&q)));
+            if let Some(p) = &a.save_calib {
+                write_calibration(p, ctx.force, &c)?;
+            }
+            c
+        }
+        (None, None) => return Err(usage("give --calib FILE or --static A:B")),
+    };
+    let knee = pair.knee(a.method, &calib, &ctx.cfg)?;
+    out::write_with(&a.output, ctx.force, |w| pipeline::write_knee_csv(w, &t.t_s, &knee))?;
+    Ok(data_loss_exit(&ctx.ui, report.as_ref()))
+}

@@ -1,0 +1,291 @@
+//! `kneel batch`: every recording in a folder tree, in parallel (rayon), one result folder per
+//! recording and one summary CSV. A recording that fails is reported; the rest go on.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use super::{Ctx, write_calibration};
+use crate::cli::{BatchArgs, Method, TimeRange};
+use crate::eval::{self, Table};
+use crate::exit::Exit;
+use crate::{out, pipeline};
+
+/// The manifest a recording folder may hold (`kneel.toml`); paths are relative to the folder.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Manifest {
+    /// Thigh log or IMU CSV.
+    pub thigh: Option<PathBuf>,
+    /// Shank log or IMU CSV.
+    pub shank: Option<PathBuf>,
+    /// Still standing window `[A, B]`, s.
+    #[serde(rename = "static")]
+    pub static_s: Option<[f64; 2]>,
+    /// Movement window `[C, D]`, s.
+    pub functional: Option<[f64; 2]>,
+    /// A calibration file to use instead of calibrating from the static window.
+    pub calib: Option<PathBuf>,
+    /// `fused` or `paper`.
+    pub method: Option<Method>,
+    /// A truth CSV to score against (default `truth.csv` when present).
+    pub truth: Option<PathBuf>,
+}
+
+/// Name of the manifest file.
+pub const MANIFEST: &str = "kneel.toml";
+
+/// One recording found in the tree.
+#[derive(Debug, Clone)]
+pub struct Recording {
+    /// Its folder.
+    pub dir: PathBuf,
+    /// Path relative to the batch root (`.` for the root itself).
+    pub name: String,
+    /// The manifest, or what the file names gave.
+    pub manifest: Manifest,
+    /// Why the folder cannot be processed, found while searching (several candidates, …).
+    pub problem: Option<String>,
+}
+
+fn is_input(p: &Path) -> bool {
+    p.extension().and_then(|e| e.to_str()).is_some_and(|e| ["csv", "imul", "cwa"].contains(&e.to_ascii_lowercase().as_str()))
+}
+
+/// Pick the one file whose name contains `word`; raw logs win over CSVs (a folder holding a
+/// log and its decoded CSV is one recording).
+fn pick(files: &[PathBuf], word: &str) -> std::result::Result<Option<PathBuf>, String> {
+    let name = |p: &PathBuf| p.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
+    let hits: Vec<&PathBuf> = files.iter().filter(|p| is_input(p) && name(p).contains(word) && !name(p).starts_with('.')).collect();
+    let raw: Vec<&PathBuf> = hits.iter().copied().filter(|p| !name(p).ends_with(".csv")).collect();
+    let pool = if raw.is_empty() { hits } else { raw };
+    match pool.len() {
+        0 => Ok(None),
+        1 => Ok(Some(pool[0].clone())),
+        _ => Err(format!(
+            "several {word} files ({}): name the pair in a {MANIFEST}",
+            pool.iter().map(|p| name(p)).collect::<Vec<_>>().join(", ")
+        )),
+    }
+}
+
+/// Find the recordings under `root` (skipping `skip`, the output folder, and hidden folders).
+pub fn discover(root: &Path, skip: &Path) -> Result<Vec<Recording>> {
+    let skip = skip.canonicalize().ok();
+    let mut found = Vec::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        if skip.as_ref().is_some_and(|s| dir.canonicalize().ok().as_ref() == Some(s)) {
+            continue;
+        }
+        let mut files = Vec::new();
+        let entries = std::fs::read_dir(&dir).with_context(|| format!("{}: cannot list the folder", dir.display()))?;
+        for e in entries {
+            let e = e.with_context(|| format!("{}: cannot list the folder", dir.display()))?;
+            let p = e.path();
+            let hidden = e.file_name().to_string_lossy().starts_with('.');
+            if p.is_dir() {
+                if !hidden {
+                    stack.push(p);
+                }
+            } else {
+                files.push(p);
+            }
+        }
+        files.sort();
+        let name = match dir.strip_prefix(root) {
+            Ok(r) if !r.as_os_str().is_empty() => r.display().to_string(),
+            _ => ".".to_string(),
+        };
+        let manifest_path = dir.join(MANIFEST);
+        if manifest_path.is_file() {
+            let (manifest, problem) = match std::fs::read_to_string(&manifest_path).map_err(|e| e.to_string()).and_then(|t| toml::from_str::<Manifest>(&t).map_err(|e| e.to_string())) {
+                Ok(m) if m.thigh.is_some() && m.shank.is_some() => (m, None),
+                Ok(m) => (m, Some(format!("{}: expected keys `thigh` and `shank`", manifest_path.display()))),
+                Err(e) => (Manifest::default(), Some(format!("{}: {e}", manifest_path.display()))),
+            };
+            found.push(Recording { dir: dir.clone(), name, manifest, problem });
+            continue;
+        }
+        match (pick(&files, "thigh"), pick(&files, "shank")) {
+            (Ok(Some(t)), Ok(Some(s))) => {
+                let manifest = Manifest { thigh: Some(t), shank: Some(s), ..Manifest::default() };
+                found.push(Recording { dir: dir.clone(), name, manifest, problem: None });
+            }
+            (Ok(None), Ok(None)) => {}
+            (Err(e), _) | (_, Err(e)) => found.push(Recording { dir: dir.clone(), name, manifest: Manifest::default(), problem: Some(e) }),
+            (Ok(t), Ok(_)) => {
+                let missing = if t.is_none() { "thigh" } else { "shank" };
+                found.push(Recording { dir: dir.clone(), name, manifest: Manifest::default(), problem: Some(format!("no {missing} file beside the other one")) });
+            }
+        }
+    }
+    found.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(found)
+}
+
+/// The outcome of one recording.
+#[derive(Debug, Clone)]
+struct Outcome {
+    name: String,
+    status: Exit,
+    samples: usize,
+    duration_s: f64,
+    method: Method,
+    knee_rms_deg: Option<f64>,
+    wall_s: f64,
+    message: String,
+}
+
+fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
+    v.map(|[a, b]| TimeRange { start_s: a, end_s: b })
+}
+
+/// Process one recording into `out_dir`. Returns (samples, duration, method, knee RMS, loss lines).
+fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<(usize, f64, Method, Option<f64>, Vec<String>)> {
+    if let Some(p) = &rec.problem {
+        bail!("{p}");
+    }
+    let m = &rec.manifest;
+    let rel = |p: &Option<PathBuf>| p.as_ref().map(|p| if p.is_absolute() { p.clone() } else { rec.dir.join(p) });
+    let (Some(thigh), Some(shank)) = (rel(&m.thigh), rel(&m.shank)) else { bail!("no thigh and shank inputs") };
+    let method = m.method.unwrap_or(a.method);
+    let static_s = range(m.static_s).or(a.static_s);
+    let functional = range(m.functional).or(a.functional);
+    let calib_file = rel(&m.calib);
+    if calib_file.is_none() && static_s.is_none() {
+        bail!("no calibration: pass --static A:B or give `static` or `calib` in {MANIFEST}");
+    }
+    let names = ["thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "report.json", "eval.json"];
+    let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
+    out::check_all_new(&paths, ctx.force)?;
+
+    // Quiet inside the workers: progress is per recording, messages are collected.
+    let inner = super::Ctx { ui: crate::ui::Ui { quiet: true }, ..ctx.clone() };
+    let (t, s, inc_t, inc_s, report) = super::calibrate::load_pair(&inner, &thigh, &shank, &a.input)?;
+    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
+    let calib = match (&calib_file, static_s) {
+        (Some(p), _) => kneel_knee::Calibration::read(p).with_context(|| format!("{}: calibration file", p.display()))?,
+        (None, Some(w)) => pair.calibrate(w, functional, &ctx.cfg)?.0,
+        (None, None) => bail!("no calibration"),
+    };
+    let knee = pair.knee(method, &calib, &ctx.cfg)?;
+    out::create_dir(out_dir)?;
+    out::write_with(&paths[0], ctx.force, |w| pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into))?;
+    out::write_with(&paths[1], ctx.force, |w| pipeline::write_inclination_csv(w, &s.t_s, &inc_s).map_err(Into::into))?;
+    out::write_with(&paths[2], ctx.force, |w| pipeline::write_knee_csv(w, &t.t_s, &knee))?;
+    write_calibration(&paths[3], ctx.force, &calib)?;
+    let mut loss = Vec::new();
+    if let Some(r) = &report {
+        out::write_bytes(&paths[4], ctx.force, format!("{}\n", r.to_json()).as_bytes())?;
+        if r.data_loss {
+            loss = crate::input::data_loss_lines(r);
+        }
+    }
+    let truth = rel(&m.truth).or_else(|| Some(rec.dir.join("truth.csv")).filter(|p| p.is_file()));
+    let mut knee_rms = None;
+    if let Some(tp) = truth {
+        let reference = Table::read(&tp)?;
+        let t_ref = reference.time()?;
+        let r = eval::interp(t_ref, reference.col("knee_deg")?, &t.t_s);
+        let est: Vec<f64> = knee.iter().map(|k| k.knee_deg).collect();
+        let errors = eval::knee_errors(&est, &r, 0.0);
+        let groups = if reference.has("speed_mph") { Some(eval::nearest(t_ref, reference.col("speed_mph")?, &t.t_s)) } else { None };
+        let score = eval::summarize("knee_deg", &t.t_s, &errors, groups.as_deref().map(|g| ("speed_mph", g)), None);
+        knee_rms = score.rows.first().map(|r| r.rms_deg);
+        out::write_bytes(&paths[5], ctx.force, format!("{}\n", serde_json::to_string_pretty(&score)?).as_bytes())?;
+    }
+    let duration_s = match (t.t_s.first(), t.t_s.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => 0.0,
+    };
+    Ok((t.len(), duration_s, method, knee_rms, loss))
+}
+
+pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
+    if !a.dir.is_dir() {
+        bail!("{}: expected a folder of recordings", a.dir.display());
+    }
+    let summary = a.out.join("summary.csv");
+    out::check_new(&summary, ctx.force)?;
+    let recs = discover(&a.dir, &a.out)?;
+    if recs.is_empty() {
+        bail!("{}: no recordings found (a folder with a thigh and a shank log or IMU CSV, or a {MANIFEST})", a.dir.display());
+    }
+    out::create_dir(&a.out)?;
+    let threads = a.jobs.unwrap_or(0);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("starting the worker threads")?;
+    let bar = ctx.ui.bar(recs.len() as u64, "batch");
+    let started = Instant::now();
+    let outcomes: Vec<Outcome> = pool.install(|| {
+        recs.par_iter()
+            .map(|rec| {
+                let t0 = Instant::now();
+                let out_dir = if rec.name == "." { a.out.clone() } else { a.out.join(&rec.name) };
+                let r = process(ctx, a, rec, &out_dir);
+                bar.inc(1);
+                let wall_s = t0.elapsed().as_secs_f64();
+                match r {
+                    Ok((samples, duration_s, method, knee_rms_deg, loss)) => Outcome {
+                        name: rec.name.clone(),
+                        status: if loss.is_empty() { Exit::Success } else { Exit::DataLoss },
+                        samples,
+                        duration_s,
+                        method,
+                        knee_rms_deg,
+                        wall_s,
+                        message: loss.join("; "),
+                    },
+                    Err(e) => Outcome { name: rec.name.clone(), status: Exit::Error, samples: 0, duration_s: 0.0, method: a.method, knee_rms_deg: None, wall_s, message: format!("{e:#}") },
+                }
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    out::write_with(&summary, ctx.force, |w| {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record(["recording", "status", "samples", "duration_s", "method", "knee_rms_deg", "wall_s", "message"])?;
+        for o in &outcomes {
+            let status = match o.status {
+                Exit::Success => "ok",
+                Exit::DataLoss => "data_loss",
+                _ => "error",
+            };
+            c.write_record([
+                o.name.clone(),
+                status.to_string(),
+                o.samples.to_string(),
+                format!("{:.3}", o.duration_s),
+                o.method.name().to_string(),
+                o.knee_rms_deg.map(|v| format!("{v:.4}")).unwrap_or_default(),
+                format!("{:.3}", o.wall_s),
+                o.message.clone(),
+            ])?;
+        }
+        c.flush()?;
+        Ok(())
+    })?;
+    let mut exit = Exit::Success;
+    for o in &outcomes {
+        match o.status {
+            Exit::Error => ctx.ui.warn(format!("{}: failed: {}", o.name, o.message)),
+            Exit::DataLoss => ctx.ui.warn(format!("{}: data loss: {}", o.name, o.message)),
+            _ => {}
+        }
+        exit = exit.worst(o.status);
+    }
+    let ok = outcomes.iter().filter(|o| o.status != Exit::Error).count();
+    let samples: usize = outcomes.iter().map(|o| o.samples).sum();
+    ctx.ui.info(format!(
+        "{ok} of {} recordings processed in {wall_s:.2} s ({} threads): {samples} sample pairs, {:.0} sample pairs/s; summary in {}",
+        outcomes.len(),
+        pool.current_num_threads(),
+        samples as f64 / wall_s.max(1e-9),
+        summary.display()
+    ));
+    Ok(exit)
+}

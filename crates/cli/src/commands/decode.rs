@@ -1,0 +1,71 @@
+//! `kneel decode`: raw logs → aligned IMU CSVs and report.json.
+
+use std::collections::HashSet;
+use std::path::PathBuf;
+
+use anyhow::{Result, bail};
+
+use super::{Ctx, data_loss_exit};
+use crate::cli::DecodeArgs;
+use crate::exit::Exit;
+use crate::out;
+
+/// A label made safe as a file name, distinct from those already taken.
+pub fn file_label(label: &str, taken: &mut HashSet<String>) -> String {
+    let mut base: String = label.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' }).collect();
+    base = base.trim_start_matches('.').to_string();
+    if base.is_empty() || base == "report" {
+        base = format!("unit_{base}");
+    }
+    let mut name = base.clone();
+    let mut k = 2;
+    while !taken.insert(name.clone()) {
+        name = format!("{base}_{k}");
+        k += 1;
+    }
+    name
+}
+
+pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
+    if a.out.is_file() {
+        bail!("{}: is a file, expected a folder", a.out.display());
+    }
+    let aligned = kneel_sdlog::decode_files(&a.logs, &a.input.decode_options()).map_err(anyhow::Error::new)?;
+    for w in aligned.report.warnings.iter().chain(aligned.report.units.iter().flat_map(|u| u.warnings.iter())) {
+        ctx.ui.warn(w);
+    }
+    for (p, s) in a.logs.iter().zip(&aligned.streams) {
+        for w in crate::input::unit_warnings(s, &a.input) {
+            ctx.ui.warn(format!("{}: {w}", p.display()));
+        }
+    }
+    write_all(ctx, a, aligned.streams, aligned.report)
+}
+
+fn write_all(ctx: &Ctx, a: &DecodeArgs, streams: Vec<kneel_sdlog::ImuStream>, report: kneel_sdlog::DecodeReport) -> Result<Exit> {
+    let mut taken = HashSet::new();
+    let paths: Vec<PathBuf> = streams.iter().map(|s| a.out.join(format!("{}.csv", file_label(&s.label, &mut taken)))).collect();
+    let report_path = a.out.join("report.json");
+    out::check_all_new(&paths, ctx.force)?;
+    out::check_new(&report_path, ctx.force)?;
+    out::create_dir(&a.out)?;
+    for (s, p) in streams.iter().zip(&paths) {
+        out::write_with(p, ctx.force, |w| s.write_csv_to(w).map_err(Into::into))?;
+    }
+    let mut json = report.to_json();
+    json.push('\n');
+    out::write_bytes(&report_path, ctx.force, json.as_bytes())?;
+    for (u, p) in report.units.iter().zip(&paths) {
+        ctx.ui.info(format!(
+            "{}: {} ({}), {} samples, {:.3} Hz effective, clock drift {:+.1} ppm → {}",
+            u.label,
+            u.file,
+            u.format,
+            u.samples,
+            u.effective_rate_hz,
+            u.clock_map.drift_ppm,
+            p.display()
+        ));
+    }
+    Ok(data_loss_exit(&ctx.ui, Some(&report)))
+}

@@ -1,0 +1,29 @@
+//! `kneel plot`: a knee CSV (with the reference and the error) as PNG or SVG.
+
+use anyhow::Result;
+
+use super::Ctx;
+use crate::cli::PlotArgs;
+use crate::eval::{self, Table};
+use crate::exit::Exit;
+use crate::plot::{KneeSeries, parse_size, plot_knee};
+
+pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
+    let size = parse_size(&a.size)?;
+    crate::out::check_new(&a.output, ctx.force)?;
+    let est = Table::read(&a.input)?;
+    let t = est.time()?;
+    let knee = est.col("knee_deg")?;
+    let reference = match &a.reference {
+        Some(p) => {
+            let r = Table::read(p)?;
+            Some(eval::interp(r.time()?, r.col("knee_deg")?, t))
+        }
+        None => None,
+    };
+    let title = a.title.clone().unwrap_or_else(|| format!("knee angle: {}", a.input.display()));
+    let series = KneeSeries { t_s: t, knee_deg: knee, reference_deg: reference.as_deref(), label: "estimate" };
+    plot_knee(&a.output, ctx.force, size, &title, &series, &a.window)?;
+    ctx.ui.info(format!("wrote {}", a.output.display()));
+    Ok(Exit::Success)
+}

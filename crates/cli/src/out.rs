@@ -1,0 +1,158 @@
+//! Outputs: written atomically (a temporary file in the same folder, then a rename), never
+//! over an existing file without `--force`, and `-` meaning stdout.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+/// Whether a path names stdout.
+pub fn is_stdout(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Fail unless `path` may be written: it does not exist yet, or `force` is set.
+pub fn check_new(path: &Path, force: bool) -> Result<()> {
+    if is_stdout(path) {
+        return Ok(());
+    }
+    if path.is_dir() {
+        bail!("{}: is a folder, expected a file name to write", path.display());
+    }
+    if path.exists() && !force {
+        bail!("{}: already exists; pass --force to overwrite it", path.display());
+    }
+    Ok(())
+}
+
+/// [`check_new`] for several paths.
+pub fn check_all_new<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
+    for p in paths {
+        check_new(p.as_ref(), force)?;
+    }
+    Ok(())
+}
+
+/// Create a folder (and its parents) for outputs.
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the output folder", dir.display()))
+}
+
+/// A file being written: bytes go to `.<name>.<pid>.tmp` beside the destination, and only
+/// [`AtomicFile::commit`] renames it into place. Dropped without a commit (an error on the
+/// way), the temporary file is removed, so a failed run never leaves a file that looks
+/// complete.
+#[derive(Debug)]
+pub struct AtomicFile {
+    dest: PathBuf,
+    tmp: PathBuf,
+    writer: Option<BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Start writing `dest` (refused when it exists and `force` is not set).
+    pub fn create(dest: &Path, force: bool) -> Result<AtomicFile> {
+        check_new(dest, force)?;
+        let name = dest.file_name().with_context(|| format!("{}: expected a file name", dest.display()))?;
+        let dir = dest.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+        let file = File::create(&tmp).with_context(|| format!("{}: cannot create a temporary file in {}", dest.display(), dir.display()))?;
+        Ok(AtomicFile { dest: dest.to_path_buf(), tmp, writer: Some(BufWriter::new(file)) })
+    }
+
+    /// Flush, sync and rename into place.
+    pub fn commit(mut self) -> Result<()> {
+        let dest = self.dest.clone();
+        if let Some(w) = self.writer.take() {
+            let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", dest.display()))?;
+            file.sync_all().with_context(|| format!("{}: write failed", dest.display()))?;
+        }
+        std::fs::rename(&self.tmp, &dest).with_context(|| format!("{}: cannot move the finished file into place", dest.display()))?;
+        Ok(())
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self.writer.as_mut() {
+            Some(w) => w.write(buf),
+            None => Err(std::io::Error::other("file already committed")),
+        }
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self.writer.as_mut() {
+            Some(w) => w.flush(),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.writer.take().is_some() {
+            // Not committed: remove the partial file; nothing more can be done on failure.
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Write one output: to stdout when `path` is `-`, else atomically to the file.
+pub fn write_with(path: &Path, force: bool, f: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+    if is_stdout(path) {
+        let stdout = std::io::stdout();
+        let mut lock = BufWriter::new(stdout.lock());
+        f(&mut lock)?;
+        lock.flush().context("writing to stdout")?;
+        return Ok(());
+    }
+    let mut file = AtomicFile::create(path, force)?;
+    f(&mut file).with_context(|| format!("{}: write failed", path.display()))?;
+    file.commit()
+}
+
+/// Write bytes to a file atomically.
+pub fn write_bytes(path: &Path, force: bool, bytes: &[u8]) -> Result<()> {
+    write_with(path, force, |w| w.write_all(bytes).map_err(Into::into))
+}
+
+/// Write text to stdout (a closed pipe surfaces as an error that `main` ends quietly on).
+pub fn print(text: &str) -> Result<()> {
+    let stdout = std::io::stdout();
+    let mut lock = stdout.lock();
+    lock.write_all(text.as_bytes()).context("writing to stdout")?;
+    lock.flush().context("writing to stdout")?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_file_appears_only_on_commit_and_refuses_to_overwrite() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.csv");
+        {
+            let mut f = AtomicFile::create(&p, false).unwrap();
+            f.write_all(b"partial").unwrap();
+            assert!(!p.exists());
+            // Dropped without a commit: nothing is left behind.
+        }
+        assert!(!p.exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        write_bytes(&p, false, b"one").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"one");
+        let e = write_bytes(&p, false, b"two").unwrap_err().to_string();
+        assert!(e.contains("already exists") && e.contains("--force"), "{e}");
+        write_bytes(&p, true, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let failed = write_with(&p, true, |w| {
+            w.write_all(b"three")?;
+            anyhow::bail!("boom")
+        });
+        assert!(failed.is_err());
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+}

@@ -1,0 +1,130 @@
+//! The glue between the libraries that several subcommands share: inclination of a stream,
+//! IMU-only calibration, knee angle. No estimation here: each step calls one library function.
+
+use std::io::Write;
+
+use anyhow::{Context, Result};
+use indicatif::ProgressBar;
+use kneel_ekf::Output;
+use kneel_knee::{Calibration, CalibrationQuality, FusionInput, ImuRecording, KneeSample};
+use kneel_sdlog::ImuStream;
+
+use crate::cli::{Method, TimeRange};
+use crate::config::Config;
+
+/// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes.
+pub fn incline(stream: &ImuStream, cfg: &Config, bar: &ProgressBar) -> Result<Vec<Output>> {
+    let mut out = Vec::with_capacity(stream.len());
+    const TICK: usize = 4096;
+    kneel_ekf::incline_into(&stream.t_s, &stream.gyro_rad_s, &stream.accel_m_s2, &cfg.ekf, |o| {
+        out.push(o);
+        if out.len() % TICK == 0 {
+            bar.inc(TICK as u64);
+        }
+    })
+    .with_context(|| format!("inclination filter on `{}`", stream.label))?;
+    bar.inc((out.len() % TICK) as u64);
+    Ok(out)
+}
+
+/// Write the inclination CSV of DESIGN §4: `t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags`.
+pub fn write_inclination_csv(w: &mut dyn Write, t_s: &[f64], out: &[Output]) -> std::io::Result<()> {
+    writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
+    for (t, o) in t_s.iter().zip(out) {
+        writeln!(
+            w,
+            "{t:.6},{:.5},{:.5},{},{:.8},{:.8},{:.8},{:.5},{}",
+            o.roll_deg, o.pitch_deg, o.seq, o.up[0], o.up[1], o.up[2], o.sigma_deg, o.flags.0
+        )?;
+    }
+    Ok(())
+}
+
+/// The `up` vectors and their 1-σ of a filter run.
+pub fn ups(out: &[Output]) -> (Vec<[f64; 3]>, Vec<f64>) {
+    (out.iter().map(|o| o.up).collect(), out.iter().map(|o| o.sigma_deg).collect())
+}
+
+/// A thigh and a shank stream with their inclinations, sample-aligned.
+#[derive(Debug)]
+pub struct Pair<'a> {
+    /// Thigh IMU samples.
+    pub thigh: &'a ImuStream,
+    /// Shank IMU samples.
+    pub shank: &'a ImuStream,
+    /// Thigh `up`.
+    pub up_thigh: Vec<[f64; 3]>,
+    /// Shank `up`.
+    pub up_shank: Vec<[f64; 3]>,
+    /// Thigh inclination 1-σ, degrees.
+    pub sigma_thigh_deg: Vec<f64>,
+    /// Shank inclination 1-σ, degrees.
+    pub sigma_shank_deg: Vec<f64>,
+}
+
+impl<'a> Pair<'a> {
+    /// Pair two streams with their filter outputs, checking they share one time base.
+    pub fn new(thigh: &'a ImuStream, shank: &'a ImuStream, inc_thigh: &[Output], inc_shank: &[Output]) -> Result<Pair<'a>> {
+        let (up_thigh, sigma_thigh_deg) = ups(inc_thigh);
+        let (up_shank, sigma_shank_deg) = ups(inc_shank);
+        let p = Pair { thigh, shank, up_thigh, up_shank, sigma_thigh_deg, sigma_shank_deg };
+        kneel_knee::check_pair(&p.recording_thigh(), &p.recording_shank()).with_context(|| {
+            format!(
+                "thigh `{}` ({} samples) and shank `{}` ({} samples) do not form one recording (decode raw logs together with `kneel decode`)",
+                thigh.label,
+                thigh.len(),
+                shank.label,
+                shank.len()
+            )
+        })?;
+        Ok(p)
+    }
+
+    fn recording_thigh(&self) -> ImuRecording<'_> {
+        ImuRecording { t_s: &self.thigh.t_s, gyro_rad_s: &self.thigh.gyro_rad_s, accel_m_s2: &self.thigh.accel_m_s2, up: &self.up_thigh }
+    }
+
+    fn recording_shank(&self) -> ImuRecording<'_> {
+        ImuRecording { t_s: &self.shank.t_s, gyro_rad_s: &self.shank.gyro_rad_s, accel_m_s2: &self.shank.accel_m_s2, up: &self.up_shank }
+    }
+
+    /// IMU-only calibration (hinge axes from the movement, `M12_0` from the standing window).
+    pub fn calibrate(&self, static_s: TimeRange, functional: Option<TimeRange>, cfg: &Config) -> Result<(Calibration, CalibrationQuality)> {
+        let fw = functional.map(|r| [r.start_s, r.end_s]);
+        kneel_knee::calibrate_imu_only(&self.recording_thigh(), &self.recording_shank(), [static_s.start_s, static_s.end_s], fw, &cfg.calibrate)
+            .with_context(|| format!("IMU-only calibration (static window {static_s}{})", functional.map(|f| format!(", functional window {f}")).unwrap_or_default()))
+    }
+
+    /// The knee angle by the chosen estimator.
+    pub fn knee(&self, method: Method, calib: &Calibration, cfg: &Config) -> Result<Vec<KneeSample>> {
+        let r = match method {
+            Method::Paper => kneel_knee::knee_paper_with(&self.up_thigh, &self.up_shank, Some((&self.sigma_thigh_deg, &self.sigma_shank_deg)), calib, cfg.knee),
+            Method::Fused => {
+                let input = FusionInput {
+                    t_s: &self.thigh.t_s,
+                    gyro_thigh_rad_s: &self.thigh.gyro_rad_s,
+                    gyro_shank_rad_s: &self.shank.gyro_rad_s,
+                    up_thigh: &self.up_thigh,
+                    up_shank: &self.up_shank,
+                    sigma_thigh_deg: Some(&self.sigma_thigh_deg),
+                    sigma_shank_deg: Some(&self.sigma_shank_deg),
+                };
+                kneel_knee::knee_fused(&input, calib, cfg.fusion)
+            }
+        };
+        r.with_context(|| format!("knee angle ({} estimator)", method.name()))
+    }
+}
+
+/// Write the knee CSV of DESIGN §4 (`t,knee_deg,sigma_deg,observability,flags`).
+pub fn write_knee_csv(w: &mut dyn Write, t_s: &[f64], knee: &[KneeSample]) -> Result<()> {
+    kneel_knee::write_knee_csv(w, t_s, knee).map_err(anyhow::Error::new)
+}
+
+/// A short human summary of a calibration's quality.
+pub fn quality_line(q: &CalibrationQuality) -> String {
+    format!(
+        "hinge residual {:.3} rad/s over {} samples, conditioning {:.3}, gravity–hinge angle {:.1}°",
+        q.hinge_residual_rms_rad_s, q.fit_samples, q.conditioning, q.gravity_hinge_angle_deg
+    )
+}

@@ -1,0 +1,184 @@
+//! Knee-angle plots (plotters): per time window, the estimate and the reference above and
+//! the error beneath. PNG or SVG by the output's extension; written atomically.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::cli::TimeRange;
+
+/// What to draw: one time axis, the estimate, and optionally the reference on the same times.
+#[derive(Debug, Clone, Copy)]
+pub struct KneeSeries<'a> {
+    /// Sample times, s.
+    pub t_s: &'a [f64],
+    /// Estimated knee angle, degrees.
+    pub knee_deg: &'a [f64],
+    /// Reference knee angle at the same times, degrees (NaN where unknown).
+    pub reference_deg: Option<&'a [f64]>,
+    /// Legend name of the estimate.
+    pub label: &'a str,
+}
+
+/// Image formats by extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ImageFormat {
+    Png,
+    Svg,
+}
+
+fn format_of(path: &Path) -> Result<ImageFormat> {
+    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("png") => Ok(ImageFormat::Png),
+        Some("svg") => Ok(ImageFormat::Svg),
+        other => bail!("{}: expected a .png or .svg file name, found extension {:?}", path.display(), other.unwrap_or("")),
+    }
+}
+
+/// Parse `WxH`.
+pub fn parse_size(s: &str) -> Result<(u32, u32)> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| crate::exit::usage(format!("--size: expected WIDTHxHEIGHT, found `{s}`")))?;
+    let p = |x: &str| x.trim().parse::<u32>().ok().filter(|v| (100..=20000).contains(v));
+    match (p(w), p(h)) {
+        (Some(w), Some(h)) => Ok((w, h)),
+        _ => Err(crate::exit::usage(format!("--size: expected two whole numbers of pixels between 100 and 20000, found `{s}`"))),
+    }
+}
+
+/// Draw the plot into `path` (.png or .svg). `windows` empty: the whole recording.
+pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series: &KneeSeries<'_>, windows: &[TimeRange]) -> Result<()> {
+    crate::out::check_new(path, force)?;
+    let format = format_of(path)?;
+    let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
+        bail!("{}: nothing to plot: the knee series is empty", path.display());
+    };
+    let whole = [TimeRange { start_s: t0, end_s: t1 }];
+    let windows: Vec<TimeRange> = (if windows.is_empty() { &whole[..] } else { windows })
+        .iter()
+        .map(|w| TimeRange { start_s: w.start_s.max(t0), end_s: w.end_s.min(t1) })
+        .collect();
+    if let Some(w) = windows.iter().find(|w| !(w.end_s > w.start_s)) {
+        bail!("window {w} holds no samples: the knee series spans {t0}..{t1} s");
+    }
+    match format {
+        ImageFormat::Svg => {
+            let mut text = String::new();
+            {
+                let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
+                draw(&root, title, series, &windows)?;
+                root.present().map_err(|e| anyhow!("{e:?}"))?;
+            }
+            crate::out::write_bytes(path, force, text.as_bytes())
+        }
+        ImageFormat::Png => {
+            // The bitmap encoder picks the format by extension and writes on present(): draw
+            // into a temporary .png beside the destination, then rename it into place.
+            let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
+            let result = (|| -> Result<()> {
+                let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+                draw(&root, title, series, &windows)?;
+                root.present().map_err(|e| anyhow!("{}: cannot write the image: {e:?}", path.display()))?;
+                Ok(())
+            })();
+            if let Err(e) = result {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(e.context(format!("{}: drawing failed (PNG text needs a system sans-serif font; .svg needs none)", path.display())));
+            }
+            std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move the finished image into place", path.display()))
+        }
+    }
+}
+
+fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    (lo <= hi).then_some((lo, hi))
+}
+
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, s: &KneeSeries<'_>, windows: &[TimeRange]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let e = |err: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting: {err:?}");
+    root.fill(&WHITE).map_err(e)?;
+    let root = root.titled(title, ("sans-serif", 28)).map_err(e)?;
+    let rows = root.split_evenly((windows.len(), 1));
+    for (area, w) in rows.iter().zip(windows) {
+        let idx: Vec<usize> = (0..s.t_s.len()).filter(|&i| w.contains(s.t_s[i])).collect();
+        let err: Option<Vec<f64>> = s.reference_deg.map(|r| idx.iter().map(|&i| s.knee_deg[i] - r[i]).collect());
+        let (ylo, yhi) = range_of(idx.iter().map(|&i| s.knee_deg[i]).chain(s.reference_deg.into_iter().flat_map(|r| idx.iter().map(move |&i| r[i])))).unwrap_or((-1.0, 1.0));
+        let pad = ((yhi - ylo) * 0.08).max(1.0);
+        let (top, bottom) = if err.is_some() {
+            let h = area.dim_in_pixel().1;
+            let (a, b) = area.split_vertically((f64::from(h) * 0.64) as u32);
+            (a, Some(b))
+        } else {
+            (area.clone(), None)
+        };
+        let mut chart = ChartBuilder::on(&top)
+            .margin(8)
+            .x_label_area_size(if err.is_some() { 8 } else { 36 })
+            .y_label_area_size(64)
+            .build_cartesian_2d(w.start_s..w.end_s, (ylo - pad)..(yhi + pad))
+            .map_err(e)?;
+        let mut mesh = chart.configure_mesh();
+        mesh.y_desc("knee (deg)").label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).light_line_style(WHITE.mix(0.0));
+        if err.is_some() {
+            mesh.x_labels(0);
+        } else {
+            mesh.x_desc("time (s)");
+        }
+        mesh.draw().map_err(e)?;
+        if let Some(r) = s.reference_deg {
+            chart
+                .draw_series(LineSeries::new(idx.iter().filter(|&&i| r[i].is_finite()).map(|&i| (s.t_s[i], r[i])), BLACK.stroke_width(2)))
+                .map_err(e)?
+                .label("reference")
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+        }
+        let blue = RGBColor(30, 100, 220);
+        chart
+            .draw_series(LineSeries::new(idx.iter().map(|&i| (s.t_s[i], s.knee_deg[i])), blue.stroke_width(2)))
+            .map_err(e)?
+            .label(s.label)
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], blue.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(e)?;
+
+        if let (Some(err), Some(bottom)) = (err, bottom) {
+            let m = range_of(err.iter().map(|v| v.abs())).map_or(1.0, |(_, hi)| hi).max(1.0) * 1.1;
+            let mut ec = ChartBuilder::on(&bottom)
+                .margin(8)
+                .x_label_area_size(36)
+                .y_label_area_size(64)
+                .build_cartesian_2d(w.start_s..w.end_s, -m..m)
+                .map_err(e)?;
+            ec.configure_mesh()
+                .x_desc("time (s)")
+                .y_desc("error (deg)")
+                .label_style(("sans-serif", 16))
+                .axis_desc_style(("sans-serif", 18))
+                .light_line_style(WHITE.mix(0.0))
+                .draw()
+                .map_err(e)?;
+            ec.draw_series(LineSeries::new([(w.start_s, 0.0), (w.end_s, 0.0)], BLACK.mix(0.5))).map_err(e)?;
+            let red = RGBColor(210, 40, 40);
+            ec.draw_series(LineSeries::new(idx.iter().zip(&err).filter(|(_, v)| v.is_finite()).map(|(&i, &v)| (s.t_s[i], v)), red.stroke_width(1)))
+                .map_err(e)?;
+        }
+    }
+    Ok(())
+}
