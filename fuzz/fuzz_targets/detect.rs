@@ -6,7 +6,18 @@ use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
     for mode in [Mode::Strict, Mode::Lossy] {
-        let opts = DecodeOptions { mode, align_by_start_time: true, rate_hz: Some(50.0), ..DecodeOptions::default() };
-        let _ = decode_logs(&[LogInput { file: "fuzz", bytes: data }], &opts);
+        let opts = DecodeOptions {
+            mode,
+            align_by_start_time: true,
+            rate_hz: Some(50.0),
+            ..DecodeOptions::default()
+        };
+        let _ = decode_logs(
+            &[LogInput {
+                file: "fuzz",
+                bytes: data,
+            }],
+            &opts,
+        );
     }
 });

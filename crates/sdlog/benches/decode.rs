@@ -12,7 +12,10 @@ use kneel_sdlog::{DecodeOptions, LogInput, cwa, decode_logs};
 fn imul_log() -> Vec<u8> {
     // 20 min at 100 Hz: ~3.8 MB.
     let s = logger::smooth_motion("BENCH", 100.0, 1200.0, 0.0);
-    let cfg = LoggerConfig { sync: logger::start_and_end_trains(0.0, 1200.0), ..LoggerConfig::default() };
+    let cfg = LoggerConfig {
+        sync: logger::start_and_end_trains(0.0, 1200.0),
+        ..LoggerConfig::default()
+    };
     match logger::log_unit(&s, &cfg) {
         Ok(u) => u.bytes,
         Err(e) => panic!("bench input: {e}"),
@@ -24,19 +27,37 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("decode");
     g.sample_size(20);
     g.throughput(Throughput::Bytes(bytes.len() as u64));
-    g.bench_function("imul_lossy", |b| b.iter(|| imul::decode(black_box(&bytes), Mode::Lossy).map(|l| l.samples.len())));
-    g.bench_function("imul_strict", |b| b.iter(|| imul::decode(black_box(&bytes), Mode::Strict).map(|l| l.samples.len())));
+    g.bench_function("imul_lossy", |b| {
+        b.iter(|| imul::decode(black_box(&bytes), Mode::Lossy).map(|l| l.samples.len()))
+    });
+    g.bench_function("imul_strict", |b| {
+        b.iter(|| imul::decode(black_box(&bytes), Mode::Strict).map(|l| l.samples.len()))
+    });
     g.bench_function("imul_with_sync_and_report", |b| {
-        b.iter(|| decode_logs(&[LogInput { file: "bench.imul", bytes: black_box(&bytes) }], &DecodeOptions::default()).map(|a| a.streams.len()))
+        b.iter(|| {
+            decode_logs(
+                &[LogInput {
+                    file: "bench.imul",
+                    bytes: black_box(&bytes),
+                }],
+                &DecodeOptions::default(),
+            )
+            .map(|a| a.streams.len())
+        })
     });
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cwa");
     for name in ["ax6_sample.cwa", "ax3_sample.cwa"] {
         match std::fs::read(dir.join(name)) {
             Ok(cwa_bytes) => {
                 g.throughput(Throughput::Bytes(cwa_bytes.len() as u64));
-                g.bench_function(format!("cwa_{name}"), |b| b.iter(|| cwa::decode(black_box(&cwa_bytes), false).map(|l| l.len())));
+                g.bench_function(format!("cwa_{name}"), |b| {
+                    b.iter(|| cwa::decode(black_box(&cwa_bytes), false).map(|l| l.len()))
+                });
             }
-            Err(e) => eprintln!("skipping CWA benchmark: {} not readable ({e})", dir.join(name).display()),
+            Err(e) => eprintln!(
+                "skipping CWA benchmark: {} not readable ({e})",
+                dir.join(name).display()
+            ),
         }
     }
     g.finish();

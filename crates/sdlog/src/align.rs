@@ -65,7 +65,12 @@ pub struct DecodeOptions {
 
 impl Default for DecodeOptions {
     fn default() -> Self {
-        Self { mode: Mode::Lossy, rate_hz: None, align_by_start_time: false, csv_units: CsvUnits::default() }
+        Self {
+            mode: Mode::Lossy,
+            rate_hz: None,
+            align_by_start_time: false,
+            csv_units: CsvUnits::default(),
+        }
     }
 }
 
@@ -89,7 +94,10 @@ pub struct UnitLog {
 }
 
 fn file_stem(file: &str) -> String {
-    Path::new(file).file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| file.to_string())
+    Path::new(file)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| file.to_string())
 }
 
 /// Seqs from time steps for formats without a counter: a step of `k` median periods (k ≥ 2,
@@ -108,7 +116,11 @@ fn seq_from_times(t: &[f64]) -> Vec<u64> {
     for (i, &x) in t.iter().enumerate() {
         if i > 0 {
             let step = x - t[i - 1];
-            s = s.saturating_add(if med > 0.0 && step > 1.5 * med { (step / med).round().max(1.0) as u64 } else { 1 });
+            s = s.saturating_add(if med > 0.0 && step > 1.5 * med {
+                (step / med).round().max(1.0) as u64
+            } else {
+                1
+            });
         }
         seq.push(s);
     }
@@ -118,7 +130,11 @@ fn seq_from_times(t: &[f64]) -> Vec<u64> {
 fn gaps_from_seq(t: &[f64], seq: &[u64]) -> Vec<GapReport> {
     (1..t.len().min(seq.len()))
         .filter(|&i| seq[i] > seq[i - 1].saturating_add(1))
-        .map(|i| GapReport { start_s: t[i - 1], end_s: t[i], missing: seq[i] - seq[i - 1] - 1 })
+        .map(|i| GapReport {
+            start_s: t[i - 1],
+            end_s: t[i],
+            missing: seq[i] - seq[i - 1] - 1,
+        })
         .collect()
 }
 
@@ -140,7 +156,10 @@ fn sync_report(d: &SyncDetection) -> SyncReport {
 ///
 /// Never panics, whatever the bytes; errors name the input.
 pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitLog> {
-    let wrap = |e: Error| Error::InFile { file: file.to_string(), source: Box::new(e) };
+    let wrap = |e: Error| Error::InFile {
+        file: file.to_string(),
+        source: Box::new(e),
+    };
     let format = Format::detect(bytes);
     match format {
         Format::Imul => {
@@ -151,7 +170,11 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
             }
             let seq: Vec<u64> = log.samples.iter().map(|s| s.seq).collect();
             let level: Vec<bool> = log.samples.iter().map(|s| s.sync_level()).collect();
-            let caps: Vec<(f64, bool)> = log.edges.iter().map(|e| (e.t_s, e.record.to_active)).collect();
+            let caps: Vec<(f64, bool)> = log
+                .edges
+                .iter()
+                .map(|e| (e.t_s, e.record.to_active))
+                .collect();
             let h = &log.header;
             let sync = sync::detect(&SyncInput {
                 t_s: &stream.t_s,
@@ -173,7 +196,15 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 resyncs: st.resyncs,
                 duplicates: st.duplicates,
                 conflicts: st.conflicts.clone(),
-                gaps: st.gaps.iter().map(|g| GapReport { start_s: g.start_s, end_s: g.end_s, missing: g.missing }).collect(),
+                gaps: st
+                    .gaps
+                    .iter()
+                    .map(|g| GapReport {
+                        start_s: g.start_s,
+                        end_s: g.end_s,
+                        missing: g.missing,
+                    })
+                    .collect(),
                 samples_missing: st.samples_missing,
                 truncated: st.truncated,
                 saturation: st.saturation.clone(),
@@ -194,7 +225,9 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 start_unix_s: if h.start_unix_us != 0 {
                     Some(h.start_unix_us as f64 * 1e-6)
                 } else {
-                    log.anchors.first().map(|a| a.record.unix_us as f64 * 1e-6 - a.t_s)
+                    log.anchors
+                        .first()
+                        .map(|a| a.record.unix_us as f64 * 1e-6 - a.t_s)
                 },
                 tolerance_ppm: f64::from(h.clock_tolerance_ppm),
                 session_id: Some(h.session_id),
@@ -202,7 +235,8 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
             })
         }
         Format::Cwa => {
-            let log = cwa::decode(bytes, opts.mode == Mode::Strict).map_err(|e| wrap(Error::Cwa(e)))?;
+            let log =
+                cwa::decode(bytes, opts.mode == Mode::Strict).map_err(|e| wrap(Error::Cwa(e)))?;
             let stream = log.to_stream();
             let seq = seq_from_times(&stream.t_s);
             let t0 = log.start_unix_s().unwrap_or(0.0);
@@ -215,13 +249,19 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                     .map(|g| GapReport {
                         start_s: g.start_unix_s - t0,
                         end_s: g.end_unix_s - t0,
-                        missing: ((g.end_unix_s - g.start_unix_s) * log.header.nominal_rate_hz).round().max(1.0) as u64 - 1,
+                        missing: ((g.end_unix_s - g.start_unix_s) * log.header.nominal_rate_hz)
+                            .round()
+                            .max(1.0) as u64
+                            - 1,
                     })
                     .collect()
             };
             let mut warnings = vec!["CWA logs carry no sync pulses".to_string()];
             if st.non_monotonic_samples > 0 {
-                warnings.push(format!("{} samples with non-increasing time dropped by the CWA reader", st.non_monotonic_samples));
+                warnings.push(format!(
+                    "{} samples with non-increasing time dropped by the CWA reader",
+                    st.non_monotonic_samples
+                ));
             }
             let report = UnitReport {
                 file: file.to_string(),
@@ -230,7 +270,12 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 records: st.blocks_read as u64,
                 samples: stream.len() as u64,
                 crc_failures: st.checksum_failures.clone(),
-                bad_magic: st.invalid_blocks.iter().map(|b| b.offset).chain(st.unknown_blocks.iter().copied()).collect(),
+                bad_magic: st
+                    .invalid_blocks
+                    .iter()
+                    .map(|b| b.offset)
+                    .chain(st.unknown_blocks.iter().copied())
+                    .collect(),
                 resyncs: 0,
                 duplicates: st.duplicates.len() as u64,
                 conflicts: Vec::new(),
@@ -239,7 +284,9 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 truncated: st.truncated,
                 saturation: saturation_runs_from_flags(&stream),
                 nominal_rate_hz: Some(log.header.nominal_rate_hz),
-                effective_rate_hz: imul::effective_rate_hz(seq.iter().copied().zip(stream.t_s.iter().copied())),
+                effective_rate_hz: imul::effective_rate_hz(
+                    seq.iter().copied().zip(stream.t_s.iter().copied()),
+                ),
                 sync: SyncReport::default(),
                 clock_map: ClockMap::reference(),
                 resampled: None,
@@ -279,7 +326,9 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
                 truncated: false,
                 saturation: saturation_runs_from_flags(&stream),
                 nominal_rate_hz: None,
-                effective_rate_hz: imul::effective_rate_hz(seq.iter().copied().zip(stream.t_s.iter().copied())),
+                effective_rate_hz: imul::effective_rate_hz(
+                    seq.iter().copied().zip(stream.t_s.iter().copied()),
+                ),
                 sync: SyncReport::default(),
                 clock_map: ClockMap::reference(),
                 resampled: None,
@@ -301,7 +350,10 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
 
 fn saturation_runs_from_flags(s: &ImuStream) -> Vec<imul::SaturationRun> {
     let mut runs = Vec::new();
-    for (sensor, bit) in [("gyro", SampleFlags::GYRO_SATURATED), ("accel", SampleFlags::ACCEL_SATURATED)] {
+    for (sensor, bit) in [
+        ("gyro", SampleFlags::GYRO_SATURATED),
+        ("accel", SampleFlags::ACCEL_SATURATED),
+    ] {
         let mut open: Option<(f64, f64, u64)> = None;
         for (t, f) in s.t_s.iter().zip(&s.flags) {
             if f.contains(bit) {
@@ -310,11 +362,23 @@ fn saturation_runs_from_flags(s: &ImuStream) -> Vec<imul::SaturationRun> {
                     None => (*t, *t, 1),
                 });
             } else if let Some((a, b, n)) = open.take() {
-                runs.push(imul::SaturationRun { sensor: sensor.into(), axis: None, start_s: a, end_s: b, samples: n });
+                runs.push(imul::SaturationRun {
+                    sensor: sensor.into(),
+                    axis: None,
+                    start_s: a,
+                    end_s: b,
+                    samples: n,
+                });
             }
         }
         if let Some((a, b, n)) = open {
-            runs.push(imul::SaturationRun { sensor: sensor.into(), axis: None, start_s: a, end_s: b, samples: n });
+            runs.push(imul::SaturationRun {
+                sensor: sensor.into(),
+                axis: None,
+                start_s: a,
+                end_s: b,
+                samples: n,
+            });
         }
     }
     runs
@@ -347,7 +411,10 @@ pub struct LogInput<'a> {
 /// when a start time is unknown, with a warning). Then resample every unit onto one grid over
 /// the time they all cover ([`resample`]); a single log keeps its samples unless a rate is set.
 pub fn decode_logs(inputs: &[LogInput<'_>], opts: &DecodeOptions) -> Result<Aligned> {
-    let units: Vec<UnitLog> = inputs.iter().map(|i| read_unit(i.file, i.bytes, opts)).collect::<Result<_>>()?;
+    let units: Vec<UnitLog> = inputs
+        .iter()
+        .map(|i| read_unit(i.file, i.bytes, opts))
+        .collect::<Result<_>>()?;
     align_units(units, opts)
 }
 
@@ -366,21 +433,35 @@ pub fn decode_files<P: AsRef<Path>>(paths: &[P], opts: &DecodeOptions) -> Result
 pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned> {
     if let Some(r) = opts.rate_hz {
         if !(r.is_finite() && r > 0.0) {
-            return Err(Error::Option { option: "rate_hz".into(), expected: "a finite rate > 0 Hz".into(), found: r.to_string() });
+            return Err(Error::Option {
+                option: "rate_hz".into(),
+                expected: "a finite rate > 0 Hz".into(),
+                found: r.to_string(),
+            });
         }
     }
     let Some(reference) = units.first() else {
-        return Err(Error::Option { option: "inputs".into(), expected: "at least one log".into(), found: "none".into() });
+        return Err(Error::Option {
+            option: "inputs".into(),
+            expected: "at least one log".into(),
+            found: "none".into(),
+        });
     };
     let ref_label = reference.report.label.clone();
     let mut warnings = Vec::new();
     for (i, u) in units.iter().enumerate() {
         if units[..i].iter().any(|o| o.report.label == u.report.label) {
-            warnings.push(format!("two inputs share the label `{}` ({})", u.report.label, u.report.file));
+            warnings.push(format!(
+                "two inputs share the label `{}` ({})",
+                u.report.label, u.report.file
+            ));
         }
         if let (Some(a), Some(b)) = (reference.session_id, u.session_id) {
             if a != b && reference.report.format == u.report.format {
-                warnings.push(format!("{}: session id {b} differs from the reference's {a}: a different recording?", u.report.label));
+                warnings.push(format!(
+                    "{}: session id {b} differs from the reference's {a}: a different recording?",
+                    u.report.label
+                ));
             }
         }
     }
@@ -392,7 +473,13 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
         };
         let tol = reference.tolerance_ppm + u.tolerance_ppm;
         let pairs = sync::match_trains(&reference.sync.trains, &u.sync.trains);
-        let map = match sync::fit_clock_map(&reference.sync.trains, &u.sync.trains, &pairs, tol, duration_s) {
+        let map = match sync::fit_clock_map(
+            &reference.sync.trains,
+            &u.sync.trains,
+            &pairs,
+            tol,
+            duration_s,
+        ) {
             Some(m) => {
                 if m.method == ClockMethod::OffsetOnly {
                     warnings.push(format!(
@@ -412,7 +499,10 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
             None if opts.align_by_start_time => {
                 let b = match (u.start_unix_s, reference.start_unix_s) {
                     (Some(su), Some(sr)) => {
-                        warnings.push(format!("{}: no sync train matched the reference: aligned by start time", u.report.label));
+                        warnings.push(format!(
+                            "{}: no sync train matched the reference: aligned by start time",
+                            u.report.label
+                        ));
                         su - sr
                     }
                     _ => {
@@ -463,14 +553,27 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
     } else {
         let rate_hz = opts
             .rate_hz
-            .or(reference.report.nominal_rate_hz.filter(|r| r.is_finite() && *r > 0.0))
-            .or(reference.stream.median_dt_s().filter(|d| *d > 0.0).map(|d| 1.0 / d))
-            .ok_or_else(|| Error::Align { unit: ref_label.clone(), message: "no rate to resample to: the reference has fewer than two samples".into() })?;
+            .or(reference
+                .report
+                .nominal_rate_hz
+                .filter(|r| r.is_finite() && *r > 0.0))
+            .or(reference
+                .stream
+                .median_dt_s()
+                .filter(|d| *d > 0.0)
+                .map(|d| 1.0 / d))
+            .ok_or_else(|| Error::Align {
+                unit: ref_label.clone(),
+                message: "no rate to resample to: the reference has fewer than two samples".into(),
+            })?;
         let mut start = f64::NEG_INFINITY;
         let mut end = f64::INFINITY;
         for (u, m) in units.iter().zip(&maps) {
             let (Some(a), Some(b)) = (u.stream.t_s.first(), u.stream.t_s.last()) else {
-                return Err(Error::Align { unit: u.report.label.clone(), message: "no samples".into() });
+                return Err(Error::Align {
+                    unit: u.report.label.clone(),
+                    message: "no samples".into(),
+                });
             };
             start = start.max(m.apply(*a));
             end = end.min(m.apply(*b));
@@ -478,7 +581,9 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
         if !(end > start) {
             return Err(Error::Align {
                 unit: ref_label.clone(),
-                message: format!("the units share no time: common span [{start:.3}, {end:.3}] s in reference time"),
+                message: format!(
+                    "the units share no time: common span [{start:.3}, {end:.3}] s in reference time"
+                ),
             });
         }
         let span = ((end - start) * rate_hz).floor();
@@ -505,10 +610,23 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
             streams.push(s);
             reports.push(r);
         }
-        grid_report = Some(GridReport { rate_hz, start_s: start, samples: n as u64 });
+        grid_report = Some(GridReport {
+            rate_hz,
+            start_s: start,
+            samples: n as u64,
+        });
     }
     let data_loss = reports.iter().any(|r| r.data_loss);
-    Ok(Aligned { streams, report: DecodeReport { reference: ref_label, units: reports, grid: grid_report, data_loss, warnings } })
+    Ok(Aligned {
+        streams,
+        report: DecodeReport {
+            reference: ref_label,
+            units: reports,
+            grid: grid_report,
+            data_loss,
+            warnings,
+        },
+    })
 }
 
 /// Resample a stream onto `grid` (s, same time base as `t_s`) by linear interpolation.
@@ -517,7 +635,12 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
 /// grid samples are NaN and flagged [`SampleFlags::GAP`]; across shorter gaps they are
 /// interpolated and flagged [`SampleFlags::INTERPOLATED`]; grid times outside the samples are
 /// gaps. Saturation flags of the two neighbours carry through.
-pub fn resample(stream: &ImuStream, t_s: &[f64], seq: &[u64], grid: &[f64]) -> (ImuStream, ResampleReport) {
+pub fn resample(
+    stream: &ImuStream,
+    t_s: &[f64],
+    seq: &[u64],
+    grid: &[f64],
+) -> (ImuStream, ResampleReport) {
     let mut out = ImuStream::new(stream.label.clone());
     let mut rep = ResampleReport::default();
     let n = t_s.len().min(seq.len()).min(stream.len());
@@ -535,7 +658,12 @@ pub fn resample(stream: &ImuStream, t_s: &[f64], seq: &[u64], grid: &[f64]) -> (
             continue;
         }
         if i + 1 >= n || t_s[i] == g {
-            out.push(g, stream.gyro_rad_s[i], stream.accel_m_s2[i], SampleFlags(stream.flags[i].0 & sat_mask));
+            out.push(
+                g,
+                stream.gyro_rad_s[i],
+                stream.accel_m_s2[i],
+                SampleFlags(stream.flags[i].0 & sat_mask),
+            );
             continue;
         }
         let jump = seq[i + 1].saturating_sub(seq[i]);
@@ -545,13 +673,24 @@ pub fn resample(stream: &ImuStream, t_s: &[f64], seq: &[u64], grid: &[f64]) -> (
             continue;
         }
         let w = (g - t_s[i]) / (t_s[i + 1] - t_s[i]);
-        let lerp = |a: [f64; 3], b: [f64; 3]| [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1]), a[2] + w * (b[2] - a[2])];
+        let lerp = |a: [f64; 3], b: [f64; 3]| {
+            [
+                a[0] + w * (b[0] - a[0]),
+                a[1] + w * (b[1] - a[1]),
+                a[2] + w * (b[2] - a[2]),
+            ]
+        };
         let mut f = (stream.flags[i].0 | stream.flags[i + 1].0) & sat_mask;
         if jump > 1 {
             f |= SampleFlags::INTERPOLATED;
             rep.interpolated_samples += 1;
         }
-        out.push(g, lerp(stream.gyro_rad_s[i], stream.gyro_rad_s[i + 1]), lerp(stream.accel_m_s2[i], stream.accel_m_s2[i + 1]), SampleFlags(f));
+        out.push(
+            g,
+            lerp(stream.gyro_rad_s[i], stream.gyro_rad_s[i + 1]),
+            lerp(stream.accel_m_s2[i], stream.accel_m_s2[i + 1]),
+            SampleFlags(f),
+        );
     }
     (out, rep)
 }
@@ -572,7 +711,10 @@ impl FileBytes {
     /// Open `path`: a memory map for files of at least [`MMAP_MIN_BYTES`], else (or when mapping
     /// fails) a plain read.
     pub fn open(path: &Path) -> Result<FileBytes> {
-        let io = |source| Error::Io { path: PathBuf::from(path), source };
+        let io = |source| Error::Io {
+            path: PathBuf::from(path),
+            source,
+        };
         let file = std::fs::File::open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         if len >= MMAP_MIN_BYTES {
@@ -609,14 +751,23 @@ mod tests {
     fn ramp(t: &[f64]) -> ImuStream {
         let mut s = ImuStream::new("r");
         for &x in t {
-            s.push(x, [x, 2.0 * x, -x], [3.0 * x, 0.0, 9.8], SampleFlags::default());
+            s.push(
+                x,
+                [x, 2.0 * x, -x],
+                [3.0 * x, 0.0, 9.8],
+                SampleFlags::default(),
+            );
         }
         s
     }
 
     #[test]
     fn resampling_a_ramp_is_exact_and_gaps_are_masked() {
-        let t: Vec<f64> = (0..10).map(|k| k as f64 * 0.1).chain((12..20).map(|k| k as f64 * 0.1)).chain((24..30).map(|k| k as f64 * 0.1)).collect();
+        let t: Vec<f64> = (0..10)
+            .map(|k| k as f64 * 0.1)
+            .chain((12..20).map(|k| k as f64 * 0.1))
+            .chain((24..30).map(|k| k as f64 * 0.1))
+            .collect();
         // Seq 9 → 12: two missing (interpolated); 19 → 24: four missing (a gap).
         let mut seq: Vec<u64> = (0..10).chain(12..20).chain(24..30).collect();
         let mut s = ramp(&t);
@@ -627,21 +778,48 @@ mod tests {
         for (k, &g) in grid.iter().enumerate() {
             let f = r.flags[k];
             if g < 0.0 || g > 2.9 + 1e-12 || (g > 1.9 + 1e-9 && g < 2.4 - 1e-9) {
-                assert!(f.contains(SampleFlags::GAP) && r.gyro_rad_s[k][0].is_nan(), "t = {g}: {f:?}");
+                assert!(
+                    f.contains(SampleFlags::GAP) && r.gyro_rad_s[k][0].is_nan(),
+                    "t = {g}: {f:?}"
+                );
             } else {
                 assert!(!f.contains(SampleFlags::GAP), "t = {g}");
-                assert!((r.gyro_rad_s[k][1] - 2.0 * g).abs() < 1e-12 && (r.accel_m_s2[k][0] - 3.0 * g).abs() < 1e-12, "t = {g}");
-                assert_eq!(f.contains(SampleFlags::INTERPOLATED), g > t[9] && g < t[10], "t = {g}");
+                assert!(
+                    (r.gyro_rad_s[k][1] - 2.0 * g).abs() < 1e-12
+                        && (r.accel_m_s2[k][0] - 3.0 * g).abs() < 1e-12,
+                    "t = {g}"
+                );
+                assert_eq!(
+                    f.contains(SampleFlags::INTERPOLATED),
+                    g > t[9] && g < t[10],
+                    "t = {g}"
+                );
             }
         }
         // Saturation of sample 5 (t = 0.5) reaches the grid samples beside it.
-        assert!(r.flags[11].contains(SampleFlags::GYRO_SATURATED) && r.flags[12].contains(SampleFlags::GYRO_SATURATED));
+        assert!(
+            r.flags[11].contains(SampleFlags::GYRO_SATURATED)
+                && r.flags[12].contains(SampleFlags::GYRO_SATURATED)
+        );
         assert!(!r.flags[14].contains(SampleFlags::GYRO_SATURATED));
-        assert_eq!(rep.gap_samples as usize, r.flags.iter().filter(|f| f.contains(SampleFlags::GAP)).count());
+        assert_eq!(
+            rep.gap_samples as usize,
+            r.flags
+                .iter()
+                .filter(|f| f.contains(SampleFlags::GAP))
+                .count()
+        );
         // Seq, not time, decides: the same times with contiguous seqs interpolate everywhere.
         seq = (0..t.len() as u64).collect();
         let (r, _) = resample(&s, &t, &seq, &grid);
-        assert_eq!(r.flags.iter().filter(|f| f.contains(SampleFlags::GAP)).count(), 1, "only the grid time before the first sample");
+        assert_eq!(
+            r.flags
+                .iter()
+                .filter(|f| f.contains(SampleFlags::GAP))
+                .count(),
+            1,
+            "only the grid time before the first sample"
+        );
     }
 
     #[test]

@@ -96,7 +96,12 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
     let period_s = median_step(t);
     let window_s = 1.5 * period_s;
     let hold_s = 0.5 * input.min_width_s;
-    let mut caps: Vec<(f64, bool)> = input.captures.iter().copied().filter(|c| c.0.is_finite()).collect();
+    let mut caps: Vec<(f64, bool)> = input
+        .captures
+        .iter()
+        .copied()
+        .filter(|c| c.0.is_finite())
+        .collect();
     caps.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut cap_used = vec![false; caps.len()];
 
@@ -135,7 +140,10 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
             if caps[k].0 > mid + window_s {
                 break;
             }
-            if caps[k].1 == new && !cap_used[k] && best.is_none_or(|b| (caps[k].0 - mid).abs() < (caps[b].0 - mid).abs()) {
+            if caps[k].1 == new
+                && !cap_used[k]
+                && best.is_none_or(|b| (caps[k].0 - mid).abs() < (caps[b].0 - mid).abs())
+            {
                 best = Some(k);
             }
         }
@@ -143,9 +151,23 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
             Some(k) => {
                 cap_used[k] = true;
                 out.edges_from_capture += 1;
-                SyncEdge { t_s: caps[k].0, to_active: new, from_capture: true, before_s: t[i - 1], after_s: t[i], refined: false }
+                SyncEdge {
+                    t_s: caps[k].0,
+                    to_active: new,
+                    from_capture: true,
+                    before_s: t[i - 1],
+                    after_s: t[i],
+                    refined: false,
+                }
             }
-            None => SyncEdge { t_s: mid, to_active: new, from_capture: false, before_s: t[i - 1], after_s: t[i], refined: false },
+            None => SyncEdge {
+                t_s: mid,
+                to_active: new,
+                from_capture: false,
+                before_s: t[i - 1],
+                after_s: t[i],
+                refined: false,
+            },
         };
         edges.push((new, Some(edge)));
         i = j;
@@ -181,7 +203,10 @@ pub fn detect(input: &SyncInput<'_>) -> SyncDetection {
     let mut group: Vec<(SyncEdge, SyncEdge)> = Vec::new();
     let flush = |group: &mut Vec<(SyncEdge, SyncEdge)>, out: &mut SyncDetection| {
         if group.len() >= 2 {
-            let code = group.iter().map(|(r, f)| ((f.t_s - r.t_s) / CODE_UNIT_S).round().clamp(0.0, 255.0) as u8).collect();
+            let code = group
+                .iter()
+                .map(|(r, f)| ((f.t_s - r.t_s) / CODE_UNIT_S).round().clamp(0.0, 255.0) as u8)
+                .collect();
             let edges = group.iter().flat_map(|(r, f)| [*r, *f]).collect();
             let mut train = Train { code, edges };
             if refine_train(&mut train) {
@@ -228,8 +253,18 @@ pub fn refine_train(train: &mut Train) -> bool {
         d.push(at);
         at += TRAIN_GAP_S;
     }
-    let lo = train.edges.iter().zip(&d).map(|(e, d)| e.before_s - d).fold(f64::NEG_INFINITY, f64::max);
-    let hi = train.edges.iter().zip(&d).map(|(e, d)| e.after_s - d).fold(f64::INFINITY, f64::min);
+    let lo = train
+        .edges
+        .iter()
+        .zip(&d)
+        .map(|(e, d)| e.before_s - d)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let hi = train
+        .edges
+        .iter()
+        .zip(&d)
+        .map(|(e, d)| e.after_s - d)
+        .fold(f64::INFINITY, f64::min);
     // Ticks quantise sample times: allow 0.1 ms of slack before calling the bounds inconsistent.
     if !(lo <= hi + 1e-4) {
         return false;
@@ -243,7 +278,11 @@ pub fn refine_train(train: &mut Train) -> bool {
 }
 
 fn median_step(t: &[f64]) -> f64 {
-    let mut d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0).collect();
+    let mut d: Vec<f64> = t
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .collect();
     if d.is_empty() {
         return 0.0;
     }
@@ -321,7 +360,9 @@ impl ClockMap {
 pub fn match_trains(reference: &[Train], unit: &[Train]) -> Vec<(usize, usize)> {
     let tol = |t: f64| 0.25 + 200e-6 * t.abs();
     // Reference trains by start time, for a binary search per unit train.
-    let mut order: Vec<usize> = (0..reference.len()).filter(|&i| reference[i].start_s().is_finite()).collect();
+    let mut order: Vec<usize> = (0..reference.len())
+        .filter(|&i| reference[i].start_s().is_finite())
+        .collect();
     order.sort_by(|&a, &b| reference[a].start_s().total_cmp(&reference[b].start_s()));
     let starts: Vec<f64> = order.iter().map(|&i| reference[i].start_s()).collect();
     let match_with = |off: f64| -> Vec<(usize, usize)> {
@@ -339,7 +380,11 @@ pub fn match_trains(reference: &[Train], unit: &[Train]) -> Vec<(usize, usize)> 
                 .iter()
                 .copied()
                 .filter(|&rj| !used[rj] && reference[rj].code == u2.code)
-                .min_by(|&a, &b| (reference[a].start_s() - want).abs().total_cmp(&(reference[b].start_s() - want).abs()));
+                .min_by(|&a, &b| {
+                    (reference[a].start_s() - want)
+                        .abs()
+                        .total_cmp(&(reference[b].start_s() - want).abs())
+                });
             if let Some(rj) = cand {
                 used[rj] = true;
                 pairs.push((rj, uj));
@@ -374,7 +419,13 @@ pub fn match_trains(reference: &[Train], unit: &[Train]) -> Vec<(usize, usize)> 
 /// whose residual exceeds max(5 × 1.4826 × MAD, 0.2 ms) are dropped and the fit repeated.
 /// One train: offset only, `a = 1`, `b` the mean edge difference, error bound
 /// `(tol_ref + tol_unit) · 10⁻⁶ · duration_s`. None when no train matched.
-pub fn fit_clock_map(reference: &[Train], unit: &[Train], pairs: &[(usize, usize)], tolerance_sum_ppm: f64, duration_s: f64) -> Option<ClockMap> {
+pub fn fit_clock_map(
+    reference: &[Train],
+    unit: &[Train],
+    pairs: &[(usize, usize)],
+    tolerance_sum_ppm: f64,
+    duration_s: f64,
+) -> Option<ClockMap> {
     let mut pts: Vec<(f64, f64)> = Vec::new();
     for &(ri, ui) in pairs {
         let (r, u) = (reference.get(ri)?, unit.get(ui)?);
@@ -388,7 +439,8 @@ pub fn fit_clock_map(reference: &[Train], unit: &[Train], pairs: &[(usize, usize
     let trains = pairs.len() as u64;
     if pairs.len() == 1 {
         let b = pts.iter().map(|(u, r)| r - u).sum::<f64>() / pts.len() as f64;
-        let rms = (pts.iter().map(|(u, r)| (r - u - b).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
+        let rms =
+            (pts.iter().map(|(u, r)| (r - u - b).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
         return Some(ClockMap {
             a: 1.0,
             b,
@@ -409,7 +461,12 @@ pub fn fit_clock_map(reference: &[Train], unit: &[Train], pairs: &[(usize, usize
         let m = abs.len() / 2;
         abs.select_nth_unstable_by(m, f64::total_cmp);
         let thr = (5.0 * 1.4826 * abs[m]).max(2e-4);
-        let kept: Vec<(f64, f64)> = pts.iter().zip(&res).filter(|(_, r)| r.abs() <= thr).map(|(p, _)| *p).collect();
+        let kept: Vec<(f64, f64)> = pts
+            .iter()
+            .zip(&res)
+            .filter(|(_, r)| r.abs() <= thr)
+            .map(|(p, _)| *p)
+            .collect();
         outliers = (pts.len() - kept.len()) as u64;
         if kept.len() >= 2 {
             if let Some((a2, b2)) = lsq(&kept) {
@@ -422,7 +479,12 @@ pub fn fit_clock_map(reference: &[Train], unit: &[Train], pairs: &[(usize, usize
     } else {
         ClockMethod::EdgesLsq
     };
-    let rms = (pts.iter().map(|(u, r)| (r - (a * u + b)).powi(2)).sum::<f64>() / pts.len() as f64).sqrt();
+    let rms = (pts
+        .iter()
+        .map(|(u, r)| (r - (a * u + b)).powi(2))
+        .sum::<f64>()
+        / pts.len() as f64)
+        .sqrt();
     Some(ClockMap {
         a,
         b,
@@ -457,7 +519,10 @@ mod tests {
     fn unit(rate_hz: f64, n: usize, pulses: &[(f64, f64)]) -> (Vec<f64>, Vec<u64>, Vec<bool>) {
         let t: Vec<f64> = (0..n).map(|k| k as f64 / rate_hz).collect();
         let seq: Vec<u64> = (0..n as u64).collect();
-        let level = t.iter().map(|&x| pulses.iter().any(|(a, b)| x >= *a && x < *b)).collect();
+        let level = t
+            .iter()
+            .map(|&x| pulses.iter().any(|(a, b)| x >= *a && x < *b))
+            .collect();
         (t, seq, level)
     }
 
@@ -468,7 +533,14 @@ mod tests {
     #[test]
     fn a_standard_train_is_found_with_its_code() {
         let (t, seq, level) = unit(100.0, 500, &standard(1.003));
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &[],
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert_eq!(d.trains.len(), 1);
         assert_eq!(d.trains[0].code, vec![1, 2, 3]);
         assert_eq!(d.edges, 6);
@@ -481,14 +553,28 @@ mod tests {
         let mut p = standard(1.0);
         p.push((3.0, 3.015));
         let (t, mut seq, level) = unit(100.0, 500, &p);
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &[],
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert_eq!(d.glitches, 1);
         assert_eq!(d.trains.len(), 1);
         // A seq jump right at the second pulse's rising edge (t = 1.4 s, sample 140).
         for s in seq.iter_mut().skip(140) {
             *s += 5;
         }
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &[],
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert!(d.edges_rejected >= 2, "{d:?}");
         assert!(d.trains.iter().all(|tr| tr.code != vec![1, 2, 3]));
     }
@@ -497,16 +583,42 @@ mod tests {
     fn the_template_narrows_level_bit_edges() {
         let at = 1.00437;
         let (t, seq, level) = unit(101.3, 500, &standard(at));
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &[],
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert_eq!(d.trains_refined, 1);
         let tr = &d.trains[0];
-        assert!(tr.edges.iter().all(|e| e.refined && e.before_s < e.t_s && e.t_s <= e.after_s + 1e-4));
+        assert!(
+            tr.edges
+                .iter()
+                .all(|e| e.refined && e.before_s < e.t_s && e.t_s <= e.after_s + 1e-4)
+        );
         // Six phases spread over the period bound the start far tighter than one period.
-        assert!((tr.start_s() - at).abs() < 0.25 / 101.3, "{} vs {at}", tr.start_s());
+        assert!(
+            (tr.start_s() - at).abs() < 0.25 / 101.3,
+            "{} vs {at}",
+            tr.start_s()
+        );
         // Inconsistent with the template (a 350 ms gap): left as midpoints.
-        let odd = vec![(at, at + 0.1), (at + 0.45, at + 0.65), (at + 0.95, at + 1.25)];
+        let odd = vec![
+            (at, at + 0.1),
+            (at + 0.45, at + 0.65),
+            (at + 0.95, at + 1.25),
+        ];
         let (t, seq, level) = unit(101.3, 500, &odd);
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &[], min_width_s: 0.05, max_width_s: 0.4 });
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &[],
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert_eq!(d.trains.len(), 1);
         assert_eq!(d.trains_refined, 0);
     }
@@ -515,9 +627,18 @@ mod tests {
     fn captures_replace_midpoints() {
         let at = 1.0037;
         let (t, seq, level) = unit(100.0, 500, &standard(at));
-        let caps: Vec<(f64, bool)> =
-            standard(at).iter().flat_map(|(a, b)| [(*a, true), (*b, false)]).collect();
-        let d = detect(&SyncInput { t_s: &t, seq: &seq, level: &level, captures: &caps, min_width_s: 0.05, max_width_s: 0.4 });
+        let caps: Vec<(f64, bool)> = standard(at)
+            .iter()
+            .flat_map(|(a, b)| [(*a, true), (*b, false)])
+            .collect();
+        let d = detect(&SyncInput {
+            t_s: &t,
+            seq: &seq,
+            level: &level,
+            captures: &caps,
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        });
         assert_eq!(d.edges_from_capture, 6);
         assert_eq!(d.captures_unmatched, 0);
         assert!((d.trains[0].start_s() - at).abs() < 1e-12);
@@ -530,11 +651,21 @@ mod tests {
             edges: standard(at)
                 .iter()
                 .flat_map(|(a, b)| [(*a, true), (*b, false)])
-                .map(|(x, up)| SyncEdge { t_s: f(x), to_active: up, from_capture: true, before_s: 0.0, after_s: 0.0, refined: false })
+                .map(|(x, up)| SyncEdge {
+                    t_s: f(x),
+                    to_active: up,
+                    from_capture: true,
+                    before_s: 0.0,
+                    after_s: 0.0,
+                    refined: false,
+                })
                 .collect(),
         };
         let r = vec![mk(&|x| x, 10.0), mk(&|x| x, 600.0)];
-        let u = vec![mk(&|x| (x - 3.0) / (1.0 + 40e-6), 10.0), mk(&|x| (x - 3.0) / (1.0 + 40e-6), 600.0)];
+        let u = vec![
+            mk(&|x| (x - 3.0) / (1.0 + 40e-6), 10.0),
+            mk(&|x| (x - 3.0) / (1.0 + 40e-6), 600.0),
+        ];
         let pairs = match_trains(&r, &u);
         assert_eq!(pairs, vec![(0, 0), (1, 1)]);
         let m = fit_clock_map(&r, &u, &pairs, 40.0, 600.0).unwrap();

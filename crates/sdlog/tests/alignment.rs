@@ -19,14 +19,30 @@ fn setup(edge_records: bool, trains: Vec<SyncTrain>, faults_b: Vec<Fault>) -> Se
     setup_rates(edge_records, trains, faults_b, 101.3, 98.6)
 }
 
-fn setup_rates(edge_records: bool, trains: Vec<SyncTrain>, faults_b: Vec<Fault>, rate_a_hz: f64, rate_b_hz: f64) -> Setup {
-    let header = |label: &str, id| Header { unit_label: label.into(), unit_id: id, session_id: 77, ..Header::default() };
+fn setup_rates(
+    edge_records: bool,
+    trains: Vec<SyncTrain>,
+    faults_b: Vec<Fault>,
+    rate_a_hz: f64,
+    rate_b_hz: f64,
+) -> Setup {
+    let header = |label: &str, id| Header {
+        unit_label: label.into(),
+        unit_id: id,
+        session_id: 77,
+        ..Header::default()
+    };
     // Sensor rates 1.3 % fast and 1.4 % slow; the two units start at different true times.
     let sa = logger::smooth_motion("R_THIGH", rate_a_hz, DURATION_S, 0.0);
     let sb = logger::smooth_motion("R_SHANK", rate_b_hz, DURATION_S - 0.5, 0.37);
     let ca = LoggerConfig {
         header: header("R_THIGH", 1),
-        clock: ClockModel { offset_s: 2.5, drift_ppm: 30.0, tick_hz: 32768, start_ticks: 1000 },
+        clock: ClockModel {
+            offset_s: 2.5,
+            drift_ppm: 30.0,
+            tick_hz: 32768,
+            start_ticks: 1000,
+        },
         sync: trains.clone(),
         edge_records,
         faults: vec![],
@@ -34,18 +50,39 @@ fn setup_rates(edge_records: bool, trains: Vec<SyncTrain>, faults_b: Vec<Fault>,
     let cb = LoggerConfig {
         header: header("R_SHANK", 2),
         // Starts near 2^32 so that the tick counter wraps during the recording.
-        clock: ClockModel { offset_s: -7.1, drift_ppm: -25.0, tick_hz: 1_000_000, start_ticks: u32::MAX - 50_000_000 },
+        clock: ClockModel {
+            offset_s: -7.1,
+            drift_ppm: -25.0,
+            tick_hz: 1_000_000,
+            start_ticks: u32::MAX - 50_000_000,
+        },
         sync: trains,
         edge_records,
         faults: faults_b,
     };
-    Setup { a: logger::log_unit(&sa, &ca).unwrap(), b: logger::log_unit(&sb, &cb).unwrap() }
+    Setup {
+        a: logger::log_unit(&sa, &ca).unwrap(),
+        b: logger::log_unit(&sb, &cb).unwrap(),
+    }
 }
 
 /// Max |aligned time − reference unit's true local time| over unit B's samples, and the drift
 /// error, in ms and ppm.
 fn errors(s: &Setup, opts: &DecodeOptions) -> (f64, f64, kneel_sdlog::Aligned) {
-    let al = decode_logs(&[LogInput { file: "a.imul", bytes: &s.a.bytes }, LogInput { file: "b.imul", bytes: &s.b.bytes }], opts).unwrap();
+    let al = decode_logs(
+        &[
+            LogInput {
+                file: "a.imul",
+                bytes: &s.a.bytes,
+            },
+            LogInput {
+                file: "b.imul",
+                bytes: &s.b.bytes,
+            },
+        ],
+        opts,
+    )
+    .unwrap();
     let map = al.report.units[1].clock_map;
     let log_b = imul::decode(&s.b.bytes, Mode::Lossy).unwrap();
     let mut worst = 0.0f64;
@@ -68,17 +105,31 @@ fn capture_edges_align_within_1_ms_and_drift_within_1_ppm() {
     let s = setup(true, start_end(), vec![]);
     let (err_ms, drift_err_ppm, al) = errors(&s, &DecodeOptions::default());
     let u = &al.report.units[1];
-    eprintln!("capture edges: max aligned-time error {err_ms:.4} ms, drift error {drift_err_ppm:.4} ppm, map {:?}", u.clock_map);
+    eprintln!(
+        "capture edges: max aligned-time error {err_ms:.4} ms, drift error {drift_err_ppm:.4} ppm, map {:?}",
+        u.clock_map
+    );
     assert_eq!(u.clock_map.method, ClockMethod::EdgesLsq);
     assert_eq!(u.sync.trains, 2);
     assert_eq!(u.sync.edges_from_capture, 12);
     assert!(err_ms <= 1.0, "aligned-time error {err_ms} ms");
-    assert!(drift_err_ppm.abs() <= 1.0, "drift error {drift_err_ppm} ppm");
-    assert!((u.clock_map.drift_ppm - 55.0).abs() < 2.0, "{}", u.clock_map.drift_ppm);
+    assert!(
+        drift_err_ppm.abs() <= 1.0,
+        "drift error {drift_err_ppm} ppm"
+    );
+    assert!(
+        (u.clock_map.drift_ppm - 55.0).abs() < 2.0,
+        "{}",
+        u.clock_map.drift_ppm
+    );
     assert_eq!(al.report.units[0].clock_map.method, ClockMethod::Reference);
     assert!(al.report.warnings.is_empty(), "{:?}", al.report.warnings);
     assert!(s.b.truth.true_t_s.len() > 50_000);
-    assert!(al.report.units[1].decoder["tick_wraps"].as_u64() == Some(1), "{}", al.report.units[1].decoder["tick_wraps"]);
+    assert!(
+        al.report.units[1].decoder["tick_wraps"].as_u64() == Some(1),
+        "{}",
+        al.report.units[1].decoder["tick_wraps"]
+    );
 }
 
 #[test]
@@ -86,12 +137,18 @@ fn level_bits_alone_align_within_5_ms_and_drift_within_3_ppm() {
     let s = setup(false, start_end(), vec![]);
     let (err_ms, drift_err_ppm, al) = errors(&s, &DecodeOptions::default());
     let u = &al.report.units[1];
-    eprintln!("level bits: max aligned-time error {err_ms:.4} ms, drift error {drift_err_ppm:.4} ppm, map {:?}", u.clock_map);
+    eprintln!(
+        "level bits: max aligned-time error {err_ms:.4} ms, drift error {drift_err_ppm:.4} ppm, map {:?}",
+        u.clock_map
+    );
     assert_eq!(u.sync.edges_from_capture, 0);
     assert_eq!(u.sync.trains, 2);
     assert_eq!(u.sync.trains_refined, 2);
     assert!(err_ms <= 5.0, "aligned-time error {err_ms} ms");
-    assert!(drift_err_ppm.abs() <= 3.0, "drift error {drift_err_ppm} ppm");
+    assert!(
+        drift_err_ppm.abs() <= 3.0,
+        "drift error {drift_err_ppm} ppm"
+    );
 }
 
 /// Level bits alone, across sensor rates 0 to 2 % off nominal. With trains only at start and
@@ -102,19 +159,39 @@ fn level_bits_alone_align_within_5_ms_and_drift_within_3_ppm() {
 /// brings every case within 3 ppm.
 #[test]
 fn level_bits_across_sensor_rates() {
-    for (ra, rb) in [(100.5, 99.2), (102.0, 98.0), (99.7, 100.9), (98.3, 101.6), (100.8, 100.3), (101.0, 99.0), (100.0, 100.0), (101.7, 98.9)] {
+    for (ra, rb) in [
+        (100.5, 99.2),
+        (102.0, 98.0),
+        (99.7, 100.9),
+        (98.3, 101.6),
+        (100.8, 100.3),
+        (101.0, 99.0),
+        (100.0, 100.0),
+        (101.7, 98.9),
+    ] {
         let s = setup_rates(false, start_end(), vec![], ra, rb);
         let (err_ms, drift_err_ppm, _) = errors(&s, &DecodeOptions::default());
-        let every_minute: Vec<SyncTrain> =
-            (0..10).map(|k| SyncTrain::standard(1.0 + 60.0 * k as f64)).chain([SyncTrain::standard(DURATION_S - 3.0)]).collect();
+        let every_minute: Vec<SyncTrain> = (0..10)
+            .map(|k| SyncTrain::standard(1.0 + 60.0 * k as f64))
+            .chain([SyncTrain::standard(DURATION_S - 3.0)])
+            .collect();
         let s = setup_rates(false, every_minute, vec![], ra, rb);
         let (err60_ms, drift60_err_ppm, al) = errors(&s, &DecodeOptions::default());
         eprintln!(
             "level bits, {ra} / {rb} Hz: start+end {err_ms:.3} ms, {drift_err_ppm:+.3} ppm; every 60 s {err60_ms:.3} ms, {drift60_err_ppm:+.3} ppm"
         );
-        assert_eq!(al.report.units[1].clock_map.method, ClockMethod::EdgesRobust);
-        assert!(err_ms <= 5.0 && drift_err_ppm.abs() <= 5.0, "{ra}/{rb} Hz, start+end: {err_ms} ms, {drift_err_ppm} ppm");
-        assert!(err60_ms <= 5.0 && drift60_err_ppm.abs() <= 3.0, "{ra}/{rb} Hz, every 60 s: {err60_ms} ms, {drift60_err_ppm} ppm");
+        assert_eq!(
+            al.report.units[1].clock_map.method,
+            ClockMethod::EdgesRobust
+        );
+        assert!(
+            err_ms <= 5.0 && drift_err_ppm.abs() <= 5.0,
+            "{ra}/{rb} Hz, start+end: {err_ms} ms, {drift_err_ppm} ppm"
+        );
+        assert!(
+            err60_ms <= 5.0 && drift60_err_ppm.abs() <= 3.0,
+            "{ra}/{rb} Hz, every 60 s: {err60_ms} ms, {drift60_err_ppm} ppm"
+        );
     }
 }
 
@@ -129,43 +206,102 @@ fn one_train_gives_offset_only_with_a_bound() {
     // which exceeds that bound since the clocks are outside their declared tolerance.
     assert!((bound - 40e-6 * 599.5 * 1e3).abs() < 0.5, "{bound}");
     assert!(err_ms > 20.0 && err_ms < 40.0, "{err_ms}");
-    assert!(al.report.warnings.iter().any(|w| w.contains("offset only")), "{:?}", al.report.warnings);
+    assert!(
+        al.report.warnings.iter().any(|w| w.contains("offset only")),
+        "{:?}",
+        al.report.warnings
+    );
 }
 
 #[test]
 fn three_trains_fit_robustly_even_with_a_glitch_and_a_gap() {
-    let trains = vec![SyncTrain::standard(1.0), SyncTrain::standard(300.0), SyncTrain::standard(DURATION_S - 3.0)];
+    let trains = vec![
+        SyncTrain::standard(1.0),
+        SyncTrain::standard(300.0),
+        SyncTrain::standard(DURATION_S - 3.0),
+    ];
     // A glitch on the sync line and an overrun that swallows one edge of the middle train.
-    let faults = vec![Fault::SyncGlitch { at_s: 100.0, width_ms: 8.0 }, Fault::Overrun { at: (300.35 * 98.6) as usize, count: 20 }];
+    let faults = vec![
+        Fault::SyncGlitch {
+            at_s: 100.0,
+            width_ms: 8.0,
+        },
+        Fault::Overrun {
+            at: (300.35 * 98.6) as usize,
+            count: 20,
+        },
+    ];
     let s = setup(true, trains, faults);
     let (err_ms, drift_err_ppm, al) = errors(&s, &DecodeOptions::default());
     let u = &al.report.units[1];
-    eprintln!("3 trains: {err_ms:.4} ms, {drift_err_ppm:.4} ppm, sync {:?}", u.sync);
+    eprintln!(
+        "3 trains: {err_ms:.4} ms, {drift_err_ppm:.4} ppm, sync {:?}",
+        u.sync
+    );
     assert_eq!(u.sync.glitches, 1);
     assert!(u.sync.edges_rejected > 0);
     assert!(u.clock_map.trains_matched >= 2);
     assert!(err_ms <= 1.0 && drift_err_ppm.abs() <= 1.0);
-    let three = setup(true, vec![SyncTrain::standard(1.0), SyncTrain::standard(300.0), SyncTrain::standard(DURATION_S - 3.0)], vec![]);
+    let three = setup(
+        true,
+        vec![
+            SyncTrain::standard(1.0),
+            SyncTrain::standard(300.0),
+            SyncTrain::standard(DURATION_S - 3.0),
+        ],
+        vec![],
+    );
     let (e3, d3, al3) = errors(&three, &DecodeOptions::default());
-    assert_eq!(al3.report.units[1].clock_map.method, ClockMethod::EdgesRobust);
+    assert_eq!(
+        al3.report.units[1].clock_map.method,
+        ClockMethod::EdgesRobust
+    );
     assert!(e3 <= 1.0 && d3.abs() <= 1.0);
 }
 
 #[test]
 fn no_sync_is_an_error_unless_start_time_alignment_is_asked_for() {
     let s = setup(true, vec![], vec![]);
-    let inputs = [LogInput { file: "a.imul", bytes: &s.a.bytes }, LogInput { file: "b.imul", bytes: &s.b.bytes }];
-    let e = decode_logs(&inputs, &DecodeOptions::default()).unwrap_err().to_string();
+    let inputs = [
+        LogInput {
+            file: "a.imul",
+            bytes: &s.a.bytes,
+        },
+        LogInput {
+            file: "b.imul",
+            bytes: &s.b.bytes,
+        },
+    ];
+    let e = decode_logs(&inputs, &DecodeOptions::default())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("no sync train") && e.contains("R_SHANK"), "{e}");
-    let al = decode_logs(&inputs, &DecodeOptions { align_by_start_time: true, ..DecodeOptions::default() }).unwrap();
+    let al = decode_logs(
+        &inputs,
+        &DecodeOptions {
+            align_by_start_time: true,
+            ..DecodeOptions::default()
+        },
+    )
+    .unwrap();
     assert_eq!(al.report.units[1].clock_map.method, ClockMethod::StartTime);
-    assert!(al.report.warnings.iter().any(|w| w.contains("start time")), "{:?}", al.report.warnings);
+    assert!(
+        al.report.warnings.iter().any(|w| w.contains("start time")),
+        "{:?}",
+        al.report.warnings
+    );
 }
 
 #[test]
 fn aligned_streams_share_one_grid() {
     let s = setup(true, start_end(), vec![]);
-    let (_, _, al) = errors(&s, &DecodeOptions { rate_hz: Some(50.0), ..DecodeOptions::default() });
+    let (_, _, al) = errors(
+        &s,
+        &DecodeOptions {
+            rate_hz: Some(50.0),
+            ..DecodeOptions::default()
+        },
+    );
     let g = al.report.grid.clone().unwrap();
     assert_eq!(g.rate_hz, 50.0);
     assert_eq!(al.streams.len(), 2);
@@ -180,7 +316,8 @@ fn aligned_streams_share_one_grid() {
     let mut worst = 0.0f64;
     for k in 0..al.streams[0].len() {
         for ax in 0..3 {
-            worst = worst.max((al.streams[0].accel_m_s2[k][ax] - al.streams[1].accel_m_s2[k][ax]).abs());
+            worst = worst
+                .max((al.streams[0].accel_m_s2[k][ax] - al.streams[1].accel_m_s2[k][ax]).abs());
         }
     }
     assert!(worst < 0.05, "max accel difference {worst} m/s²");
@@ -190,12 +327,44 @@ fn aligned_streams_share_one_grid() {
 fn a_different_session_is_warned_about() {
     let s = logger::smooth_motion("A", 100.0, 20.0, 0.0);
     let mk = |label: &str, session_id| {
-        let header = Header { unit_label: label.into(), session_id, ..Header::default() };
-        logger::log_unit(&s, &LoggerConfig { header, sync: logger::start_and_end_trains(0.0, 20.0), ..LoggerConfig::default() }).unwrap()
+        let header = Header {
+            unit_label: label.into(),
+            session_id,
+            ..Header::default()
+        };
+        logger::log_unit(
+            &s,
+            &LoggerConfig {
+                header,
+                sync: logger::start_and_end_trains(0.0, 20.0),
+                ..LoggerConfig::default()
+            },
+        )
+        .unwrap()
     };
     let (a, b) = (mk("A", 1), mk("B", 2));
-    let al = decode_logs(&[LogInput { file: "a.imul", bytes: &a.bytes }, LogInput { file: "b.imul", bytes: &b.bytes }], &DecodeOptions::default()).unwrap();
-    assert!(al.report.warnings.iter().any(|w| w.contains("session id 2 differs")), "{:?}", al.report.warnings);
+    let al = decode_logs(
+        &[
+            LogInput {
+                file: "a.imul",
+                bytes: &a.bytes,
+            },
+            LogInput {
+                file: "b.imul",
+                bytes: &b.bytes,
+            },
+        ],
+        &DecodeOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        al.report
+            .warnings
+            .iter()
+            .any(|w| w.contains("session id 2 differs")),
+        "{:?}",
+        al.report.warnings
+    );
     // Same clocks, same trains: the identity map.
     let m = al.report.units[1].clock_map;
     assert!((m.a - 1.0).abs() < 1e-9 && m.b.abs() < 1e-4, "{m:?}");

@@ -3,14 +3,24 @@
 #![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 use kneel_sdlog::imul::logger::{self, ClockModel, Fault, LoggedUnit, LoggerConfig};
-use kneel_sdlog::imul::{self, AnchorRecord, EdgeRecord, EndRecord, Header, Mode, SampleRecord, Writer, sample_flag};
+use kneel_sdlog::imul::{
+    self, AnchorRecord, EdgeRecord, EndRecord, Header, Mode, SampleRecord, Writer, sample_flag,
+};
 use kneel_sdlog::{DecodeOptions, Error, LogInput, SampleFlags, decode_logs};
 
 fn unit(faults: Vec<Fault>) -> LoggedUnit {
     let s = logger::smooth_motion("L_SHANK", 100.7, 120.0, 0.0);
     let cfg = LoggerConfig {
-        header: Header { unit_label: "L_SHANK".into(), ..Header::default() },
-        clock: ClockModel { offset_s: 0.25, drift_ppm: 12.0, tick_hz: 32768, start_ticks: 17 },
+        header: Header {
+            unit_label: "L_SHANK".into(),
+            ..Header::default()
+        },
+        clock: ClockModel {
+            offset_s: 0.25,
+            drift_ppm: 12.0,
+            tick_hz: 32768,
+            start_ticks: 17,
+        },
         sync: logger::start_and_end_trains(0.0, 120.0),
         edge_records: true,
         faults,
@@ -24,18 +34,54 @@ fn seqs(log: &imul::ImulLog) -> Vec<u64> {
 
 #[test]
 fn writer_round_trip_of_every_record_type() {
-    let h = Header { unit_label: "U1".into(), start_unix_us: 1_700_000_000_000_000, ..Header::default() };
+    let h = Header {
+        unit_label: "U1".into(),
+        start_unix_us: 1_700_000_000_000_000,
+        ..Header::default()
+    };
     let mut w = Writer::new(Vec::new(), &h).unwrap();
-    w.anchor(&AnchorRecord { seq: 0, ticks: 100, unix_us: 1_700_000_000_000_000, source: 1 }).unwrap();
+    w.anchor(&AnchorRecord {
+        seq: 0,
+        ticks: 100,
+        unix_us: 1_700_000_000_000_000,
+        source: 1,
+    })
+    .unwrap();
     for k in 0..40u32 {
-        let flags = if (10..20).contains(&k) { sample_flag::SYNC_LEVEL } else { 0 };
-        w.sample(&SampleRecord { flags, seq: k, ticks: 100 + 328 * k, gyro_counts: [k as i16, -1, 2], accel_counts: [0, 0, 2048], temp_raw: 256, aux: 3 }).unwrap();
+        let flags = if (10..20).contains(&k) {
+            sample_flag::SYNC_LEVEL
+        } else {
+            0
+        };
+        w.sample(&SampleRecord {
+            flags,
+            seq: k,
+            ticks: 100 + 328 * k,
+            gyro_counts: [k as i16, -1, 2],
+            accel_counts: [0, 0, 2048],
+            temp_raw: 256,
+            aux: 3,
+        })
+        .unwrap();
         if k == 9 {
-            w.edge(&EdgeRecord { seq: 9, ticks: 100 + 328 * 9 + 100, to_active: true, edge_count: 1 }).unwrap();
+            w.edge(&EdgeRecord {
+                seq: 9,
+                ticks: 100 + 328 * 9 + 100,
+                to_active: true,
+                edge_count: 1,
+            })
+            .unwrap();
         }
     }
     w.marker("button").unwrap();
-    w.end(&EndRecord { last_seq: 39, ticks: 100 + 328 * 39, samples_written: 40, samples_dropped: 0, stop_reason: 0 }).unwrap();
+    w.end(&EndRecord {
+        last_seq: 39,
+        ticks: 100 + 328 * 39,
+        samples_written: 40,
+        samples_dropped: 0,
+        stop_reason: 0,
+    })
+    .unwrap();
     assert_eq!(w.records(), 44);
     let bytes = w.finish().unwrap();
     assert_eq!(bytes.len(), 512 + 44 * 32);
@@ -50,7 +96,10 @@ fn writer_round_trip_of_every_record_type() {
     let s = &log.samples[5];
     assert_eq!(s.gyro_counts, [5, -1, 2]);
     assert_eq!(s.temp_raw, 256);
-    assert!(s.temperature_c.is_none(), "temperature flag not set in the header");
+    assert!(
+        s.temperature_c.is_none(),
+        "temperature flag not set in the header"
+    );
     // Local time counts from the header's start_ticks (0 here).
     assert!((s.t_s - (100.0 + 328.0 * 5.0) / 32768.0).abs() < 1e-12);
     assert!((s.accel_m_s2[2] - 9.80665).abs() < 1e-5);
@@ -58,7 +107,13 @@ fn writer_round_trip_of_every_record_type() {
     assert!((log.stats.effective_rate_hz - 32768.0 / 328.0).abs() < 1e-6);
     // Same bytes through the in-memory writer.
     let mut v = Writer::to_vec(&h);
-    v.anchor(&AnchorRecord { seq: 0, ticks: 100, unix_us: 1_700_000_000_000_000, source: 1 }).unwrap();
+    v.anchor(&AnchorRecord {
+        seq: 0,
+        ticks: 100,
+        unix_us: 1_700_000_000_000_000,
+        source: 1,
+    })
+    .unwrap();
     assert_eq!(&v.bytes()[..544], &bytes[..544]);
 }
 
@@ -74,14 +129,22 @@ fn logger_round_trip_keeps_values_times_and_rate() {
     for (k, smp) in log.samples.iter().enumerate() {
         assert_eq!(smp.seq, k as u64);
         let want_t = u.truth.clock.local_s(s.t_s[k]);
-        assert!((smp.t_s - want_t).abs() <= 1.0 / 32768.0 + 1e-9, "sample {k}: {} vs {want_t}", smp.t_s);
+        assert!(
+            (smp.t_s - want_t).abs() <= 1.0 / 32768.0 + 1e-9,
+            "sample {k}: {} vs {want_t}",
+            smp.t_s
+        );
         for ax in 0..3 {
             assert!((smp.accel_m_s2[ax] - s.accel_m_s2[k][ax]).abs() <= 0.5 * lsb_a * 1.001);
             assert!((smp.gyro_rad_s[ax] - s.gyro_rad_s[k][ax]).abs() <= 0.5 * lsb_g * 1.001);
         }
     }
     let want_rate = 100.7 / (1.0 + 12e-6);
-    assert!((log.stats.effective_rate_hz - want_rate).abs() < 1e-3, "{}", log.stats.effective_rate_hz);
+    assert!(
+        (log.stats.effective_rate_hz - want_rate).abs() < 1e-3,
+        "{}",
+        log.stats.effective_rate_hz
+    );
     assert_eq!(log.stats.nominal_rate_hz, 100.0);
     assert_eq!(log.edges.len(), 12);
 }
@@ -89,19 +152,31 @@ fn logger_round_trip_keeps_values_times_and_rate() {
 #[test]
 fn calibration_with_misalignment_bias_and_g_sensitivity_round_trips() {
     let s = logger::smooth_motion("U", 200.0, 5.0, 0.0);
-    let mut header = Header { unit_label: "U".into(), ..Header::default() };
+    let mut header = Header {
+        unit_label: "U".into(),
+        ..Header::default()
+    };
     header.accel_cal.m_si_per_count[1] = 1e-5;
     header.accel_cal.m_si_per_count[5] = -2e-5;
     header.accel_cal.bias_counts = [12.0, -7.5, 3.0];
     header.gyro_cal.bias_counts = [-4.0, 9.0, 1.0];
     header.gyro_g_sensitivity = [0.0, 0.0, 1e-3, 0.0, 0.0, 0.0, 2e-3, 0.0, 0.0];
-    let cfg = LoggerConfig { header, ..LoggerConfig::default() };
+    let cfg = LoggerConfig {
+        header,
+        ..LoggerConfig::default()
+    };
     let u = logger::log_unit(&s, &cfg).unwrap();
     let log = imul::decode(&u.bytes, Mode::Strict).unwrap();
     for (k, smp) in log.samples.iter().enumerate() {
         for ax in 0..3 {
-            assert!((smp.accel_m_s2[ax] - s.accel_m_s2[k][ax]).abs() < 6e-3, "accel {k} {ax}");
-            assert!((smp.gyro_rad_s[ax] - s.gyro_rad_s[k][ax]).abs() < 1e-3, "gyro {k} {ax}");
+            assert!(
+                (smp.accel_m_s2[ax] - s.accel_m_s2[k][ax]).abs() < 6e-3,
+                "accel {k} {ax}"
+            );
+            assert!(
+                (smp.gyro_rad_s[ax] - s.gyro_rad_s[k][ax]).abs() < 1e-3,
+                "gyro {k} {ax}"
+            );
         }
     }
 }
@@ -119,14 +194,42 @@ fn saturation_is_flagged_and_reported_in_runs() {
     let log = imul::decode(&u.bytes, Mode::Lossy).unwrap();
     let runs = &log.stats.saturation;
     assert_eq!(runs.len(), 2, "{runs:?}");
-    assert!(runs.iter().any(|r| r.sensor == "accel" && r.axis == Some(1) && r.samples == 10));
-    assert!(runs.iter().any(|r| r.sensor == "gyro" && r.axis == Some(2) && r.samples == 3));
+    assert!(
+        runs.iter()
+            .any(|r| r.sensor == "accel" && r.axis == Some(1) && r.samples == 10)
+    );
+    assert!(
+        runs.iter()
+            .any(|r| r.sensor == "gyro" && r.axis == Some(2) && r.samples == 3)
+    );
     assert_eq!(u.truth.saturated.len(), 13);
-    assert!(log.samples[305].saturation.contains(SampleFlags::ACCEL_SATURATED));
-    assert!(log.samples[501].saturation.contains(SampleFlags::GYRO_SATURATED));
+    assert!(
+        log.samples[305]
+            .saturation
+            .contains(SampleFlags::ACCEL_SATURATED)
+    );
+    assert!(
+        log.samples[501]
+            .saturation
+            .contains(SampleFlags::GYRO_SATURATED)
+    );
     // Carried through resampling.
-    let al = decode_logs(&[LogInput { file: "u.imul", bytes: &u.bytes }], &DecodeOptions { rate_hz: Some(50.0), ..DecodeOptions::default() }).unwrap();
-    let n = al.streams[0].flags.iter().filter(|f| f.contains(SampleFlags::ACCEL_SATURATED)).count();
+    let al = decode_logs(
+        &[LogInput {
+            file: "u.imul",
+            bytes: &u.bytes,
+        }],
+        &DecodeOptions {
+            rate_hz: Some(50.0),
+            ..DecodeOptions::default()
+        },
+    )
+    .unwrap();
+    let n = al.streams[0]
+        .flags
+        .iter()
+        .filter(|f| f.contains(SampleFlags::ACCEL_SATURATED))
+        .count();
     assert!((4..=7).contains(&n), "{n}");
 }
 
@@ -138,8 +241,16 @@ fn every_fault_is_found_in_the_report() {
         Fault::DropSector { sector: 200 },
         Fault::EraseSector { sector: 300 },
         Fault::DuplicateSector { sector: 400 },
-        Fault::BitFlip { record: 5000, byte: 13, bit: 2 },
-        Fault::BitFlip { record: 6000, byte: 0, bit: 7 },
+        Fault::BitFlip {
+            record: 5000,
+            byte: 13,
+            bit: 2,
+        },
+        Fault::BitFlip {
+            record: 6000,
+            byte: 0,
+            bit: 7,
+        },
         Fault::TornTail { cut_bytes: 45 },
     ];
     let u = unit(faults);
@@ -151,15 +262,30 @@ fn every_fault_is_found_in_the_report() {
     // Every lost sample between the first and the last is in a gap.
     let first = t.seqs_in_file[0];
     let last = *t.seqs_in_file.last().unwrap();
-    let lost_inside = t.seqs_lost.iter().filter(|s| **s > first && **s < last).count() as u64;
+    let lost_inside = t
+        .seqs_lost
+        .iter()
+        .filter(|s| **s > first && **s < last)
+        .count() as u64;
     assert_eq!(st.samples_missing, lost_inside);
-    assert!(st.gaps.iter().any(|g| g.missing == 5 && g.overrun && g.seq_after == 1005), "{:?}", st.gaps);
+    assert!(
+        st.gaps
+            .iter()
+            .any(|g| g.missing == 5 && g.overrun && g.seq_after == 1005),
+        "{:?}",
+        st.gaps
+    );
     assert_eq!(st.conflicts.len(), 1);
     assert_eq!(st.conflicts[0].seq, 2000);
     assert_eq!(st.duplicates, t.duplicates);
     assert!(t.duplicates >= 15);
     assert!(st.empty_slots >= 16);
-    let mut bad: Vec<u64> = st.crc_failures.iter().chain(&st.bad_magic).copied().collect();
+    let mut bad: Vec<u64> = st
+        .crc_failures
+        .iter()
+        .chain(&st.bad_magic)
+        .copied()
+        .collect();
     bad.sort_unstable();
     assert_eq!(bad, t.corrupted_offsets);
     assert_eq!(st.bad_magic.len(), 1);
@@ -168,10 +294,31 @@ fn every_fault_is_found_in_the_report() {
     assert_eq!(st.partial_tail_bytes, 32 - 45 % 32);
     assert!(st.data_loss());
     // The same through the multi-log entry point: the report's keys hold it.
-    let al = decode_logs(&[LogInput { file: "faulty.imul", bytes: &u.bytes }], &DecodeOptions::default()).unwrap();
+    let al = decode_logs(
+        &[LogInput {
+            file: "faulty.imul",
+            bytes: &u.bytes,
+        }],
+        &DecodeOptions::default(),
+    )
+    .unwrap();
     let j: serde_json::Value = serde_json::from_str(&al.report.to_json()).unwrap();
     let r = &j["units"][0];
-    for key in ["file", "label", "format", "records", "crc_failures", "duplicates", "conflicts", "gaps", "truncated", "saturation", "effective_rate_hz", "sync", "clock_map"] {
+    for key in [
+        "file",
+        "label",
+        "format",
+        "records",
+        "crc_failures",
+        "duplicates",
+        "conflicts",
+        "gaps",
+        "truncated",
+        "saturation",
+        "effective_rate_hz",
+        "sync",
+        "clock_map",
+    ] {
         assert!(!r[key].is_null(), "report lacks `{key}`: {r}");
     }
     assert_eq!(r["format"], "imul");
@@ -185,11 +332,20 @@ fn every_fault_is_found_in_the_report() {
 
 #[test]
 fn strict_mode_stops_at_the_first_bad_record_with_its_offset() {
-    let u = unit(vec![Fault::BitFlip { record: 700, byte: 20, bit: 0 }]);
+    let u = unit(vec![Fault::BitFlip {
+        record: 700,
+        byte: 20,
+        bit: 0,
+    }]);
     let offset = u.truth.corrupted_offsets[0];
     let e = imul::decode(&u.bytes, Mode::Strict).unwrap_err();
     match &e {
-        Error::Imul { offset: o, what, expected, found } => {
+        Error::Imul {
+            offset: o,
+            what,
+            expected,
+            found,
+        } => {
             assert_eq!(*o, offset);
             assert!(what.contains("CRC") && what.contains("0x01"), "{what}");
             assert!(expected.starts_with("0x") && found.starts_with("0x") && expected != found);
@@ -197,9 +353,19 @@ fn strict_mode_stops_at_the_first_bad_record_with_its_offset() {
         other => panic!("unexpected error {other}"),
     }
     let torn = unit(vec![Fault::TornTail { cut_bytes: 10 }]);
-    assert!(imul::decode(&torn.bytes, Mode::Strict).unwrap_err().to_string().contains("last record"));
+    assert!(
+        imul::decode(&torn.bytes, Mode::Strict)
+            .unwrap_err()
+            .to_string()
+            .contains("last record")
+    );
     let dup = unit(vec![Fault::DuplicateSector { sector: 10 }]);
-    assert!(imul::decode(&dup.bytes, Mode::Strict).unwrap_err().to_string().contains("seq"));
+    assert!(
+        imul::decode(&dup.bytes, Mode::Strict)
+            .unwrap_err()
+            .to_string()
+            .contains("seq")
+    );
     let conflict = unit(vec![Fault::ConflictingDuplicate { after: 10 }]);
     assert!(imul::decode(&conflict.bytes, Mode::Strict).is_err());
     // Lossy reads them all.
@@ -211,7 +377,14 @@ fn strict_mode_stops_at_the_first_bad_record_with_its_offset() {
 #[test]
 fn tick_wrap_is_unwrapped() {
     let s = logger::smooth_motion("U", 100.0, 30.0, 0.0);
-    let cfg = LoggerConfig { clock: ClockModel { tick_hz: 1_000_000, start_ticks: u32::MAX - 10_000_000, ..ClockModel::default() }, ..LoggerConfig::default() };
+    let cfg = LoggerConfig {
+        clock: ClockModel {
+            tick_hz: 1_000_000,
+            start_ticks: u32::MAX - 10_000_000,
+            ..ClockModel::default()
+        },
+        ..LoggerConfig::default()
+    };
     let u = logger::log_unit(&s, &cfg).unwrap();
     let log = imul::decode(&u.bytes, Mode::Strict).unwrap();
     assert_eq!(log.stats.tick_wraps, 1);
@@ -224,37 +397,85 @@ fn tick_wrap_is_unwrapped() {
 #[test]
 fn a_header_that_is_not_imul_is_an_error_in_both_modes() {
     for mode in [Mode::Strict, Mode::Lossy] {
-        assert!(imul::decode(b"IMUL", mode).unwrap_err().to_string().contains("512 bytes"));
+        assert!(
+            imul::decode(b"IMUL", mode)
+                .unwrap_err()
+                .to_string()
+                .contains("512 bytes")
+        );
         let mut h = Header::default().to_bytes().to_vec();
         h[4] = 2;
-        assert!(imul::decode(&h, mode).unwrap_err().to_string().contains("format_version"));
+        assert!(
+            imul::decode(&h, mode)
+                .unwrap_err()
+                .to_string()
+                .contains("format_version")
+        );
     }
     let mut h = Header::default().to_bytes().to_vec();
     h[100] ^= 0xFF;
-    assert!(imul::decode(&h, Mode::Strict).unwrap_err().to_string().contains("header CRC"));
+    assert!(
+        imul::decode(&h, Mode::Strict)
+            .unwrap_err()
+            .to_string()
+            .contains("header CRC")
+    );
     let lossy = imul::decode(&h, Mode::Lossy).unwrap();
     assert!(!lossy.stats.header_crc_ok && lossy.stats.data_loss());
 }
 
 #[test]
 fn strict_errors_through_the_entry_point_name_the_file() {
-    let u = unit(vec![Fault::BitFlip { record: 100, byte: 5, bit: 1 }]);
-    let opts = DecodeOptions { mode: Mode::Strict, ..DecodeOptions::default() };
-    let e = decode_logs(&[LogInput { file: "left_shank.imul", bytes: &u.bytes }], &opts).unwrap_err();
+    let u = unit(vec![Fault::BitFlip {
+        record: 100,
+        byte: 5,
+        bit: 1,
+    }]);
+    let opts = DecodeOptions {
+        mode: Mode::Strict,
+        ..DecodeOptions::default()
+    };
+    let e = decode_logs(
+        &[LogInput {
+            file: "left_shank.imul",
+            bytes: &u.bytes,
+        }],
+        &opts,
+    )
+    .unwrap_err();
     let msg = e.to_string();
     assert!(msg.starts_with("left_shank.imul: IMUL byte "), "{msg}");
-    assert!(msg.contains(&u.truth.corrupted_offsets[0].to_string()), "{msg}");
+    assert!(
+        msg.contains(&u.truth.corrupted_offsets[0].to_string()),
+        "{msg}"
+    );
     assert!(matches!(e, Error::InFile { .. }));
 }
 
 #[test]
 fn a_time_anchor_gives_the_start_time_when_the_header_has_none() {
-    let h = Header { unit_label: "A".into(), start_ticks: 0, start_unix_us: 0, ..Header::default() };
+    let h = Header {
+        unit_label: "A".into(),
+        start_ticks: 0,
+        start_unix_us: 0,
+        ..Header::default()
+    };
     let mut w = Writer::to_vec(&h);
     for k in 0..10u32 {
-        w.sample(&SampleRecord { seq: k, ticks: 32768 + 328 * k, ..SampleRecord::default() }).unwrap();
+        w.sample(&SampleRecord {
+            seq: k,
+            ticks: 32768 + 328 * k,
+            ..SampleRecord::default()
+        })
+        .unwrap();
     }
-    w.anchor(&AnchorRecord { seq: 9, ticks: 32768 + 328 * 9, unix_us: 1_600_000_000_000_000, source: 2 }).unwrap();
+    w.anchor(&AnchorRecord {
+        seq: 9,
+        ticks: 32768 + 328 * 9,
+        unix_us: 1_600_000_000_000_000,
+        source: 2,
+    })
+    .unwrap();
     let bytes = w.into_bytes();
     let u = kneel_sdlog::read_unit("a.imul", &bytes, &DecodeOptions::default()).unwrap();
     let t_anchor = (32768.0 + 328.0 * 9.0) / 32768.0;

@@ -9,17 +9,34 @@ use proptest::prelude::*;
 
 fn small_log() -> Vec<u8> {
     let s = logger::smooth_motion("P", 100.0, 4.0, 0.0);
-    let cfg = LoggerConfig { sync: vec![logger::SyncTrain::standard(0.5), logger::SyncTrain::standard(2.5)], ..LoggerConfig::default() };
-    logger::log_unit(&s, &cfg).map(|u| u.bytes).unwrap_or_default()
+    let cfg = LoggerConfig {
+        sync: vec![
+            logger::SyncTrain::standard(0.5),
+            logger::SyncTrain::standard(2.5),
+        ],
+        ..LoggerConfig::default()
+    };
+    logger::log_unit(&s, &cfg)
+        .map(|u| u.bytes)
+        .unwrap_or_default()
 }
 
 fn all_modes(bytes: &[u8]) {
     for mode in [Mode::Strict, Mode::Lossy] {
         let _ = imul::decode(bytes, mode);
         let _ = cwa::decode(bytes, mode == Mode::Strict);
-        let opts = DecodeOptions { mode, ..DecodeOptions::default() };
+        let opts = DecodeOptions {
+            mode,
+            ..DecodeOptions::default()
+        };
         let _ = read_unit("fuzz.bin", bytes, &opts);
-        let _ = decode_logs(&[LogInput { file: "a", bytes }, LogInput { file: "b", bytes }], &DecodeOptions { align_by_start_time: true, ..opts });
+        let _ = decode_logs(
+            &[LogInput { file: "a", bytes }, LogInput { file: "b", bytes }],
+            &DecodeOptions {
+                align_by_start_time: true,
+                ..opts
+            },
+        );
     }
 }
 

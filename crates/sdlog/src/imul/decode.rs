@@ -5,8 +5,8 @@ use std::collections::HashMap;
 use serde::{Deserialize, Serialize};
 
 use super::format::{
-    AnchorRecord, EdgeRecord, EndRecord, HEADER_SIZE, Header, RECORD_SIZE, Record, SampleRecord, Slot, TEMP_NONE, header_flag,
-    imul_err, parse_slot, sample_flag,
+    AnchorRecord, EdgeRecord, EndRecord, HEADER_SIZE, Header, RECORD_SIZE, Record, SampleRecord,
+    Slot, TEMP_NONE, header_flag, imul_err, parse_slot, sample_flag,
 };
 use crate::error::Result;
 use crate::stream::{ImuStream, SampleFlags};
@@ -229,11 +229,22 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
     let strict = mode == Mode::Strict;
     let (header, header_crc_ok) = Header::parse(bytes)?;
     if strict && !header_crc_ok {
-        return Err(imul_err(508, "header CRC", "CRC-32 of bytes 0..508".into(), "a mismatch".into()));
+        return Err(imul_err(
+            508,
+            "header CRC",
+            "CRC-32 of bytes 0..508".into(),
+            "a mismatch".into(),
+        ));
     }
-    let mut st = ImulStats { bytes: bytes.len() as u64, header_crc_ok, nominal_rate_hz: header.nominal_rate_hz(), ..ImulStats::default() };
+    let mut st = ImulStats {
+        bytes: bytes.len() as u64,
+        header_crc_ok,
+        nominal_rate_hz: header.nominal_rate_hz(),
+        ..ImulStats::default()
+    };
     if !header_crc_ok {
-        st.warnings.push("header CRC mismatch: header fields used as found".into());
+        st.warnings
+            .push("header CRC mismatch: header fields used as found".into());
     }
     let body = &bytes[HEADER_SIZE..];
     let n_slots = body.len() / RECORD_SIZE;
@@ -253,14 +264,24 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
             Slot::Empty => st.empty_slots += 1,
             Slot::BadMagic => {
                 if strict {
-                    return Err(imul_err(offset, "record magic", "A5 5A".into(), format!("{:02X} {:02X}", slot[0], slot[1])));
+                    return Err(imul_err(
+                        offset,
+                        "record magic",
+                        "A5 5A".into(),
+                        format!("{:02X} {:02X}", slot[0], slot[1]),
+                    ));
                 }
                 st.bad_magic.push(offset);
                 in_bad = true;
             }
             Slot::BadCrc(stored, computed) => {
                 if strict {
-                    return Err(imul_err(offset, &format!("record type 0x{:02X} CRC", slot[2]), format!("0x{computed:08X}"), format!("0x{stored:08X}")));
+                    return Err(imul_err(
+                        offset,
+                        &format!("record type 0x{:02X} CRC", slot[2]),
+                        format!("0x{computed:08X}"),
+                        format!("0x{stored:08X}"),
+                    ));
                 }
                 st.crc_failures.push(offset);
                 in_bad = true;
@@ -290,14 +311,22 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
     }
     if tail != 0 {
         if strict {
-            return Err(imul_err((HEADER_SIZE + n_slots * RECORD_SIZE) as u64, "last record", format!("{RECORD_SIZE} bytes"), format!("{tail} bytes")));
+            return Err(imul_err(
+                (HEADER_SIZE + n_slots * RECORD_SIZE) as u64,
+                "last record",
+                format!("{RECORD_SIZE} bytes"),
+                format!("{tail} bytes"),
+            ));
         }
         st.partial_tail_bytes = tail as u64;
     }
     st.end_record = end.is_some();
     st.truncated = tail != 0 || end.is_none();
     if st.records_after_end > 0 {
-        st.warnings.push(format!("{} valid records after the end-of-session record (kept)", st.records_after_end));
+        st.warnings.push(format!(
+            "{} valid records after the end-of-session record (kept)",
+            st.records_after_end
+        ));
     }
 
     // Pass 2: unwrap seq in file order, drop duplicates, keep the first of a conflict. `kept`
@@ -314,7 +343,12 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
         if seq_u < 0 {
             // A seq far before the first sample cannot be placed: treat it as corrupt.
             if strict {
-                return Err(imul_err(offset, "sample seq", "a seq after the first sample's".into(), s.seq.to_string()));
+                return Err(imul_err(
+                    offset,
+                    "sample seq",
+                    "a seq after the first sample's".into(),
+                    s.seq.to_string(),
+                ));
             }
             st.time_faults.push(offset);
             continue;
@@ -329,24 +363,40 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
         if pos < kept.len() && kept[pos].0 == seq_u {
             let first_offset = kept[pos].2;
             if strict {
-                return Err(imul_err(offset, "sample seq", format!("a seq not seen before (seq {seq_u} first at byte {first_offset})"), "a repeat".into()));
+                return Err(imul_err(
+                    offset,
+                    "sample seq",
+                    format!("a seq not seen before (seq {seq_u} first at byte {first_offset})"),
+                    "a repeat".into(),
+                ));
             }
             if payload_at(first_offset) == payload_at(offset) {
                 st.duplicates += 1;
             } else {
-                st.conflicts.push(Conflict { seq: seq_u, kept_offset: first_offset, dropped_offset: offset });
+                st.conflicts.push(Conflict {
+                    seq: seq_u,
+                    kept_offset: first_offset,
+                    dropped_offset: offset,
+                });
             }
             continue;
         }
         if strict {
-            return Err(imul_err(offset, "sample seq", "increasing seq".into(), format!("{seq_u} after {}", kept.last().map(|l| l.0).unwrap_or(0))));
+            return Err(imul_err(
+                offset,
+                "sample seq",
+                "increasing seq".into(),
+                format!("{seq_u} after {}", kept.last().map(|l| l.0).unwrap_or(0)),
+            ));
         }
         // A new seq below the highest so far: a misplaced sector.
         kept.insert(pos, (seq_u, s, offset));
         reordered += 1;
     }
     if reordered > 0 {
-        st.warnings.push(format!("{reordered} samples out of seq order in the file (put in order)"));
+        st.warnings.push(format!(
+            "{reordered} samples out of seq order in the file (put in order)"
+        ));
     }
 
     // Pass 3: unwrap ticks along seq, compute times and SI values.
@@ -367,7 +417,12 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
                 let d = i64::from(s.ticks.wrapping_sub(raw) as i32);
                 if d <= 0 {
                     if strict {
-                        return Err(imul_err(offset, "sample ticks", format!("ticks after {raw} (seq {seq_u})"), s.ticks.to_string()));
+                        return Err(imul_err(
+                            offset,
+                            "sample ticks",
+                            format!("ticks after {raw} (seq {seq_u})"),
+                            s.ticks.to_string(),
+                        ));
                     }
                     st.time_faults.push(offset);
                     continue;
@@ -384,7 +439,9 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
         if use_k {
             let k = &header.gyro_g_sensitivity;
             for (r, g) in gyro.iter_mut().enumerate() {
-                *g -= (0..3).map(|c| f64::from(k[3 * r + c]) * accel[c]).sum::<f64>();
+                *g -= (0..3)
+                    .map(|c| f64::from(k[3 * r + c]) * accel[c])
+                    .sum::<f64>();
             }
         }
         let mut sat = 0u8;
@@ -405,8 +462,10 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
             aux: s.aux,
             gyro_rad_s: gyro,
             accel_m_s2: accel,
-            temperature_c: (temp_valid && s.temp_raw != TEMP_NONE)
-                .then(|| f64::from(s.temp_raw) * f64::from(header.temp_scale) + f64::from(header.temp_offset_c)),
+            temperature_c: (temp_valid && s.temp_raw != TEMP_NONE).then(|| {
+                f64::from(s.temp_raw) * f64::from(header.temp_scale)
+                    + f64::from(header.temp_offset_c)
+            }),
             saturation: SampleFlags(sat),
             offset,
         });
@@ -418,7 +477,13 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
         let jump = w[1].seq - w[0].seq;
         let overrun = w[1].flags & sample_flag::OVERRUN != 0;
         if jump > 1 || overrun {
-            st.gaps.push(Gap { start_s: w[0].t_s, end_s: w[1].t_s, missing: jump - 1, seq_after: w[1].seq, overrun });
+            st.gaps.push(Gap {
+                start_s: w[0].t_s,
+                end_s: w[1].t_s,
+                missing: jump - 1,
+                seq_after: w[1].seq,
+                overrun,
+            });
             st.samples_missing += jump - 1;
         }
     }
@@ -431,32 +496,60 @@ pub fn decode(bytes: &[u8], mode: Mode) -> Result<ImulLog> {
     let mut edges: Vec<EdgeCapture> = Vec::with_capacity(raw_edges.len());
     let mut seen_edges: HashMap<(u32, u32, bool), ()> = HashMap::new();
     for (e, offset) in raw_edges {
-        if seen_edges.insert((e.edge_count, e.ticks, e.to_active), ()).is_some() {
+        if seen_edges
+            .insert((e.edge_count, e.ticks, e.to_active), ())
+            .is_some()
+        {
             st.duplicates += 1;
             continue;
         }
         match unwrap_at(e.seq, e.ticks) {
-            Some(t) => edges.push(EdgeCapture { record: e, ticks: t, t_s: (t - start_u) as f64 / tick_hz, offset }),
-            None => st.warnings.push(format!("edge record at byte {offset} names no sample (no samples decoded): ignored")),
+            Some(t) => edges.push(EdgeCapture {
+                record: e,
+                ticks: t,
+                t_s: (t - start_u) as f64 / tick_hz,
+                offset,
+            }),
+            None => st.warnings.push(format!(
+                "edge record at byte {offset} names no sample (no samples decoded): ignored"
+            )),
         }
     }
     let anchors: Vec<Anchor> = raw_anchors
         .into_iter()
-        .filter_map(|a| unwrap_at(a.seq, a.ticks).map(|t| Anchor { record: a, t_s: (t - start_u) as f64 / tick_hz }))
+        .filter_map(|a| {
+            unwrap_at(a.seq, a.ticks).map(|t| Anchor {
+                record: a,
+                t_s: (t - start_u) as f64 / tick_hz,
+            })
+        })
         .collect();
     if let (Some(e), Some(last)) = (end, samples.last()) {
         let decoded = samples.len() as u64;
         if (last.seq as u32) != e.last_seq {
-            st.warnings.push(format!("end record: last seq {} but the last sample decoded has seq {}", e.last_seq, last.seq as u32));
+            st.warnings.push(format!(
+                "end record: last seq {} but the last sample decoded has seq {}",
+                e.last_seq, last.seq as u32
+            ));
         }
         if u64::from(e.samples_written) != decoded {
-            st.warnings.push(format!("end record: {} samples written, {} decoded", e.samples_written, decoded));
+            st.warnings.push(format!(
+                "end record: {} samples written, {} decoded",
+                e.samples_written, decoded
+            ));
         }
     }
 
     st.saturation = saturation_runs(&samples, &header);
     st.effective_rate_hz = effective_rate_hz(samples.iter().map(|s| (s.seq, s.t_s)));
-    Ok(ImulLog { header, samples, edges, anchors, end, stats: st })
+    Ok(ImulLog {
+        header,
+        samples,
+        edges,
+        anchors,
+        end,
+        stats: st,
+    })
 }
 
 fn at_limit(raw: &[i16; 3], cal: &super::format::Calibration) -> bool {
@@ -475,12 +568,19 @@ fn nearest_sample(samples: &[Sample], seq: u32) -> Option<&Sample> {
 
 fn saturation_runs(samples: &[Sample], header: &Header) -> Vec<SaturationRun> {
     let mut runs = Vec::new();
-    for (sensor, cal, bit) in [("gyro", &header.gyro_cal, sample_flag::GYR_SAT), ("accel", &header.accel_cal, sample_flag::ACC_SAT)] {
+    for (sensor, cal, bit) in [
+        ("gyro", &header.gyro_cal, sample_flag::GYR_SAT),
+        ("accel", &header.accel_cal, sample_flag::ACC_SAT),
+    ] {
         // Axis 0..2 from the raw limits; 3 = the firmware's flag with no axis at a limit.
         for axis in 0..4u8 {
             let mut open: Option<(f64, f64, u64, u64)> = None; // start, end, count, last seq
             for s in samples {
-                let raw = if sensor == "gyro" { s.gyro_counts } else { s.accel_counts };
+                let raw = if sensor == "gyro" {
+                    s.gyro_counts
+                } else {
+                    s.accel_counts
+                };
                 let hit = if axis < 3 {
                     let v = raw[usize::from(axis)];
                     v <= cal.raw_min || v >= cal.raw_max
@@ -488,7 +588,9 @@ fn saturation_runs(samples: &[Sample], header: &Header) -> Vec<SaturationRun> {
                     s.flags & bit != 0 && !at_limit(&raw, cal)
                 };
                 open = match (open, hit) {
-                    (Some((a, _, n, last)), true) if s.seq == last + 1 => Some((a, s.t_s, n + 1, s.seq)),
+                    (Some((a, _, n, last)), true) if s.seq == last + 1 => {
+                        Some((a, s.t_s, n + 1, s.seq))
+                    }
                     (Some(r), true) => {
                         runs.push(run(sensor, axis, r));
                         Some((s.t_s, s.t_s, 1, s.seq))
@@ -510,7 +612,13 @@ fn saturation_runs(samples: &[Sample], header: &Header) -> Vec<SaturationRun> {
 }
 
 fn run(sensor: &str, axis: u8, r: (f64, f64, u64, u64)) -> SaturationRun {
-    SaturationRun { sensor: sensor.into(), axis: (axis < 3).then_some(axis), start_s: r.0, end_s: r.1, samples: r.2 }
+    SaturationRun {
+        sensor: sensor.into(),
+        axis: (axis < 3).then_some(axis),
+        start_s: r.0,
+        end_s: r.1,
+        samples: r.2,
+    }
 }
 
 /// Effective rate from (seq, t) pairs: the median of slopes `Δseq / Δt` between each sample and
@@ -548,7 +656,9 @@ mod tests {
 
     #[test]
     fn effective_rate_ignores_a_few_outliers() {
-        let r = effective_rate_hz((0..1000u64).map(|k| (k, k as f64 / 98.0 + if k % 97 == 0 { 0.5 } else { 0.0 })));
+        let r = effective_rate_hz(
+            (0..1000u64).map(|k| (k, k as f64 / 98.0 + if k % 97 == 0 { 0.5 } else { 0.0 })),
+        );
         assert!((r - 98.0).abs() < 0.05, "{r}");
     }
 }

@@ -141,7 +141,13 @@ impl Calibration {
         for (k, v) in bias.iter_mut().enumerate() {
             *v = get_f32(b, 36 + 4 * k);
         }
-        Self { m_si_per_count: m, bias_counts: bias, raw_min: get_i16(b, 48), raw_max: get_i16(b, 50), range_si: get_f32(b, 52) }
+        Self {
+            m_si_per_count: m,
+            bias_counts: bias,
+            raw_min: get_i16(b, 48),
+            raw_max: get_i16(b, 50),
+            range_si: get_f32(b, 52),
+        }
     }
 }
 
@@ -216,8 +222,14 @@ impl Default for Header {
             sync_max_width_ms: 400,
             start_unix_us: 0,
             start_ticks: 0,
-            accel_cal: Calibration::diagonal((16.0 * 9.80665 / 32768.0) as f32, (16.0 * 9.80665) as f32),
-            gyro_cal: Calibration::diagonal((2000.0_f64.to_radians() / 32768.0) as f32, 2000.0_f64.to_radians() as f32),
+            accel_cal: Calibration::diagonal(
+                (16.0 * 9.80665 / 32768.0) as f32,
+                (16.0 * 9.80665) as f32,
+            ),
+            gyro_cal: Calibration::diagonal(
+                (2000.0_f64.to_radians() / 32768.0) as f32,
+                2000.0_f64.to_radians() as f32,
+            ),
             gyro_g_sensitivity: [0.0; 9],
             temp_scale: 1.0 / 256.0,
             temp_offset_c: 25.0,
@@ -289,23 +301,48 @@ impl Header {
     /// or version, header size or record size differ from v1's: such a file cannot be read.
     pub fn parse(bytes: &[u8]) -> Result<(Header, bool)> {
         if bytes.len() < HEADER_SIZE {
-            return Err(imul_err(0, "header", format!("{HEADER_SIZE} bytes"), format!("a file of {} bytes", bytes.len())));
+            return Err(imul_err(
+                0,
+                "header",
+                format!("{HEADER_SIZE} bytes"),
+                format!("a file of {} bytes", bytes.len()),
+            ));
         }
         let b = &bytes[..HEADER_SIZE];
         if b[0..4] != MAGIC {
-            return Err(imul_err(0, "header magic", "`IMUL`".into(), format!("{:02X?}", &b[0..4])));
+            return Err(imul_err(
+                0,
+                "header magic",
+                "`IMUL`".into(),
+                format!("{:02X?}", &b[0..4]),
+            ));
         }
         let version = get_u16(b, 4);
         if version != FORMAT_VERSION {
-            return Err(imul_err(4, "header format_version", "1".into(), version.to_string()));
+            return Err(imul_err(
+                4,
+                "header format_version",
+                "1".into(),
+                version.to_string(),
+            ));
         }
         let header_size = get_u16(b, 6);
         if usize::from(header_size) != HEADER_SIZE {
-            return Err(imul_err(6, "header header_size", HEADER_SIZE.to_string(), header_size.to_string()));
+            return Err(imul_err(
+                6,
+                "header header_size",
+                HEADER_SIZE.to_string(),
+                header_size.to_string(),
+            ));
         }
         let record_size = get_u16(b, 8);
         if usize::from(record_size) != RECORD_SIZE {
-            return Err(imul_err(8, "header record_size", RECORD_SIZE.to_string(), record_size.to_string()));
+            return Err(imul_err(
+                8,
+                "header record_size",
+                RECORD_SIZE.to_string(),
+                record_size.to_string(),
+            ));
         }
         let crc_ok = get_u32(b, 508) == crc32(&b[..508]);
         let mut k = [0f32; 9];
@@ -339,7 +376,12 @@ impl Header {
             metadata: get_str(&b[280..508]),
         };
         if h.tick_hz == 0 {
-            return Err(imul_err(36, "header tick_hz", "a timer frequency > 0".into(), "0".into()));
+            return Err(imul_err(
+                36,
+                "header tick_hz",
+                "a timer frequency > 0".into(),
+                "0".into(),
+            ));
         }
         Ok((h, crc_ok))
     }
@@ -531,10 +573,18 @@ pub fn parse_slot(b: &[u8; RECORD_SIZE]) -> Slot {
             temp_raw: get_i16(b, 24),
             aux: get_u16(b, 26),
         }),
-        record_type::EDGE => {
-            Record::Edge(EdgeRecord { seq: get_u32(b, 4), ticks: get_u32(b, 8), to_active: b[12] != 0, edge_count: get_u32(b, 14) })
-        }
-        record_type::ANCHOR => Record::Anchor(AnchorRecord { seq: get_u32(b, 4), ticks: get_u32(b, 8), unix_us: get_i64(b, 12), source: b[20] }),
+        record_type::EDGE => Record::Edge(EdgeRecord {
+            seq: get_u32(b, 4),
+            ticks: get_u32(b, 8),
+            to_active: b[12] != 0,
+            edge_count: get_u32(b, 14),
+        }),
+        record_type::ANCHOR => Record::Anchor(AnchorRecord {
+            seq: get_u32(b, 4),
+            ticks: get_u32(b, 8),
+            unix_us: get_i64(b, 12),
+            source: b[20],
+        }),
         record_type::END => Record::End(EndRecord {
             last_seq: get_u32(b, 4),
             ticks: get_u32(b, 8),
@@ -548,7 +598,12 @@ pub fn parse_slot(b: &[u8; RECORD_SIZE]) -> Slot {
 }
 
 pub(crate) fn imul_err(offset: u64, what: &str, expected: String, found: String) -> Error {
-    Error::Imul { offset, what: what.to_string(), expected, found }
+    Error::Imul {
+        offset,
+        what: what.to_string(),
+        expected,
+        found,
+    }
 }
 
 // Little-endian field access on slices whose length the callers have checked (fixed layouts).
@@ -629,27 +684,64 @@ mod tests {
         bad[300] ^= 1;
         assert!(!Header::parse(&bad).unwrap().1);
         bad[0] = b'X';
-        assert!(Header::parse(&bad).unwrap_err().to_string().contains("magic"));
+        assert!(
+            Header::parse(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("magic")
+        );
     }
 
     #[test]
     fn long_label_is_cut_at_a_char_boundary() {
-        let h = Header { unit_label: "ÄÄÄÄÄÄÄÄÄ".into(), ..Header::default() };
+        let h = Header {
+            unit_label: "ÄÄÄÄÄÄÄÄÄ".into(),
+            ..Header::default()
+        };
         let (r, _) = Header::parse(&h.to_bytes()).unwrap();
         assert_eq!(r.unit_label, "ÄÄÄÄÄÄÄÄ");
     }
 
     #[test]
     fn records_round_trip() {
-        let s = SampleRecord { flags: 0x15, seq: 42, ticks: 0xDEAD_BEEF, gyro_counts: [1, -2, 3], accel_counts: [-32768, 32767, 0], temp_raw: 100, aux: 7 };
+        let s = SampleRecord {
+            flags: 0x15,
+            seq: 42,
+            ticks: 0xDEAD_BEEF,
+            gyro_counts: [1, -2, 3],
+            accel_counts: [-32768, 32767, 0],
+            temp_raw: 100,
+            aux: 7,
+        };
         assert_eq!(parse_slot(&s.to_bytes()), Slot::Record(Record::Sample(s)));
-        let e = EdgeRecord { seq: 5, ticks: 6, to_active: true, edge_count: 3 };
+        let e = EdgeRecord {
+            seq: 5,
+            ticks: 6,
+            to_active: true,
+            edge_count: 3,
+        };
         assert_eq!(parse_slot(&e.to_bytes()), Slot::Record(Record::Edge(e)));
-        let a = AnchorRecord { seq: 1, ticks: 2, unix_us: 1_700_000_000_000_000, source: 3 };
+        let a = AnchorRecord {
+            seq: 1,
+            ticks: 2,
+            unix_us: 1_700_000_000_000_000,
+            source: 3,
+        };
         assert_eq!(parse_slot(&a.to_bytes()), Slot::Record(Record::Anchor(a)));
-        let n = EndRecord { last_seq: 9, ticks: 10, samples_written: 8, samples_dropped: 1, stop_reason: 2 };
+        let n = EndRecord {
+            last_seq: 9,
+            ticks: 10,
+            samples_written: 8,
+            samples_dropped: 1,
+            stop_reason: 2,
+        };
         assert_eq!(parse_slot(&n.to_bytes()), Slot::Record(Record::End(n)));
-        assert_eq!(parse_slot(&marker_to_bytes("button")), Slot::Record(Record::Other { record_type: record_type::MARKER }));
+        assert_eq!(
+            parse_slot(&marker_to_bytes("button")),
+            Slot::Record(Record::Other {
+                record_type: record_type::MARKER
+            })
+        );
         assert_eq!(parse_slot(&[0xFF; 32]), Slot::Empty);
         assert_eq!(parse_slot(&[0x00; 32]), Slot::Empty);
         let mut bad = s.to_bytes();

@@ -9,8 +9,8 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use super::format::{
-    AnchorRecord, Calibration, EdgeRecord, EndRecord, HEADER_SIZE, Header, RECORD_SIZE, SECTOR_SIZE, SampleRecord, TEMP_NONE, header_flag,
-    marker_to_bytes, sample_flag, sync_config,
+    AnchorRecord, Calibration, EdgeRecord, EndRecord, HEADER_SIZE, Header, RECORD_SIZE,
+    SECTOR_SIZE, SampleRecord, TEMP_NONE, header_flag, marker_to_bytes, sample_flag, sync_config,
 };
 use crate::error::{Error, Result};
 use crate::stream::ImuStream;
@@ -31,7 +31,12 @@ pub struct ClockModel {
 
 impl Default for ClockModel {
     fn default() -> Self {
-        Self { offset_s: 0.0, drift_ppm: 0.0, tick_hz: 32768, start_ticks: 0 }
+        Self {
+            offset_s: 0.0,
+            drift_ppm: 0.0,
+            tick_hz: 32768,
+            start_ticks: 0,
+        }
     }
 }
 
@@ -68,12 +73,18 @@ pub struct SyncTrain {
 impl SyncTrain {
     /// The protocol's train (100, 200, 300 ms pulses with 300 ms gaps) at `start_s`.
     pub fn standard(start_s: f64) -> Self {
-        Self { start_s, widths_ms: vec![100.0, 200.0, 300.0], gap_ms: 300.0 }
+        Self {
+            start_s,
+            widths_ms: vec![100.0, 200.0, 300.0],
+            gap_ms: 300.0,
+        }
     }
 
     /// Duration from the first rising to the last falling edge, s.
     pub fn duration_s(&self) -> f64 {
-        (self.widths_ms.iter().sum::<f64>() + self.gap_ms * (self.widths_ms.len().saturating_sub(1)) as f64) * 1e-3
+        (self.widths_ms.iter().sum::<f64>()
+            + self.gap_ms * (self.widths_ms.len().saturating_sub(1)) as f64)
+            * 1e-3
     }
 
     /// The (true time, to_active) edges of the train.
@@ -169,7 +180,13 @@ pub struct LoggerConfig {
 
 impl Default for LoggerConfig {
     fn default() -> Self {
-        Self { header: Header::default(), clock: ClockModel::default(), sync: Vec::new(), edge_records: true, faults: Vec::new() }
+        Self {
+            header: Header::default(),
+            clock: ClockModel::default(),
+            sync: Vec::new(),
+            edge_records: true,
+            faults: Vec::new(),
+        }
     }
 }
 
@@ -235,7 +252,10 @@ fn to_counts(v: [f64; 3], cal: &Calibration, m_inv: &Matrix3<f64>) -> ([i16; 3],
 
 fn inverse(cal: &Calibration, what: &str) -> Result<Matrix3<f64>> {
     let m = Matrix3::from_row_slice(&cal.m_si_per_count.map(f64::from));
-    m.try_inverse().ok_or_else(|| Error::InvalidStream { what: what.into(), message: "calibration matrix M is singular".into() })
+    m.try_inverse().ok_or_else(|| Error::InvalidStream {
+        what: what.into(),
+        message: "calibration matrix M is singular".into(),
+    })
 }
 
 /// Produce the IMUL bytes the firmware of one unit would write, and the ground truth.
@@ -280,7 +300,9 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
     let mut conflict_after: BTreeSet<usize> = BTreeSet::new();
     for f in &cfg.faults {
         match f {
-            Fault::Overrun { at, count } => dropped.extend(*at..at.saturating_add(*count).min(stream.len())),
+            Fault::Overrun { at, count } => {
+                dropped.extend(*at..at.saturating_add(*count).min(stream.len()))
+            }
             Fault::ConflictingDuplicate { after } => {
                 conflict_after.insert(*after);
             }
@@ -288,13 +310,22 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
         }
     }
 
-    let mut truth = LoggerTruth { true_t_s: stream.t_s.clone(), clock: cfg.clock, ..LoggerTruth::default() };
+    let mut truth = LoggerTruth {
+        true_t_s: stream.t_s.clone(),
+        clock: cfg.clock,
+        ..LoggerTruth::default()
+    };
     let mut recs: Vec<([u8; RECORD_SIZE], Tag)> = Vec::with_capacity(stream.len() + 64);
     if header.start_unix_us != 0 {
         let t0 = stream.t_s.first().copied().unwrap_or(0.0);
         recs.push((
-            AnchorRecord { seq: 0, ticks: cfg.clock.ticks(t0), unix_us: header.start_unix_us + (cfg.clock.local_s(t0) * 1e6).round() as i64, source: 3 }
-                .to_bytes(),
+            AnchorRecord {
+                seq: 0,
+                ticks: cfg.clock.ticks(t0),
+                unix_us: header.start_unix_us + (cfg.clock.local_s(t0) * 1e6).round() as i64,
+                source: 3,
+            }
+            .to_bytes(),
             Tag::Other,
         ));
     }
@@ -317,7 +348,16 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             }
             edge_flag = true;
             if cfg.edge_records {
-                recs.push((EdgeRecord { seq: seq - 1, ticks: cfg.clock.ticks(te), to_active, edge_count }.to_bytes(), Tag::Edge(edge_count)));
+                recs.push((
+                    EdgeRecord {
+                        seq: seq - 1,
+                        ticks: cfg.clock.ticks(te),
+                        to_active,
+                        edge_count,
+                    }
+                    .to_bytes(),
+                    Tag::Edge(edge_count),
+                ));
             }
         }
         if dropped.contains(&i) {
@@ -328,7 +368,8 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
         let acc = stream.accel_m_s2[i];
         let gyr = stream.gyro_rad_s[i];
         let (acc_c, acc_sat) = to_counts(acc, &header.accel_cal, &ma);
-        let gyr_in = Vector3::from(gyr) + k * Vector3::from(acc.map(|x| if x.is_finite() { x } else { 0.0 }));
+        let gyr_in = Vector3::from(gyr)
+            + k * Vector3::from(acc.map(|x| if x.is_finite() { x } else { 0.0 }));
         let (gyr_c, gyr_sat) = to_counts([gyr_in[0], gyr_in[1], gyr_in[2]], &header.gyro_cal, &mg);
         let mut flags = 0u8;
         if level_at(t) {
@@ -351,7 +392,15 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             truth.saturated.push((u64::from(seq), gyr_sat, acc_sat));
         }
         let ticks = cfg.clock.ticks(t);
-        let rec = SampleRecord { flags, seq, ticks, gyro_counts: gyr_c, accel_counts: acc_c, temp_raw: TEMP_NONE, aux: 0 };
+        let rec = SampleRecord {
+            flags,
+            seq,
+            ticks,
+            gyro_counts: gyr_c,
+            accel_counts: acc_c,
+            temp_raw: TEMP_NONE,
+            aux: 0,
+        };
         recs.push((rec.to_bytes(), Tag::Sample(u64::from(seq))));
         written += 1;
         last_written = Some((seq, ticks));
@@ -361,12 +410,28 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             recs.push((other.to_bytes(), Tag::Conflict(u64::from(seq))));
         }
     }
-    truth.sync_edges = train_edges.into_iter().filter(|e| stream.t_s.first().is_some_and(|&t0| e.0 > t0)).collect();
-    let torn = cfg.faults.iter().find_map(|f| if let Fault::TornTail { cut_bytes } = f { Some(*cut_bytes) } else { None });
+    truth.sync_edges = train_edges
+        .into_iter()
+        .filter(|e| stream.t_s.first().is_some_and(|&t0| e.0 > t0))
+        .collect();
+    let torn = cfg.faults.iter().find_map(|f| {
+        if let Fault::TornTail { cut_bytes } = f {
+            Some(*cut_bytes)
+        } else {
+            None
+        }
+    });
     if torn.is_none() {
         let (last_seq, ticks) = last_written.unwrap_or((0, cfg.clock.start_ticks));
         recs.push((
-            EndRecord { last_seq, ticks, samples_written: written, samples_dropped: truth.seqs_overrun.len() as u32, stop_reason: 0 }.to_bytes(),
+            EndRecord {
+                last_seq,
+                ticks,
+                samples_written: written,
+                samples_dropped: truth.seqs_overrun.len() as u32,
+                stop_reason: 0,
+            }
+            .to_bytes(),
             Tag::Other,
         ));
     }
@@ -409,7 +474,9 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             if *record < out.len() && at < bytes.len() && intact[*record] {
                 bytes[at] ^= 1 << (bit % 8);
                 intact[*record] = false;
-                truth.corrupted_offsets.push((HEADER_SIZE + record * RECORD_SIZE) as u64);
+                truth
+                    .corrupted_offsets
+                    .push((HEADER_SIZE + record * RECORD_SIZE) as u64);
             }
         }
     }
@@ -433,7 +500,9 @@ pub fn log_unit(stream: &ImuStream, cfg: &LoggerConfig) -> Result<LoggedUnit> {
             _ => {}
         }
     }
-    truth.seqs_lost = (0..stream.len() as u64).filter(|s| !in_file.contains(s)).collect();
+    truth.seqs_lost = (0..stream.len() as u64)
+        .filter(|s| !in_file.contains(s))
+        .collect();
     truth.seqs_in_file = in_file.into_iter().collect();
     Ok(LoggedUnit { bytes, truth })
 }
@@ -452,8 +521,16 @@ pub fn smooth_motion(label: &str, rate_hz: f64, duration_s: f64, t0_s: f64) -> I
     for k in 0..n {
         let t = t0_s + k as f64 / rate_hz;
         let w = 2.0 * std::f64::consts::PI;
-        let gyro = [2.0 * (w * 0.9 * t).sin(), 1.5 * (w * 1.3 * t + 0.4).sin(), 0.8 * (w * 0.5 * t + 1.0).cos()];
-        let accel = [3.0 * (w * 1.1 * t).sin(), 2.0 * (w * 0.7 * t + 0.2).cos(), 9.80665 + 4.0 * (w * 1.9 * t).sin()];
+        let gyro = [
+            2.0 * (w * 0.9 * t).sin(),
+            1.5 * (w * 1.3 * t + 0.4).sin(),
+            0.8 * (w * 0.5 * t + 1.0).cos(),
+        ];
+        let accel = [
+            3.0 * (w * 1.1 * t).sin(),
+            2.0 * (w * 0.7 * t + 0.2).cos(),
+            9.80665 + 4.0 * (w * 1.9 * t).sin(),
+        ];
         s.push(t, gyro, accel, Default::default());
     }
     s

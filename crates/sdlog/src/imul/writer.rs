@@ -2,7 +2,9 @@
 
 use std::io::Write;
 
-use super::format::{AnchorRecord, EdgeRecord, EndRecord, Header, RECORD_SIZE, SampleRecord, marker_to_bytes};
+use super::format::{
+    AnchorRecord, EdgeRecord, EndRecord, Header, RECORD_SIZE, SampleRecord, marker_to_bytes,
+};
 
 /// Writes an IMUL v1 log: the header on creation, then one record per call.
 #[derive(Debug)]
