@@ -77,22 +77,45 @@ fn imu_only_calibration_from_a_short_walk() {
     }
 }
 
-/// The Table-2 targets: (a) at or below the paper's own figures, (c) never worse than (a)
-/// and at most half of it at 4 and 5 mph. These depend on the inclination filter's accuracy.
+/// (a) at or below the paper's own Table 2 at every speed.
 #[test]
-fn table2_targets() {
+fn paper_estimator_meets_the_paper() {
+    let r = results();
+    let mut failures = Vec::new();
+    for (k, v) in r[0].speeds_mph.iter().enumerate() {
+        let a = mean_of(r, |x| x.paper_true[k]);
+        if a > PAPER_TABLE2_DEG[k] {
+            failures.push(format!("(a) {a:.2}° > paper's {:.1}° at {v} mph", PAPER_TABLE2_DEG[k]));
+        }
+    }
+    assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
+}
+
+/// (c) never worse than (a).
+#[test]
+fn fusion_is_never_worse_than_the_paper_estimator() {
     let r = results();
     let mut failures = Vec::new();
     for (k, v) in r[0].speeds_mph.iter().enumerate() {
         let a = mean_of(r, |x| x.paper_true[k]);
         let c = mean_of(r, |x| x.fused_true[k]);
-        if a > PAPER_TABLE2_DEG[k] {
-            failures.push(format!("(a) {a:.2}° > paper's {:.1}° at {v} mph", PAPER_TABLE2_DEG[k]));
-        }
         if c > a {
             failures.push(format!("(c) {c:.3}° worse than (a) {a:.3}° at {v} mph"));
         }
-        if *v >= 4.0 && c > 0.5 * a {
+    }
+    assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
+}
+
+/// (c) at most half of (a) at 4 and 5 mph: the gyros removing the inclination filters'
+/// dynamic error at running speed.
+#[test]
+fn fusion_halves_the_running_error() {
+    let r = results();
+    let mut failures = Vec::new();
+    for (k, v) in r[0].speeds_mph.iter().enumerate().filter(|(_, v)| **v >= 4.0) {
+        let a = mean_of(r, |x| x.paper_true[k]);
+        let c = mean_of(r, |x| x.fused_true[k]);
+        if c > 0.5 * a {
             failures.push(format!("(c) {c:.2}° above half of (a) {a:.2}° at {v} mph"));
         }
     }
