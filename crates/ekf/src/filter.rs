@@ -300,6 +300,7 @@ impl Ekf {
     /// below `rest_gyro_max_rad_s`, the gyro and accelerometer within `rest_gyro_dev_rad_s` and
     /// `rest_accel_dev_m_s2` of their 0.25 s low-pass, and the accelerometer norm within
     /// `rest_accel_dev_m_s2` of gravity.
+    #[inline(always)]
     fn detect_rest(&mut self, gyro: &[f64; 3], accel: &[f64; 3]) -> bool {
         let pr = &self.params;
         if pr.rest_min_s <= 0.0 || !gyro.iter().chain(accel.iter()).all(|v| v.is_finite()) {
@@ -358,12 +359,14 @@ impl Ekf {
     /// the truth by half a sample (ω·Δt/2: ~0.9° at 3 rad/s and 100 Hz). The midpoint rule's
     /// angle rows of F gain ∂/∂b, and the angles get the gyro noise it brings in as process noise.
     /// A missing or saturated next gyro sample falls back to the rectangle rule.
+    #[inline(always)]
     pub fn predict_to(&mut self, dt_s: f64, gyro_next_rad_s: [f64; 3]) {
         let usable = gyro_next_rad_s.iter().all(|v| v.is_finite() && v.abs() < self.derived.gyro_range_rad_s);
         let next = (self.params.angle_integration == AngleIntegration::Midpoint && usable).then_some(gyro_next_rad_s);
         self.predict_inner(dt_s, next);
     }
 
+    #[inline(always)]
     fn predict_inner(&mut self, dt_s: f64, gyro_next: Option<[f64; 3]>) {
         if !(dt_s.is_finite() && dt_s > 0.0) || !self.initialized {
             return;
@@ -391,7 +394,8 @@ impl Ekf {
 
         // Covariance: M = F P, then P' = F Mᵀ (= F P Fᵀ, P symmetric).
         let coeffs = TransitionCoeffs { dt_s, ea, ew, eg, gamma, fee, few, feb };
-        let mut p = self.p;
+        let gyro_var = self.derived.gyro_var;
+        let p = &mut self.p;
         coeffs.propagate(&mut p.data.0);
         for (off, var) in [(idx::ACC, q_acc), (idx::RATE, q_rate), (idx::BIAS, q_bias)] {
             for k in 0..3 {
@@ -400,15 +404,14 @@ impl Ekf {
         }
         if gyro_next.is_some() {
             // The next gyro sample's noise enters the angles: G·σ²·Gᵀ with G = ½Δt·J_ω.
-            let qa = few * few.transpose() * self.derived.gyro_var;
+            let qa = few * few.transpose() * gyro_var;
             for r in 0..2 {
                 for c in 0..2 {
                     p[(idx::ROLL + r, idx::ROLL + c)] += qa[(r, c)];
                 }
             }
         }
-        symmetrize(&mut p);
-        self.p = p;
+        symmetrize(p);
     }
 
     /// The dense transition matrix F of [`Ekf::predict`] at the current state (for tests and
@@ -444,6 +447,7 @@ impl Ekf {
     ///
     /// Rectangle rule (eq. 6): `Δ = Δt·r(ω, a)`. Midpoint rule: `ω_m = ½(ω + z − b)`,
     /// `a_h = a + ½Δt·r(ω_m, a)`, `Δ = Δt·r(ω_m, a_h)`, differentiated exactly by the chain rule.
+    #[inline(always)]
     fn angle_step(&self, dt_s: f64, gyro_next: Option<[f64; 3]>) -> AngleStep {
         let (roll, pitch) = (self.x[idx::ROLL], self.x[idx::PITCH]);
         let w = Vector3::new(self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]);
@@ -486,6 +490,7 @@ impl Ekf {
     /// at the sensor's range; an accelerometer innovation beyond `outlier_gate_sigma` is
     /// down-weighted (Huber) and beyond `outlier_reject_sigma` rejected.
     /// Returns the flags of what was done. Before initialisation it does nothing.
+    #[inline(always)]
     pub fn update(&mut self, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Flags {
         let mut flags = Flags::default();
         if !self.initialized {
@@ -569,6 +574,7 @@ impl Ekf {
     /// `r = max(r₀, m − hPhᵀ)`, `m` a running mean of `ν²` with time constant
     /// `accel_noise_adapt_s`. This keeps the filter consistent when the accelerometer carries
     /// disturbances the acceleration model cannot explain.
+    #[inline(always)]
     fn adapted_accel_var(&mut self, k: usize, h: &[(usize, f64)], nu: f64) -> f64 {
         let r0 = self.derived.accel_var;
         let tau = self.params.accel_noise_adapt_s;
@@ -590,6 +596,7 @@ impl Ekf {
     /// One scalar measurement `z = h·s + r` with innovation `nu`, variance `var`, optional
     /// (gate, reject) thresholds in σ. Joseph form for a scalar:
     /// `P' = P − K cᵀ − c Kᵀ + (hPhᵀ + r) K Kᵀ`, `c = P hᵀ`, `K = c / S_eff`.
+    #[inline(always)]
     fn scalar_update(&mut self, h: &[(usize, f64)], nu: f64, var: f64, gate: Option<(f64, f64)>) -> Flags {
         let mut flags = Flags::default();
         let a = &mut self.p.data.0; // column-major: a[col][row]
@@ -669,6 +676,7 @@ impl Ekf {
         self.sigma_from_trig(&euler::Trig::new(self.x[idx::ROLL], self.x[idx::PITCH]))
     }
 
+    #[inline(always)]
     fn sigma_from_trig(&self, t: &euler::Trig) -> f64 {
         let g = euler::up_jacobian_trig(self.seq, t);
         let pa = self.p.fixed_view::<2, 2>(idx::ROLL, idx::ROLL);
@@ -718,6 +726,29 @@ impl Ekf {
     /// from this sample's accelerometer (keeping the bias estimate); a non-finite or
     /// non-positive step skips the prediction. All of these are flagged.
     pub fn step(&mut self, dt_s: f64, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::is_x86_feature_detected!("avx2") {
+                // SAFETY: `step_avx2` only requires AVX2, which the CPU was just seen to have.
+                #[allow(unsafe_code)]
+                return unsafe { self.step_avx2(dt_s, gyro_rad_s, accel_m_s2) };
+            }
+        }
+        self.step_impl(dt_s, gyro_rad_s, accel_m_s2)
+    }
+
+    /// [`Ekf::step`] compiled for AVX2: the same operations in the same order (no FMA
+    /// contraction), so the results are bit-identical to the baseline build, only the 14-wide
+    /// row operations run on wider vectors.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(unsafe_code)]
+    unsafe fn step_avx2(&mut self, dt_s: f64, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
+        self.step_impl(dt_s, gyro_rad_s, accel_m_s2)
+    }
+
+    #[inline(always)]
+    fn step_impl(&mut self, dt_s: f64, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
         let mut flags = Flags::default();
         if !self.initialized {
             let a = Vector3::from(accel_m_s2);
@@ -785,6 +816,7 @@ impl Ekf {
     }
 
     /// The current estimate as an [`Output`] with the given flags.
+    #[inline(always)]
     pub fn output(&self, flags: Flags) -> Output {
         if !self.initialized {
             return Output {
@@ -820,6 +852,7 @@ fn lin_delta(h: &[(usize, f64)], x: &StateVector, x0: &StateVector) -> f64 {
     h.iter().map(|&(j, hj)| hj * (x[j] - x0[j])).sum()
 }
 
+#[inline(always)]
 fn symmetrize(p: &mut Covariance) {
     for i in 0..N_STATES {
         for j in (i + 1)..N_STATES {
@@ -855,34 +888,29 @@ struct TransitionCoeffs {
 impl TransitionCoeffs {
     /// `Y = F·X` for X given by its rows (`x[r]` = row r), written as rows of Y, using F's
     /// block structure: every row of Y is a short combination of whole rows of X.
+    #[inline(always)]
     fn rows(&self, x: &[[f64; N_STATES]; N_STATES], y: &mut [[f64; N_STATES]; N_STATES]) {
-        fn comb(out: &mut [f64; N_STATES], terms: &[(f64, &[f64; N_STATES])]) {
-            *out = [0.0; N_STATES];
-            for &(c, row) in terms {
-                for i in 0..N_STATES {
-                    out[i] += c * row[i];
-                }
-            }
-        }
         for k in 0..3 {
             let (v, a, w, b) = (idx::VEL + k, idx::ACC + k, idx::RATE + k, idx::BIAS + k);
-            comb(&mut y[v], &[(1.0, &x[v]), (self.dt_s, &x[a])]);
-            comb(&mut y[a], &[(self.ea, &x[a]), (-self.gamma, &x[v])]);
-            comb(&mut y[w], &[(self.ew, &x[w])]);
-            comb(&mut y[b], &[(self.eg, &x[b])]);
+            let (xv, xa) = (&x[v], &x[a]);
+            for i in 0..N_STATES {
+                y[v][i] = xv[i] + self.dt_s * xa[i];
+                y[a][i] = self.ea * xa[i] - self.gamma * xv[i];
+                y[w][i] = self.ew * x[w][i];
+                y[b][i] = self.eg * x[b][i];
+            }
         }
+        let (xr, xp) = (&x[idx::ROLL], &x[idx::PITCH]);
+        let (w0, w1, w2) = (&x[idx::RATE], &x[idx::RATE + 1], &x[idx::RATE + 2]);
+        let (b0, b1, b2) = (&x[idx::BIAS], &x[idx::BIAS + 1], &x[idx::BIAS + 2]);
         for r in 0..2 {
-            let terms = [
-                (self.fee[(r, 0)], &x[idx::ROLL]),
-                (self.fee[(r, 1)], &x[idx::PITCH]),
-                (self.few[(r, 0)], &x[idx::RATE]),
-                (self.few[(r, 1)], &x[idx::RATE + 1]),
-                (self.few[(r, 2)], &x[idx::RATE + 2]),
-                (self.feb[(r, 0)], &x[idx::BIAS]),
-                (self.feb[(r, 1)], &x[idx::BIAS + 1]),
-                (self.feb[(r, 2)], &x[idx::BIAS + 2]),
-            ];
-            comb(&mut y[idx::ROLL + r], &terms);
+            let (e0, e1) = (self.fee[(r, 0)], self.fee[(r, 1)]);
+            let (c0, c1, c2) = (self.few[(r, 0)], self.few[(r, 1)], self.few[(r, 2)]);
+            let (d0, d1, d2) = (self.feb[(r, 0)], self.feb[(r, 1)], self.feb[(r, 2)]);
+            let out = &mut y[idx::ROLL + r];
+            for i in 0..N_STATES {
+                out[i] = e0 * xr[i] + e1 * xp[i] + c0 * w0[i] + c1 * w1[i] + c2 * w2[i] + d0 * b0[i] + d1 * b1[i] + d2 * b2[i];
+            }
         }
     }
 
@@ -891,6 +919,7 @@ impl TransitionCoeffs {
     /// P symmetric, so its storage read as rows is P. `X = F P` by row combinations; its
     /// transpose's rows are X's columns; `F Xᵀ = (X Fᵀ)ᵀ = F P Fᵀ` (symmetric) by row
     /// combinations again, stored as columns. Contiguous 14-element row operations throughout.
+    #[inline(always)]
     fn propagate(&self, p: &mut [[f64; N_STATES]; N_STATES]) {
         let mut x = [[0.0; N_STATES]; N_STATES];
         self.rows(p, &mut x);
