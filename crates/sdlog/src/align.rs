@@ -103,14 +103,7 @@ fn file_stem(file: &str) -> String {
 /// Seqs from time steps for formats without a counter: a step of `k` median periods (k ≥ 2,
 /// rounded) counts `k − 1` missing samples.
 fn seq_from_times(t: &[f64]) -> Vec<u64> {
-    let mut d: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    let med = if d.is_empty() {
-        0.0
-    } else {
-        // The lower median: with few steps, a gap must not become the typical step.
-        let m = (d.len() - 1) / 2;
-        *d.select_nth_unstable_by(m, f64::total_cmp).1
-    };
+    let med = sync::median_step(t);
     let mut seq = Vec::with_capacity(t.len());
     let mut s = 0u64;
     for (i, &x) in t.iter().enumerate() {

@@ -277,7 +277,9 @@ pub fn refine_train(train: &mut Train) -> bool {
     true
 }
 
-fn median_step(t: &[f64]) -> f64 {
+/// The (lower) median of the positive time steps of `t`, s; 0 without any. The lower median,
+/// so that with few steps a gap does not become the typical step.
+pub(crate) fn median_step(t: &[f64]) -> f64 {
     let mut d: Vec<f64> = t
         .windows(2)
         .map(|w| w[1] - w[0])
@@ -286,9 +288,8 @@ fn median_step(t: &[f64]) -> f64 {
     if d.is_empty() {
         return 0.0;
     }
-    let m = d.len() / 2;
-    d.select_nth_unstable_by(m, f64::total_cmp);
-    d[m]
+    let m = (d.len() - 1) / 2;
+    *d.select_nth_unstable_by(m, f64::total_cmp).1
 }
 
 /// How a clock map was obtained.
@@ -526,6 +527,18 @@ mod tests {
         (t, seq, level)
     }
 
+    /// Detect with the protocol's width limits (50–400 ms).
+    fn run(t: &[f64], seq: &[u64], level: &[bool], captures: &[(f64, bool)]) -> SyncDetection {
+        detect(&SyncInput {
+            t_s: t,
+            seq,
+            level,
+            captures,
+            min_width_s: 0.05,
+            max_width_s: 0.4,
+        })
+    }
+
     fn standard(at: f64) -> Vec<(f64, f64)> {
         vec![(at, at + 0.1), (at + 0.4, at + 0.6), (at + 0.9, at + 1.2)]
     }
@@ -533,14 +546,7 @@ mod tests {
     #[test]
     fn a_standard_train_is_found_with_its_code() {
         let (t, seq, level) = unit(100.0, 500, &standard(1.003));
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &[],
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &[]);
         assert_eq!(d.trains.len(), 1);
         assert_eq!(d.trains[0].code, vec![1, 2, 3]);
         assert_eq!(d.edges, 6);
@@ -553,28 +559,14 @@ mod tests {
         let mut p = standard(1.0);
         p.push((3.0, 3.015));
         let (t, mut seq, level) = unit(100.0, 500, &p);
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &[],
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &[]);
         assert_eq!(d.glitches, 1);
         assert_eq!(d.trains.len(), 1);
         // A seq jump right at the second pulse's rising edge (t = 1.4 s, sample 140).
         for s in seq.iter_mut().skip(140) {
             *s += 5;
         }
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &[],
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &[]);
         assert!(d.edges_rejected >= 2, "{d:?}");
         assert!(d.trains.iter().all(|tr| tr.code != vec![1, 2, 3]));
     }
@@ -583,14 +575,7 @@ mod tests {
     fn the_template_narrows_level_bit_edges() {
         let at = 1.00437;
         let (t, seq, level) = unit(101.3, 500, &standard(at));
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &[],
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &[]);
         assert_eq!(d.trains_refined, 1);
         let tr = &d.trains[0];
         assert!(
@@ -611,14 +596,7 @@ mod tests {
             (at + 0.95, at + 1.25),
         ];
         let (t, seq, level) = unit(101.3, 500, &odd);
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &[],
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &[]);
         assert_eq!(d.trains.len(), 1);
         assert_eq!(d.trains_refined, 0);
     }
@@ -631,14 +609,7 @@ mod tests {
             .iter()
             .flat_map(|(a, b)| [(*a, true), (*b, false)])
             .collect();
-        let d = detect(&SyncInput {
-            t_s: &t,
-            seq: &seq,
-            level: &level,
-            captures: &caps,
-            min_width_s: 0.05,
-            max_width_s: 0.4,
-        });
+        let d = run(&t, &seq, &level, &caps);
         assert_eq!(d.edges_from_capture, 6);
         assert_eq!(d.captures_unmatched, 0);
         assert!((d.trains[0].start_s() - at).abs() < 1e-12);
