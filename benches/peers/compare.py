@@ -1,0 +1,203 @@
+#!/usr/bin/env python3
+"""Side-by-side inclination filters on the same inputs: kneel vs VQF, Fusion (imufusion), ahrs.
+
+Run through `benches/peers/run`, which installs the peers and the kneel package from the
+working tree into `benches/peers/.venv`. For every input (the BROAD trials in ../shared/data
+and a simulated treadmill recording) and every filter it reports samples per second (wall time
+of one batch call, one thread) and the RMS inclination error against the reference `up`.
+Writes a Markdown table to stdout and to the file given by --out.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+G = 9.80665
+
+
+def up_from_quat_z_up(q: np.ndarray) -> np.ndarray:
+    """Third row of R(q) for unit quaternions (w, x, y, z) sensor→earth with earth z up."""
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
+
+
+def rms_deg(up_est: np.ndarray, up_ref: np.ndarray, mask: np.ndarray) -> float:
+    a = up_est / np.linalg.norm(up_est, axis=1, keepdims=True)
+    b = up_ref
+    cross = np.linalg.norm(np.cross(a, b), axis=1)
+    dot = np.sum(a * b, axis=1)
+    e = np.degrees(np.arctan2(cross, dot))
+    m = mask & np.isfinite(e)
+    return float(np.sqrt(np.mean(e[m] ** 2)))
+
+
+def broad_inputs(data: Path):
+    d = data / "broad"
+    if not d.is_dir():
+        print(f"BROAD data not found at {d}: skipped", file=sys.stderr)
+        return []
+    out = []
+    for p in sorted(d.glob("*.csv")):
+        raw = np.genfromtxt(p, delimiter=",", skip_header=1, filling_values=np.nan)
+        t = raw[:, 0]
+        up = raw[:, 7:10]
+        mask = (raw[:, 10] == 1) & np.all(np.isfinite(up), axis=1)
+        out.append((p.stem, t, raw[:, 1:4].copy(), raw[:, 4:7].copy(), up, mask))
+    return out
+
+
+def sim_inputs(kneel):
+    rec = kneel.simulate()
+    res = []
+    for seg in ("thigh", "shank"):
+        s = rec[seg]
+        truth = rec["truth"]
+        up = np.asarray(truth[f"up_{seg}"])
+        t = np.asarray(s["t_s"])
+        mask = np.asarray(truth["speed_mph"]) > 0
+        res.append((f"simulated protocol, {seg}", t, np.asarray(s["gyro_rad_s"]), np.asarray(s["accel_m_s2"]), up, mask))
+    return res
+
+
+def run_kneel(kneel, t, gyr, acc, smooth=False):
+    t0 = time.perf_counter()
+    r = kneel.incline(gyr, acc, t=t, smooth=smooth) if smooth else kneel.incline(gyr, acc, t=t)
+    el = time.perf_counter() - t0
+    return np.asarray(r["up"]), el
+
+
+def run_vqf(t, gyr, acc, offline=False):
+    import vqf
+
+    ts = float(np.median(np.diff(t)))
+    g = np.ascontiguousarray(gyr, dtype=np.float64)
+    a = np.ascontiguousarray(acc, dtype=np.float64)
+    t0 = time.perf_counter()
+    if offline:
+        out = vqf.offlineVQF(g, a, None, ts)
+    else:
+        out = vqf.VQF(ts).updateBatch(g, a)
+    el = time.perf_counter() - t0
+    return up_from_quat_z_up(out["quat6D"]), el
+
+
+def run_fusion(t, gyr, acc):
+    import imufusion
+
+    ahrs = imufusion.Ahrs()
+    dt = np.diff(t, prepend=t[0] - np.median(np.diff(t)))
+    g = np.degrees(gyr)
+    a = acc / G
+    up = np.empty_like(acc)
+    t0 = time.perf_counter()
+    for i in range(len(t)):
+        ahrs.update_no_magnetometer(g[i], a[i], float(dt[i]))
+        q = ahrs.quaternion
+        w, x, y, z = q.w, q.x, q.y, q.z
+        up[i] = (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+    el = time.perf_counter() - t0
+    return up, el
+
+
+def run_ahrs_ekf(t, gyr, acc):
+    from ahrs.filters import EKF
+
+    fs = 1.0 / float(np.median(np.diff(t)))
+    t0 = time.perf_counter()
+    f = EKF(gyr=gyr, acc=acc, frequency=fs, frame="ENU")
+    el = time.perf_counter() - t0
+    return up_from_quat_z_up(f.Q), el
+
+
+def machine() -> str:
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT.parent / "shared" / "data")
+    ap.add_argument("--out", type=Path, default=None, help="also write the Markdown table here")
+    ap.add_argument("--skip-ahrs", action="store_true", help="skip the pure-Python ahrs EKF (slow)")
+    ap.add_argument("--repeat", type=int, default=3, help="timing repetitions of the fast filters (best is kept)")
+    args = ap.parse_args()
+
+    import kneel
+
+    inputs = broad_inputs(args.data) + sim_inputs(kneel)
+    has_smooth = "smooth" in (kneel.incline.__doc__ or "")
+    filters = [("kneel (causal)", lambda t, g, a: run_kneel(kneel, t, g, a))]
+    if has_smooth:
+        filters.append(("kneel (smoothed)", lambda t, g, a: run_kneel(kneel, t, g, a, smooth=True)))
+    filters += [
+        ("VQF", lambda t, g, a: run_vqf(t, g, a)),
+        ("VQF offline", lambda t, g, a: run_vqf(t, g, a, offline=True)),
+        ("Fusion (imufusion)", run_fusion),
+    ]
+    if not args.skip_ahrs:
+        filters.append(("ahrs EKF", run_ahrs_ekf))
+    fast = {"kneel (causal)", "kneel (smoothed)", "VQF", "VQF offline"}
+
+    rows = []
+    totals = {name: [0.0, 0.0] for name, _ in filters}
+    errs = {name: [] for name, _ in filters}
+    for label, t, g, a, up_ref, mask in inputs:
+        cells = [label, str(len(t))]
+        for name, fn in filters:
+            best = math.inf
+            up = None
+            for _ in range(args.repeat if name in fast else 1):
+                up, el = fn(t, g, a)
+                best = min(best, el)
+            e = rms_deg(up, up_ref, mask)
+            errs[name].append(e)
+            totals[name][0] += len(t)
+            totals[name][1] += best
+            cells.append(f"{e:.3f}° / {len(t) / best / 1e6:.3f} M/s")
+            print(f"{label:40s} {name:20s} {e:7.3f} deg  {len(t) / best:12.0f} samples/s", file=sys.stderr)
+        rows.append(cells)
+    head = ["input", "samples"] + [n for n, _ in filters]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    broad_n = sum(1 for r in rows if not r[0].startswith("simulated"))
+    mean_cells = ["mean RMS over BROAD", ""]
+    thr_cells = ["throughput, all inputs", ""]
+    for name, _ in filters:
+        mean_cells.append(f"{np.mean(errs[name][:broad_n]):.3f}°" if broad_n else "–")
+        n, el = totals[name]
+        thr_cells.append(f"{n / el / 1e6:.3f} M samples/s")
+    lines += ["| " + " | ".join(mean_cells) + " |", "| " + " | ".join(thr_cells) + " |"]
+    try:
+        commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        commit = "?"
+    text = (
+        f"Machine: {machine()}. kneel commit {commit}. Command: `benches/peers/run`.\n"
+        "Each cell: RMS inclination error / samples per second (one batch call, one thread, best of "
+        f"{args.repeat} for the compiled filters).\n\n" + "\n".join(lines) + "\n"
+    )
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
