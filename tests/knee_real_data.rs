@@ -4,6 +4,8 @@
 //! gyro noise, bias and movement on one side, exact geometry on the other. Skips with a
 //! message when the data folder is absent.
 
+#![allow(clippy::unwrap_used, clippy::type_complexity)]
+
 use std::f64::consts::TAU;
 use std::path::PathBuf;
 

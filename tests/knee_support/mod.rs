@@ -5,7 +5,7 @@
 //! the IMU-only calibration, (e) the smoothed fusion with the true calibration; RMS error per
 //! speed segment as in the paper's Table 2.
 
-#![allow(dead_code)]
+#![allow(dead_code, clippy::needless_range_loop)]
 
 use kneel::ekf;
 use kneel::knee::{self, Calibration, FusionInput, FusionParams, ImuCalibParams, ImuRecording, KneeSample, PaperParams};
@@ -195,36 +195,6 @@ pub fn mean_sd(v: &[f64]) -> (f64, f64) {
     let m = v.iter().sum::<f64>() / n;
     let var = if v.len() > 1 { v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
     (m, var.sqrt())
-}
-
-/// Diagnostics of one seed: per speed, (mean, SD) of the paper-estimator error with the true
-/// calibration on (i) the simulator's true `up` vectors and (ii) the EKF's.
-pub fn diagnose(seed: u64, segment_s: f64) -> Result<Vec<(f64, [f64; 4])>, Box<dyn std::error::Error>> {
-    let cfg = protocol(seed, segment_s);
-    let rec = sim::simulate(&cfg)?;
-    let params = ekf::Params::default();
-    let inc1 = ekf::incline(&rec.thigh.t_s, &rec.thigh.gyro_rad_s, &rec.thigh.accel_m_s2, &params)?;
-    let inc2 = ekf::incline(&rec.shank.t_s, &rec.shank.gyro_rad_s, &rec.shank.accel_m_s2, &params)?;
-    let up1: Vec<[f64; 3]> = inc1.iter().map(|o| o.up).collect();
-    let up2: Vec<[f64; 3]> = inc2.iter().map(|o| o.up).collect();
-    let cal = to_calibration(&rec.calibration);
-    let on_truth = knee::knee_paper(&rec.truth.up_thigh, &rec.truth.up_shank, &cal)?;
-    let on_ekf = knee::knee_paper(&up1, &up2, &cal)?;
-    let t = &rec.truth;
-    let mut out = Vec::new();
-    for v in cfg.segments.iter().map(|s| s.speed_mph) {
-        let stats = |est: &[KneeSample]| {
-            let e: Vec<f64> = (0..t.len())
-                .filter(|&i| t.segment[i] >= 1 && (t.speed_mph[i] - v).abs() < 1e-9 && (t.belt_speed_mph[i] - v).abs() < 0.01)
-                .map(|i| est[i].knee_deg - (t.knee_deg[i] - rec.calibration.knee0_deg))
-                .collect();
-            mean_sd(&e)
-        };
-        let (a, b) = stats(&on_truth);
-        let (c, d) = stats(&on_ekf);
-        out.push((v, [a, b, c, d]));
-    }
-    Ok(out)
 }
 
 /// On the simulator's true `up` vectors and noise-free gyro rates: the largest error of the
