@@ -1,20 +1,40 @@
+//! Error of the filter on one BROAD trial against the truth shifted by a few samples, and binned
+//! by angular rate (a time offset between IMU and truth shows as error growing with rate): `cargo run --release -p kneel-ekf --example broad_diag -- 06_`
 #[path = "../tests/common/mod.rs"]
 mod common;
 fn main() {
-    let name = std::env::args().nth(1).unwrap();
+    let name = std::env::args().nth(1).unwrap_or_else(|| "06_".into());
     let params = kneel_ekf::Params::default();
-    let trials = common::broad_trials().unwrap();
-    let path = trials.iter().find(|p| p.to_string_lossy().contains(&name)).unwrap();
+    let Some(trials) = common::broad_trials() else { return };
+    let Some(path) = trials.iter().find(|p| p.to_string_lossy().contains(&name)) else { return };
     let tr = common::read_trial(path);
-    let out = kneel_ekf::incline(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).unwrap();
-    let mut counts = [0usize; 16];
-    for o in &out { for b in 0..16 { if o.flags.0 & (1<<b) != 0 { counts[b]+=1; } } }
-    println!("flag counts {:?}", counts);
-    let step = out.len() / 60;
-    for i in (0..out.len()).step_by(step) {
-        let e = tr.up_true[i].map(|u| kneel_ekf::inclination_error_deg(&u, &out[i].up)).unwrap_or(f64::NAN);
-        let g = tr.gyro_rad_s[i]; let gn = (g[0]*g[0]+g[1]*g[1]+g[2]*g[2]).sqrt();
-        let a = tr.accel_m_s2[i]; let an = (a[0]*a[0]+a[1]*a[1]+a[2]*a[2]).sqrt();
-        println!("t={:7.2} mv={} err={:7.2} sig={:6.2} seq={} |w|={:5.2} |a|={:5.2} bias={:?} flags={:x}", tr.t_s[i], tr.movement[i] as u8, e, out[i].sigma_deg, out[i].seq, gn, an, out[i].gyro_bias_rad_s.map(|v| (v*1000.0).round()/1000.0), out[i].flags.0);
+    let out = kneel_ekf::incline(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).expect("incline");
+    let mut bins = vec![(0.0f64, 0usize); 8];
+    for i in 0..out.len() {
+        if let (true, Some(u)) = (tr.movement[i], tr.up_true[i]) {
+            let g = tr.gyro_rad_s[i];
+            let w = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            let b = ((w / 2.0) as usize).min(7);
+            let e = kneel_ekf::inclination_error_deg(&u, &out[i].up);
+            bins[b].0 += e * e;
+            bins[b].1 += 1;
+        }
+    }
+    for shift in -3i64..=3 {
+        let (mut s2, mut n) = (0.0, 0usize);
+        for i in 3..out.len() - 3 {
+            let j = (i as i64 + shift) as usize;
+            if let (true, Some(u)) = (tr.movement[j], tr.up_true[j]) {
+                let e = kneel_ekf::inclination_error_deg(&u, &out[i].up);
+                s2 += e * e;
+                n += 1;
+            }
+        }
+        println!("estimate[i] vs truth[i{shift:+}]: rms {:.3} deg", (s2 / n as f64).sqrt());
+    }
+    for (k, (s, n)) in bins.iter().enumerate() {
+        if *n > 0 {
+            println!("|w| {:2}-{:2} rad/s: n {:6} rms {:.3} deg", 2 * k, 2 * k + 2, n, (s / *n as f64).sqrt());
+        }
     }
 }
