@@ -42,7 +42,8 @@ from ._core import (
 )
 
 if TYPE_CHECKING:
-    import pandas
+    # Optional: without pandas (or its stubs) DataFrame is Any to the type checker.
+    import pandas  # type: ignore[import-untyped, import-not-found, unused-ignore]
 
 __all__ = [
     "AngleIntegration",
@@ -409,9 +410,8 @@ class Inclination:
         return f"Inclination(samples={len(self)})"
 
 
-def _inclination(d: Mapping[str, Any], t_s: Optional[FloatArray] = None) -> Inclination:
-    t = d["t_s"] if "t_s" in d else t_s
-    return Inclination(t, d["roll_deg"], d["pitch_deg"], d["seq"], d["up"], d["sigma_deg"], d["flags"], d["gyro_bias_rad_s"])
+def _inclination(d: Mapping[str, Any]) -> Inclination:
+    return Inclination(d["t_s"], d["roll_deg"], d["pitch_deg"], d["seq"], d["up"], d["sigma_deg"], d["flags"], d["gyro_bias_rad_s"])
 
 
 def incline(
@@ -545,7 +545,8 @@ def calibrate(
     """
     t1, g1, a1 = _imu_args("thigh", thigh)
     t2, g2, a2 = _imu_args("shank", shank)
-    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, _window(static_s), _window(functional_s), _params_dict(params, {}), calib_params)
+    a, b = static_s
+    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, (float(a), float(b)), _window(functional_s), _params_dict(params, {}), calib_params)
     return Calibration.from_dict(c, q)
 
 

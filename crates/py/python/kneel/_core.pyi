@@ -7,6 +7,33 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, f
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "CalibrationError",
+    "DecodeError",
+    "FilterError",
+    "KneelError",
+    "ParameterError",
+    "SimulationError",
+    "Ekf",
+    "InclinationSample",
+    "check_params",
+    "default_params",
+    "incline",
+    "params_from_toml",
+    "params_to_toml",
+    "calibrate",
+    "calibration_from_json",
+    "calibration_to_json",
+    "check_calibration",
+    "default_knee_params",
+    "knee_angle",
+    "read_logs",
+    "write_imu_csv",
+    "default_sim_config",
+    "simulate",
+    "__version__",
+]
+
 __version__: str
 
 class KneelError(Exception):
