@@ -131,11 +131,12 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
                 break;
             }
             let owned;
-            let s = if on_truth_grid {
-                &states[k]
-            } else {
-                owned = model.state(t_s);
-                &owned
+            let s = match states.get(k) {
+                Some(s) if on_truth_grid => s,
+                _ => {
+                    owned = model.state(t_s);
+                    &owned
+                }
             };
             let sensor = if seg == THIGH { &s.thigh } else { &s.shank };
             let burst = if unit.errors.bursts { burst_at(&strikes, &cfg.bursts, seg, &mounts[seg], t_s) } else { (Vector3::zeros(), Vector3::zeros()) };

@@ -62,6 +62,7 @@ fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
         for (unit, stream, rot) in [("thigh", &rec.thigh, &t.rot_thigh), ("shank", &rec.shank, &t.rot_shank)] {
             assert_eq!(stream.gyro_rad_s, if unit == "thigh" { t.gyro_thigh_rad_s.clone() } else { t.gyro_shank_rad_s.clone() });
             let err = integration_error_deg(&stream.gyro_rad_s, rot, 1.0 / cfg.rate_hz, 0);
+            eprintln!("{name} {unit}: integrated gyro vs truth after 60 s: {err:.1e}°");
             assert!(err < 0.01, "{name} {unit}: integrated orientation off by {err}° over 60 s");
         }
     }
