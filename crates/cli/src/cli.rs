@@ -136,7 +136,11 @@ impl TimeRange {
 
 impl std::fmt::Display for TimeRange {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        if self.end_s.is_infinite() { write!(f, "{}:", self.start_s) } else { write!(f, "{}:{}", self.start_s, self.end_s) }
+        // Millisecond resolution is plenty for messages.
+        let r = |x: f64| (x * 1000.0).round() / 1000.0;
+        let a = if self.start_s.is_infinite() { String::new() } else { r(self.start_s).to_string() };
+        let b = if self.end_s.is_infinite() { String::new() } else { r(self.end_s).to_string() };
+        write!(f, "{a}:{b}")
     }
 }
 

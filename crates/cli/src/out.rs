@@ -48,6 +48,7 @@ pub struct AtomicFile {
     dest: PathBuf,
     tmp: PathBuf,
     writer: Option<BufWriter<File>>,
+    committed: bool,
 }
 
 impl AtomicFile {
@@ -58,17 +59,17 @@ impl AtomicFile {
         let dir = dest.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
         let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
         let file = File::create(&tmp).with_context(|| format!("{}: cannot create a temporary file in {}", dest.display(), dir.display()))?;
-        Ok(AtomicFile { dest: dest.to_path_buf(), tmp, writer: Some(BufWriter::new(file)) })
+        Ok(AtomicFile { dest: dest.to_path_buf(), tmp, writer: Some(BufWriter::new(file)), committed: false })
     }
 
-    /// Flush, sync and rename into place.
+    /// Flush and rename into place. (No fsync: the rename protects against a failed run, which
+    /// is what matters here; syncing every output costs seconds on some file systems.)
     pub fn commit(mut self) -> Result<()> {
-        let dest = self.dest.clone();
         if let Some(w) = self.writer.take() {
-            let file = w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", dest.display()))?;
-            file.sync_all().with_context(|| format!("{}: write failed", dest.display()))?;
+            w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", self.dest.display()))?;
         }
-        std::fs::rename(&self.tmp, &dest).with_context(|| format!("{}: cannot move the finished file into place", dest.display()))?;
+        std::fs::rename(&self.tmp, &self.dest).with_context(|| format!("{}: cannot move the finished file into place", self.dest.display()))?;
+        self.committed = true;
         Ok(())
     }
 }
@@ -90,8 +91,9 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.take().is_some() {
-            // Not committed: remove the partial file; nothing more can be done on failure.
+        if !self.committed {
+            // A failed run: remove the partial file (nothing more can be done if that fails).
+            self.writer = None;
             let _ = std::fs::remove_file(&self.tmp);
         }
     }

@@ -48,7 +48,9 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
 }
 
 /// Draw the plot into `path` (.png or .svg). `windows` empty: the whole recording.
-pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series: &KneeSeries<'_>, windows: &[TimeRange]) -> Result<()> {
+///
+/// `captions` name the panels (one per window, or none).
+pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series: &KneeSeries<'_>, windows: &[TimeRange], captions: &[String]) -> Result<()> {
     crate::out::check_new(path, force)?;
     let format = format_of(path)?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
@@ -67,7 +69,7 @@ pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series
             let mut text = String::new();
             {
                 let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-                draw(&root, title, series, &windows)?;
+                draw(&root, title, series, &windows, captions)?;
                 root.present().map_err(|e| anyhow!("{e:?}"))?;
             }
             crate::out::write_bytes(path, force, text.as_bytes())
@@ -80,7 +82,7 @@ pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series
             let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
             let result = (|| -> Result<()> {
                 let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-                draw(&root, title, series, &windows)?;
+                draw(&root, title, series, &windows, captions)?;
                 root.present().map_err(|e| anyhow!("{}: cannot write the image: {e:?}", path.display()))?;
                 Ok(())
             })();
@@ -102,7 +104,7 @@ fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, s: &KneeSeries<'_>, windows: &[TimeRange]) -> Result<()>
+fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, s: &KneeSeries<'_>, windows: &[TimeRange], captions: &[String]) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -110,11 +112,13 @@ where
     root.fill(&WHITE).map_err(e)?;
     let root = root.titled(title, ("sans-serif", 28)).map_err(e)?;
     let rows = root.split_evenly((windows.len(), 1));
-    for (area, w) in rows.iter().zip(windows) {
+    for (k, (area, w)) in rows.iter().zip(windows).enumerate() {
         let idx: Vec<usize> = (0..s.t_s.len()).filter(|&i| w.contains(s.t_s[i])).collect();
         let err: Option<Vec<f64>> = s.reference_deg.map(|r| idx.iter().map(|&i| s.knee_deg[i] - r[i]).collect());
         let (ylo, yhi) = range_of(idx.iter().map(|&i| s.knee_deg[i]).chain(s.reference_deg.into_iter().flat_map(|r| idx.iter().map(move |&i| r[i])))).unwrap_or((-1.0, 1.0));
+        // Headroom above for the legend.
         let pad = ((yhi - ylo) * 0.08).max(1.0);
+        let pad_top = ((yhi - ylo) * 0.3).max(2.0);
         let (top, bottom) = if err.is_some() {
             let h = area.dim_in_pixel().1;
             let (a, b) = area.split_vertically((f64::from(h) * 0.64) as u32);
@@ -122,14 +126,18 @@ where
         } else {
             (area.clone(), None)
         };
-        let mut chart = ChartBuilder::on(&top)
-            .margin(8)
+        let mut builder = ChartBuilder::on(&top);
+        builder.margin(8);
+        if let Some(c) = captions.get(k) {
+            builder.caption(c, ("sans-serif", 20));
+        }
+        let mut chart = builder
             .x_label_area_size(if err.is_some() { 8 } else { 36 })
             .y_label_area_size(64)
-            .build_cartesian_2d(w.start_s..w.end_s, (ylo - pad)..(yhi + pad))
+            .build_cartesian_2d(w.start_s..w.end_s, (ylo - pad)..(yhi + pad_top))
             .map_err(e)?;
         let mut mesh = chart.configure_mesh();
-        mesh.y_desc("knee (deg)").label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).light_line_style(WHITE.mix(0.0));
+        mesh.y_desc("knee (deg)").y_labels(6).y_label_formatter(&|v| format!("{v:.0}")).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).light_line_style(WHITE.mix(0.0));
         if err.is_some() {
             mesh.x_labels(0);
         } else {
@@ -151,7 +159,7 @@ where
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], blue.stroke_width(2)));
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK.mix(0.4))
             .label_font(("sans-serif", 16))
@@ -169,6 +177,8 @@ where
             ec.configure_mesh()
                 .x_desc("time (s)")
                 .y_desc("error (deg)")
+                .y_labels(5)
+                .y_label_formatter(&|v| format!("{v:.1}"))
                 .label_style(("sans-serif", 16))
                 .axis_desc_style(("sans-serif", 18))
                 .light_line_style(WHITE.mix(0.0))

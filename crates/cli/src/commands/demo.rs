@@ -224,6 +224,7 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     // 7. Plots: one panel per speed (5 s from the middle of each), and the whole recording.
     let series = KneeSeries { t_s: t, knee_deg: &kf, reference_deg: Some(&ref_knee), label: "fused estimate" };
     let mut windows = Vec::new();
+    let captions: Vec<String> = sim.segments.iter().map(|s| format!("{} mph", s.speed_mph)).collect();
     let mut start = rec.standing_window_s.1;
     for seg in &sim.segments {
         let mid = opts.thigh_clock.local_s(start + seg.duration_s / 2.0);
@@ -231,8 +232,8 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
         start += seg.duration_s;
     }
     let panel_h = 340;
-    plot_knee(&p("knee.png"), ctx.force, (1600, panel_h * windows.len() as u32 + 60), "knee angle, 5 s at each speed (1–5 mph): fused estimate, truth, error", &series, &windows)?;
-    plot_knee(&p("knee_full.png"), ctx.force, (1800, 700), "knee angle over the whole protocol: fused estimate, truth, error", &series, &[])?;
+    plot_knee(&p("knee.png"), ctx.force, (1600, panel_h * windows.len() as u32 + 60), "knee angle, 5 s at each speed (1–5 mph): fused estimate, truth, error", &series, &windows, &captions)?;
+    plot_knee(&p("knee_full.png"), ctx.force, (1800, 700), "knee angle over the whole protocol: fused estimate, truth, error", &series, &[], &[])?;
     lap("plot", &mut timings);
 
     let total_s = started.elapsed().as_secs_f64();
