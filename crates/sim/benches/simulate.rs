@@ -12,7 +12,9 @@ fn bench(c: &mut Criterion) {
     let samples = (cfg.duration_s() * cfg.rate_hz) as u64;
     group.throughput(Throughput::Elements(samples));
     group.sample_size(20);
-    group.bench_function("simulate_70s_100hz", |b| b.iter(|| simulate(black_box(&cfg))));
+    group.bench_function("simulate_70s_100hz", |b| {
+        b.iter(|| simulate(black_box(&cfg)))
+    });
     let model = match LegModel::new(&cfg) {
         Ok(m) => m,
         Err(e) => panic!("default config must be valid: {e}"),

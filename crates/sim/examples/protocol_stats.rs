@@ -24,12 +24,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rec.thigh.len(),
         elapsed.as_secs_f64()
     );
-    println!("| speed mph | knee min-max deg | thigh peak gyro deg/s | shank peak gyro deg/s | thigh peak accel g | shank peak accel g | saturated samples |");
+    println!(
+        "| speed mph | knee min-max deg | thigh peak gyro deg/s | shank peak gyro deg/s | thigh peak accel g | shank peak accel g | saturated samples |"
+    );
     println!("|---|---|---|---|---|---|---|");
     for s in kneel_sim::stats::segment_stats(&rec) {
         println!(
             "| {:.0} | {:.1} - {:.1} | {:.0} | {:.0} | {:.2} | {:.2} | {} |",
-            s.speed_mph, s.knee_min_deg, s.knee_max_deg, s.thigh_gyro_peak_dps, s.shank_gyro_peak_dps, s.thigh_accel_peak_g, s.shank_accel_peak_g, s.saturated_samples
+            s.speed_mph,
+            s.knee_min_deg,
+            s.knee_max_deg,
+            s.thigh_gyro_peak_dps,
+            s.shank_gyro_peak_dps,
+            s.thigh_accel_peak_g,
+            s.shank_accel_peak_g,
+            s.saturated_samples
         );
     }
     Ok(())

@@ -38,7 +38,13 @@ pub struct Subject {
 
 impl Default for Subject {
     fn default() -> Self {
-        Subject { thigh_length_m: 0.45, hip_half_width_m: 0.09, knee_scale: 1.0, hip_scale: 1.0, cadence_scale: 1.0 }
+        Subject {
+            thigh_length_m: 0.45,
+            hip_half_width_m: 0.09,
+            knee_scale: 1.0,
+            hip_scale: 1.0,
+            cadence_scale: 1.0,
+        }
     }
 }
 
@@ -50,7 +56,12 @@ impl Subject {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         rng.set_stream(SUBJECT_STREAM);
-        let mut draw = |mean: f64, std: f64| mean + std * rng.sample::<f64, _>(rand_distr::StandardNormal).clamp(-2.5, 2.5);
+        let mut draw = |mean: f64, std: f64| {
+            mean + std
+                * rng
+                    .sample::<f64, _>(rand_distr::StandardNormal)
+                    .clamp(-2.5, 2.5)
+        };
         Subject {
             thigh_length_m: draw(0.45, 0.03),
             hip_half_width_m: draw(0.09, 0.01),
@@ -116,7 +127,10 @@ pub enum Mounting {
 
 impl Default for Mounting {
     fn default() -> Self {
-        Mounting::AlongSegment { twist_max_deg: 5.0, tilt_max_deg: 0.0 }
+        Mounting::AlongSegment {
+            twist_max_deg: 5.0,
+            tilt_max_deg: 0.0,
+        }
     }
 }
 
@@ -324,7 +338,13 @@ impl SimConfig {
             seed,
             rate_hz: 100.0,
             standing_s: 10.0,
-            segments: [1.0, 2.0, 3.0, 4.0, 5.0].iter().map(|&speed_mph| SpeedSegment { speed_mph, duration_s: 60.0 }).collect(),
+            segments: [1.0, 2.0, 3.0, 4.0, 5.0]
+                .iter()
+                .map(|&speed_mph| SpeedSegment {
+                    speed_mph,
+                    duration_s: 60.0,
+                })
+                .collect(),
             onset_s: 2.0,
             transition_s: 3.0,
             path: Path::Treadmill,
@@ -338,7 +358,13 @@ impl SimConfig {
 
     /// Standing 10 s, then one speed for `duration_s` (walking or running by speed).
     pub fn walking(speed_mph: f64, duration_s: f64, seed: u64) -> Self {
-        SimConfig { segments: vec![SpeedSegment { speed_mph, duration_s }], ..SimConfig::paper_protocol(seed) }
+        SimConfig {
+            segments: vec![SpeedSegment {
+                speed_mph,
+                duration_s,
+            }],
+            ..SimConfig::paper_protocol(seed)
+        }
     }
 
     /// The same config with perfect sensors on both units (no noise, bias, saturation, bursts).
@@ -362,26 +388,54 @@ impl SimConfig {
 
     /// Check every value; the error names the field, what it must be and what it is.
     pub fn validate(&self) -> Result<()> {
-        let pos = |field: &str, v: f64| if v.is_finite() && v > 0.0 { Ok(()) } else { Err(invalid(field, "a finite value > 0", v)) };
-        let nonneg = |field: &str, v: f64| if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(invalid(field, "a finite value ≥ 0", v)) };
+        let pos = |field: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(field, "a finite value > 0", v))
+            }
+        };
+        let nonneg = |field: &str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(field, "a finite value ≥ 0", v))
+            }
+        };
         pos("rate_hz", self.rate_hz)?;
         nonneg("standing_s", self.standing_s)?;
         nonneg("onset_s", self.onset_s)?;
         nonneg("transition_s", self.transition_s)?;
         pos("gravity_m_s2", self.gravity_m_s2)?;
         if self.segments.is_empty() && self.standing_s <= 0.0 {
-            return Err(invalid("segments", "at least one segment or a standing period", "none"));
+            return Err(invalid(
+                "segments",
+                "at least one segment or a standing period",
+                "none",
+            ));
         }
         for (i, s) in self.segments.iter().enumerate() {
             pos(&format!("segments[{i}].speed_mph"), s.speed_mph)?;
             if s.speed_mph > 15.0 {
-                return Err(invalid(format!("segments[{i}].speed_mph"), "at most 15 mph", s.speed_mph));
+                return Err(invalid(
+                    format!("segments[{i}].speed_mph"),
+                    "at most 15 mph",
+                    s.speed_mph,
+                ));
             }
             pos(&format!("segments[{i}].duration_s"), s.duration_s)?;
-            let lead = if i == 0 { self.onset_s } else { self.transition_s };
+            let lead = if i == 0 {
+                self.onset_s
+            } else {
+                self.transition_s
+            };
             if lead > s.duration_s {
                 let what = if i == 0 { "onset_s" } else { "transition_s" };
-                return Err(invalid(format!("segments[{i}].duration_s"), format!("at least {what} = {lead} s"), s.duration_s));
+                return Err(invalid(
+                    format!("segments[{i}].duration_s"),
+                    format!("at least {what} = {lead} s"),
+                    s.duration_s,
+                ));
             }
         }
         let sub = &self.subject;
@@ -393,14 +447,22 @@ impl SimConfig {
         match self.path {
             Path::Treadmill | Path::Straight => {}
             Path::Circle { radius_m, .. } => pos("path.radius_m", radius_m)?,
-            Path::Turns { turn_deg, interval_s, turn_s } => {
+            Path::Turns {
+                turn_deg,
+                interval_s,
+                turn_s,
+            } => {
                 if !turn_deg.is_finite() {
                     return Err(invalid("path.turn_deg", "a finite angle", turn_deg));
                 }
                 pos("path.interval_s", interval_s)?;
                 pos("path.turn_s", turn_s)?;
                 if turn_s > interval_s {
-                    return Err(invalid("path.turn_s", format!("at most interval_s = {interval_s}"), turn_s));
+                    return Err(invalid(
+                        "path.turn_s",
+                        format!("at most interval_s = {interval_s}"),
+                        turn_s,
+                    ));
                 }
             }
         }
@@ -417,21 +479,40 @@ impl SimConfig {
         pos("bursts.thigh_frequency_hz", b.thigh_frequency_hz)?;
         pos("bursts.decay_s", b.decay_s)?;
         if !(0.0..1.0).contains(&b.amplitude_spread) {
-            return Err(invalid("bursts.amplitude_spread", "a fraction in [0, 1)", b.amplitude_spread));
+            return Err(invalid(
+                "bursts.amplitude_spread",
+                "a fraction in [0, 1)",
+                b.amplitude_spread,
+            ));
         }
         let duration_s = self.duration_s();
         for (name, u) in [("thigh", &self.thigh), ("shank", &self.shank)] {
             if u.rate_error.is_nan() || u.rate_error.abs() > 0.05 {
-                return Err(invalid(format!("{name}.rate_error"), "a fraction within ±0.05", u.rate_error));
+                return Err(invalid(
+                    format!("{name}.rate_error"),
+                    "a fraction within ±0.05",
+                    u.rate_error,
+                ));
             }
             if !(u.start_offset_s >= 0.0 && u.start_offset_s < duration_s) {
-                return Err(invalid(format!("{name}.start_offset_s"), format!("in [0, {duration_s}) s"), u.start_offset_s));
+                return Err(invalid(
+                    format!("{name}.start_offset_s"),
+                    format!("in [0, {duration_s}) s"),
+                    u.start_offset_s,
+                ));
             }
             if let Some(k) = u.lever_arm_m.iter().position(|v| !v.is_finite()) {
-                return Err(invalid(format!("{name}.lever_arm_m[{k}]"), "a finite length", u.lever_arm_m[k]));
+                return Err(invalid(
+                    format!("{name}.lever_arm_m[{k}]"),
+                    "a finite length",
+                    u.lever_arm_m[k],
+                ));
             }
             match u.mounting {
-                Mounting::AlongSegment { twist_max_deg, tilt_max_deg } => {
+                Mounting::AlongSegment {
+                    twist_max_deg,
+                    tilt_max_deg,
+                } => {
                     nonneg(&format!("{name}.mounting.twist_max_deg"), twist_max_deg)?;
                     nonneg(&format!("{name}.mounting.tilt_max_deg"), tilt_max_deg)?;
                 }
@@ -440,7 +521,11 @@ impl SimConfig {
                     let m = nalgebra::Matrix3::from_fn(|i, j| sensor_to_segment[i][j]);
                     let err = (m.transpose() * m - nalgebra::Matrix3::identity()).norm();
                     if !(err < 1e-6 && m.determinant() > 0.0) {
-                        return Err(invalid(format!("{name}.mounting.sensor_to_segment"), "a rotation matrix (orthonormal, det +1)", format!("{sensor_to_segment:?}")));
+                        return Err(invalid(
+                            format!("{name}.mounting.sensor_to_segment"),
+                            "a rotation matrix (orthonormal, det +1)",
+                            format!("{sensor_to_segment:?}"),
+                        ));
                     }
                 }
             }
@@ -450,15 +535,27 @@ impl SimConfig {
                 ("accel_noise_std_m_s2", e.accel_noise_std_m_s2),
                 ("gyro_bias_std_rad_s", e.gyro_bias_std_rad_s),
                 ("accel_bias_std_m_s2", e.accel_bias_std_m_s2),
-                ("gyro_bias_walk_rad_s_per_sqrt_s", e.gyro_bias_walk_rad_s_per_sqrt_s),
-                ("accel_bias_walk_m_s2_per_sqrt_s", e.accel_bias_walk_m_s2_per_sqrt_s),
+                (
+                    "gyro_bias_walk_rad_s_per_sqrt_s",
+                    e.gyro_bias_walk_rad_s_per_sqrt_s,
+                ),
+                (
+                    "accel_bias_walk_m_s2_per_sqrt_s",
+                    e.accel_bias_walk_m_s2_per_sqrt_s,
+                ),
                 ("scale_std", e.scale_std),
                 ("misalignment_std_rad", e.misalignment_std_rad),
             ] {
                 nonneg(&format!("{name}.errors.{field}"), v)?;
             }
-            pos(&format!("{name}.errors.gyro_range_rad_s"), e.gyro_range_rad_s)?;
-            pos(&format!("{name}.errors.accel_range_m_s2"), e.accel_range_m_s2)?;
+            pos(
+                &format!("{name}.errors.gyro_range_rad_s"),
+                e.gyro_range_rad_s,
+            )?;
+            pos(
+                &format!("{name}.errors.accel_range_m_s2"),
+                e.accel_range_m_s2,
+            )?;
         }
         Ok(())
     }

@@ -42,6 +42,14 @@ pub enum Error {
 /// Result alias for this crate.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
-pub(crate) fn invalid(field: impl Into<String>, expected: impl Into<String>, found: impl std::fmt::Display) -> Error {
-    Error::InvalidConfig { field: field.into(), expected: expected.into(), found: found.to_string() }
+pub(crate) fn invalid(
+    field: impl Into<String>,
+    expected: impl Into<String>,
+    found: impl std::fmt::Display,
+) -> Error {
+    Error::InvalidConfig {
+        field: field.into(),
+        expected: expected.into(),
+        found: found.to_string(),
+    }
 }

@@ -69,7 +69,15 @@ impl Schedule {
     pub fn new(cfg: &SimConfig) -> Schedule {
         let c = cfg.subject.cadence_scale;
         let v1 = cfg.segments.first().map(|s| s.speed_mph).unwrap_or(0.0);
-        let mut pieces = vec![Piece { kind: PieceKind::Standing, t0_s: 0.0, len_s: cfg.standing_s, s_from_mph: v1, s_to_mph: v1, phase0: 0.0, dist0_m: 0.0 }];
+        let mut pieces = vec![Piece {
+            kind: PieceKind::Standing,
+            t0_s: 0.0,
+            len_s: cfg.standing_s,
+            s_from_mph: v1,
+            s_to_mph: v1,
+            phase0: 0.0,
+            dist0_m: 0.0,
+        }];
         let mut t = cfg.standing_s;
         let (mut phase, mut dist) = (0.0, 0.0);
         let mut bounds_s = vec![0.0];
@@ -78,27 +86,65 @@ impl Schedule {
         for (i, seg) in cfg.segments.iter().enumerate() {
             bounds_s.push(t);
             speeds_mph.push(seg.speed_mph);
-            let (kind, lead) = if i == 0 { (PieceKind::Onset, cfg.onset_s) } else { (PieceKind::Blend, cfg.transition_s) };
-            let mut push = |kind, len: f64, a: f64, b: f64, t: &mut f64, phase: &mut f64, dist: &mut f64| {
-                let p = Piece { kind, t0_s: *t, len_s: len, s_from_mph: a, s_to_mph: b, phase0: *phase, dist0_m: *dist };
-                let end = eval_piece(&p, *t + len, c);
-                pieces.push(p);
-                *t += len;
-                *phase = end.phase.v;
-                *dist = end.distance_m.v;
+            let (kind, lead) = if i == 0 {
+                (PieceKind::Onset, cfg.onset_s)
+            } else {
+                (PieceKind::Blend, cfg.transition_s)
             };
+            let mut push =
+                |kind, len: f64, a: f64, b: f64, t: &mut f64, phase: &mut f64, dist: &mut f64| {
+                    let p = Piece {
+                        kind,
+                        t0_s: *t,
+                        len_s: len,
+                        s_from_mph: a,
+                        s_to_mph: b,
+                        phase0: *phase,
+                        dist0_m: *dist,
+                    };
+                    let end = eval_piece(&p, *t + len, c);
+                    pieces.push(p);
+                    *t += len;
+                    *phase = end.phase.v;
+                    *dist = end.distance_m.v;
+                };
             if lead > 0.0 {
-                push(kind, lead, prev, seg.speed_mph, &mut t, &mut phase, &mut dist);
+                push(
+                    kind,
+                    lead,
+                    prev,
+                    seg.speed_mph,
+                    &mut t,
+                    &mut phase,
+                    &mut dist,
+                );
             }
-            push(PieceKind::Steady, seg.duration_s - lead, seg.speed_mph, seg.speed_mph, &mut t, &mut phase, &mut dist);
+            push(
+                PieceKind::Steady,
+                seg.duration_s - lead,
+                seg.speed_mph,
+                seg.speed_mph,
+                &mut t,
+                &mut phase,
+                &mut dist,
+            );
             prev = seg.speed_mph;
         }
-        Schedule { pieces, cadence_scale: c, standing_s: cfg.standing_s, bounds_s, speeds_mph }
+        Schedule {
+            pieces,
+            cadence_scale: c,
+            standing_s: cfg.standing_s,
+            bounds_s,
+            speeds_mph,
+        }
     }
 
     /// Speed, phase, amplitude and distance at time `t_s` (clamped to the schedule's ends).
     pub fn at(&self, t_s: f64) -> ScheduleState {
-        let i = self.pieces.partition_point(|p| p.t0_s <= t_s).saturating_sub(1);
+        let i = self
+            .pieces
+            .partition_point(|p| p.t0_s <= t_s)
+            .saturating_sub(1);
         eval_piece(&self.pieces[i], t_s, self.cadence_scale)
     }
 
@@ -110,7 +156,10 @@ impl Schedule {
     /// The schedule segment at `t_s`: 0 for standing, k ≥ 1 for the k-th speed segment; and
     /// its nominal (belt setting) speed, mph.
     pub fn segment_at(&self, t_s: f64) -> (u32, f64) {
-        let i = self.bounds_s.partition_point(|&b| b <= t_s).saturating_sub(1);
+        let i = self
+            .bounds_s
+            .partition_point(|&b| b <= t_s)
+            .saturating_sub(1);
         (i as u32, self.speeds_mph[i])
     }
 }
@@ -142,14 +191,22 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
                 phase: Jet::new(p.phase0 + f(v) * tau, f(v), 0.0),
                 amplitude,
                 // The body moves forward as the gait builds up: ḋ = a·v.
-                distance_m: Jet::new(p.dist0_m + k * v * p.len_s * smootherstep_integral(x), k * v * amplitude.v, k * v * amplitude.d),
+                distance_m: Jet::new(
+                    p.dist0_m + k * v * p.len_s * smootherstep_integral(x),
+                    k * v * amplitude.v,
+                    k * v * amplitude.d,
+                ),
             }
         }
         PieceKind::Blend => {
             let x = (tau / p.len_s).min(1.0);
             let (s0, s1, s2) = smootherstep3(x);
             let (va, dv) = (p.s_from_mph, p.s_to_mph - p.s_from_mph);
-            let speed = Jet::new(va + dv * s0, dv * s1 / p.len_s, dv * s2 / (p.len_s * p.len_s));
+            let speed = Jet::new(
+                va + dv * s0,
+                dv * s1 / p.len_s,
+                dv * s2 / (p.len_s * p.len_s),
+            );
             let big = p.len_s * smootherstep_integral(x);
             ScheduleState {
                 speed_mph: speed,
@@ -159,7 +216,11 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
                     cadence_scale * STRIDE_HZ_PER_MPH * speed.d,
                 ),
                 amplitude: Jet::constant(1.0),
-                distance_m: Jet::new(p.dist0_m + k * (va * tau + dv * big), k * speed.v, k * speed.d),
+                distance_m: Jet::new(
+                    p.dist0_m + k * (va * tau + dv * big),
+                    k * speed.v,
+                    k * speed.d,
+                ),
             }
         }
     }
@@ -169,8 +230,14 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
 pub fn heading_rad(path: &Path, sched: &ScheduleState, t_s: f64, gait_start_s: f64) -> Jet {
     match *path {
         Path::Treadmill | Path::Straight => Jet::constant(0.0),
-        Path::Circle { radius_m, left } => sched.distance_m * (if left { 1.0 } else { -1.0 } / radius_m),
-        Path::Turns { turn_deg, interval_s, turn_s } => {
+        Path::Circle { radius_m, left } => {
+            sched.distance_m * (if left { 1.0 } else { -1.0 } / radius_m)
+        }
+        Path::Turns {
+            turn_deg,
+            interval_s,
+            turn_s,
+        } => {
             // Turn j (j ≥ 1) starts at gait_start + j·interval.
             let since = t_s - gait_start_s;
             if since < interval_s {
@@ -222,9 +289,21 @@ fn harmonic(amp: P, k: f64, centre: P, speed: Jet, run: Jet, phase: Jet) -> Jet 
 /// Knee flexion over the stride, degrees: loading response, pre-swing and swing bumps.
 const KNEE_BASE: P = P(1.0, 1.0, 15.0);
 const KNEE_BUMPS: [Bump; 3] = [
-    Bump { amp: P(7.0, 19.0, 30.0), centre: P(0.13, 0.13, 0.16), kappa: P(14.0, 14.0, 10.0) },
-    Bump { amp: P(10.0, 14.0, 6.0), centre: P(0.58, 0.57, 0.45), kappa: P(12.0, 12.0, 10.0) },
-    Bump { amp: P(50.0, 62.0, 83.0), centre: P(0.73, 0.71, 0.68), kappa: P(3.0, 3.5, 3.5) },
+    Bump {
+        amp: P(7.0, 19.0, 30.0),
+        centre: P(0.13, 0.13, 0.16),
+        kappa: P(14.0, 14.0, 10.0),
+    },
+    Bump {
+        amp: P(10.0, 14.0, 6.0),
+        centre: P(0.58, 0.57, 0.45),
+        kappa: P(12.0, 12.0, 10.0),
+    },
+    Bump {
+        amp: P(50.0, 62.0, 83.0),
+        centre: P(0.73, 0.71, 0.68),
+        kappa: P(3.0, 3.5, 3.5),
+    },
 ];
 
 /// Joint angles and pelvis motion at one instant. Angles in rad, displacements in m.
@@ -294,7 +373,9 @@ mod tests {
         let cfg = SimConfig::paper_protocol(1);
         let sched = Schedule::new(&cfg);
         // Around every piece boundary and inside pieces.
-        for &t in &[9.999, 10.0005, 11.0, 12.0001, 69.9, 70.0, 71.5, 72.99, 73.01, 250.0, 251.5, 309.0] {
+        for &t in &[
+            9.999, 10.0005, 11.0, 12.0001, 69.9, 70.0, 71.5, 72.99, 73.01, 250.0, 251.5, 309.0,
+        ] {
             let h = 1e-4;
             let (a, b, c) = (sched.at(t - h), sched.at(t), sched.at(t + h));
             for (name, ja, jb, jc) in [
@@ -304,9 +385,17 @@ mod tests {
                 ("distance", a.distance_m, b.distance_m, c.distance_m),
             ] {
                 let d = (jc.v - ja.v) / (2.0 * h);
-                assert!((d - jb.d).abs() < 1e-6 * (1.0 + jb.d.abs()), "{name} rate at {t}: {d} vs {}", jb.d);
+                assert!(
+                    (d - jb.d).abs() < 1e-6 * (1.0 + jb.d.abs()),
+                    "{name} rate at {t}: {d} vs {}",
+                    jb.d
+                );
                 let dd = (jc.d - ja.d) / (2.0 * h);
-                assert!((dd - jb.dd).abs() < 1e-4 * (1.0 + jb.dd.abs()), "{name} accel at {t}: {dd} vs {}", jb.dd);
+                assert!(
+                    (dd - jb.dd).abs() < 1e-4 * (1.0 + jb.dd.abs()),
+                    "{name} accel at {t}: {dd} vs {}",
+                    jb.dd
+                );
             }
         }
         assert_eq!(sched.segment_at(5.0), (0, 0.0));
@@ -326,11 +415,27 @@ mod tests {
         for &t in &[250.7, 251.3, 280.0, 10.7] {
             let h = 1e-4;
             let (a, b, c) = (g(t - h), g(t), g(t + h));
-            for (ja, jb, jc) in [(a.knee_rad, b.knee_rad, c.knee_rad), (a.hip_flexion_rad, b.hip_flexion_rad, c.hip_flexion_rad), (a.pelvis_offset_m[2], b.pelvis_offset_m[2], c.pelvis_offset_m[2])] {
+            for (ja, jb, jc) in [
+                (a.knee_rad, b.knee_rad, c.knee_rad),
+                (a.hip_flexion_rad, b.hip_flexion_rad, c.hip_flexion_rad),
+                (
+                    a.pelvis_offset_m[2],
+                    b.pelvis_offset_m[2],
+                    c.pelvis_offset_m[2],
+                ),
+            ] {
                 let d = (jc.v - ja.v) / (2.0 * h);
                 let dd = (jc.v - 2.0 * jb.v + ja.v) / (h * h);
-                assert!((d - jb.d).abs() < 1e-5 * (1.0 + jb.d.abs()), "rate at {t}: {d} vs {}", jb.d);
-                assert!((dd - jb.dd).abs() < 1e-2 * (1.0 + jb.dd.abs()), "accel at {t}: {dd} vs {}", jb.dd);
+                assert!(
+                    (d - jb.d).abs() < 1e-5 * (1.0 + jb.d.abs()),
+                    "rate at {t}: {d} vs {}",
+                    jb.d
+                );
+                assert!(
+                    (dd - jb.dd).abs() < 1e-2 * (1.0 + jb.dd.abs()),
+                    "accel at {t}: {dd} vs {}",
+                    jb.dd
+                );
             }
         }
     }

@@ -33,25 +33,41 @@ impl Jet {
     /// `sin x`: `(sin x, cos x·ẋ, cos x·ẍ − sin x·ẋ²)`.
     pub fn sin(self) -> Jet {
         let (s, c) = self.v.sin_cos();
-        Jet { v: s, d: c * self.d, dd: c * self.dd - s * self.d * self.d }
+        Jet {
+            v: s,
+            d: c * self.d,
+            dd: c * self.dd - s * self.d * self.d,
+        }
     }
 
     /// `cos x`: `(cos x, −sin x·ẋ, −sin x·ẍ − cos x·ẋ²)`.
     pub fn cos(self) -> Jet {
         let (s, c) = self.v.sin_cos();
-        Jet { v: c, d: -s * self.d, dd: -s * self.dd - c * self.d * self.d }
+        Jet {
+            v: c,
+            d: -s * self.d,
+            dd: -s * self.dd - c * self.d * self.d,
+        }
     }
 
     /// `exp x`: `(eˣ, eˣ·ẋ, eˣ·(ẍ + ẋ²))`.
     pub fn exp(self) -> Jet {
         let e = self.v.exp();
-        Jet { v: e, d: e * self.d, dd: e * (self.dd + self.d * self.d) }
+        Jet {
+            v: e,
+            d: e * self.d,
+            dd: e * (self.dd + self.d * self.d),
+        }
     }
 
     /// `f(x)` for a function with known value `f0 = f(x)` and derivatives `f1 = f'(x)`,
     /// `f2 = f''(x)` (chain rule: `ḟ = f'·ẋ`, `f̈ = f''·ẋ² + f'·ẍ`).
     pub fn chain(self, f0: f64, f1: f64, f2: f64) -> Jet {
-        Jet { v: f0, d: f1 * self.d, dd: f2 * self.d * self.d + f1 * self.dd }
+        Jet {
+            v: f0,
+            d: f1 * self.d,
+            dd: f2 * self.d * self.d + f1 * self.dd,
+        }
     }
 
     /// The quintic smootherstep `S(x) = 6x⁵ − 15x⁴ + 10x³`, clamped to 0 below 0 and 1 above 1.
@@ -88,21 +104,33 @@ pub fn smootherstep_integral(x: f64) -> f64 {
 impl Add for Jet {
     type Output = Jet;
     fn add(self, o: Jet) -> Jet {
-        Jet { v: self.v + o.v, d: self.d + o.d, dd: self.dd + o.dd }
+        Jet {
+            v: self.v + o.v,
+            d: self.d + o.d,
+            dd: self.dd + o.dd,
+        }
     }
 }
 
 impl Sub for Jet {
     type Output = Jet;
     fn sub(self, o: Jet) -> Jet {
-        Jet { v: self.v - o.v, d: self.d - o.d, dd: self.dd - o.dd }
+        Jet {
+            v: self.v - o.v,
+            d: self.d - o.d,
+            dd: self.dd - o.dd,
+        }
     }
 }
 
 impl Neg for Jet {
     type Output = Jet;
     fn neg(self) -> Jet {
-        Jet { v: -self.v, d: -self.d, dd: -self.dd }
+        Jet {
+            v: -self.v,
+            d: -self.d,
+            dd: -self.dd,
+        }
     }
 }
 
@@ -121,14 +149,21 @@ impl Mul for Jet {
 impl Mul<f64> for Jet {
     type Output = Jet;
     fn mul(self, k: f64) -> Jet {
-        Jet { v: self.v * k, d: self.d * k, dd: self.dd * k }
+        Jet {
+            v: self.v * k,
+            d: self.d * k,
+            dd: self.dd * k,
+        }
     }
 }
 
 impl Add<f64> for Jet {
     type Output = Jet;
     fn add(self, k: f64) -> Jet {
-        Jet { v: self.v + k, ..self }
+        Jet {
+            v: self.v + k,
+            ..self
+        }
     }
 }
 
@@ -146,7 +181,11 @@ pub struct VecJet {
 impl VecJet {
     /// The zero vector at rest.
     pub fn zero() -> VecJet {
-        VecJet { p: Vector3::zeros(), dp: Vector3::zeros(), ddp: Vector3::zeros() }
+        VecJet {
+            p: Vector3::zeros(),
+            dp: Vector3::zeros(),
+            ddp: Vector3::zeros(),
+        }
     }
 
     /// A vector from three scalar jets.
@@ -162,7 +201,11 @@ impl VecJet {
 impl Add for VecJet {
     type Output = VecJet;
     fn add(self, o: VecJet) -> VecJet {
-        VecJet { p: self.p + o.p, dp: self.dp + o.dp, ddp: self.ddp + o.ddp }
+        VecJet {
+            p: self.p + o.p,
+            dp: self.dp + o.dp,
+            ddp: self.ddp + o.ddp,
+        }
     }
 }
 
@@ -185,7 +228,11 @@ pub fn skew(a: &Vector3<f64>) -> Matrix3<f64> {
 impl RotJet {
     /// A rotation that does not change with time.
     pub fn constant(r: Matrix3<f64>) -> RotJet {
-        RotJet { r, dr: Matrix3::zeros(), ddr: Matrix3::zeros() }
+        RotJet {
+            r,
+            dr: Matrix3::zeros(),
+            ddr: Matrix3::zeros(),
+        }
     }
 
     /// Rotation by angle `q` (rad) about a fixed unit axis `e`: `R = exp(q·K)`, `K = [e×]`,
@@ -197,7 +244,11 @@ impl RotJet {
         // Rodrigues: exp(qK) = I + sin q·K + (1 − cos q)·K²
         let r = Matrix3::identity() + k * s + k2 * (1.0 - c);
         let rk = r * k;
-        RotJet { r, dr: rk * q.d, ddr: rk * q.dd + r * k2 * (q.d * q.d) }
+        RotJet {
+            r,
+            dr: rk * q.d,
+            ddr: rk * q.dd + r * k2 * (q.d * q.d),
+        }
     }
 
     /// Rotation about the x axis.
@@ -226,7 +277,11 @@ impl RotJet {
 
     /// A fixed child-frame vector `v` in the parent frame, with its derivatives `(Rv, Ṙv, R̈v)`.
     pub fn apply_const(&self, v: &Vector3<f64>) -> VecJet {
-        VecJet { p: self.r * v, dp: self.dr * v, ddp: self.ddr * v }
+        VecJet {
+            p: self.r * v,
+            dp: self.dr * v,
+            ddp: self.ddr * v,
+        }
     }
 
     /// A moving child-frame vector in the parent frame:
@@ -243,7 +298,11 @@ impl RotJet {
     pub fn body_rate(&self) -> Vector3<f64> {
         let w = self.r.transpose() * self.dr;
         // Average the two copies of each entry of the (exactly) skew matrix.
-        Vector3::new(0.5 * (w[(2, 1)] - w[(1, 2)]), 0.5 * (w[(0, 2)] - w[(2, 0)]), 0.5 * (w[(1, 0)] - w[(0, 1)]))
+        Vector3::new(
+            0.5 * (w[(2, 1)] - w[(1, 2)]),
+            0.5 * (w[(0, 2)] - w[(2, 0)]),
+            0.5 * (w[(1, 0)] - w[(0, 1)]),
+        )
     }
 }
 
@@ -255,7 +314,10 @@ mod tests {
     /// Central differences of a jet-valued function of time, for checking derivatives.
     fn fd<F: Fn(f64) -> f64>(f: F, t: f64) -> (f64, f64) {
         let h = 1e-4;
-        ((f(t + h) - f(t - h)) / (2.0 * h), (f(t + h) - 2.0 * f(t) + f(t - h)) / (h * h))
+        (
+            (f(t + h) - f(t - h)) / (2.0 * h),
+            (f(t + h) - 2.0 * f(t) + f(t - h)) / (h * h),
+        )
     }
 
     fn time(t: f64) -> Jet {
@@ -292,7 +354,9 @@ mod tests {
     fn rotation_jets_match_finite_differences_and_body_rate() {
         let rot = |t: f64| {
             let x = time(t);
-            RotJet::rz(x * 0.5).then(&RotJet::rx((x * 2.0).sin() * 0.3)).then(&RotJet::ry(x * x * 0.4))
+            RotJet::rz(x * 0.5)
+                .then(&RotJet::rx((x * 2.0).sin() * 0.3))
+                .then(&RotJet::ry(x * x * 0.4))
         };
         let t = 0.8;
         let j = rot(t);

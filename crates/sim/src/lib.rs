@@ -29,8 +29,13 @@ pub mod recording;
 mod sensor;
 pub mod stats;
 
-pub use config::{Bursts, M_S_PER_MPH, Mounting, Path, STANDARD_GRAVITY_M_S2, SensorErrors, SimConfig, SpeedSegment, Subject, UnitConfig};
+pub use config::{
+    Bursts, M_S_PER_MPH, Mounting, Path, STANDARD_GRAVITY_M_S2, SensorErrors, SimConfig,
+    SpeedSegment, Subject, UnitConfig,
+};
 pub use error::{Error, Result};
 pub use imul::{ImulOptions, ImulRecording, to_imul, write_imul};
 pub use model::{LegModel, LegState, SensorState, TrueCalibration};
-pub use recording::{Recording, Truth, simulate, write_calibration_json, write_recording, write_truth_csv};
+pub use recording::{
+    Recording, Truth, simulate, write_calibration_json, write_recording, write_truth_csv,
+};

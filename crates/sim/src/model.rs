@@ -127,8 +127,14 @@ impl LegModel {
     /// Validate the config and draw the mountings from its seed.
     pub fn new(cfg: &SimConfig) -> Result<LegModel> {
         cfg.validate()?;
-        let mount_thigh = draw_mounting(&cfg.thigh.mounting, &mut rng_for(cfg.seed, streams::MOUNT_THIGH));
-        let mount_shank = draw_mounting(&cfg.shank.mounting, &mut rng_for(cfg.seed, streams::MOUNT_SHANK));
+        let mount_thigh = draw_mounting(
+            &cfg.thigh.mounting,
+            &mut rng_for(cfg.seed, streams::MOUNT_THIGH),
+        );
+        let mount_shank = draw_mounting(
+            &cfg.shank.mounting,
+            &mut rng_for(cfg.seed, streams::MOUNT_SHANK),
+        );
         Ok(LegModel {
             schedule: Schedule::new(cfg),
             path: cfg.path,
@@ -173,7 +179,11 @@ impl LegModel {
 
     /// The gait (joint angles, pelvis motion) at `t_s`.
     pub fn gait_at(&self, t_s: f64) -> GaitState {
-        gait(&self.schedule.at(t_s), self.subject.knee_scale, self.subject.hip_scale)
+        gait(
+            &self.schedule.at(t_s),
+            self.subject.knee_scale,
+            self.subject.hip_scale,
+        )
     }
 
     /// The exact state of the leg and both sensors at `t_s`.
@@ -189,24 +199,39 @@ impl LegModel {
                 let (s, c) = psi.v.sin_cos();
                 let (t_hat, n_hat) = (Vector3::new(c, s, 0.0), Vector3::new(-s, c, 0.0));
                 let d = sched.distance_m;
-                VecJet { p: Vector3::zeros(), dp: t_hat * d.d, ddp: t_hat * d.dd + n_hat * (d.d * psi.d) }
+                VecJet {
+                    p: Vector3::zeros(),
+                    dp: t_hat * d.d,
+                    ddp: t_hat * d.dd + n_hat * (d.d * psi.d),
+                }
             }
         };
         let heading = RotJet::rz(psi);
         let [fore, left, up] = g.pelvis_offset_m;
         let offset = VecJet::from_jets(fore, left, up + PELVIS_HEIGHT_M);
         let pelvis_pos = path + heading.apply(&offset);
-        let pelvis = RotJet::rz(psi + g.pelvis_rotation_rad).then(&RotJet::rx(g.pelvis_obliquity_rad)).then(&RotJet::ry(g.pelvis_tilt_rad));
-        let hip_pos = pelvis_pos + pelvis.apply_const(&Vector3::new(0.0, -self.subject.hip_half_width_m, 0.0));
-        let thigh = pelvis.then(&RotJet::rx(g.hip_adduction_rad)).then(&RotJet::ry(-g.hip_flexion_rad));
-        let knee_pos = hip_pos + thigh.apply_const(&Vector3::new(0.0, 0.0, -self.subject.thigh_length_m));
+        let pelvis = RotJet::rz(psi + g.pelvis_rotation_rad)
+            .then(&RotJet::rx(g.pelvis_obliquity_rad))
+            .then(&RotJet::ry(g.pelvis_tilt_rad));
+        let hip_pos = pelvis_pos
+            + pelvis.apply_const(&Vector3::new(0.0, -self.subject.hip_half_width_m, 0.0));
+        let thigh = pelvis
+            .then(&RotJet::rx(g.hip_adduction_rad))
+            .then(&RotJet::ry(-g.hip_flexion_rad));
+        let knee_pos =
+            hip_pos + thigh.apply_const(&Vector3::new(0.0, 0.0, -self.subject.thigh_length_m));
         let shank = thigh.then(&RotJet::ry(g.knee_rad));
 
         let sensor = |seg: &RotJet, mount: &Matrix3<f64>, lever: &Vector3<f64>| {
             let pos = knee_pos + seg.apply_const(lever);
             let rot = seg.then(&RotJet::constant(*mount));
             let f_inertial = pos.ddp + Vector3::new(0.0, 0.0, self.gravity_m_s2);
-            SensorState { rot_sensor_to_inertial: rot.r, gyro_rad_s: rot.body_rate(), accel_m_s2: rot.r.transpose() * f_inertial, velocity_m_s: pos.dp }
+            SensorState {
+                rot_sensor_to_inertial: rot.r,
+                gyro_rad_s: rot.body_rate(),
+                accel_m_s2: rot.r.transpose() * f_inertial,
+                velocity_m_s: pos.dp,
+            }
         };
         LegState {
             knee_rad: g.knee_rad.v,
@@ -225,15 +250,22 @@ impl LegModel {
 /// Draw a mounting rotation (sensor → segment).
 fn draw_mounting(m: &Mounting, rng: &mut ChaCha8Rng) -> Matrix3<f64> {
     match *m {
-        Mounting::AlongSegment { twist_max_deg, tilt_max_deg } => {
+        Mounting::AlongSegment {
+            twist_max_deg,
+            tilt_max_deg,
+        } => {
             // Columns: sensor x = segment up, sensor y = backward, sensor z = to the right.
             let base = Matrix3::new(0.0, -1.0, 0.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0);
             let twist = (rng.random::<f64>() * 2.0 - 1.0) * twist_max_deg.to_radians();
             let tilt = rng.random::<f64>() * tilt_max_deg.to_radians();
             let tilt_dir = rng.random::<f64>() * std::f64::consts::TAU;
             let axis = Unit::new_normalize(Vector3::new(tilt_dir.cos(), tilt_dir.sin(), 0.0));
-            let r_tilt = UnitQuaternion::from_axis_angle(&axis, tilt).to_rotation_matrix().into_inner();
-            let r_twist = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), twist).to_rotation_matrix().into_inner();
+            let r_tilt = UnitQuaternion::from_axis_angle(&axis, tilt)
+                .to_rotation_matrix()
+                .into_inner();
+            let r_twist = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), twist)
+                .to_rotation_matrix()
+                .into_inner();
             r_tilt * r_twist * base
         }
         Mounting::Random => {
@@ -244,7 +276,8 @@ fn draw_mounting(m: &Mounting, rng: &mut ChaCha8Rng) -> Matrix3<f64> {
                     break v;
                 }
             };
-            let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
+            let q =
+                UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
             q.to_rotation_matrix().into_inner()
         }
         Mounting::Fixed { sensor_to_segment } => {

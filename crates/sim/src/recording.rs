@@ -116,10 +116,24 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
     let mounts = mounts(&model);
     let mut streams_out = Vec::with_capacity(2);
     for (seg, unit, param_stream, noise_stream) in [
-        (THIGH, &cfg.thigh, streams::ERRORS_THIGH, streams::NOISE_THIGH),
-        (SHANK, &cfg.shank, streams::ERRORS_SHANK, streams::NOISE_SHANK),
+        (
+            THIGH,
+            &cfg.thigh,
+            streams::ERRORS_THIGH,
+            streams::NOISE_THIGH,
+        ),
+        (
+            SHANK,
+            &cfg.shank,
+            streams::ERRORS_SHANK,
+            streams::NOISE_SHANK,
+        ),
     ] {
-        let mut errors = UnitErrors::draw(&unit.errors, &mut rng_for(cfg.seed, param_stream), rng_for(cfg.seed, noise_stream));
+        let mut errors = UnitErrors::draw(
+            &unit.errors,
+            &mut rng_for(cfg.seed, param_stream),
+            rng_for(cfg.seed, noise_stream),
+        );
         let rate_hz = cfg.rate_hz * (1.0 + unit.rate_error);
         let on_truth_grid = unit.rate_error == 0.0 && unit.start_offset_s == 0.0;
         let mut out = ImuStream::new(unit.label.clone());
@@ -139,9 +153,14 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
                 }
             };
             let sensor = if seg == THIGH { &s.thigh } else { &s.shank };
-            let burst = if unit.errors.bursts { burst_at(&strikes, &cfg.bursts, seg, &mounts[seg], t_s) } else { (Vector3::zeros(), Vector3::zeros()) };
+            let burst = if unit.errors.bursts {
+                burst_at(&strikes, &cfg.bursts, seg, &mounts[seg], t_s)
+            } else {
+                (Vector3::zeros(), Vector3::zeros())
+            };
             let dt_s = prev_t.map_or(0.0, |p| t_s - p);
-            let (g, a, flags) = errors.measure(dt_s, &sensor.gyro_rad_s, &sensor.accel_m_s2, &burst);
+            let (g, a, flags) =
+                errors.measure(dt_s, &sensor.gyro_rad_s, &sensor.accel_m_s2, &burst);
             out.push(t_s, g, a, flags);
             prev_t = Some(t_s);
             k += 1;
@@ -150,7 +169,15 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
     }
     let shank = streams_out.pop().unwrap_or_default();
     let thigh = streams_out.pop().unwrap_or_default();
-    Ok(Recording { thigh, shank, truth, calibration: model.calibration(), standing_window_s: (0.0, cfg.standing_s), heel_strikes_s: strikes.iter().map(|s| s.t_s).collect(), config: cfg.clone() })
+    Ok(Recording {
+        thigh,
+        shank,
+        truth,
+        calibration: model.calibration(),
+        standing_window_s: (0.0, cfg.standing_s),
+        heel_strikes_s: strikes.iter().map(|s| s.t_s).collect(),
+        config: cfg.clone(),
+    })
 }
 
 /// Samples `k / rate` strictly before `end_s`.
@@ -166,10 +193,25 @@ fn truth_len(end_s: f64, rate_hz: f64) -> usize {
 /// `t,knee_deg,speed_mph,up1_x,up1_y,up1_z,up2_x,up2_y,up2_z` (1 = thigh, 2 = shank).
 pub fn write_truth_csv<W: Write>(truth: &Truth, writer: W) -> std::io::Result<()> {
     let mut w = std::io::BufWriter::new(writer);
-    writeln!(w, "t,knee_deg,speed_mph,up1_x,up1_y,up1_z,up2_x,up2_y,up2_z")?;
+    writeln!(
+        w,
+        "t,knee_deg,speed_mph,up1_x,up1_y,up1_z,up2_x,up2_y,up2_z"
+    )?;
     for i in 0..truth.len() {
         let (u1, u2) = (truth.up_thigh[i], truth.up_shank[i]);
-        writeln!(w, "{},{},{},{},{},{},{},{},{}", truth.t_s[i], truth.knee_deg[i], truth.speed_mph[i], u1[0], u1[1], u1[2], u2[0], u2[1], u2[2])?;
+        writeln!(
+            w,
+            "{},{},{},{},{},{},{},{},{}",
+            truth.t_s[i],
+            truth.knee_deg[i],
+            truth.speed_mph[i],
+            u1[0],
+            u1[1],
+            u1[2],
+            u2[0],
+            u2[1],
+            u2[2]
+        )?;
     }
     w.flush()
 }
@@ -177,7 +219,10 @@ pub fn write_truth_csv<W: Write>(truth: &Truth, writer: W) -> std::io::Result<()
 /// Write the calibration JSON of DESIGN §3 (`hinge_thigh`, `hinge_shank`, `m12_0` row-major,
 /// `knee0_deg`).
 pub fn write_calibration_json<W: Write>(cal: &TrueCalibration, writer: W) -> Result<()> {
-    serde_json::to_writer_pretty(writer, cal).map_err(|source| Error::Json { what: "calibration".into(), source })
+    serde_json::to_writer_pretty(writer, cal).map_err(|source| Error::Json {
+        what: "calibration".into(),
+        source,
+    })
 }
 
 /// Write a recording into `dir` (created if needed): `thigh.csv`, `shank.csv` (IMU CSV),
@@ -185,12 +230,17 @@ pub fn write_calibration_json<W: Write>(cal: &TrueCalibration, writer: W) -> Res
 pub fn write_recording(rec: &Recording, dir: &FsPath) -> Result<()> {
     let io = |path: &FsPath| {
         let path = path.to_path_buf();
-        move |source| Error::Io { path: path.clone(), source }
+        move |source| Error::Io {
+            path: path.clone(),
+            source,
+        }
     };
     std::fs::create_dir_all(dir).map_err(io(dir))?;
     let create = |name: &str| {
         let path = dir.join(name);
-        std::fs::File::create(&path).map_err(io(&path)).map(|f| (f, path))
+        std::fs::File::create(&path)
+            .map_err(io(&path))
+            .map(|f| (f, path))
     };
     for (name, stream) in [("thigh.csv", &rec.thigh), ("shank.csv", &rec.shank)] {
         let (f, path) = create(name)?;
@@ -201,7 +251,10 @@ pub fn write_recording(rec: &Recording, dir: &FsPath) -> Result<()> {
     let (f, _) = create("calibration.json")?;
     write_calibration_json(&rec.calibration, f)?;
     let (f, _) = create("config.json")?;
-    serde_json::to_writer_pretty(f, &rec.config).map_err(|source| Error::Json { what: "config".into(), source })?;
+    serde_json::to_writer_pretty(f, &rec.config).map_err(|source| Error::Json {
+        what: "config".into(),
+        source,
+    })?;
     Ok(())
 }
 

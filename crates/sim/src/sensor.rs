@@ -46,9 +46,19 @@ pub(crate) struct UnitErrors {
 }
 
 impl UnitErrors {
-    pub(crate) fn draw(cfg: &SensorErrors, params: &mut ChaCha8Rng, noise: ChaCha8Rng) -> UnitErrors {
+    pub(crate) fn draw(
+        cfg: &SensorErrors,
+        params: &mut ChaCha8Rng,
+        noise: ChaCha8Rng,
+    ) -> UnitErrors {
         let matrix = |rng: &mut ChaCha8Rng| {
-            Matrix3::from_fn(|i, j| if i == j { 1.0 + cfg.scale_std * normal(rng) } else { cfg.misalignment_std_rad * normal(rng) })
+            Matrix3::from_fn(|i, j| {
+                if i == j {
+                    1.0 + cfg.scale_std * normal(rng)
+                } else {
+                    cfg.misalignment_std_rad * normal(rng)
+                }
+            })
         };
         let gyro_matrix = matrix(params);
         let accel_matrix = matrix(params);
@@ -68,17 +78,27 @@ impl UnitErrors {
 
     /// One measured sample from the true rate and specific force (plus a burst), advancing
     /// the bias random walks by `dt_s` (0 for the first sample).
-    pub(crate) fn measure(&mut self, dt_s: f64, gyro_rad_s: &Vector3<f64>, accel_m_s2: &Vector3<f64>, burst: &(Vector3<f64>, Vector3<f64>)) -> ([f64; 3], [f64; 3], SampleFlags) {
+    pub(crate) fn measure(
+        &mut self,
+        dt_s: f64,
+        gyro_rad_s: &Vector3<f64>,
+        accel_m_s2: &Vector3<f64>,
+        burst: &(Vector3<f64>, Vector3<f64>),
+    ) -> ([f64; 3], [f64; 3], SampleFlags) {
         let c = &self.cfg;
         let sqrt_dt = dt_s.max(0.0).sqrt();
         if c.gyro_bias_walk_rad_s_per_sqrt_s > 0.0 {
-            self.gyro_walk_rad_s += normal3(&mut self.noise) * (c.gyro_bias_walk_rad_s_per_sqrt_s * sqrt_dt);
+            self.gyro_walk_rad_s +=
+                normal3(&mut self.noise) * (c.gyro_bias_walk_rad_s_per_sqrt_s * sqrt_dt);
         }
         if c.accel_bias_walk_m_s2_per_sqrt_s > 0.0 {
-            self.accel_walk_m_s2 += normal3(&mut self.noise) * (c.accel_bias_walk_m_s2_per_sqrt_s * sqrt_dt);
+            self.accel_walk_m_s2 +=
+                normal3(&mut self.noise) * (c.accel_bias_walk_m_s2_per_sqrt_s * sqrt_dt);
         }
-        let mut g = self.gyro_matrix * gyro_rad_s + self.gyro_bias_rad_s + self.gyro_walk_rad_s + burst.1;
-        let mut a = self.accel_matrix * accel_m_s2 + self.accel_bias_m_s2 + self.accel_walk_m_s2 + burst.0;
+        let mut g =
+            self.gyro_matrix * gyro_rad_s + self.gyro_bias_rad_s + self.gyro_walk_rad_s + burst.1;
+        let mut a =
+            self.accel_matrix * accel_m_s2 + self.accel_bias_m_s2 + self.accel_walk_m_s2 + burst.0;
         if c.gyro_noise_std_rad_s > 0.0 {
             g += normal3(&mut self.noise) * c.gyro_noise_std_rad_s;
         }
@@ -126,7 +146,12 @@ pub(crate) const SHANK: usize = 1;
 
 /// Heel strikes of the instrumented leg: the instants where the stride phase crosses an
 /// integer, found on a 1 kHz scan and refined by bisection to 1 ns.
-pub(crate) fn heel_strikes(sched: &Schedule, end_s: f64, bursts: &Bursts, seed: u64) -> Vec<Strike> {
+pub(crate) fn heel_strikes(
+    sched: &Schedule,
+    end_s: f64,
+    bursts: &Bursts,
+    seed: u64,
+) -> Vec<Strike> {
     let mut rng = rng_for(seed, streams::BURSTS);
     let dt_s = 1e-3;
     let mut out = Vec::new();
@@ -139,22 +164,39 @@ pub(crate) fn heel_strikes(sched: &Schedule, end_s: f64, bursts: &Bursts, seed: 
             let (mut lo, mut hi) = (t0, t1);
             while hi - lo > 1e-9 {
                 let mid = 0.5 * (lo + hi);
-                if sched.at(mid).phase.v >= n1 { hi = mid } else { lo = mid }
+                if sched.at(mid).phase.v >= n1 {
+                    hi = mid
+                } else {
+                    lo = mid
+                }
             }
             let s = sched.at(hi);
             let run = running_fraction(Jet::constant(s.speed_mph.v)).v;
-            let base = bursts.shank_accel_m_s2 * (s.speed_mph.v / 3.0) * (1.0 + (bursts.running_gain - 1.0) * run) * s.amplitude.v;
+            let base = bursts.shank_accel_m_s2
+                * (s.speed_mph.v / 3.0)
+                * (1.0 + (bursts.running_gain - 1.0) * run)
+                * s.amplitude.v;
             let mut accel = [(0.0, Vector3::zeros()); 2];
             let mut gyro_dir = [Vector3::zeros(); 2];
             for seg in [THIGH, SHANK] {
                 let factor = 1.0 + bursts.amplitude_spread * (2.0 * rng.random::<f64>() - 1.0);
-                let amp = base * factor * if seg == THIGH { bursts.thigh_ratio } else { 1.0 };
+                let amp = base
+                    * factor
+                    * if seg == THIGH {
+                        bursts.thigh_ratio
+                    } else {
+                        1.0
+                    };
                 // The shock travels along the segment, with some spread.
                 let dir = (Vector3::z() + normal3(&mut rng) * 0.3).normalize();
                 accel[seg] = (amp, dir);
                 gyro_dir[seg] = normal3(&mut rng).normalize();
             }
-            out.push(Strike { t_s: hi, accel, gyro_dir });
+            out.push(Strike {
+                t_s: hi,
+                accel,
+                gyro_dir,
+            });
         }
         t0 = t1;
         n0 = n1;
@@ -163,8 +205,18 @@ pub(crate) fn heel_strikes(sched: &Schedule, end_s: f64, bursts: &Bursts, seed: 
 }
 
 /// Burst (accelerometer, gyro) in the sensor frame of segment `seg` at `t_s`.
-pub(crate) fn burst_at(strikes: &[Strike], bursts: &Bursts, seg: usize, mount: &Matrix3<f64>, t_s: f64) -> (Vector3<f64>, Vector3<f64>) {
-    let freq_hz = if seg == THIGH { bursts.thigh_frequency_hz } else { bursts.shank_frequency_hz };
+pub(crate) fn burst_at(
+    strikes: &[Strike],
+    bursts: &Bursts,
+    seg: usize,
+    mount: &Matrix3<f64>,
+    t_s: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let freq_hz = if seg == THIGH {
+        bursts.thigh_frequency_hz
+    } else {
+        bursts.shank_frequency_hz
+    };
     let horizon_s = 8.0 * bursts.decay_s;
     let mut acc = Vector3::zeros();
     let mut gyr = Vector3::zeros();

@@ -54,7 +54,11 @@ pub fn segment_stats(rec: &Recording) -> Vec<SegmentStats> {
     let mut out = Vec::new();
     let mut start_s = cfg.standing_s;
     for (i, seg) in cfg.segments.iter().enumerate() {
-        let lead = if i == 0 { cfg.onset_s } else { cfg.transition_s };
+        let lead = if i == 0 {
+            cfg.onset_s
+        } else {
+            cfg.transition_s
+        };
         let window_s = (start_s + lead, start_s + seg.duration_s);
         start_s += seg.duration_s;
         let (mut kmin, mut kmax) = (f64::INFINITY, f64::NEG_INFINITY);

@@ -24,11 +24,20 @@ fn closed_form_knee_deg(cal: &TrueCalibration, up1: &[f64; 3], up2: &[f64; 3]) -
 fn configs() -> Vec<(&'static str, SimConfig)> {
     vec![
         ("paper protocol", SimConfig::paper_protocol(11)),
-        ("random mountings", SimConfig::paper_protocol(12).with_random_mountings()),
+        (
+            "random mountings",
+            SimConfig::paper_protocol(12).with_random_mountings(),
+        ),
         ("tilted mountings", {
             let mut c = SimConfig::paper_protocol(13);
-            c.thigh.mounting = kneel_sim::Mounting::AlongSegment { twist_max_deg: 20.0, tilt_max_deg: 10.0 };
-            c.shank.mounting = kneel_sim::Mounting::AlongSegment { twist_max_deg: 20.0, tilt_max_deg: 10.0 };
+            c.thigh.mounting = kneel_sim::Mounting::AlongSegment {
+                twist_max_deg: 20.0,
+                tilt_max_deg: 10.0,
+            };
+            c.shank.mounting = kneel_sim::Mounting::AlongSegment {
+                twist_max_deg: 20.0,
+                tilt_max_deg: 10.0,
+            };
             c
         }),
     ]
@@ -42,8 +51,12 @@ fn closed_form_with_true_up_and_true_calibration_reproduces_the_knee_angle() {
         assert_eq!(cal.knee0_deg, 0.0);
         let mut worst = 0.0_f64;
         for i in 0..rec.truth.len() {
-            let (knee, amplitude) = closed_form_knee_deg(&cal, &rec.truth.up_thigh[i], &rec.truth.up_shank[i]);
-            assert!(amplitude > 0.3, "{name}: sample {i}: hinge geometry unobservable ({amplitude})");
+            let (knee, amplitude) =
+                closed_form_knee_deg(&cal, &rec.truth.up_thigh[i], &rec.truth.up_shank[i]);
+            assert!(
+                amplitude > 0.3,
+                "{name}: sample {i}: hinge geometry unobservable ({amplitude})"
+            );
             worst = worst.max((knee - rec.truth.knee_deg[i]).abs());
         }
         assert!(worst < 1e-9, "{name}: closed form off by {worst}°");
@@ -58,27 +71,48 @@ fn knee_truth_is_the_angle_of_the_true_relative_rotation_about_the_left_pointing
     for (name, cfg) in configs() {
         let rec = simulate(&cfg).unwrap();
         let cal = rec.calibration;
-        let (h1, h2) = (Vector3::from(cal.hinge_thigh), Vector3::from(cal.hinge_shank));
+        let (h1, h2) = (
+            Vector3::from(cal.hinge_thigh),
+            Vector3::from(cal.hinge_shank),
+        );
         let m12_0 = mat(&cal.m12_0);
         assert!((h1.norm() - 1.0).abs() < 1e-12 && (h2.norm() - 1.0).abs() < 1e-12);
-        assert!((m12_0.transpose() * m12_0 - Matrix3::identity()).norm() < 1e-12 && (m12_0.determinant() - 1.0).abs() < 1e-12);
-        assert!((m12_0.transpose() * h2 - h1).norm() < 1e-12, "{name}: h1 = M12_0ᵀ·h2");
+        assert!(
+            (m12_0.transpose() * m12_0 - Matrix3::identity()).norm() < 1e-12
+                && (m12_0.determinant() - 1.0).abs() < 1e-12
+        );
+        assert!(
+            (m12_0.transpose() * h2 - h1).norm() < 1e-12,
+            "{name}: h1 = M12_0ᵀ·h2"
+        );
         for i in (0..rec.truth.len()).step_by(7) {
             let (r1, r2) = (mat(&rec.truth.rot_thigh[i]), mat(&rec.truth.rot_shank[i]));
             // The hinge is one physical axis: the same inertial vector from both IMUs.
-            assert!((r1 * h1 - r2 * h2).norm() < 1e-12, "{name}: sample {i}: hinge axes disagree");
+            assert!(
+                (r1 * h1 - r2 * h2).norm() < 1e-12,
+                "{name}: sample {i}: hinge axes disagree"
+            );
             // M12(t) = M_ROT(t)·M12_0 with M_ROT a rotation about h2 by −knee (fixed vectors turn
             // the other way in the shank frame when the shank flexes right-handedly about h).
             let m12 = r2.transpose() * r1;
             let m_rot = m12 * m12_0.transpose();
-            let expected = Rotation3::from_axis_angle(&Unit::new_normalize(h2), -rec.truth.knee_deg[i].to_radians());
-            assert!((m_rot - expected.matrix()).norm() < 1e-12, "{name}: sample {i}: relative rotation is not −knee about h2");
+            let expected = Rotation3::from_axis_angle(
+                &Unit::new_normalize(h2),
+                -rec.truth.knee_deg[i].to_radians(),
+            );
+            assert!(
+                (m_rot - expected.matrix()).norm() < 1e-12,
+                "{name}: sample {i}: relative rotation is not −knee about h2"
+            );
             // The hinge points to the subject's left: on the treadmill (heading +x), left is +y.
             let h_inertial = r1 * h1;
             if rec.truth.segment[i] == 0 {
                 assert!((h_inertial - Vector3::y()).norm() < 1e-12);
             } else {
-                assert!(h_inertial.y > 0.9, "{name}: sample {i}: hinge {h_inertial:?} does not point left");
+                assert!(
+                    h_inertial.y > 0.9,
+                    "{name}: sample {i}: hinge {h_inertial:?} does not point left"
+                );
             }
         }
     }
@@ -90,12 +124,19 @@ fn knee_rate_is_the_difference_of_the_gyros_about_the_hinge() {
     let cfg = SimConfig::paper_protocol(14).with_random_mountings();
     let model = LegModel::new(&cfg).unwrap();
     let cal = model.calibration();
-    let (h1, h2) = (Vector3::from(cal.hinge_thigh), Vector3::from(cal.hinge_shank));
+    let (h1, h2) = (
+        Vector3::from(cal.hinge_thigh),
+        Vector3::from(cal.hinge_shank),
+    );
     let mut t = 0.0;
     while t < cfg.duration_s() {
         let s = model.state(t);
         let rate = h2.dot(&s.shank.gyro_rad_s) - h1.dot(&s.thigh.gyro_rad_s);
-        assert!((rate - s.knee_rate_rad_s).abs() < 1e-9, "t = {t}: {rate} vs {}", s.knee_rate_rad_s);
+        assert!(
+            (rate - s.knee_rate_rad_s).abs() < 1e-9,
+            "t = {t}: {rate} vs {}",
+            s.knee_rate_rad_s
+        );
         t += 0.0137;
     }
 }
@@ -114,6 +155,9 @@ fn default_mounting_puts_sensor_x_along_the_segment_pointing_up() {
     assert_ne!(rec.calibration.hinge_thigh, other.calibration.hinge_thigh);
     for h in [rec.calibration.hinge_thigh, rec.calibration.hinge_shank] {
         // The hinge (left) is sensor −z turned by at most 5° about sensor x.
-        assert!(h[0].abs() < 1e-12 && -h[2] > 5.0_f64.to_radians().cos() - 1e-12, "hinge {h:?}");
+        assert!(
+            h[0].abs() < 1e-12 && -h[2] > 5.0_f64.to_radians().cos() - 1e-12,
+            "hinge {h:?}"
+        );
     }
 }

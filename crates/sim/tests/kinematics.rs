@@ -38,7 +38,9 @@ fn integration_error_deg(gyro: &[[f64; 3]], rot: &[[[f64; 3]; 3]], h_s: f64, sta
         steps += 1;
         if steps % 100 == 0 || k + 2 >= gyro.len() {
             let truth = quat(&rot[k]);
-            let err = UnitQuaternion::from_quaternion(q).angle_to(&truth).to_degrees();
+            let err = UnitQuaternion::from_quaternion(q)
+                .angle_to(&truth)
+                .to_degrees();
             worst = worst.max(err);
         }
     }
@@ -49,21 +51,46 @@ fn integration_error_deg(gyro: &[[f64; 3]], rot: &[[[f64; 3]; 3]], h_s: f64, sta
 fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
     // Walking, running, and walking on a circle (heading turning); 60 s of gait each, 1 kHz.
     let mut circle = SimConfig::walking(3.0, 60.0, 3);
-    circle.path = Path::Circle { radius_m: 4.0, left: true };
+    circle.path = Path::Circle {
+        radius_m: 4.0,
+        left: true,
+    };
     let mut turns = SimConfig::walking(4.0, 60.0, 9);
-    turns.path = Path::Turns { turn_deg: -90.0, interval_s: 7.0, turn_s: 1.5 };
-    for (name, mut cfg) in [("walk 3 mph", SimConfig::walking(3.0, 60.0, 1)), ("run 5 mph", SimConfig::walking(5.0, 60.0, 2)), ("circle", circle), ("turns", turns)] {
+    turns.path = Path::Turns {
+        turn_deg: -90.0,
+        interval_s: 7.0,
+        turn_s: 1.5,
+    };
+    for (name, mut cfg) in [
+        ("walk 3 mph", SimConfig::walking(3.0, 60.0, 1)),
+        ("run 5 mph", SimConfig::walking(5.0, 60.0, 2)),
+        ("circle", circle),
+        ("turns", turns),
+    ] {
         cfg = cfg.with_ideal_sensors();
         cfg.rate_hz = 1000.0;
         cfg.standing_s = 1.0;
         let rec = simulate(&cfg).unwrap();
         let t = &rec.truth;
         assert!(t.t_s.last().copied().unwrap_or(0.0) > 60.9);
-        for (unit, stream, rot) in [("thigh", &rec.thigh, &t.rot_thigh), ("shank", &rec.shank, &t.rot_shank)] {
-            assert_eq!(stream.gyro_rad_s, if unit == "thigh" { t.gyro_thigh_rad_s.clone() } else { t.gyro_shank_rad_s.clone() });
+        for (unit, stream, rot) in [
+            ("thigh", &rec.thigh, &t.rot_thigh),
+            ("shank", &rec.shank, &t.rot_shank),
+        ] {
+            assert_eq!(
+                stream.gyro_rad_s,
+                if unit == "thigh" {
+                    t.gyro_thigh_rad_s.clone()
+                } else {
+                    t.gyro_shank_rad_s.clone()
+                }
+            );
             let err = integration_error_deg(&stream.gyro_rad_s, rot, 1.0 / cfg.rate_hz, 0);
             eprintln!("{name} {unit}: integrated gyro vs truth after 60 s: {err:.1e}°");
-            assert!(err < 0.01, "{name} {unit}: integrated orientation off by {err}° over 60 s");
+            assert!(
+                err < 0.01,
+                "{name} {unit}: integrated orientation off by {err}° over 60 s"
+            );
         }
     }
 }
@@ -72,48 +99,79 @@ fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
 fn integrating_the_specific_force_reproduces_the_true_velocity() {
     // a = R·f − g·e_z must integrate to the sensor's velocity: this checks the tangential and
     // centripetal terms of the lever arm and the path acceleration, including turning.
-    for path in [Path::Circle { radius_m: 6.0, left: false }, Path::Turns { turn_deg: 120.0, interval_s: 4.0, turn_s: 1.0 }] {
-    let mut cfg = SimConfig::walking(5.0, 20.0, 4);
-    cfg.path = path;
-    cfg.standing_s = 1.0;
-    let model = LegModel::new(&cfg).unwrap();
-    let g = cfg.gravity_m_s2;
-    let h_s = 1e-3;
-    let accel = |t: f64, thigh: bool| {
-        let s = model.state(t);
-        let s = if thigh { s.thigh } else { s.shank };
-        (s.rot_sensor_to_inertial * s.accel_m_s2 - Vector3::new(0.0, 0.0, g), s.velocity_m_s)
-    };
-    for thigh in [true, false] {
-        let (t0, t1) = (0.5, 12.0);
-        let mut v = accel(t0, thigh).1;
-        let mut t = t0;
-        let mut worst = 0.0_f64;
-        // Simpson over [t, t + 2h].
-        while t + 2.0 * h_s <= t1 + 1e-12 {
-            let (a0, _) = accel(t, thigh);
-            let (a1, _) = accel(t + h_s, thigh);
-            let (a2, v2) = accel(t + 2.0 * h_s, thigh);
-            v += (a0 + a1 * 4.0 + a2) * (h_s / 3.0);
-            t += 2.0 * h_s;
-            worst = worst.max((v - v2).norm());
+    for path in [
+        Path::Circle {
+            radius_m: 6.0,
+            left: false,
+        },
+        Path::Turns {
+            turn_deg: 120.0,
+            interval_s: 4.0,
+            turn_s: 1.0,
+        },
+    ] {
+        let mut cfg = SimConfig::walking(5.0, 20.0, 4);
+        cfg.path = path;
+        cfg.standing_s = 1.0;
+        let model = LegModel::new(&cfg).unwrap();
+        let g = cfg.gravity_m_s2;
+        let h_s = 1e-3;
+        let accel = |t: f64, thigh: bool| {
+            let s = model.state(t);
+            let s = if thigh { s.thigh } else { s.shank };
+            (
+                s.rot_sensor_to_inertial * s.accel_m_s2 - Vector3::new(0.0, 0.0, g),
+                s.velocity_m_s,
+            )
+        };
+        for thigh in [true, false] {
+            let (t0, t1) = (0.5, 12.0);
+            let mut v = accel(t0, thigh).1;
+            let mut t = t0;
+            let mut worst = 0.0_f64;
+            // Simpson over [t, t + 2h].
+            while t + 2.0 * h_s <= t1 + 1e-12 {
+                let (a0, _) = accel(t, thigh);
+                let (a1, _) = accel(t + h_s, thigh);
+                let (a2, v2) = accel(t + 2.0 * h_s, thigh);
+                v += (a0 + a1 * 4.0 + a2) * (h_s / 3.0);
+                t += 2.0 * h_s;
+                worst = worst.max((v - v2).norm());
+            }
+            assert!(
+                worst < 1e-6,
+                "{path:?} thigh={thigh}: velocity from the accelerometer off by {worst} m/s"
+            );
+            // The sensor really moves: the walking speed is there.
+            assert!(accel(t1, thigh).1.norm() > 1.0);
         }
-        assert!(worst < 1e-6, "{path:?} thigh={thigh}: velocity from the accelerometer off by {worst} m/s");
-        // The sensor really moves: the walking speed is there.
-        assert!(accel(t1, thigh).1.norm() > 1.0);
-    }
     }
 }
 
 #[test]
 fn periodic_turns_change_the_heading_by_the_turn_angle() {
     let mut cfg = SimConfig::walking(3.0, 40.0, 10);
-    cfg.path = Path::Turns { turn_deg: 90.0, interval_s: 10.0, turn_s: 2.0 };
+    cfg.path = Path::Turns {
+        turn_deg: 90.0,
+        interval_s: 10.0,
+        turn_s: 2.0,
+    };
     let model = LegModel::new(&cfg).unwrap();
     // Gait starts at 10 s; turn j starts at 10 + 10·j s and lasts 2 s.
-    for (t, deg) in [(5.0, 0.0), (19.9, 0.0), (21.0, 45.0), (22.0, 90.0), (29.0, 90.0), (32.5, 180.0), (45.0, 270.0)] {
+    for (t, deg) in [
+        (5.0, 0.0),
+        (19.9, 0.0),
+        (21.0, 45.0),
+        (22.0, 90.0),
+        (29.0, 90.0),
+        (32.5, 180.0),
+        (45.0, 270.0),
+    ] {
         let h = model.state(t).heading_rad.to_degrees();
-        assert!((h - deg).abs() < 1e-9, "t = {t}: heading {h}°, expected {deg}°");
+        assert!(
+            (h - deg).abs() < 1e-9,
+            "t = {t}: heading {h}°, expected {deg}°"
+        );
     }
 }
 
@@ -129,9 +187,17 @@ fn a_noise_free_still_accelerometer_reads_g_up() {
         if t > end_s {
             break;
         }
-        for (stream, up) in [(&rec.thigh, rec.truth.up_thigh[i]), (&rec.shank, rec.truth.up_shank[i])] {
+        for (stream, up) in [
+            (&rec.thigh, rec.truth.up_thigh[i]),
+            (&rec.shank, rec.truth.up_shank[i]),
+        ] {
             for k in 0..3 {
-                assert!((stream.accel_m_s2[i][k] - g * up[k]).abs() < 1e-9, "t = {t}: accel {:?} vs g·up {:?}", stream.accel_m_s2[i], up);
+                assert!(
+                    (stream.accel_m_s2[i][k] - g * up[k]).abs() < 1e-9,
+                    "t = {t}: accel {:?} vs g·up {:?}",
+                    stream.accel_m_s2[i],
+                    up
+                );
                 assert!(stream.gyro_rad_s[i][k].abs() < 1e-12);
             }
         }
@@ -140,7 +206,11 @@ fn a_noise_free_still_accelerometer_reads_g_up() {
     assert_eq!(n, 1001);
     // And the gait has started right after: the shank moves.
     let i = rec.truth.t_s.iter().position(|&t| t >= 13.0).unwrap();
-    assert!(rec.shank.gyro_rad_s[i..i + 200].iter().any(|w| w[1].abs() + w[2].abs() > 0.5));
+    assert!(
+        rec.shank.gyro_rad_s[i..i + 200]
+            .iter()
+            .any(|w| w[1].abs() + w[2].abs() > 0.5)
+    );
 }
 
 #[test]
@@ -151,7 +221,10 @@ fn speed_transitions_have_no_acceleration_spikes() {
     cfg.rate_hz = 1000.0;
     cfg.segments.truncate(0);
     for speed in [2.0, 3.0, 4.0, 5.0] {
-        cfg.segments.push(kneel_sim::SpeedSegment { speed_mph: speed, duration_s: 12.0 });
+        cfg.segments.push(kneel_sim::SpeedSegment {
+            speed_mph: speed,
+            duration_s: 12.0,
+        });
     }
     let rec = simulate(&cfg).unwrap();
     let jump = |from_s: f64, to_s: f64, s: &kneel_sdlog::ImuStream| {
@@ -171,7 +244,11 @@ fn speed_transitions_have_no_acceleration_spikes() {
             let before = jump(b - 9.0, b, stream);
             let after = jump(b + 3.0, b + 12.0, stream);
             let during = jump(b, b + 3.0, stream);
-            assert!(during <= 1.2 * before.max(after), "{} transition {k}: {during} vs steady {before} / {after}", stream.label);
+            assert!(
+                during <= 1.2 * before.max(after),
+                "{} transition {k}: {during} vs steady {before} / {after}",
+                stream.label
+            );
         }
     }
 }
@@ -184,17 +261,25 @@ fn a_circle_turns_the_heading_at_speed_over_radius() {
     let radius_m = 5.0;
     let tread = simulate(&SimConfig::walking(3.0, 40.0, 8).with_ideal_sensors()).unwrap();
     let mut cfg = SimConfig::walking(3.0, 40.0, 8).with_ideal_sensors();
-    cfg.path = Path::Circle { radius_m, left: true };
+    cfg.path = Path::Circle {
+        radius_m,
+        left: true,
+    };
     let circle = simulate(&cfg).unwrap();
     let expected = 3.0 * kneel_sim::M_S_PER_MPH / radius_m;
     let vertical = |up: &[f64; 3], w: &[f64; 3]| Vector3::from(*up).dot(&Vector3::from(*w));
     let mut n = 0;
     for i in 0..circle.truth.len() {
         let t = circle.truth.t_s[i];
-        let d_thigh = vertical(&circle.truth.up_thigh[i], &circle.truth.gyro_thigh_rad_s[i]) - vertical(&tread.truth.up_thigh[i], &tread.truth.gyro_thigh_rad_s[i]);
-        let d_shank = vertical(&circle.truth.up_shank[i], &circle.truth.gyro_shank_rad_s[i]) - vertical(&tread.truth.up_shank[i], &tread.truth.gyro_shank_rad_s[i]);
+        let d_thigh = vertical(&circle.truth.up_thigh[i], &circle.truth.gyro_thigh_rad_s[i])
+            - vertical(&tread.truth.up_thigh[i], &tread.truth.gyro_thigh_rad_s[i]);
+        let d_shank = vertical(&circle.truth.up_shank[i], &circle.truth.gyro_shank_rad_s[i])
+            - vertical(&tread.truth.up_shank[i], &tread.truth.gyro_shank_rad_s[i]);
         if t >= cfg.standing_s + cfg.onset_s {
-            assert!((d_thigh - expected).abs() < 1e-9 && (d_shank - expected).abs() < 1e-9, "t = {t}: turn rate {d_thigh} / {d_shank}, expected {expected}");
+            assert!(
+                (d_thigh - expected).abs() < 1e-9 && (d_shank - expected).abs() < 1e-9,
+                "t = {t}: turn rate {d_thigh} / {d_shank}, expected {expected}"
+            );
             n += 1;
         } else if t <= cfg.standing_s {
             assert!(d_thigh.abs() < 1e-12 && d_shank.abs() < 1e-12);

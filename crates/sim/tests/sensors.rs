@@ -6,13 +6,20 @@ use kneel_sdlog::SampleFlags;
 use kneel_sim::{LegModel, SensorErrors, SimConfig, simulate};
 
 fn residuals(measured: &[[f64; 3]], truth: &[[f64; 3]]) -> Vec<f64> {
-    measured.iter().zip(truth).flat_map(|(m, t)| (0..3).map(move |k| m[k] - t[k])).collect()
+    measured
+        .iter()
+        .zip(truth)
+        .flat_map(|(m, t)| (0..3).map(move |k| m[k] - t[k]))
+        .collect()
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let mean = v.iter().sum::<f64>() / n;
-    (mean, (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+    (
+        mean,
+        (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt(),
+    )
 }
 
 #[test]
@@ -24,7 +31,10 @@ fn same_seed_gives_identical_output_and_different_seeds_different_noise() {
     let fixed = |seed| {
         let mut c = SimConfig::walking(3.0, 20.0, seed);
         for u in [&mut c.thigh, &mut c.shank] {
-            u.mounting = kneel_sim::Mounting::AlongSegment { twist_max_deg: 0.0, tilt_max_deg: 0.0 };
+            u.mounting = kneel_sim::Mounting::AlongSegment {
+                twist_max_deg: 0.0,
+                tilt_max_deg: 0.0,
+            };
         }
         simulate(&c).unwrap()
     };
@@ -41,8 +51,16 @@ fn same_seed_gives_identical_output_and_different_seeds_different_noise() {
         let xb: Vec<f64> = (0..1000).map(|i| rd[3 * i + k]).collect();
         let (ma, sa) = mean_std(&xa);
         let (mb, sb) = mean_std(&xb);
-        let corr = xa.iter().zip(&xb).map(|(x, y)| (x - ma) * (y - mb)).sum::<f64>() / (999.0 * sa * sb);
-        assert!(corr.abs() < 0.15, "axis {k}: noise of seeds 22 and 23 correlates: {corr}");
+        let corr = xa
+            .iter()
+            .zip(&xb)
+            .map(|(x, y)| (x - ma) * (y - mb))
+            .sum::<f64>()
+            / (999.0 * sa * sb);
+        assert!(
+            corr.abs() < 0.15,
+            "axis {k}: noise of seeds 22 and 23 correlates: {corr}"
+        );
         assert_ne!(ma, mb, "axis {k}: same bias for different seeds");
     }
 }
@@ -58,14 +76,28 @@ fn white_noise_has_the_documented_standard_deviation() {
     }
     let rec = simulate(&cfg).unwrap();
     for (stream, gyro, accel) in [
-        (&rec.thigh, &rec.truth.gyro_thigh_rad_s, &rec.truth.accel_thigh_m_s2),
-        (&rec.shank, &rec.truth.gyro_shank_rad_s, &rec.truth.accel_shank_m_s2),
+        (
+            &rec.thigh,
+            &rec.truth.gyro_thigh_rad_s,
+            &rec.truth.accel_thigh_m_s2,
+        ),
+        (
+            &rec.shank,
+            &rec.truth.gyro_shank_rad_s,
+            &rec.truth.accel_shank_m_s2,
+        ),
     ] {
         let (gm, gs) = mean_std(&residuals(&stream.gyro_rad_s, gyro));
         let (am, as_) = mean_std(&residuals(&stream.accel_m_s2, accel));
         // 30 000 values: the sample std is within ±3 % of σ with overwhelming probability.
-        assert!((gs / 0.01 - 1.0).abs() < 0.03 && gm.abs() < 0.01 * 0.05, "gyro noise {gm} ± {gs}");
-        assert!((as_ / 0.05 - 1.0).abs() < 0.03 && am.abs() < 0.05 * 0.05, "accel noise {am} ± {as_}");
+        assert!(
+            (gs / 0.01 - 1.0).abs() < 0.03 && gm.abs() < 0.01 * 0.05,
+            "gyro noise {gm} ± {gs}"
+        );
+        assert!(
+            (as_ / 0.05 - 1.0).abs() < 0.03 && am.abs() < 0.05 * 0.05,
+            "accel noise {am} ± {as_}"
+        );
     }
 }
 
@@ -94,7 +126,10 @@ fn biases_and_their_random_walk_follow_their_sigmas() {
     // 120 draws: the sample std is within ±25 % of σ.
     assert!((bias_std / 0.02 - 1.0).abs() < 0.25, "bias std {bias_std}");
     let expected = 1e-3 * 100.0_f64.sqrt();
-    assert!((walk_std / expected - 1.0).abs() < 0.25, "walk std {walk_std} after 100 s, expected {expected}");
+    assert!(
+        (walk_std / expected - 1.0).abs() < 0.25,
+        "walk std {walk_std} after 100 s, expected {expected}"
+    );
 }
 
 #[test]
@@ -106,14 +141,33 @@ fn saturation_clips_at_the_range_and_flags_the_sample() {
     let rec = simulate(&cfg).unwrap();
     let (mut acc_sat, mut gyr_sat) = (0, 0);
     for i in 0..rec.shank.len() {
-        let (a, g, f) = (rec.shank.accel_m_s2[i], rec.shank.gyro_rad_s[i], rec.shank.flags[i]);
+        let (a, g, f) = (
+            rec.shank.accel_m_s2[i],
+            rec.shank.gyro_rad_s[i],
+            rec.shank.flags[i],
+        );
         let (ta, tg) = (rec.truth.accel_shank_m_s2[i], rec.truth.gyro_shank_rad_s[i]);
-        let a_over = ta.iter().any(|v| v.abs() >= cfg.shank.errors.accel_range_m_s2);
-        let g_over = tg.iter().any(|v| v.abs() >= cfg.shank.errors.gyro_range_rad_s);
-        assert_eq!(f.contains(SampleFlags::ACCEL_SATURATED), a_over, "sample {i}");
-        assert_eq!(f.contains(SampleFlags::GYRO_SATURATED), g_over, "sample {i}");
+        let a_over = ta
+            .iter()
+            .any(|v| v.abs() >= cfg.shank.errors.accel_range_m_s2);
+        let g_over = tg
+            .iter()
+            .any(|v| v.abs() >= cfg.shank.errors.gyro_range_rad_s);
+        assert_eq!(
+            f.contains(SampleFlags::ACCEL_SATURATED),
+            a_over,
+            "sample {i}"
+        );
+        assert_eq!(
+            f.contains(SampleFlags::GYRO_SATURATED),
+            g_over,
+            "sample {i}"
+        );
         for k in 0..3 {
-            assert!(a[k].abs() <= cfg.shank.errors.accel_range_m_s2 && g[k].abs() <= cfg.shank.errors.gyro_range_rad_s);
+            assert!(
+                a[k].abs() <= cfg.shank.errors.accel_range_m_s2
+                    && g[k].abs() <= cfg.shank.errors.gyro_range_rad_s
+            );
             if ta[k].abs() < cfg.shank.errors.accel_range_m_s2 {
                 assert_eq!(a[k], ta[k]);
             }
@@ -121,8 +175,14 @@ fn saturation_clips_at_the_range_and_flags_the_sample() {
         acc_sat += usize::from(a_over);
         gyr_sat += usize::from(g_over);
     }
-    assert!(acc_sat > 50 && gyr_sat > 50, "running must exceed 2 g and 400 °/s: {acc_sat}, {gyr_sat}");
-    assert!(rec.thigh.flags.iter().all(|f| f.0 == 0), "the thigh unit does not saturate");
+    assert!(
+        acc_sat > 50 && gyr_sat > 50,
+        "running must exceed 2 g and 400 °/s: {acc_sat}, {gyr_sat}"
+    );
+    assert!(
+        rec.thigh.flags.iter().all(|f| f.0 == 0),
+        "the thigh unit does not saturate"
+    );
 }
 
 #[test]
@@ -138,13 +198,30 @@ fn heel_strike_bursts_are_stronger_on_the_shank_and_when_running() {
             (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
         };
         // Nothing while standing.
-        assert!(residuals(&rec.shank.accel_m_s2[..1000], &rec.truth.accel_shank_m_s2[..1000]).iter().all(|x| *x == 0.0));
-        (rms(&rec.thigh.accel_m_s2, &rec.truth.accel_thigh_m_s2), rms(&rec.shank.accel_m_s2, &rec.truth.accel_shank_m_s2), rms(&rec.shank.gyro_rad_s, &rec.truth.gyro_shank_rad_s))
+        assert!(
+            residuals(
+                &rec.shank.accel_m_s2[..1000],
+                &rec.truth.accel_shank_m_s2[..1000]
+            )
+            .iter()
+            .all(|x| *x == 0.0)
+        );
+        (
+            rms(&rec.thigh.accel_m_s2, &rec.truth.accel_thigh_m_s2),
+            rms(&rec.shank.accel_m_s2, &rec.truth.accel_shank_m_s2),
+            rms(&rec.shank.gyro_rad_s, &rec.truth.gyro_shank_rad_s),
+        )
     };
     let (thigh_walk, shank_walk, gyro_walk) = burst_rms(2.0);
     let (thigh_run, shank_run, _) = burst_rms(5.0);
-    assert!(shank_walk > 2.0 * thigh_walk && shank_run > 2.0 * thigh_run, "shank {shank_walk}/{shank_run}, thigh {thigh_walk}/{thigh_run}");
-    assert!(shank_run > 3.0 * shank_walk, "running {shank_run} vs walking {shank_walk}");
+    assert!(
+        shank_walk > 2.0 * thigh_walk && shank_run > 2.0 * thigh_run,
+        "shank {shank_walk}/{shank_run}, thigh {thigh_walk}/{thigh_run}"
+    );
+    assert!(
+        shank_run > 3.0 * shank_walk,
+        "running {shank_run} vs walking {shank_walk}"
+    );
     assert!(gyro_walk > 0.0);
 }
 
@@ -157,7 +234,10 @@ fn units_sample_at_their_own_rate_and_offset() {
     let rec = simulate(&cfg).unwrap();
     let model = LegModel::new(&cfg).unwrap();
     let end_s = cfg.duration_s();
-    for (stream, rate_hz, offset_s, thigh) in [(&rec.thigh, 101.5, 0.0, true), (&rec.shank, 98.0, 0.1234, false)] {
+    for (stream, rate_hz, offset_s, thigh) in [
+        (&rec.thigh, 101.5, 0.0, true),
+        (&rec.shank, 98.0, 0.1234, false),
+    ] {
         assert_eq!(stream.t_s[0], offset_s);
         let expected_len = ((end_s - offset_s) * rate_hz).ceil() as usize;
         assert_eq!(stream.len(), expected_len, "{}", stream.label);
@@ -183,17 +263,31 @@ fn invalid_configs_are_errors_that_name_the_field() {
     let mut cfg = SimConfig::paper_protocol(1);
     cfg.segments[2].duration_s = 1.0;
     let msg = simulate(&cfg).unwrap_err().to_string();
-    assert!(msg.contains("segments[2].duration_s") && msg.contains("transition_s"), "{msg}");
+    assert!(
+        msg.contains("segments[2].duration_s") && msg.contains("transition_s"),
+        "{msg}"
+    );
     let mut cfg = SimConfig::paper_protocol(1);
     cfg.shank.rate_error = 0.1;
     let msg = simulate(&cfg).unwrap_err().to_string();
-    assert!(msg.contains("shank.rate_error") && msg.contains("0.1"), "{msg}");
+    assert!(
+        msg.contains("shank.rate_error") && msg.contains("0.1"),
+        "{msg}"
+    );
     let mut cfg = SimConfig::paper_protocol(1);
     cfg.rate_hz = f64::NAN;
     assert!(simulate(&cfg).unwrap_err().to_string().contains("rate_hz"));
     let mut cfg = SimConfig::paper_protocol(1);
-    cfg.thigh.errors = SensorErrors { gyro_noise_std_rad_s: -1.0, ..SensorErrors::default() };
-    assert!(simulate(&cfg).unwrap_err().to_string().contains("thigh.errors.gyro_noise_std_rad_s"));
+    cfg.thigh.errors = SensorErrors {
+        gyro_noise_std_rad_s: -1.0,
+        ..SensorErrors::default()
+    };
+    assert!(
+        simulate(&cfg)
+            .unwrap_err()
+            .to_string()
+            .contains("thigh.errors.gyro_noise_std_rad_s")
+    );
 }
 
 #[test]
@@ -205,15 +299,28 @@ fn heel_strikes_come_once_per_stride_and_start_the_bursts() {
     // 2 mph: 0.825 strides per second, from the end of standing.
     let stride_s = 1.0 / 0.825;
     assert_eq!(hs.len(), (30.0 / stride_s) as usize);
-    assert!((hs[0] - (cfg.standing_s + stride_s)).abs() < 1e-8, "first strike {}", hs[0]);
+    assert!(
+        (hs[0] - (cfg.standing_s + stride_s)).abs() < 1e-8,
+        "first strike {}",
+        hs[0]
+    );
     for w in hs.windows(2) {
         assert!((w[1] - w[0] - stride_s).abs() < 1e-8);
     }
     // The shank's burst begins at the first strike: nothing before, something right after.
-    let residual = |i: usize| (0..3).map(|k| (rec.shank.accel_m_s2[i][k] - rec.truth.accel_shank_m_s2[i][k]).abs()).sum::<f64>();
+    let residual = |i: usize| {
+        (0..3)
+            .map(|k| (rec.shank.accel_m_s2[i][k] - rec.truth.accel_shank_m_s2[i][k]).abs())
+            .sum::<f64>()
+    };
     let first = rec.shank.t_s.partition_point(|&t| t <= hs[0]);
     assert!((0..first).all(|i| residual(i) == 0.0));
     assert!((first..first + 5).any(|i| residual(i) > 0.5));
     // Heel strikes do not depend on the sensor error settings.
-    assert_eq!(simulate(&SimConfig::walking(2.0, 30.0, 28)).unwrap().heel_strikes_s, *hs);
+    assert_eq!(
+        simulate(&SimConfig::walking(2.0, 30.0, 28))
+            .unwrap()
+            .heel_strikes_s,
+        *hs
+    );
 }
