@@ -162,6 +162,12 @@ pub struct SensorErrors {
     pub accel_range_m_s2: f64,
     /// Add heel-strike vibration bursts ([`Bursts`]). Default true.
     pub bursts: bool,
+    /// Cut-off of the sensor's anti-aliasing low-pass filter (2nd-order Butterworth), Hz;
+    /// 0 = no filter, the outputs are instantaneous values (the default).
+    pub anti_alias_hz: f64,
+    /// Internal step rate of the anti-aliasing filter, Hz (≥ 1000 and ≥ 20 × the cut-off).
+    /// Default 1000.
+    pub internal_rate_hz: f64,
 }
 
 impl Default for SensorErrors {
@@ -179,6 +185,8 @@ impl Default for SensorErrors {
             gyro_range_rad_s: 1200.0_f64.to_radians(),
             accel_range_m_s2: 5.0 * STANDARD_GRAVITY_M_S2,
             bursts: true,
+            anti_alias_hz: 0.0,
+            internal_rate_hz: 1000.0,
         }
     }
 }
@@ -547,6 +555,17 @@ impl SimConfig {
                 ("misalignment_std_rad", e.misalignment_std_rad),
             ] {
                 nonneg(&format!("{name}.errors.{field}"), v)?;
+            }
+            nonneg(&format!("{name}.errors.anti_alias_hz"), e.anti_alias_hz)?;
+            if e.anti_alias_hz > 0.0 {
+                let min_hz = (20.0 * e.anti_alias_hz).max(1000.0);
+                if !(e.internal_rate_hz.is_finite() && e.internal_rate_hz >= min_hz) {
+                    return Err(invalid(
+                        format!("{name}.errors.internal_rate_hz"),
+                        format!("at least {min_hz} Hz (1 kHz and 20 × anti_alias_hz)"),
+                        e.internal_rate_hz,
+                    ));
+                }
             }
             pos(
                 &format!("{name}.errors.gyro_range_rad_s"),

@@ -12,7 +12,7 @@ use kneel_sdlog::{ImuStream, SampleFlags};
 use crate::config::SimConfig;
 use crate::error::{Error, Result};
 use crate::model::{LegModel, LegState, TrueCalibration, rng_for, streams};
-use crate::sensor::{SHANK, THIGH, UnitErrors, burst_at, heel_strikes, mounts};
+use crate::sensor::{AntiAlias, SHANK, THIGH, UnitErrors, burst_at, heel_strikes, mounts};
 
 /// Ground truth on the nominal grid `t_k = k / rate_hz`, k = 0, 1, … while `t_k` is before the
 /// end of the schedule. All vectors have the same length.
@@ -136,18 +136,12 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
         );
         let rate_hz = cfg.rate_hz * (1.0 + unit.rate_error);
         let on_truth_grid = unit.rate_error == 0.0 && unit.start_offset_s == 0.0;
-        let mut out = ImuStream::new(unit.label.clone());
-        let mut prev_t: Option<f64> = None;
-        let mut k = 0usize;
-        loop {
-            let t_s = unit.start_offset_s + k as f64 / rate_hz;
-            if t_s >= end_s {
-                break;
-            }
+        let sensing = errors.sensing();
+        let sensed_at = |t_s: f64, known: Option<&LegState>| {
             let owned;
-            let s = match states.get(k) {
-                Some(s) if on_truth_grid => s,
-                _ => {
+            let s = match known {
+                Some(s) => s,
+                None => {
                     owned = model.state(t_s);
                     &owned
                 }
@@ -158,9 +152,41 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
             } else {
                 (Vector3::zeros(), Vector3::zeros())
             };
+            sensing.sense(&sensor.gyro_rad_s, &sensor.accel_m_s2, &burst)
+        };
+        let mut filter: Option<AntiAlias> = None;
+        let mut out = ImuStream::new(unit.label.clone());
+        let mut prev_t: Option<f64> = None;
+        let mut k = 0usize;
+        loop {
+            let t_s = unit.start_offset_s + k as f64 / rate_hz;
+            if t_s >= end_s {
+                break;
+            }
+            let sensed = if unit.errors.anti_alias_hz > 0.0 {
+                if let (Some(f), Some(p)) = (filter.as_mut(), prev_t) {
+                    // Run the filter over the internal steps since the last sample.
+                    let steps = ((t_s - p) * unit.errors.internal_rate_hz).ceil().max(1.0) as usize;
+                    let h_s = (t_s - p) / steps as f64;
+                    let mut u0 = sensed_at(p, None);
+                    for j in 0..steps {
+                        let ta = p + j as f64 * h_s;
+                        let um = sensed_at(ta + 0.5 * h_s, None);
+                        let u1 = sensed_at(if j + 1 == steps { t_s } else { ta + h_s }, None);
+                        f.step(h_s, &u0, &um, &u1);
+                        u0 = u1;
+                    }
+                    f.output()
+                } else {
+                    let u = sensed_at(t_s, None);
+                    filter = Some(AntiAlias::at_rest(unit.errors.anti_alias_hz, &u));
+                    u
+                }
+            } else {
+                sensed_at(t_s, if on_truth_grid { states.get(k) } else { None })
+            };
             let dt_s = prev_t.map_or(0.0, |p| t_s - p);
-            let (g, a, flags) =
-                errors.measure(dt_s, &sensor.gyro_rad_s, &sensor.accel_m_s2, &burst);
+            let (g, a, flags) = errors.measure(dt_s, &sensed);
             out.push(t_s, g, a, flags);
             prev_t = Some(t_s);
             k += 1;

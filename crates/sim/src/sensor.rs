@@ -76,14 +76,20 @@ impl UnitErrors {
         }
     }
 
-    /// One measured sample from the true rate and specific force (plus a burst), advancing
-    /// the bias random walks by `dt_s` (0 for the first sample).
+    /// The unit's scale and misalignment matrices (gyro, accelerometer).
+    pub(crate) fn sensing(&self) -> Sensing {
+        Sensing {
+            gyro_matrix: self.gyro_matrix,
+            accel_matrix: self.accel_matrix,
+        }
+    }
+
+    /// One measured sample from the sensed signal (see [`Sensing::sense`]): advance the bias
+    /// random walks by `dt_s` (0 for the first sample), add biases and noise, saturate.
     pub(crate) fn measure(
         &mut self,
         dt_s: f64,
-        gyro_rad_s: &Vector3<f64>,
-        accel_m_s2: &Vector3<f64>,
-        burst: &(Vector3<f64>, Vector3<f64>),
+        sensed: &Sensed,
     ) -> ([f64; 3], [f64; 3], SampleFlags) {
         let c = &self.cfg;
         let sqrt_dt = dt_s.max(0.0).sqrt();
@@ -95,10 +101,8 @@ impl UnitErrors {
             self.accel_walk_m_s2 +=
                 normal3(&mut self.noise) * (c.accel_bias_walk_m_s2_per_sqrt_s * sqrt_dt);
         }
-        let mut g =
-            self.gyro_matrix * gyro_rad_s + self.gyro_bias_rad_s + self.gyro_walk_rad_s + burst.1;
-        let mut a =
-            self.accel_matrix * accel_m_s2 + self.accel_bias_m_s2 + self.accel_walk_m_s2 + burst.0;
+        let mut g = sensed.gyro_rad_s + self.gyro_bias_rad_s + self.gyro_walk_rad_s;
+        let mut a = sensed.accel_m_s2 + self.accel_bias_m_s2 + self.accel_walk_m_s2;
         if c.gyro_noise_std_rad_s > 0.0 {
             g += normal3(&mut self.noise) * c.gyro_noise_std_rad_s;
         }
@@ -115,6 +119,84 @@ impl UnitErrors {
             }
         }
         ([g.x, g.y, g.z], [a.x, a.y, a.z], SampleFlags(flags))
+    }
+}
+
+/// The signal a unit's transducers see before bias and noise: `S·x + burst`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Sensed {
+    pub(crate) gyro_rad_s: Vector3<f64>,
+    pub(crate) accel_m_s2: Vector3<f64>,
+}
+
+/// Scale and misalignment of one unit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Sensing {
+    gyro_matrix: Matrix3<f64>,
+    accel_matrix: Matrix3<f64>,
+}
+
+impl Sensing {
+    /// `S_g·ω + burst_g`, `S_a·f + burst_a`.
+    pub(crate) fn sense(
+        &self,
+        gyro_rad_s: &Vector3<f64>,
+        accel_m_s2: &Vector3<f64>,
+        burst: &(Vector3<f64>, Vector3<f64>),
+    ) -> Sensed {
+        Sensed {
+            gyro_rad_s: self.gyro_matrix * gyro_rad_s + burst.1,
+            accel_m_s2: self.accel_matrix * accel_m_s2 + burst.0,
+        }
+    }
+}
+
+/// The anti-aliasing filter: a 2nd-order Butterworth low-pass on all six channels,
+/// `ÿ + 2ζω·ẏ + ω²·y = ω²·u` (ω = 2π·f_c, ζ = 1/√2), integrated by RK4 on the internal step
+/// with the input evaluated at the start, middle and end of each step.
+#[derive(Debug, Clone)]
+pub(crate) struct AntiAlias {
+    omega: f64,
+    y: [Vector3<f64>; 2],
+    v: [Vector3<f64>; 2],
+}
+
+impl AntiAlias {
+    /// A filter at rest on the input `u` (its output equals `u`).
+    pub(crate) fn at_rest(cutoff_hz: f64, u: &Sensed) -> AntiAlias {
+        AntiAlias {
+            omega: std::f64::consts::TAU * cutoff_hz,
+            y: [u.gyro_rad_s, u.accel_m_s2],
+            v: [Vector3::zeros(); 2],
+        }
+    }
+
+    /// The current output.
+    pub(crate) fn output(&self) -> Sensed {
+        Sensed {
+            gyro_rad_s: self.y[0],
+            accel_m_s2: self.y[1],
+        }
+    }
+
+    /// One RK4 step of length `h_s` with the input at the start, middle and end of the step.
+    pub(crate) fn step(&mut self, h_s: f64, u0: &Sensed, um: &Sensed, u1: &Sensed) {
+        let w = self.omega;
+        let damping = 2.0 * std::f64::consts::FRAC_1_SQRT_2 * w;
+        let f = |y: Vector3<f64>, v: Vector3<f64>, u: Vector3<f64>| {
+            (v, (u - y) * (w * w) - v * damping)
+        };
+        for ch in 0..2 {
+            let pick = |s: &Sensed| if ch == 0 { s.gyro_rad_s } else { s.accel_m_s2 };
+            let (a, b, c) = (pick(u0), pick(um), pick(u1));
+            let (y, v) = (self.y[ch], self.v[ch]);
+            let (k1y, k1v) = f(y, v, a);
+            let (k2y, k2v) = f(y + k1y * (h_s / 2.0), v + k1v * (h_s / 2.0), b);
+            let (k3y, k3v) = f(y + k2y * (h_s / 2.0), v + k2v * (h_s / 2.0), b);
+            let (k4y, k4v) = f(y + k3y * h_s, v + k3v * h_s, c);
+            self.y[ch] = y + (k1y + k2y * 2.0 + k3y * 2.0 + k4y) * (h_s / 6.0);
+            self.v[ch] = v + (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (h_s / 6.0);
+        }
     }
 }
 
@@ -237,4 +319,59 @@ pub(crate) fn burst_at(
 /// Both mountings of a model, indexed like [`Strike`] arrays.
 pub(crate) fn mounts(model: &LegModel) -> [Matrix3<f64>; 2] {
     [model.mount_thigh(), model.mount_shank()]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sine(t: f64, f_hz: f64) -> Sensed {
+        let s = (std::f64::consts::TAU * f_hz * t).sin();
+        Sensed {
+            gyro_rad_s: Vector3::new(s, 0.0, 0.0),
+            accel_m_s2: Vector3::new(0.0, 0.0, 2.0 * s),
+        }
+    }
+
+    /// Steady-state amplitude of the filter's response to a unit sine.
+    fn gain(cutoff_hz: f64, f_hz: f64) -> f64 {
+        let zero = Sensed {
+            gyro_rad_s: Vector3::zeros(),
+            accel_m_s2: Vector3::zeros(),
+        };
+        let mut filter = AntiAlias::at_rest(cutoff_hz, &zero);
+        let h_s = 1e-4;
+        let mut peak = 0.0_f64;
+        for k in 0..200_000 {
+            let t = k as f64 * h_s;
+            filter.step(
+                h_s,
+                &sine(t, f_hz),
+                &sine(t + 0.5 * h_s, f_hz),
+                &sine(t + h_s, f_hz),
+            );
+            if t > 10.0 {
+                peak = peak.max(filter.output().gyro_rad_s.x.abs());
+                // Both channels see the same filter.
+                assert!(
+                    (filter.output().accel_m_s2.z - 2.0 * filter.output().gyro_rad_s.x).abs()
+                        < 1e-12
+                );
+            }
+        }
+        peak
+    }
+
+    #[test]
+    fn anti_alias_filter_is_a_second_order_butterworth() {
+        // |H(f)| = 1 / √(1 + (f/f_c)⁴).
+        for f_hz in [5.0, 20.0, 60.0] {
+            let expected = 1.0 / (1.0 + (f_hz / 20.0_f64).powi(4)).sqrt();
+            let g = gain(20.0, f_hz);
+            assert!(
+                (g - expected).abs() < 2e-3,
+                "gain at {f_hz} Hz: {g}, expected {expected}"
+            );
+        }
+    }
 }

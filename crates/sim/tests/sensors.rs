@@ -324,3 +324,60 @@ fn heel_strikes_come_once_per_stride_and_start_the_bursts() {
         *hs
     );
 }
+
+#[test]
+fn anti_aliasing_passes_the_gait_and_damps_the_bursts() {
+    let run = |cutoff_hz: f64, bursts: bool| {
+        let mut cfg = SimConfig::walking(3.0, 8.0, 29).with_ideal_sensors();
+        for u in [&mut cfg.thigh, &mut cfg.shank] {
+            u.errors.anti_alias_hz = cutoff_hz;
+            u.errors.bursts = bursts;
+        }
+        simulate(&cfg).unwrap()
+    };
+    let rms = |a: &[[f64; 3]], b: &[[f64; 3]]| {
+        let r = residuals(a, b);
+        (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt()
+    };
+    let plain = run(0.0, false);
+    let filtered = run(40.0, false);
+    // Still: the filter at rest passes the constant exactly.
+    for i in 0..1000 {
+        for k in 0..3 {
+            assert!((filtered.shank.accel_m_s2[i][k] - plain.shank.accel_m_s2[i][k]).abs() < 1e-12);
+        }
+    }
+    // Gait content is well below 40 Hz: a small difference (mostly the ~6 ms group delay).
+    let walk = 1300..plain.truth.len();
+    let diff = rms(
+        &filtered.shank.gyro_rad_s[walk.clone()],
+        &plain.shank.gyro_rad_s[walk.clone()],
+    );
+    let zero = vec![[0.0; 3]; walk.len()];
+    let signal = rms(&plain.shank.gyro_rad_s[walk.clone()], &zero);
+    assert!(
+        diff > 0.0 && diff < 0.1 * signal,
+        "filtered gait differs by {diff} (signal {signal})"
+    );
+    // The 28 Hz shank bursts lose most of their energy behind a 12 Hz cut-off.
+    let burst_raw = rms(
+        &run(0.0, true).shank.accel_m_s2[walk.clone()],
+        &plain.shank.accel_m_s2[walk.clone()],
+    );
+    let burst_filtered = rms(
+        &run(12.0, true).shank.accel_m_s2[walk.clone()],
+        &run(12.0, false).shank.accel_m_s2[walk],
+    );
+    assert!(
+        burst_filtered < 0.5 * burst_raw,
+        "bursts {burst_raw} → {burst_filtered}"
+    );
+    // The internal step must be fine enough.
+    let mut cfg = SimConfig::walking(3.0, 8.0, 29);
+    cfg.thigh.errors.anti_alias_hz = 100.0;
+    let msg = simulate(&cfg).unwrap_err().to_string();
+    assert!(
+        msg.contains("thigh.errors.internal_rate_hz") && msg.contains("2000"),
+        "{msg}"
+    );
+}
