@@ -43,7 +43,8 @@ fn open(path: &Path) -> Result<FileBytes> {
         std::io::stdin().read_to_end(&mut v).context("reading stdin")?;
         return Ok(FileBytes::Read(v));
     }
-    FileBytes::open(path).with_context(|| format!("{}: cannot read", path.display()))
+    // The library's error names the file.
+    FileBytes::open(path).map_err(anyhow::Error::new)
 }
 
 fn stem(path: &Path) -> String {

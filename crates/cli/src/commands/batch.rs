@@ -64,7 +64,8 @@ fn pick(files: &[PathBuf], word: &str) -> std::result::Result<Option<PathBuf>, S
     let pool = if raw.is_empty() { hits } else { raw };
     match pool.len() {
         0 => Ok(None),
-        1 => Ok(Some(pool[0].clone())),
+        // Relative to the recording's folder, like a manifest's entries.
+        1 => Ok(pool[0].file_name().map(PathBuf::from)),
         _ => Err(format!(
             "several {word} files ({}): name the pair in a {MANIFEST}",
             pool.iter().map(|p| name(p)).collect::<Vec<_>>().join(", ")
