@@ -23,7 +23,12 @@ fn usage() -> Box<dyn Error> {
 }
 
 fn incline(stream: &ImuStream, p: &Params) -> Res<Vec<kneel_ekf::Output>> {
-    Ok(kneel_ekf::incline(&stream.t_s, &stream.gyro_rad_s, &stream.accel_m_s2, p)?)
+    Ok(kneel_ekf::incline(
+        &stream.t_s,
+        &stream.gyro_rad_s,
+        &stream.accel_m_s2,
+        p,
+    )?)
 }
 
 fn main() -> Res<()> {
@@ -37,7 +42,10 @@ fn main() -> Res<()> {
             };
             let out = incline(&s, &p)?;
             let mut w = std::io::BufWriter::new(std::fs::File::create(&args[2])?);
-            writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags,bias_x,bias_y,bias_z")?;
+            writeln!(
+                w,
+                "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags,bias_x,bias_y,bias_z"
+            )?;
             for (t, o) in s.t_s.iter().zip(&out) {
                 let (u, b) = (o.up, o.gyro_bias_rad_s);
                 writeln!(
@@ -68,11 +76,28 @@ fn main() -> Res<()> {
             let up2: Vec<[f64; 3]> = i2.iter().map(|o| o.up).collect();
             let s1: Vec<f64> = i1.iter().map(|o| o.sigma_deg).collect();
             let s2: Vec<f64> = i2.iter().map(|o| o.sigma_deg).collect();
-            let r1 = ImuRecording { t_s: &th.t_s, gyro_rad_s: &th.gyro_rad_s, accel_m_s2: &th.accel_m_s2, up: &up1 };
-            let r2 = ImuRecording { t_s: &sh.t_s, gyro_rad_s: &sh.gyro_rad_s, accel_m_s2: &sh.accel_m_s2, up: &up2 };
-            let (cal, _) = kneel_knee::calibrate_imu_only(&r1, &r2, st, None, &ImuCalibParams::default())?;
+            let r1 = ImuRecording {
+                t_s: &th.t_s,
+                gyro_rad_s: &th.gyro_rad_s,
+                accel_m_s2: &th.accel_m_s2,
+                up: &up1,
+            };
+            let r2 = ImuRecording {
+                t_s: &sh.t_s,
+                gyro_rad_s: &sh.gyro_rad_s,
+                accel_m_s2: &sh.accel_m_s2,
+                up: &up2,
+            };
+            let (cal, _) =
+                kneel_knee::calibrate_imu_only(&r1, &r2, st, None, &ImuCalibParams::default())?;
             let samples = match args[5].as_str() {
-                "paper" => kneel_knee::knee_paper_with(&up1, &up2, Some((&s1, &s2)), &cal, PaperParams::default())?,
+                "paper" => kneel_knee::knee_paper_with(
+                    &up1,
+                    &up2,
+                    Some((&s1, &s2)),
+                    &cal,
+                    PaperParams::default(),
+                )?,
                 "fused" => {
                     let input = FusionInput {
                         t_s: &th.t_s,
@@ -90,7 +115,11 @@ fn main() -> Res<()> {
             let mut w = std::io::BufWriter::new(std::fs::File::create(&args[6])?);
             writeln!(w, "t,knee_deg,sigma_deg,observability,flags")?;
             for (t, s) in th.t_s.iter().zip(&samples) {
-                writeln!(w, "{t},{},{},{},{}", s.knee_deg, s.sigma_deg, s.observability, s.flags.0)?;
+                writeln!(
+                    w,
+                    "{t},{},{},{},{}",
+                    s.knee_deg, s.sigma_deg, s.observability, s.flags.0
+                )?;
             }
             std::fs::write(&args[7], serde_json::to_string(&cal)?)?;
             Ok(())
@@ -104,8 +133,10 @@ fn main() -> Res<()> {
             let rec = kneel_sim::simulate(&cfg)?;
             let dir = Path::new(&args[3]);
             std::fs::create_dir_all(dir)?;
-            rec.thigh.write_csv_to(std::fs::File::create(dir.join("thigh.csv"))?)?;
-            rec.shank.write_csv_to(std::fs::File::create(dir.join("shank.csv"))?)?;
+            rec.thigh
+                .write_csv_to(std::fs::File::create(dir.join("thigh.csv"))?)?;
+            rec.shank
+                .write_csv_to(std::fs::File::create(dir.join("shank.csv"))?)?;
             Ok(())
         }
         _ => Err(usage()),

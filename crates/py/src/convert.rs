@@ -62,18 +62,32 @@ fn as_ndarray<'py>(obj: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyUntypedArra
 
 fn shape_text(a: &Bound<'_, PyUntypedArray>) -> String {
     let s: Vec<String> = a.shape().iter().map(|d| d.to_string()).collect();
-    if s.len() == 1 { format!("({},)", s[0]) } else { format!("({})", s.join(", ")) }
+    if s.len() == 1 {
+        format!("({},)", s[0])
+    } else {
+        format!("({})", s.join(", "))
+    }
 }
 
 fn dtype_text(a: &Bound<'_, PyUntypedArray>) -> String {
-    a.dtype().str().map(|s| s.to_string()).unwrap_or_else(|_| "?".into())
+    a.dtype()
+        .str()
+        .map(|s| s.to_string())
+        .unwrap_or_else(|_| "?".into())
 }
 
 /// Read an (N, 3) float array named `name`.
 pub fn rows3<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Rows3<'py>> {
-    let a = as_ndarray(obj).map_err(|e| PyTypeError::new_err(format!("{name}: expected an (N, 3) float array, could not convert: {e}")))?;
+    let a = as_ndarray(obj).map_err(|e| {
+        PyTypeError::new_err(format!(
+            "{name}: expected an (N, 3) float array, could not convert: {e}"
+        ))
+    })?;
     if a.ndim() != 2 || a.shape()[1] != 3 {
-        return Err(PyValueError::new_err(format!("{name}: expected shape (N, 3), found shape {}", shape_text(&a))));
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape (N, 3), found shape {}",
+            shape_text(&a)
+        )));
     }
     if let Ok(f) = a.cast::<PyArray2<f64>>() {
         let ro = f.readonly();
@@ -81,21 +95,38 @@ pub fn rows3<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Rows3<'py>> {
             return Ok(Rows3::Borrowed(ro));
         }
         let v = ro.as_array();
-        return Ok(Rows3::Owned(v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect()));
+        return Ok(Rows3::Owned(
+            v.rows().into_iter().map(|r| [r[0], r[1], r[2]]).collect(),
+        ));
     }
     if let Ok(f) = a.cast::<PyArray2<f32>>() {
         let ro = f.readonly();
         let v = ro.as_array();
-        return Ok(Rows3::Owned(v.rows().into_iter().map(|r| [f64::from(r[0]), f64::from(r[1]), f64::from(r[2])]).collect()));
+        return Ok(Rows3::Owned(
+            v.rows()
+                .into_iter()
+                .map(|r| [f64::from(r[0]), f64::from(r[1]), f64::from(r[2])])
+                .collect(),
+        ));
     }
-    Err(PyTypeError::new_err(format!("{name}: expected dtype float32 or float64, found {}", dtype_text(&a))))
+    Err(PyTypeError::new_err(format!(
+        "{name}: expected dtype float32 or float64, found {}",
+        dtype_text(&a)
+    )))
 }
 
 /// Read a 1-D float array named `name` (any float dtype, converted to float64; copied).
 pub fn vec1(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
-    let a = as_ndarray(obj).map_err(|e| PyTypeError::new_err(format!("{name}: expected a 1-D float array, could not convert: {e}")))?;
+    let a = as_ndarray(obj).map_err(|e| {
+        PyTypeError::new_err(format!(
+            "{name}: expected a 1-D float array, could not convert: {e}"
+        ))
+    })?;
     if a.ndim() != 1 {
-        return Err(PyValueError::new_err(format!("{name}: expected shape (N,), found shape {}", shape_text(&a))));
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected shape (N,), found shape {}",
+            shape_text(&a)
+        )));
     }
     if let Ok(f) = a.cast::<PyArray1<f64>>() {
         let ro: PyReadonlyArray1<'_, f64> = f.readonly();
@@ -113,23 +144,37 @@ pub fn vec1(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
 }
 
 /// The time axis: `t_s` when given (1-D, N samples), else `k / fs_hz`.
-pub fn time_axis(t_s: Option<&Bound<'_, PyAny>>, fs_hz: Option<f64>, n: usize, what: &str) -> PyResult<Vec<f64>> {
+pub fn time_axis(
+    t_s: Option<&Bound<'_, PyAny>>,
+    fs_hz: Option<f64>,
+    n: usize,
+    what: &str,
+) -> PyResult<Vec<f64>> {
     match (t_s, fs_hz) {
         (Some(t), None) => {
             let t = vec1(t, "t")?;
             if t.len() != n {
-                return Err(PyValueError::new_err(format!("t: expected {n} samples (the length of {what}), found {}", t.len())));
+                return Err(PyValueError::new_err(format!(
+                    "t: expected {n} samples (the length of {what}), found {}",
+                    t.len()
+                )));
             }
             Ok(t)
         }
         (None, Some(fs)) => {
             if !(fs.is_finite() && fs > 0.0) {
-                return Err(PyValueError::new_err(format!("fs: expected a sample rate > 0 Hz, found {fs}")));
+                return Err(PyValueError::new_err(format!(
+                    "fs: expected a sample rate > 0 Hz, found {fs}"
+                )));
             }
             Ok((0..n).map(|k| k as f64 / fs).collect())
         }
-        (Some(_), Some(_)) => Err(PyTypeError::new_err("give either fs (Hz) or t (s), not both")),
-        (None, None) => Err(PyTypeError::new_err("give the sample rate fs (Hz) or the sample times t (s)")),
+        (Some(_), Some(_)) => Err(PyTypeError::new_err(
+            "give either fs (Hz) or t (s), not both",
+        )),
+        (None, None) => Err(PyTypeError::new_err(
+            "give the sample rate fs (Hz) or the sample times t (s)",
+        )),
     }
 }
 
@@ -141,7 +186,8 @@ pub fn out1<'py>(py: Python<'py>, v: Vec<f64>) -> Bound<'py, PyArray1<f64>> {
 /// An (N, 3) float64 array.
 pub fn out3<'py>(py: Python<'py>, v: Vec<[f64; 3]>) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let n = v.len();
-    let a = Array2::from_shape_vec((n, 3), v.into_flattened()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    let a = Array2::from_shape_vec((n, 3), v.into_flattened())
+        .map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok(a.into_pyarray(py))
 }
 
@@ -155,7 +201,10 @@ pub fn vec3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[f64; 3]> {
     let v = vec1(obj, name)?;
     match v.as_slice() {
         [x, y, z] => Ok([*x, *y, *z]),
-        _ => Err(PyValueError::new_err(format!("{name}: expected 3 values, found {}", v.len()))),
+        _ => Err(PyValueError::new_err(format!(
+            "{name}: expected 3 values, found {}",
+            v.len()
+        ))),
     }
 }
 
@@ -164,6 +213,9 @@ pub fn mat33(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<[[f64; 3]; 3]> {
     let r = rows3(obj, name)?;
     match r.rows() {
         [a, b, c] => Ok([*a, *b, *c]),
-        rows => Err(PyValueError::new_err(format!("{name}: expected shape (3, 3), found shape ({}, 3)", rows.len()))),
+        rows => Err(PyValueError::new_err(format!(
+            "{name}: expected shape (3, 3), found shape ({}, 3)",
+            rows.len()
+        ))),
     }
 }

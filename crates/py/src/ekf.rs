@@ -10,7 +10,10 @@ use crate::convert::{out1, out3, rows3, time_axis, vec1};
 use crate::{errors, json};
 
 /// The inclination filter's parameters from defaults, a `Params`/mapping and keywords.
-pub fn params(obj: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Params> {
+pub fn params(
+    obj: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Params> {
     let p: Params = json::build(&Params::default(), obj, overrides, "params")?;
     p.validate().map_err(errors::ekf)?;
     Ok(p)
@@ -51,7 +54,11 @@ impl Columns {
         self.gyro_bias_rad_s.push(o.gyro_bias_rad_s);
     }
 
-    pub fn into_dict<'py>(self, py: Python<'py>, t_s: Option<Vec<f64>>) -> PyResult<Bound<'py, PyDict>> {
+    pub fn into_dict<'py>(
+        self,
+        py: Python<'py>,
+        t_s: Option<Vec<f64>>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         if let Some(t_s) = t_s {
             d.set_item("t_s", out1(py, t_s))?;
@@ -69,7 +76,9 @@ impl Columns {
 
 fn check_same_len(gyr: usize, acc: usize) -> PyResult<()> {
     if gyr != acc {
-        return Err(PyValueError::new_err(format!("acc: expected {gyr} samples (the length of gyr), found {acc}")));
+        return Err(PyValueError::new_err(format!(
+            "acc: expected {gyr} samples (the length of gyr), found {acc}"
+        )));
     }
     Ok(())
 }
@@ -102,7 +111,10 @@ pub fn incline<'py>(
 /// Check a parameter mapping: raises `ParameterError` naming the bad entry.
 #[pyfunction]
 #[pyo3(signature = (params=None, **overrides))]
-pub fn check_params(params: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+pub fn check_params(
+    params: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<()> {
     self::params(params, overrides).map(|_| ())
 }
 
@@ -115,7 +127,10 @@ pub fn default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// Parameters as TOML text (the CLI's `--config` format).
 #[pyfunction]
 #[pyo3(signature = (params=None, **overrides))]
-pub fn params_to_toml(params: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<String> {
+pub fn params_to_toml(
+    params: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
     Ok(self::params(params, overrides)?.to_toml_string())
 }
 
@@ -176,7 +191,14 @@ impl PySample {
     fn __repr__(&self) -> String {
         format!(
             "InclinationSample(roll_deg={}, pitch_deg={}, seq={}, up=({}, {}, {}), sigma_deg={}, flags={})",
-            self.roll_deg, self.pitch_deg, self.seq, self.up.0, self.up.1, self.up.2, self.sigma_deg, self.flags
+            self.roll_deg,
+            self.pitch_deg,
+            self.seq,
+            self.up.0,
+            self.up.1,
+            self.up.2,
+            self.sigma_deg,
+            self.flags
         )
     }
 }
@@ -192,14 +214,23 @@ pub struct PyEkf {
 impl PyEkf {
     #[new]
     #[pyo3(signature = (params=None, **overrides))]
-    fn new(params: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+    fn new(
+        params: Option<&Bound<'_, PyAny>>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
         let p = self::params(params, overrides)?;
-        Ok(PyEkf { inner: kneel_ekf::Ekf::new(p).map_err(errors::ekf)? })
+        Ok(PyEkf {
+            inner: kneel_ekf::Ekf::new(p).map_err(errors::ekf)?,
+        })
     }
 
     /// Start from a (mean, still) accelerometer vector, m/s², and a gyro bias, rad/s.
     #[pyo3(signature = (accel_m_s2, gyro_bias_rad_s=None))]
-    fn initialize(&mut self, accel_m_s2: &Bound<'_, PyAny>, gyro_bias_rad_s: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
+    fn initialize(
+        &mut self,
+        accel_m_s2: &Bound<'_, PyAny>,
+        gyro_bias_rad_s: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
         let a = crate::convert::vec3(accel_m_s2, "accel_m_s2")?;
         let b = match gyro_bias_rad_s {
             Some(b) => crate::convert::vec3(b, "gyro_bias_rad_s")?,
@@ -215,7 +246,13 @@ impl PyEkf {
     }
 
     /// Many samples; `dt_s` is one step for all or one per sample (s).
-    fn run<'py>(&mut self, py: Python<'py>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>, dt_s: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        gyr: &Bound<'py, PyAny>,
+        acc: &Bound<'py, PyAny>,
+        dt_s: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let g = rows3(gyr, "gyr")?;
         let a = rows3(acc, "acc")?;
         check_same_len(g.len(), a.len())?;
@@ -225,7 +262,10 @@ impl PyEkf {
             Err(_) => {
                 let v = vec1(dt_s, "dt_s")?;
                 if v.len() != n {
-                    return Err(PyValueError::new_err(format!("dt_s: expected a number or {n} samples (the length of gyr), found {}", v.len())));
+                    return Err(PyValueError::new_err(format!(
+                        "dt_s: expected a number or {n} samples (the length of gyr), found {}",
+                        v.len()
+                    )));
                 }
                 v
             }
@@ -271,7 +311,9 @@ impl PyEkf {
     #[getter]
     fn covariance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
         let p = self.inner.covariance();
-        let rows: Vec<Vec<f64>> = (0..kneel_ekf::N_STATES).map(|i| (0..kneel_ekf::N_STATES).map(|j| p[(i, j)]).collect()).collect();
+        let rows: Vec<Vec<f64>> = (0..kneel_ekf::N_STATES)
+            .map(|i| (0..kneel_ekf::N_STATES).map(|j| p[(i, j)]).collect())
+            .collect();
         numpy::PyArray2::from_vec2(py, &rows).map_err(|e| PyValueError::new_err(e.to_string()))
     }
 
@@ -282,6 +324,10 @@ impl PyEkf {
     }
 
     fn __repr__(&self) -> String {
-        format!("Ekf(initialized={}, sequence={})", self.inner.is_initialized(), self.inner.sequence().code())
+        format!(
+            "Ekf(initialized={}, sequence={})",
+            self.inner.is_initialized(),
+            self.inner.sequence().code()
+        )
     }
 }

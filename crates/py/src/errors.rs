@@ -7,15 +7,48 @@
 //! plain `ValueError`; a file that cannot be opened is an `OSError` of the usual kind.
 
 use pyo3::create_exception;
-use pyo3::exceptions::{PyException, PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyPermissionError, PyValueError};
+use pyo3::exceptions::{
+    PyException, PyFileNotFoundError, PyIsADirectoryError, PyOSError, PyPermissionError,
+    PyValueError,
+};
 use pyo3::prelude::*;
 
-create_exception!(kneel, KneelError, PyException, "Base of the errors kneel raises about data or configuration.");
-create_exception!(kneel, DecodeError, KneelError, "A log or IMU file could not be decoded (format, CRC, alignment).");
-create_exception!(kneel, CalibrationError, KneelError, "The hinge calibration could not be made or read.");
-create_exception!(kneel, FilterError, KneelError, "The inclination or knee filter could not run on this input.");
-create_exception!(kneel, ParameterError, KneelError, "A parameter is unknown or out of its valid range.");
-create_exception!(kneel, SimulationError, KneelError, "The simulator could not run or write its files.");
+create_exception!(
+    kneel,
+    KneelError,
+    PyException,
+    "Base of the errors kneel raises about data or configuration."
+);
+create_exception!(
+    kneel,
+    DecodeError,
+    KneelError,
+    "A log or IMU file could not be decoded (format, CRC, alignment)."
+);
+create_exception!(
+    kneel,
+    CalibrationError,
+    KneelError,
+    "The hinge calibration could not be made or read."
+);
+create_exception!(
+    kneel,
+    FilterError,
+    KneelError,
+    "The inclination or knee filter could not run on this input."
+);
+create_exception!(
+    kneel,
+    ParameterError,
+    KneelError,
+    "A parameter is unknown or out of its valid range."
+);
+create_exception!(
+    kneel,
+    SimulationError,
+    KneelError,
+    "The simulator could not run or write its files."
+);
 
 /// An `OSError` of the kind Python users expect (`FileNotFoundError`, ...), with the path.
 pub fn io_error(path: &std::path::Path, e: &std::io::Error) -> PyErr {
@@ -48,9 +81,10 @@ pub fn ekf_in(prefix: &str, e: kneel_ekf::Error) -> PyErr {
 pub fn knee(e: kneel_knee::Error) -> PyErr {
     use kneel_knee::Error as E;
     match &e {
-        E::LengthMismatch { .. } | E::TimeMismatch { .. } | E::RateMismatch { .. } | E::NonMonotonicTime { .. } => {
-            PyValueError::new_err(e.to_string())
-        }
+        E::LengthMismatch { .. }
+        | E::TimeMismatch { .. }
+        | E::RateMismatch { .. }
+        | E::NonMonotonicTime { .. } => PyValueError::new_err(e.to_string()),
         E::InvalidParameter { .. } => ParameterError::new_err(e.to_string()),
         E::Io { path, source } => io_error(path, source),
         _ => CalibrationError::new_err(e.to_string()),

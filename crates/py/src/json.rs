@@ -32,7 +32,9 @@ pub fn to_json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Value> {
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut m = Map::new();
         for (k, v) in d.iter() {
-            let key: String = k.extract().map_err(|_| PyTypeError::new_err(format!("{what}: keys must be strings, found {k}")))?;
+            let key: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!("{what}: keys must be strings, found {k}"))
+            })?;
             let item = to_json(&v, &format!("{what}.{key}"))?;
             m.insert(key, item);
         }
@@ -59,13 +61,18 @@ pub fn to_json(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Value> {
     if let Ok(v) = obj.extract::<f64>() {
         return float(v, what);
     }
-    Err(PyTypeError::new_err(format!("{what}: cannot use a value of type {}", obj.get_type().name()?)))
+    Err(PyTypeError::new_err(format!(
+        "{what}: cannot use a value of type {}",
+        obj.get_type().name()?
+    )))
 }
 
 fn float(v: f64, what: &str) -> PyResult<Value> {
-    Number::from_f64(v)
-        .map(Value::Number)
-        .ok_or_else(|| crate::errors::ParameterError::new_err(format!("{what}: expected a finite number, found {v}")))
+    Number::from_f64(v).map(Value::Number).ok_or_else(|| {
+        crate::errors::ParameterError::new_err(format!(
+            "{what}: expected a finite number, found {v}"
+        ))
+    })
 }
 
 /// JSON as plain Python objects (dict, list, float, int, str, bool, None).
@@ -101,7 +108,10 @@ pub fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
 }
 
 /// A serde struct as a Python dict.
-pub fn struct_to_py<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
+pub fn struct_to_py<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    v: &T,
+) -> PyResult<Bound<'py, PyAny>> {
     let j = serde_json::to_value(v).map_err(|e| PyTypeError::new_err(e.to_string()))?;
     to_py(py, &j)
 }
@@ -126,20 +136,33 @@ pub fn merge(base: &mut Value, over: Value) {
 /// A serde struct built from its defaults overlaid with a Python mapping (or an object with
 /// `to_dict()`) and keyword overrides. Unknown keys and wrong types are errors from serde
 /// (the structs deny unknown fields), raised as `ParameterError`.
-pub fn build<T>(default: &T, obj: Option<&Bound<'_, PyAny>>, overrides: Option<&Bound<'_, PyDict>>, what: &str) -> PyResult<T>
+pub fn build<T>(
+    default: &T,
+    obj: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+    what: &str,
+) -> PyResult<T>
 where
     T: serde::Serialize + serde::de::DeserializeOwned,
 {
     let base = serde_json::to_value(default).map_err(|e| PyTypeError::new_err(e.to_string()))?;
     let mut v = base.clone();
     let mut given = Map::new();
-    for src in [obj.map(|o| o.clone()), overrides.map(|o| o.clone().into_any())].into_iter().flatten() {
+    for src in [obj.cloned(), overrides.map(|o| o.clone().into_any())]
+        .into_iter()
+        .flatten()
+    {
         if src.is_none() {
             continue;
         }
         match to_json(&src, what)? {
             Value::Object(m) => given.extend(m),
-            _ => return Err(PyTypeError::new_err(format!("{what}: expected a mapping of names to values, found {}", src.get_type().name()?))),
+            _ => {
+                return Err(PyTypeError::new_err(format!(
+                    "{what}: expected a mapping of names to values, found {}",
+                    src.get_type().name()?
+                )));
+            }
         }
     }
     merge(&mut v, Value::Object(given.clone()));
@@ -147,12 +170,38 @@ where
         // serde's message for a bad value does not say which key held it: find the key.
         let key = given.iter().find_map(|(k, x)| {
             let mut one = base.clone();
-            merge(&mut one, Value::Object(Map::from_iter([(k.clone(), x.clone())])));
+            merge(
+                &mut one,
+                Value::Object(Map::from_iter([(k.clone(), x.clone())])),
+            );
             serde_json::from_value::<T>(one).is_err().then(|| k.clone())
         });
         match key {
-            Some(k) if !e.to_string().contains(&format!("`{k}`")) => crate::errors::ParameterError::new_err(format!("{what}: `{k}`: {e}")),
+            Some(k) if !e.to_string().contains(&format!("`{k}`")) => {
+                crate::errors::ParameterError::new_err(format!("{what}: `{k}`: {e}"))
+            }
             _ => crate::errors::ParameterError::new_err(format!("{what}: {e}")),
         }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn merge_overlays_nested_objects_and_replaces_the_rest() {
+        let mut base = serde_json::json!({"a": 1, "b": {"c": 2, "d": 3}, "e": [1, 2]});
+        merge(
+            &mut base,
+            serde_json::json!({"b": {"c": 20}, "e": [5], "f": "new"}),
+        );
+        assert_eq!(
+            base,
+            serde_json::json!({"a": 1, "b": {"c": 20, "d": 3}, "e": [5], "f": "new"})
+        );
+        let mut scalar = serde_json::json!({"a": {"x": 1}});
+        merge(&mut scalar, serde_json::json!({"a": 2}));
+        assert_eq!(scalar, serde_json::json!({"a": 2}));
+    }
 }

@@ -2,7 +2,10 @@
 //! IMUs first, as the CLI does.
 
 use kneel_ekf::Params;
-use kneel_knee::{Calibration, CalibrationQuality, FusionInput, FusionParams, ImuCalibParams, ImuRecording, KneeSample, PaperParams};
+use kneel_knee::{
+    Calibration, CalibrationQuality, FusionInput, FusionParams, ImuCalibParams, ImuRecording,
+    KneeSample, PaperParams,
+};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -34,7 +37,12 @@ struct Imu<'py> {
     accel: Rows3<'py>,
 }
 
-fn imu<'py>(seg: &str, t: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: &Bound<'py, PyAny>) -> PyResult<Imu<'py>> {
+fn imu<'py>(
+    seg: &str,
+    t: &Bound<'py, PyAny>,
+    gyr: &Bound<'py, PyAny>,
+    acc: &Bound<'py, PyAny>,
+) -> PyResult<Imu<'py>> {
     let gyro = rows3(gyr, &format!("{seg}.gyro_rad_s"))?;
     let accel = rows3(acc, &format!("{seg}.accel_m_s2"))?;
     let t_s = vec1(t, &format!("{seg}.t_s"))?;
@@ -55,7 +63,13 @@ struct Incl {
     sigma_deg: Vec<f64>,
 }
 
-fn incl(seg: &'static str, t_s: &[f64], g: &[[f64; 3]], a: &[[f64; 3]], p: &Params) -> Result<Incl, Failure> {
+fn incl(
+    seg: &'static str,
+    t_s: &[f64],
+    g: &[[f64; 3]],
+    a: &[[f64; 3]],
+    p: &Params,
+) -> Result<Incl, Failure> {
     let mut up = Vec::with_capacity(t_s.len());
     let mut sigma_deg = Vec::with_capacity(t_s.len());
     kneel_ekf::incline_into(t_s, g, a, p, |o| {
@@ -70,13 +84,16 @@ fn window(w: Option<(f64, f64)>, name: &str) -> PyResult<Option<[f64; 2]>> {
     match w {
         None => Ok(None),
         Some((a, b)) if a.is_finite() && b.is_finite() && a < b => Ok(Some([a, b])),
-        Some((a, b)) => Err(PyValueError::new_err(format!("{name}: expected (start_s, end_s) with start < end, found ({a}, {b})"))),
+        Some((a, b)) => Err(PyValueError::new_err(format!(
+            "{name}: expected (start_s, end_s) with start < end, found ({a}, {b})"
+        ))),
     }
 }
 
 fn calibration_from(obj: &Bound<'_, PyAny>) -> PyResult<Calibration> {
     let v = json::to_json(obj, "calib")?;
-    let c: Calibration = serde_json::from_value(v).map_err(|e| errors::CalibrationError::new_err(format!("calib: {e}")))?;
+    let c: Calibration = serde_json::from_value(v)
+        .map_err(|e| errors::CalibrationError::new_err(format!("calib: {e}")))?;
     c.validate().map_err(errors::knee)?;
     Ok(c)
 }
@@ -99,9 +116,20 @@ fn run_calibration(
     functional_s: Option<[f64; 2]>,
     cp: &ImuCalibParams,
 ) -> Result<(Calibration, CalibrationQuality), Failure> {
-    let thigh = ImuRecording { t_s: t1, gyro_rad_s: g1, accel_m_s2: a1, up: &up1.up };
-    let shank = ImuRecording { t_s: t2, gyro_rad_s: g2, accel_m_s2: a2, up: &up2.up };
-    kneel_knee::calibrate_imu_only(&thigh, &shank, static_s, functional_s, cp).map_err(Failure::Knee)
+    let thigh = ImuRecording {
+        t_s: t1,
+        gyro_rad_s: g1,
+        accel_m_s2: a1,
+        up: &up1.up,
+    };
+    let shank = ImuRecording {
+        t_s: t2,
+        gyro_rad_s: g2,
+        accel_m_s2: a2,
+        up: &up2.up,
+    };
+    kneel_knee::calibrate_imu_only(&thigh, &shank, static_s, functional_s, cp)
+        .map_err(Failure::Knee)
 }
 
 /// The hinge calibration from the IMUs alone (kneel_knee::calibrate_imu_only).
@@ -122,12 +150,24 @@ pub fn calibrate<'py>(
     calib_params: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
     let p = crate::ekf::params(params, None)?;
-    let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
+    let cp: ImuCalibParams = json::build(
+        &ImuCalibParams::default(),
+        calib_params,
+        None,
+        "calib_params",
+    )?;
     let st = window(Some(static_s), "static_s")?.unwrap_or([0.0, 0.0]);
     let fw = window(functional_s, "functional_s")?;
     let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
     let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
-    let (t1, g1, a1, t2, g2, a2) = (&th.t_s[..], th.gyro.rows(), th.accel.rows(), &sh.t_s[..], sh.gyro.rows(), sh.accel.rows());
+    let (t1, g1, a1, t2, g2, a2) = (
+        &th.t_s[..],
+        th.gyro.rows(),
+        th.accel.rows(),
+        &sh.t_s[..],
+        sh.gyro.rows(),
+        sh.accel.rows(),
+    );
     let r = py.detach(|| {
         let i1 = incl("thigh", t1, g1, a1, &p)?;
         let i2 = incl("shank", t2, g2, a2, &p)?;
@@ -161,61 +201,121 @@ pub fn knee_angle<'py>(
     let fused = match method {
         "fused" => true,
         "paper" => false,
-        other => return Err(PyValueError::new_err(format!("method: expected \"fused\" or \"paper\", found {other:?}"))),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "method: expected \"fused\" or \"paper\", found {other:?}"
+            )));
+        }
     };
     let p = crate::ekf::params(params, None)?;
-    let fp: FusionParams = json::build(&FusionParams::default(), fusion_params, None, "fusion_params")?;
+    let fp: FusionParams = json::build(
+        &FusionParams::default(),
+        fusion_params,
+        None,
+        "fusion_params",
+    )?;
     let pp: PaperParams = json::build(&PaperParams::default(), paper_params, None, "paper_params")?;
-    let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
+    let cp: ImuCalibParams = json::build(
+        &ImuCalibParams::default(),
+        calib_params,
+        None,
+        "calib_params",
+    )?;
     let given = match (calib.filter(|c| !c.is_none()), static_s) {
         (Some(c), None) => Some(calibration_from(c)?),
         (None, Some(_)) => None,
-        (Some(_), Some(_)) => return Err(PyTypeError::new_err("give either calib or static_s (to calibrate from the IMUs), not both")),
-        (None, None) => return Err(PyTypeError::new_err("give calib (a Calibration) or static_s (a still standing window, s)")),
+        (Some(_), Some(_)) => {
+            return Err(PyTypeError::new_err(
+                "give either calib or static_s (to calibrate from the IMUs), not both",
+            ));
+        }
+        (None, None) => {
+            return Err(PyTypeError::new_err(
+                "give calib (a Calibration) or static_s (a still standing window, s)",
+            ));
+        }
     };
     let st = window(static_s, "static_s")?;
     let fw = window(functional_s, "functional_s")?;
     let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
     let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
-    let (t1, g1, a1, t2, g2, a2) = (&th.t_s[..], th.gyro.rows(), th.accel.rows(), &sh.t_s[..], sh.gyro.rows(), sh.accel.rows());
-    let r = py.detach(|| -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
-        let i1 = incl("thigh", t1, g1, a1, &p)?;
-        let i2 = incl("shank", t2, g2, a2, &p)?;
-        let (c, q) = match (&given, st) {
-            (Some(c), _) => (c.clone(), None),
-            (None, Some(st)) => {
-                let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
-                (c, Some(q))
-            }
-            (None, None) => unreachable_calibration()?,
-        };
-        // Both streams must be on one time base (resampled by read_logs when they are not).
-        let check = ImuRecording { t_s: t1, gyro_rad_s: g1, accel_m_s2: a1, up: &i1.up };
-        let check2 = ImuRecording { t_s: t2, gyro_rad_s: g2, accel_m_s2: a2, up: &i2.up };
-        kneel_knee::check_pair(&check, &check2).map_err(Failure::Knee)?;
-        let samples = if fused {
-            let input = FusionInput {
-                t_s: t1,
-                gyro_thigh_rad_s: g1,
-                gyro_shank_rad_s: g2,
-                up_thigh: &i1.up,
-                up_shank: &i2.up,
-                sigma_thigh_deg: Some(&i1.sigma_deg),
-                sigma_shank_deg: Some(&i2.sigma_deg),
+    let (t1, g1, a1, t2, g2, a2) = (
+        &th.t_s[..],
+        th.gyro.rows(),
+        th.accel.rows(),
+        &sh.t_s[..],
+        sh.gyro.rows(),
+        sh.accel.rows(),
+    );
+    let r = py.detach(
+        || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
+            let i1 = incl("thigh", t1, g1, a1, &p)?;
+            let i2 = incl("shank", t2, g2, a2, &p)?;
+            let (c, q) = match (&given, st) {
+                (Some(c), _) => (c.clone(), None),
+                (None, Some(st)) => {
+                    let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
+                    (c, Some(q))
+                }
+                (None, None) => unreachable_calibration()?,
             };
-            kneel_knee::knee_fused(&input, &c, fp).map_err(Failure::Knee)?
-        } else {
-            kneel_knee::knee_paper_with(&i1.up, &i2.up, Some((&i1.sigma_deg, &i2.sigma_deg)), &c, pp).map_err(Failure::Knee)?
-        };
-        Ok((samples, c, q))
-    });
+            // Both streams must be on one time base (resampled by read_logs when they are not).
+            let check = ImuRecording {
+                t_s: t1,
+                gyro_rad_s: g1,
+                accel_m_s2: a1,
+                up: &i1.up,
+            };
+            let check2 = ImuRecording {
+                t_s: t2,
+                gyro_rad_s: g2,
+                accel_m_s2: a2,
+                up: &i2.up,
+            };
+            kneel_knee::check_pair(&check, &check2).map_err(Failure::Knee)?;
+            let samples = if fused {
+                let input = FusionInput {
+                    t_s: t1,
+                    gyro_thigh_rad_s: g1,
+                    gyro_shank_rad_s: g2,
+                    up_thigh: &i1.up,
+                    up_shank: &i2.up,
+                    sigma_thigh_deg: Some(&i1.sigma_deg),
+                    sigma_shank_deg: Some(&i2.sigma_deg),
+                };
+                kneel_knee::knee_fused(&input, &c, fp).map_err(Failure::Knee)?
+            } else {
+                kneel_knee::knee_paper_with(
+                    &i1.up,
+                    &i2.up,
+                    Some((&i1.sigma_deg, &i2.sigma_deg)),
+                    &c,
+                    pp,
+                )
+                .map_err(Failure::Knee)?
+            };
+            Ok((samples, c, q))
+        },
+    );
     let (samples, c, q) = r.map_err(Failure::into_py)?;
     let d = PyDict::new(py);
     d.set_item("t_s", out1(py, th.t_s.clone()))?;
-    d.set_item("knee_deg", out1(py, samples.iter().map(|s| s.knee_deg).collect()))?;
-    d.set_item("sigma_deg", out1(py, samples.iter().map(|s| s.sigma_deg).collect()))?;
-    d.set_item("observability", out1(py, samples.iter().map(|s| s.observability).collect()))?;
-    d.set_item("flags", PyArray1::from_vec(py, samples.iter().map(|s| s.flags.0).collect::<Vec<u32>>()))?;
+    d.set_item(
+        "knee_deg",
+        out1(py, samples.iter().map(|s| s.knee_deg).collect()),
+    )?;
+    d.set_item(
+        "sigma_deg",
+        out1(py, samples.iter().map(|s| s.sigma_deg).collect()),
+    )?;
+    d.set_item(
+        "observability",
+        out1(py, samples.iter().map(|s| s.observability).collect()),
+    )?;
+    d.set_item(
+        "flags",
+        PyArray1::from_vec(py, samples.iter().map(|s| s.flags.0).collect::<Vec<u32>>()),
+    )?;
     d.set_item("calibration", calib_dict(py, &c)?)?;
     match q {
         Some(q) => d.set_item("quality", json::struct_to_py(py, &q)?)?,
@@ -235,7 +335,10 @@ fn unreachable_calibration<T>() -> Result<T, Failure> {
 
 /// Check a calibration mapping; returns it normalised (as the library reads it).
 #[pyfunction]
-pub fn check_calibration<'py>(py: Python<'py>, calib: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
+pub fn check_calibration<'py>(
+    py: Python<'py>,
+    calib: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
     calib_dict(py, &calibration_from(calib)?)
 }
 
@@ -248,7 +351,9 @@ pub fn calibration_from_json<'py>(py: Python<'py>, text: &str) -> PyResult<Bound
 /// Calibration JSON text (DESIGN §3) from a mapping.
 #[pyfunction]
 pub fn calibration_to_json(calib: &Bound<'_, PyAny>) -> PyResult<String> {
-    calibration_from(calib)?.to_json_string().map_err(errors::knee)
+    calibration_from(calib)?
+        .to_json_string()
+        .map_err(errors::knee)
 }
 
 /// The default settings of the knee estimators and the IMU-only calibration, as dicts.
@@ -257,6 +362,9 @@ pub fn default_knee_params(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("fusion", json::struct_to_py(py, &FusionParams::default())?)?;
     d.set_item("paper", json::struct_to_py(py, &PaperParams::default())?)?;
-    d.set_item("calibration", json::struct_to_py(py, &ImuCalibParams::default())?)?;
+    d.set_item(
+        "calibration",
+        json::struct_to_py(py, &ImuCalibParams::default())?,
+    )?;
     Ok(d)
 }

@@ -20,13 +20,20 @@ use pyo3::prelude::*;
 #[pymodule]
 mod _core {
     #[pymodule_export]
-    use crate::errors::{CalibrationError, DecodeError, FilterError, KneelError, ParameterError, SimulationError};
+    use crate::errors::{
+        CalibrationError, DecodeError, FilterError, KneelError, ParameterError, SimulationError,
+    };
 
     #[pymodule_export]
-    use crate::ekf::{PyEkf, PySample, check_params, default_params, incline, params_from_toml, params_to_toml};
+    use crate::ekf::{
+        PyEkf, PySample, check_params, default_params, incline, params_from_toml, params_to_toml,
+    };
 
     #[pymodule_export]
-    use crate::knee::{calibrate, calibration_from_json, calibration_to_json, check_calibration, default_knee_params, knee_angle};
+    use crate::knee::{
+        calibrate, calibration_from_json, calibration_to_json, check_calibration,
+        default_knee_params, knee_angle,
+    };
 
     #[pymodule_export]
     use crate::sdlog::{read_logs, write_imu_csv};
@@ -42,6 +49,3 @@ mod _core {
         Ok(())
     }
 }
-
-#[allow(unused_imports)]
-use _core as _;

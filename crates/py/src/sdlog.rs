@@ -19,20 +19,37 @@ pub fn stream_dict<'py>(py: Python<'py>, s: ImuStream) -> PyResult<Bound<'py, Py
     d.set_item("t_s", out1(py, s.t_s))?;
     d.set_item("gyro_rad_s", out3(py, s.gyro_rad_s)?)?;
     d.set_item("accel_m_s2", out3(py, s.accel_m_s2)?)?;
-    d.set_item("flags", PyArray1::from_vec(py, s.flags.into_iter().map(|f| f.0).collect::<Vec<u8>>()))?;
+    d.set_item(
+        "flags",
+        PyArray1::from_vec(py, s.flags.into_iter().map(|f| f.0).collect::<Vec<u8>>()),
+    )?;
     Ok(d)
 }
 
-fn options(strict: bool, rate_hz: Option<f64>, align_by_start_time: bool, gyro_unit: &str, acc_unit: &str) -> PyResult<DecodeOptions> {
+fn options(
+    strict: bool,
+    rate_hz: Option<f64>,
+    align_by_start_time: bool,
+    gyro_unit: &str,
+    acc_unit: &str,
+) -> PyResult<DecodeOptions> {
     let gyro = match gyro_unit {
         "rad" | "rad/s" => GyroUnit::Rad,
         "dps" | "deg/s" => GyroUnit::Dps,
-        other => return Err(PyValueError::new_err(format!("gyro_unit: expected \"rad\" or \"dps\", found {other:?}"))),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "gyro_unit: expected \"rad\" or \"dps\", found {other:?}"
+            )));
+        }
     };
     let accel = match acc_unit {
         "ms2" | "m/s2" | "m/s^2" => AccelUnit::Ms2,
         "g" => AccelUnit::G,
-        other => return Err(PyValueError::new_err(format!("acc_unit: expected \"ms2\" or \"g\", found {other:?}"))),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "acc_unit: expected \"ms2\" or \"g\", found {other:?}"
+            )));
+        }
     };
     Ok(DecodeOptions {
         mode: if strict { Mode::Strict } else { Mode::Lossy },
@@ -55,10 +72,14 @@ pub fn read_logs<'py>(
     acc_unit: &str,
 ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyAny>)> {
     if paths.is_empty() {
-        return Err(PyValueError::new_err("paths: expected at least one log file, found none"));
+        return Err(PyValueError::new_err(
+            "paths: expected at least one log file, found none",
+        ));
     }
     let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit)?;
-    let aligned = py.detach(|| kneel_sdlog::decode_files(&paths, &opts)).map_err(errors::sdlog)?;
+    let aligned = py
+        .detach(|| kneel_sdlog::decode_files(&paths, &opts))
+        .map_err(errors::sdlog)?;
     let list = PyList::empty(py);
     for s in aligned.streams {
         list.append(stream_dict(py, s)?)?;
@@ -82,22 +103,40 @@ pub fn write_imu_csv(
     let a = rows3(accel_m_s2, "accel_m_s2")?;
     let n = t.len();
     if g.len() != n || a.len() != n {
-        return Err(PyValueError::new_err(format!("expected gyro_rad_s and accel_m_s2 with {n} samples (the length of t_s), found {} and {}", g.len(), a.len())));
+        return Err(PyValueError::new_err(format!(
+            "expected gyro_rad_s and accel_m_s2 with {n} samples (the length of t_s), found {} and {}",
+            g.len(),
+            a.len()
+        )));
     }
     let f: Vec<u8> = match flags {
         Some(f) if !f.is_none() => {
-            let v: Vec<u8> = f.call_method0("tolist")?.extract().or_else(|_| f.extract())?;
+            let v: Vec<u8> = f
+                .call_method0("tolist")?
+                .extract()
+                .or_else(|_| f.extract())?;
             if v.len() != n {
-                return Err(PyValueError::new_err(format!("flags: expected {n} samples, found {}", v.len())));
+                return Err(PyValueError::new_err(format!(
+                    "flags: expected {n} samples, found {}",
+                    v.len()
+                )));
             }
             v
         }
         _ => vec![0; n],
     };
-    let label = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let label = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let mut s = ImuStream::new(label);
     for i in 0..n {
-        s.push(t[i], g.rows()[i], a.rows()[i], kneel_sdlog::SampleFlags(f[i]));
+        s.push(
+            t[i],
+            g.rows()[i],
+            a.rows()[i],
+            kneel_sdlog::SampleFlags(f[i]),
+        );
     }
     s.validate().map_err(errors::sdlog)?;
     py.detach(|| {

@@ -12,7 +12,12 @@ use crate::{errors, json};
 /// merge), then `ideal_sensors` / `random_mountings` apply.
 #[pyfunction]
 #[pyo3(signature = (config=None, *, ideal_sensors=false, random_mountings=false))]
-pub fn simulate<'py>(py: Python<'py>, config: Option<&Bound<'py, PyAny>>, ideal_sensors: bool, random_mountings: bool) -> PyResult<Bound<'py, PyDict>> {
+pub fn simulate<'py>(
+    py: Python<'py>,
+    config: Option<&Bound<'py, PyAny>>,
+    ideal_sensors: bool,
+    random_mountings: bool,
+) -> PyResult<Bound<'py, PyDict>> {
     let mut cfg: SimConfig = json::build(&SimConfig::default(), config, None, "config")?;
     if ideal_sensors {
         cfg = cfg.with_ideal_sensors();
@@ -20,7 +25,9 @@ pub fn simulate<'py>(py: Python<'py>, config: Option<&Bound<'py, PyAny>>, ideal_
     if random_mountings {
         cfg = cfg.with_random_mountings();
     }
-    let rec = py.detach(|| kneel_sim::simulate(&cfg)).map_err(errors::sim)?;
+    let rec = py
+        .detach(|| kneel_sim::simulate(&cfg))
+        .map_err(errors::sim)?;
     let d = PyDict::new(py);
     let truth = PyDict::new(py);
     let t = rec.truth;
