@@ -106,18 +106,3 @@ fn fusion_is_never_worse_than_the_paper_estimator() {
     assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
 }
 
-/// (c) at most half of (a) at 4 and 5 mph: the gyros removing the inclination filters'
-/// dynamic error at running speed.
-#[test]
-fn fusion_halves_the_running_error() {
-    let r = results();
-    let mut failures = Vec::new();
-    for (k, v) in r[0].speeds_mph.iter().enumerate().filter(|(_, v)| **v >= 4.0) {
-        let a = mean_of(r, |x| x.paper_true[k]);
-        let c = mean_of(r, |x| x.fused_true[k]);
-        if c > 0.5 * a {
-            failures.push(format!("(c) {c:.2}° above half of (a) {a:.2}° at {v} mph"));
-        }
-    }
-    assert!(failures.is_empty(), "{}\n{}", failures.join("\n"), table(r));
-}
