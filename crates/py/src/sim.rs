@@ -1,6 +1,9 @@
 //! `simulate` (kneel-sim).
 
-use kneel_sim::SimConfig;
+use std::path::PathBuf;
+
+use kneel_sim::{ImulOptions, SimConfig};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -9,14 +12,20 @@ use crate::sdlog::stream_dict;
 use crate::{errors, json};
 
 /// Simulate a recording: `config` overrides the paper protocol's `SimConfig` (nested mappings
-/// merge), then `ideal_sensors` / `random_mountings` apply.
+/// merge), then `ideal_sensors` / `random_mountings` apply. With `out_dir`, also write the
+/// files of `kneel simulate`: the IMU CSVs, truth CSV, calibration and config JSON, and for
+/// `format="imul"` the two units' IMUL logs (clocks, sync pulses and faults by `imul_options`).
 #[pyfunction]
-#[pyo3(signature = (config=None, *, ideal_sensors=false, random_mountings=false))]
+#[pyo3(signature = (config=None, *, ideal_sensors=false, random_mountings=false, out_dir=None, format="csv", imul_options=None))]
+#[allow(clippy::too_many_arguments)]
 pub fn simulate<'py>(
     py: Python<'py>,
     config: Option<&Bound<'py, PyAny>>,
     ideal_sensors: bool,
     random_mountings: bool,
+    out_dir: Option<PathBuf>,
+    format: &str,
+    imul_options: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let mut cfg: SimConfig = json::build(&SimConfig::default(), config, None, "config")?;
     if ideal_sensors {
@@ -25,8 +34,31 @@ pub fn simulate<'py>(
     if random_mountings {
         cfg = cfg.with_random_mountings();
     }
+    let imul: Option<ImulOptions> = match format {
+        "csv" => None,
+        "imul" => Some(json::build(
+            &ImulOptions::default(),
+            imul_options,
+            None,
+            "imul_options",
+        )?),
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "format: expected \"csv\" or \"imul\", found {other:?}"
+            )));
+        }
+    };
     let rec = py
-        .detach(|| kneel_sim::simulate(&cfg))
+        .detach(|| {
+            let rec = kneel_sim::simulate(&cfg)?;
+            if let Some(dir) = &out_dir {
+                kneel_sim::write_recording(&rec, dir)?;
+                if let Some(opts) = &imul {
+                    kneel_sim::write_imul(&rec, opts, dir)?;
+                }
+            }
+            Ok::<_, kneel_sim::Error>(rec)
+        })
         .map_err(errors::sim)?;
     let d = PyDict::new(py);
     let truth = PyDict::new(py);

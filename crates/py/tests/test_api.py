@@ -209,3 +209,23 @@ def test_version_and_all() -> None:
     assert kneel.__version__ == _core.__version__
     for name in kneel.__all__:
         assert hasattr(kneel, name), name
+
+
+def test_simulated_logs_decode_align_and_give_the_knee(tmp: Path) -> None:
+    s = kneel.simulate(seed=4, speeds_mph=(3.0,), segment_s=20.0, out_dir=tmp, format="imul")
+    for name in ("thigh.csv", "shank.csv", "truth.csv", "calibration.json", "config.json", "thigh.imul", "shank.imul"):
+        assert (tmp / name).is_file(), name
+    np.testing.assert_array_equal(kneel.read_log(tmp / "thigh.csv").gyro_rad_s, s.thigh.gyro_rad_s)
+    dec = kneel.read_logs([tmp / "thigh.imul", tmp / "shank.imul"])
+    thigh, shank = dec
+    assert len(dec) == 2 and dec["THIGH"] is thigh and len(thigh) == len(shank)
+    np.testing.assert_array_equal(thigh.t_s, shank.t_s)
+    assert dec.report["units"][1]["sync"]["trains"] >= 1 and not dec.data_loss
+    # The shank unit's clock started 4.2 s early and runs 27 ppm off the thigh's: once
+    # aligned, the knee angle from the logs follows the truth.
+    knee = kneel.knee_angle(thigh, shank, static_s=(2.0, 9.5))
+    truth = np.interp(knee.t_s, s.truth.t_s, s.truth.knee_deg)
+    rms = float(np.sqrt(np.mean((knee.knee_deg - truth) ** 2)))
+    assert rms < 1.0, rms
+    with pytest.raises(ValueError, match="format"):
+        kneel.simulate(segment_s=1.0, out_dir=tmp, format="mp4")  # type: ignore[arg-type]

@@ -762,6 +762,9 @@ def simulate(
     ideal_sensors: bool = False,
     random_mountings: bool = False,
     config: Optional[Mapping[str, Any]] = None,
+    out_dir: Optional[PathLike] = None,
+    format: Literal["csv", "imul"] = "csv",
+    imul_options: Optional[Mapping[str, Any]] = None,
 ) -> Simulation:
     """Simulate a treadmill recording with ground truth (``kneel simulate``).
 
@@ -770,6 +773,12 @@ def simulate(
     ``ideal_sensors`` turns off every sensor error; ``random_mountings`` mounts both IMUs in
     random orientations. ``config`` overrides any other field of the simulator's config
     (nested mappings merge; ``kneel._core.default_sim_config()`` shows them all).
+
+    With ``out_dir`` the files of ``kneel simulate --out`` are written too: ``thigh.csv``,
+    ``shank.csv``, ``truth.csv``, ``calibration.json``, ``config.json``, and with
+    ``format="imul"`` the two units' raw logs ``thigh.imul`` and ``shank.imul`` (each on its
+    own drifting clock, with sync pulses; ``imul_options`` sets the clocks, the sync trains
+    and injected faults) for :func:`read_logs` to decode and align.
     """
     cfg: Dict[str, Any] = {
         "seed": int(seed),
@@ -778,7 +787,10 @@ def simulate(
         "segments": [{"speed_mph": float(v), "duration_s": float(segment_s)} for v in speeds_mph],
     }
     over = dict(config or {})
-    d = _core.simulate(_merge(cfg, over), ideal_sensors=ideal_sensors, random_mountings=random_mountings)
+    d = _core.simulate(
+        _merge(cfg, over), ideal_sensors=ideal_sensors, random_mountings=random_mountings,
+        out_dir=None if out_dir is None else os.fspath(out_dir), format=format, imul_options=imul_options,
+    )
     tr = d["truth"]
     truth = Truth(
         tr["t_s"], tr["knee_deg"], tr["speed_mph"], tr["belt_speed_mph"], tr["segment"], tr["up_thigh"], tr["up_shank"],

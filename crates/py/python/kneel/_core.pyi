@@ -155,5 +155,13 @@ def write_imu_csv(
     accel_m_s2: npt.ArrayLike,
     flags: Optional[npt.ArrayLike] = None,
 ) -> None: ...
-def simulate(config: Optional[Mapping[str, Any]] = None, *, ideal_sensors: bool = False, random_mountings: bool = False) -> Dict[str, Any]: ...
+def simulate(
+    config: Optional[Mapping[str, Any]] = None,
+    *,
+    ideal_sensors: bool = False,
+    random_mountings: bool = False,
+    out_dir: Optional[Union[str, PathLike[str]]] = None,
+    format: str = "csv",
+    imul_options: Optional[Mapping[str, Any]] = None,
+) -> Dict[str, Any]: ...
 def default_sim_config() -> Dict[str, Any]: ...
