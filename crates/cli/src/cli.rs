@@ -8,10 +8,17 @@ use clap::{ArgGroup, Args, Parser, Subcommand, ValueEnum};
 /// kneel: knee flexion/extension angle from a thigh and a shank IMU (gyro + accelerometer, no
 /// magnetometer), by the method of Cooper et al. 2009.
 #[derive(Debug, Parser)]
-#[command(name = "kneel", version, propagate_version = true, max_term_width = 100)]
-#[command(after_help = "Units: time in s, gyro in rad/s, accelerometer in m/s² unless --gyro-unit/--acc-unit say \
+#[command(
+    name = "kneel",
+    version,
+    propagate_version = true,
+    max_term_width = 100
+)]
+#[command(
+    after_help = "Units: time in s, gyro in rad/s, accelerometer in m/s² unless --gyro-unit/--acc-unit say \
 otherwise; angles in degrees. Messages and progress go to stderr, data to files (or stdout with `-o -`).\n\
-Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data loss (listed on stderr).")]
+Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data loss (listed on stderr)."
+)]
 pub struct Cli {
     /// Options every subcommand accepts.
     #[command(flatten)]
@@ -89,7 +96,8 @@ pub enum Command {
     /// Score an estimate against a reference: RMS error overall and per group.
     ///
     /// The estimate is a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z, with
-    /// --segment); the reference is a truth CSV (t,knee_deg,up1_*,up2_*, …), interpolated
+    /// --segment); the reference is a truth CSV (t,knee_deg,up1_*,up2_*, …, or one IMU's
+    /// t,up_x,up_y,up_z), interpolated
     /// onto the estimate's times. Knee error = knee_est − (knee_ref − knee_ref at calibration);
     /// inclination error = angle between the up vectors. Prints the table to stdout; --json
     /// and --csv write it to files.
@@ -138,8 +146,16 @@ impl std::fmt::Display for TimeRange {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         // Millisecond resolution is plenty for messages.
         let r = |x: f64| (x * 1000.0).round() / 1000.0;
-        let a = if self.start_s.is_infinite() { String::new() } else { r(self.start_s).to_string() };
-        let b = if self.end_s.is_infinite() { String::new() } else { r(self.end_s).to_string() };
+        let a = if self.start_s.is_infinite() {
+            String::new()
+        } else {
+            r(self.start_s).to_string()
+        };
+        let b = if self.end_s.is_infinite() {
+            String::new()
+        } else {
+            r(self.end_s).to_string()
+        };
         write!(f, "{a}:{b}")
     }
 }
@@ -147,13 +163,16 @@ impl std::fmt::Display for TimeRange {
 impl FromStr for TimeRange {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let (a, b) = s.split_once(':').ok_or_else(|| format!("expected a time range A:B in seconds, found `{s}`"))?;
+        let (a, b) = s
+            .split_once(':')
+            .ok_or_else(|| format!("expected a time range A:B in seconds, found `{s}`"))?;
         let parse = |x: &str, open: f64| -> Result<f64, String> {
             let x = x.trim();
             if x.is_empty() {
                 return Ok(open);
             }
-            x.parse::<f64>().map_err(|_| format!("expected a number of seconds, found `{x}` in `{s}`"))
+            x.parse::<f64>()
+                .map_err(|_| format!("expected a number of seconds, found `{x}` in `{s}`"))
         };
         let start_s = parse(a, f64::NEG_INFINITY)?;
         let end_s = parse(b, f64::INFINITY)?;
@@ -318,6 +337,10 @@ pub struct InclineArgs {
     /// The inclination CSV to write (`-` for stdout).
     #[arg(short, long, value_name = "OUT.csv")]
     pub output: PathBuf,
+    /// Offline: the two-filter smoother (forward and time-reversed filters combined) instead of
+    /// the causal filter; more accurate, not usable in real time.
+    #[arg(long)]
+    pub smooth: bool,
     /// Input options.
     #[command(flatten)]
     pub input_opts: InputArgs,
@@ -373,6 +396,10 @@ pub struct AngleArgs {
     /// The knee CSV to write (`-` for stdout).
     #[arg(short, long, value_name = "knee.csv")]
     pub output: PathBuf,
+    /// Offline: the two-filter smoother (forward and time-reversed filters combined) for the
+    /// inclinations; more accurate, not usable in real time.
+    #[arg(long)]
+    pub smooth: bool,
     /// Input options.
     #[command(flatten)]
     pub input: InputArgs,
@@ -399,7 +426,8 @@ pub struct EvalArgs {
     /// Also score per value of this reference column (e.g. speed_mph).
     #[arg(long, value_name = "COLUMN")]
     pub by: Option<String>,
-    /// For an inclination estimate: which IMU it is.
+    /// For an inclination estimate against a two-IMU truth: which IMU it is (a reference with
+    /// plain up_x,up_y,up_z needs none).
     #[arg(long, value_enum)]
     pub segment: Option<SegmentArg>,
     /// Score only the samples in this time range A:B, s.
@@ -458,6 +486,10 @@ pub struct BatchArgs {
     /// The knee estimator (a manifest may choose another).
     #[arg(long, value_enum, default_value_t = Method::Fused)]
     pub method: Method,
+    /// Offline: the two-filter smoother (forward and time-reversed filters combined) for the
+    /// inclinations; more accurate, not usable in real time.
+    #[arg(long)]
+    pub smooth: bool,
     /// Worker threads (default: one per core).
     #[arg(long, short = 'j', value_name = "N")]
     pub jobs: Option<usize>,
@@ -484,6 +516,7 @@ pub struct BenchArgs {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use clap::CommandFactory;
@@ -510,31 +543,70 @@ mod tests {
 
     #[test]
     fn angle_needs_exactly_one_calibration_source() {
-        let base = ["angle", "--thigh", "t.csv", "--shank", "s.csv", "-o", "k.csv"];
+        let base = [
+            "angle", "--thigh", "t.csv", "--shank", "s.csv", "-o", "k.csv",
+        ];
         let e = parse(&base).unwrap_err();
         assert_eq!(e.kind(), clap::error::ErrorKind::MissingRequiredArgument);
         let mut both = base.to_vec();
         both.extend(["--calib", "c.json", "--static", "0:5"]);
-        assert_eq!(parse(&both).unwrap_err().kind(), clap::error::ErrorKind::ArgumentConflict);
+        assert_eq!(
+            parse(&both).unwrap_err().kind(),
+            clap::error::ErrorKind::ArgumentConflict
+        );
         let mut ok = base.to_vec();
         ok.extend(["--static", "1:9", "--method", "paper", "--gyro-unit", "dps"]);
         let cli = parse(&ok).unwrap();
-        let Command::Angle(a) = cli.command else { panic!("not angle") };
-        assert_eq!(a.static_s, Some(TimeRange { start_s: 1.0, end_s: 9.0 }));
+        let Command::Angle(a) = cli.command else {
+            panic!("not angle")
+        };
+        assert_eq!(
+            a.static_s,
+            Some(TimeRange {
+                start_s: 1.0,
+                end_s: 9.0
+            })
+        );
         assert_eq!(a.method, Method::Paper);
         assert_eq!(a.input.gyro_unit, GyroUnitArg::Dps);
     }
 
     #[test]
     fn globals_work_after_the_subcommand_and_bad_values_are_usage_errors() {
-        let cli = parse(&["incline", "x.csv", "-o", "-", "--quiet", "--force", "--set", "ekf.gravity_m_s2=9.81"]).unwrap();
+        let cli = parse(&[
+            "incline",
+            "x.csv",
+            "-o",
+            "-",
+            "--quiet",
+            "--force",
+            "--set",
+            "ekf.gravity_m_s2=9.81",
+        ])
+        .unwrap();
         assert!(cli.global.quiet && cli.global.force);
         assert_eq!(cli.global.set, vec!["ekf.gravity_m_s2=9.81".to_string()]);
-        let e = parse(&["calibrate", "--thigh", "t", "--shank", "s", "--static", "oops", "-o", "c.json"]).unwrap_err();
+        let e = parse(&[
+            "calibrate",
+            "--thigh",
+            "t",
+            "--shank",
+            "s",
+            "--static",
+            "oops",
+            "-o",
+            "c.json",
+        ])
+        .unwrap_err();
         assert_eq!(e.kind(), clap::error::ErrorKind::ValueValidation);
         assert_eq!(e.exit_code(), 2);
-        let cli = parse(&["simulate", "--out", "d", "--speeds", "2,4.5", "--format", "imul"]).unwrap();
-        let Command::Simulate(s) = cli.command else { panic!("not simulate") };
+        let cli = parse(&[
+            "simulate", "--out", "d", "--speeds", "2,4.5", "--format", "imul",
+        ])
+        .unwrap();
+        let Command::Simulate(s) = cli.command else {
+            panic!("not simulate")
+        };
         assert_eq!(s.speeds, vec![2.0, 4.5]);
         assert_eq!(s.format, SimFormat::Imul);
         assert!(parse(&["decode", "--out", "d"]).is_err());

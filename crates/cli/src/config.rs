@@ -34,15 +34,21 @@ const HEADER: &str = "\
 impl Config {
     /// The TOML text of this configuration, with a short header.
     pub fn to_toml(&self) -> Result<String> {
-        Ok(format!("{HEADER}\n{}", toml::to_string(self).context("serialising the parameters")?))
+        Ok(format!(
+            "{HEADER}\n{}",
+            toml::to_string(self).context("serialising the parameters")?
+        ))
     }
 
     /// Defaults, then the file (if any), then each `SECTION.KEY=VALUE` override in order.
     pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config> {
         let mut table = match file {
             Some(path) => {
-                let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read the parameter file", path.display()))?;
-                text.parse::<toml::Table>().with_context(|| format!("{}: not valid TOML", path.display()))?
+                let text = std::fs::read_to_string(path).with_context(|| {
+                    format!("{}: cannot read the parameter file", path.display())
+                })?;
+                text.parse::<toml::Table>()
+                    .with_context(|| format!("{}: not valid TOML", path.display()))?
             }
             None => toml::Table::new(),
         };
@@ -53,8 +59,12 @@ impl Config {
             Some(p) => format!("{}", p.display()),
             None => "parameters".to_string(),
         };
-        let cfg: Config = toml::Value::Table(table).try_into().with_context(|| format!("{what}: invalid parameters"))?;
-        cfg.ekf.validate().with_context(|| format!("{what}: [ekf]"))?;
+        let cfg: Config = toml::Value::Table(table)
+            .try_into()
+            .with_context(|| format!("{what}: invalid parameters"))?;
+        cfg.ekf
+            .validate()
+            .with_context(|| format!("{what}: [ekf]"))?;
         Ok(cfg)
     }
 }
@@ -62,22 +72,36 @@ impl Config {
 /// Parse `SECTION.KEY=VALUE` into the table. The value is read as TOML (a number, a bool, a
 /// quoted string, an array) and, failing that, as a bare string.
 fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
-    let (key, value) = item.split_once('=').ok_or_else(|| usage(format!("--set: expected SECTION.KEY=VALUE, found `{item}`")))?;
+    let (key, value) = item
+        .split_once('=')
+        .ok_or_else(|| usage(format!("--set: expected SECTION.KEY=VALUE, found `{item}`")))?;
     let path: Vec<&str> = key.trim().split('.').map(str::trim).collect();
     if path.len() != 2 || path.iter().any(|p| p.is_empty()) {
-        return Err(usage(format!("--set: expected a key of the form SECTION.KEY (e.g. ekf.gravity_m_s2), found `{key}`")));
+        return Err(usage(format!(
+            "--set: expected a key of the form SECTION.KEY (e.g. ekf.gravity_m_s2), found `{key}`"
+        )));
     }
     let value = value.trim();
-    let parsed = format!("v = {value}").parse::<toml::Table>().ok().and_then(|mut t| t.remove("v")).unwrap_or_else(|| toml::Value::String(value.to_string()));
-    let section = table.entry(path[0].to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let parsed = format!("v = {value}")
+        .parse::<toml::Table>()
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| toml::Value::String(value.to_string()));
+    let section = table
+        .entry(path[0].to_string())
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
     let toml::Value::Table(section) = section else {
-        return Err(usage(format!("--set {key}: `{}` is not a section", path[0])));
+        return Err(usage(format!(
+            "--set {key}: `{}` is not a section",
+            path[0]
+        )));
     };
     section.insert(path[1].to_string(), parsed);
     Ok(())
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -98,7 +122,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("p.toml");
         std::fs::write(&p, "[ekf]\naccel_std_m_s2 = 2.5\n").unwrap();
-        let c = Config::load(Some(&p), &["ekf.gravity_m_s2=9.81".into(), "fusion.gate_sigma = 4".into()]).unwrap();
+        let c = Config::load(
+            Some(&p),
+            &[
+                "ekf.gravity_m_s2=9.81".into(),
+                "fusion.gate_sigma = 4".into(),
+            ],
+        )
+        .unwrap();
         assert_eq!(c.ekf.accel_std_m_s2, 2.5);
         assert_eq!(c.ekf.gravity_m_s2, 9.81);
         assert_eq!(c.fusion.gate_sigma, 4.0);

@@ -25,9 +25,17 @@ impl Table {
     /// Read a CSV whose every cell is a number (or empty). Errors name the file, line and
     /// column.
     pub fn read(path: &Path) -> Result<Table> {
-        let file = std::fs::File::open(path).with_context(|| format!("{}: cannot read", path.display()))?;
-        let mut rdr = csv::ReaderBuilder::new().trim(csv::Trim::All).from_reader(std::io::BufReader::new(file));
-        let headers: Vec<String> = rdr.headers().with_context(|| format!("{}: line 1: cannot read the header", path.display()))?.iter().map(str::to_string).collect();
+        let file = std::fs::File::open(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let mut rdr = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_reader(std::io::BufReader::new(file));
+        let headers: Vec<String> = rdr
+            .headers()
+            .with_context(|| format!("{}: line 1: cannot read the header", path.display()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
         let mut columns = vec![Vec::new(); headers.len()];
         let mut record = csv::StringRecord::new();
         loop {
@@ -44,12 +52,22 @@ impl Table {
                 let v = if text.is_empty() {
                     f64::NAN
                 } else {
-                    text.parse::<f64>().map_err(|_| anyhow::anyhow!("{}: line {line}: column `{}`: expected a number, found `{text}`", path.display(), headers[k]))?
+                    text.parse::<f64>().map_err(|_| {
+                        anyhow::anyhow!(
+                            "{}: line {line}: column `{}`: expected a number, found `{text}`",
+                            path.display(),
+                            headers[k]
+                        )
+                    })?
                 };
                 col.push(v);
             }
         }
-        Ok(Table { path: path.to_path_buf(), headers, columns })
+        Ok(Table {
+            path: path.to_path_buf(),
+            headers,
+            columns,
+        })
     }
 
     /// Whether a column exists.
@@ -61,7 +79,11 @@ impl Table {
     pub fn col(&self, name: &str) -> Result<&[f64]> {
         match self.headers.iter().position(|h| h == name) {
             Some(k) => Ok(&self.columns[k]),
-            None => bail!("{}: line 1: missing column `{name}`: found `{}`", self.path.display(), self.headers.join(",")),
+            None => bail!(
+                "{}: line 1: missing column `{name}`: found `{}`",
+                self.path.display(),
+                self.headers.join(",")
+            ),
         }
     }
 
@@ -71,7 +93,13 @@ impl Table {
         for i in 0..t.len() {
             let ok = t[i].is_finite() && (i == 0 || t[i] > t[i - 1]);
             if !ok {
-                bail!("{}: line {}: column `t`: expected a finite time after {} s, found {} s", self.path.display(), i + 2, if i == 0 { f64::NEG_INFINITY } else { t[i - 1] }, t[i]);
+                bail!(
+                    "{}: line {}: column `t`: expected a finite time after {} s, found {} s",
+                    self.path.display(),
+                    i + 2,
+                    if i == 0 { f64::NEG_INFINITY } else { t[i - 1] },
+                    t[i]
+                );
             }
         }
         Ok(t)
@@ -79,7 +107,11 @@ impl Table {
 
     /// Three columns `<prefix>_x,_y,_z` as vectors.
     pub fn vec3(&self, prefix: &str) -> Result<Vec<[f64; 3]>> {
-        let (x, y, z) = (self.col(&format!("{prefix}_x"))?, self.col(&format!("{prefix}_y"))?, self.col(&format!("{prefix}_z"))?);
+        let (x, y, z) = (
+            self.col(&format!("{prefix}_x"))?,
+            self.col(&format!("{prefix}_y"))?,
+            self.col(&format!("{prefix}_z"))?,
+        );
         Ok((0..x.len()).map(|i| [x[i], y[i], z[i]]).collect())
     }
 }
@@ -105,8 +137,14 @@ pub fn interp(t_ref: &[f64], v_ref: &[f64], t_est: &[f64]) -> Vec<f64> {
     t_est
         .iter()
         .map(|&t| match locate(t_ref, t) {
-            Some((i, w)) if w == 0.0 => v_ref[i],
-            Some((i, w)) => v_ref[i] * (1.0 - w) + v_ref[i + 1] * w,
+            // w = 0 also covers a one-sample reference (no i + 1).
+            Some((i, w)) => {
+                if w == 0.0 {
+                    v_ref[i]
+                } else {
+                    v_ref[i] * (1.0 - w) + v_ref[i + 1] * w
+                }
+            }
             None => f64::NAN,
         })
         .collect()
@@ -125,18 +163,29 @@ pub fn nearest(t_ref: &[f64], v_ref: &[f64], t_est: &[f64]) -> Vec<f64> {
 
 /// Knee errors, degrees: `est − (ref − ref0)`.
 pub fn knee_errors(est_deg: &[f64], ref_deg: &[f64], ref0_deg: f64) -> Vec<f64> {
-    est_deg.iter().zip(ref_deg).map(|(e, r)| e - (r - ref0_deg)).collect()
+    est_deg
+        .iter()
+        .zip(ref_deg)
+        .map(|(e, r)| e - (r - ref0_deg))
+        .collect()
 }
 
 /// Inclination errors, degrees: the angle between the estimated and the reference `up`
 /// (the reference interpolated component-wise; the angle does not need it normalised).
 pub fn up_errors(est: &[[f64; 3]], reference: &[[f64; 3]]) -> Vec<f64> {
-    est.iter().zip(reference).map(|(a, b)| angle_deg(a, b)).collect()
+    est.iter()
+        .zip(reference)
+        .map(|(a, b)| angle_deg(a, b))
+        .collect()
 }
 
 /// Angle between two vectors, degrees (atan2 form, accurate near 0).
 pub fn angle_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    let c = [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
+    let c = [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ];
     let cn = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt();
     let d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     cn.atan2(d).to_degrees()
@@ -144,7 +193,13 @@ pub fn angle_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
 
 /// Reference up vectors interpolated onto estimate times.
 pub fn interp3(t_ref: &[f64], v_ref: &[[f64; 3]], t_est: &[f64]) -> Vec<[f64; 3]> {
-    let comp = |k: usize| interp(t_ref, &v_ref.iter().map(|v| v[k]).collect::<Vec<_>>(), t_est);
+    let comp = |k: usize| {
+        interp(
+            t_ref,
+            &v_ref.iter().map(|v| v[k]).collect::<Vec<_>>(),
+            t_est,
+        )
+    };
     let (x, y, z) = (comp(0), comp(1), comp(2));
     (0..t_est.len()).map(|i| [x[i], y[i], z[i]]).collect()
 }
@@ -188,25 +243,53 @@ fn row(group: String, value: Option<f64>, e: &[f64]) -> Row {
         mx = mx.max(x.abs());
     }
     let d = n.max(1) as f64;
-    Row { group, value, samples: n, rms_deg: if n == 0 { f64::NAN } else { (s2 / d).sqrt() }, mean_deg: if n == 0 { f64::NAN } else { s1 / d }, max_abs_deg: mx }
+    Row {
+        group,
+        value,
+        samples: n,
+        rms_deg: if n == 0 { f64::NAN } else { (s2 / d).sqrt() },
+        mean_deg: if n == 0 { f64::NAN } else { s1 / d },
+        max_abs_deg: mx,
+    }
 }
 
 /// Summarise errors overall and by group (finite groups only); samples outside `window`
 /// (by `t_s`) or with a NaN error are skipped.
-pub fn summarize(quantity: &str, t_s: &[f64], errors: &[f64], groups: Option<(&str, &[f64])>, window: Option<TimeRange>) -> Score {
-    let keep: Vec<usize> = (0..errors.len()).filter(|&i| errors[i].is_finite() && window.is_none_or(|w| w.contains(t_s[i]))).collect();
+pub fn summarize(
+    quantity: &str,
+    t_s: &[f64],
+    errors: &[f64],
+    groups: Option<(&str, &[f64])>,
+    window: Option<TimeRange>,
+) -> Score {
+    let keep: Vec<usize> = (0..errors.len())
+        .filter(|&i| errors[i].is_finite() && window.is_none_or(|w| w.contains(t_s[i])))
+        .collect();
     let all: Vec<f64> = keep.iter().map(|&i| errors[i]).collect();
     let mut rows = vec![row("all".into(), None, &all)];
     if let Some((_, g)) = groups {
-        let mut values: Vec<f64> = keep.iter().map(|&i| g[i]).filter(|v| v.is_finite()).collect();
+        let mut values: Vec<f64> = keep
+            .iter()
+            .map(|&i| g[i])
+            .filter(|v| v.is_finite())
+            .collect();
         values.sort_by(f64::total_cmp);
         values.dedup();
         for v in values {
-            let e: Vec<f64> = keep.iter().filter(|&&i| g[i] == v).map(|&i| errors[i]).collect();
+            let e: Vec<f64> = keep
+                .iter()
+                .filter(|&&i| g[i] == v)
+                .map(|&i| errors[i])
+                .collect();
             rows.push(row(format!("{v}"), Some(v), &e));
         }
     }
-    Score { quantity: quantity.into(), by: groups.map(|(n, _)| n.to_string()), skipped: errors.len() - keep.len(), rows }
+    Score {
+        quantity: quantity.into(),
+        by: groups.map(|(n, _)| n.to_string()),
+        skipped: errors.len() - keep.len(),
+        rows,
+    }
 }
 
 impl Score {
@@ -214,24 +297,39 @@ impl Score {
     pub fn to_text(&self) -> String {
         let mut s = String::new();
         let head = self.by.as_deref().unwrap_or("group");
-        s.push_str(&format!("{:>12}  {:>8}  {:>8}  {:>8}  {:>9}\n", head, "samples", "rms_deg", "mean_deg", "max_abs_deg"));
+        s.push_str(&format!(
+            "{:>12}  {:>8}  {:>8}  {:>8}  {:>9}\n",
+            head, "samples", "rms_deg", "mean_deg", "max_abs_deg"
+        ));
         for r in &self.rows {
-            s.push_str(&format!("{:>12}  {:>8}  {:>8.3}  {:>8.3}  {:>9.3}\n", r.group, r.samples, r.rms_deg, r.mean_deg, r.max_abs_deg));
+            s.push_str(&format!(
+                "{:>12}  {:>8}  {:>8.3}  {:>8.3}  {:>9.3}\n",
+                r.group, r.samples, r.rms_deg, r.mean_deg, r.max_abs_deg
+            ));
         }
         s
     }
 
     /// The table as CSV.
     pub fn write_csv(&self, w: &mut dyn Write) -> std::io::Result<()> {
-        writeln!(w, "{},samples,rms_deg,mean_deg,max_abs_deg", self.by.as_deref().unwrap_or("group"))?;
+        writeln!(
+            w,
+            "{},samples,rms_deg,mean_deg,max_abs_deg",
+            self.by.as_deref().unwrap_or("group")
+        )?;
         for r in &self.rows {
-            writeln!(w, "{},{},{:.6},{:.6},{:.6}", r.group, r.samples, r.rms_deg, r.mean_deg, r.max_abs_deg)?;
+            writeln!(
+                w,
+                "{},{},{:.6},{:.6},{:.6}",
+                r.group, r.samples, r.rms_deg, r.mean_deg, r.max_abs_deg
+            )?;
         }
         Ok(())
     }
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
@@ -256,7 +354,16 @@ mod tests {
         assert_eq!(s.rows[1].group, "1");
         assert!((s.rows[1].rms_deg - 1.0).abs() < 1e-12 && s.rows[1].mean_deg.abs() < 1e-12);
         assert!((s.rows[2].rms_deg - 12.5f64.sqrt()).abs() < 1e-12 && s.rows[2].max_abs_deg == 4.0);
-        let w = summarize("knee_deg", &t, &e, None, Some(TimeRange { start_s: 0.5, end_s: 2.5 }));
+        let w = summarize(
+            "knee_deg",
+            &t,
+            &e,
+            None,
+            Some(TimeRange {
+                start_s: 0.5,
+                end_s: 2.5,
+            }),
+        );
         assert_eq!(w.rows[0].samples, 2);
         assert!((w.rows[0].rms_deg - 5f64.sqrt()).abs() < 1e-12);
     }
@@ -274,7 +381,10 @@ mod tests {
         let p = dir.path().join("k.csv");
         std::fs::write(&p, "t,knee_deg\n0,1\n0.01,x\n").unwrap();
         let e = Table::read(&p).unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("knee_deg") && e.contains("`x`"), "{e}");
+        assert!(
+            e.contains("line 3") && e.contains("knee_deg") && e.contains("`x`"),
+            "{e}"
+        );
         std::fs::write(&p, "t,knee_deg\n0,1\n0,2\n").unwrap();
         let t = Table::read(&p).unwrap();
         let e = t.time().unwrap_err().to_string();

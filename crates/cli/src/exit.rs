@@ -23,7 +23,11 @@ impl Exit {
             Exit::Usage => 2,
             Exit::Error => 3,
         };
-        if rank(other) > rank(self) { other } else { self }
+        if rank(other) > rank(self) {
+            other
+        } else {
+            self
+        }
     }
 
     /// As a process exit code.
@@ -52,10 +56,14 @@ pub fn usage(message: impl Into<String>) -> anyhow::Error {
 /// Whether an error is, at its root, a closed pipe on the output (`kneel … -o - | head`):
 /// such a run ends quietly with success.
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.chain().any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+    err.chain().any(|e| {
+        e.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

@@ -5,7 +5,10 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use kneel_sdlog::{AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, LogInput, Mode};
+use kneel_sdlog::{
+    AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream,
+    LogInput, Mode,
+};
 
 use crate::cli::{AccUnitArg, GyroUnitArg, InputArgs};
 use crate::ui::Ui;
@@ -28,7 +31,11 @@ impl InputArgs {
     /// The decoder's options.
     pub fn decode_options(&self) -> DecodeOptions {
         DecodeOptions {
-            mode: if self.strict { Mode::Strict } else { Mode::Lossy },
+            mode: if self.strict {
+                Mode::Strict
+            } else {
+                Mode::Lossy
+            },
             rate_hz: self.rate,
             align_by_start_time: self.align_by_start_time,
             csv_units: self.csv_units(),
@@ -40,7 +47,9 @@ impl InputArgs {
 fn open(path: &Path) -> Result<FileBytes> {
     if crate::out::is_stdout(path) {
         let mut v = Vec::new();
-        std::io::stdin().read_to_end(&mut v).context("reading stdin")?;
+        std::io::stdin()
+            .read_to_end(&mut v)
+            .context("reading stdin")?;
         return Ok(FileBytes::Read(v));
     }
     // The library's error names the file.
@@ -48,7 +57,9 @@ fn open(path: &Path) -> Result<FileBytes> {
 }
 
 fn stem(path: &Path) -> String {
-    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "stdin".into())
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "stdin".into())
 }
 
 /// One stream and, for a raw log, its decode report.
@@ -74,21 +85,41 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
     let loaded = if all_csv {
         let mut streams = Vec::with_capacity(paths.len());
         for (p, b) in paths.iter().zip(&bytes) {
-            let s = ImuStream::read_csv_from(&b[..], p, &stem(p), args.csv_units()).map_err(anyhow::Error::new)?;
+            let s = ImuStream::read_csv_from(&b[..], p, &stem(p), args.csv_units())
+                .map_err(anyhow::Error::new)?;
             if s.is_empty() {
                 anyhow::bail!("{}: no samples after the header", p.display());
             }
             streams.push(s);
         }
-        Loaded { streams, report: None }
+        Loaded {
+            streams,
+            report: None,
+        }
     } else {
         let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
-        let inputs: Vec<LogInput<'_>> = names.iter().zip(&bytes).map(|(file, b)| LogInput { file, bytes: &b[..] }).collect();
-        let aligned = kneel_sdlog::decode_logs(&inputs, &args.decode_options()).map_err(anyhow::Error::new)?;
-        for w in aligned.report.warnings.iter().chain(aligned.report.units.iter().flat_map(|u| u.warnings.iter())) {
+        let inputs: Vec<LogInput<'_>> = names
+            .iter()
+            .zip(&bytes)
+            .map(|(file, b)| LogInput {
+                file,
+                bytes: &b[..],
+            })
+            .collect();
+        let aligned = kneel_sdlog::decode_logs(&inputs, &args.decode_options())
+            .map_err(anyhow::Error::new)?;
+        for w in aligned
+            .report
+            .warnings
+            .iter()
+            .chain(aligned.report.units.iter().flat_map(|u| u.warnings.iter()))
+        {
             ui.warn(w);
         }
-        Loaded { streams: aligned.streams, report: Some(aligned.report) }
+        Loaded {
+            streams: aligned.streams,
+            report: Some(aligned.report),
+        }
     };
     for (p, s) in paths.iter().zip(&loaded.streams) {
         for w in unit_warnings(s, args) {
@@ -111,8 +142,18 @@ const GYRO_IMPLAUSIBLE_RAD_S: f64 = 40.0;
 pub fn unit_warnings(s: &ImuStream, args: &InputArgs) -> Vec<String> {
     let mut out = Vec::new();
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let mut g: Vec<f64> = s.gyro_rad_s.iter().map(norm).filter(|x| x.is_finite()).collect();
-    let mut a: Vec<f64> = s.accel_m_s2.iter().map(norm).filter(|x| x.is_finite()).collect();
+    let mut g: Vec<f64> = s
+        .gyro_rad_s
+        .iter()
+        .map(norm)
+        .filter(|x| x.is_finite())
+        .collect();
+    let mut a: Vec<f64> = s
+        .accel_m_s2
+        .iter()
+        .map(norm)
+        .filter(|x| x.is_finite())
+        .collect();
     if let Some(p99) = percentile(&mut g, 0.99) {
         if p99 > GYRO_IMPLAUSIBLE_RAD_S && args.gyro_unit == GyroUnitArg::Rad {
             out.push(format!(
@@ -148,20 +189,44 @@ pub fn data_loss_lines(report: &DecodeReport) -> Vec<String> {
     for u in report.units.iter().filter(|u| u.data_loss) {
         let mut parts = Vec::new();
         if u.samples_missing > 0 || !u.gaps.is_empty() {
-            parts.push(format!("{} samples missing in {} gaps", u.samples_missing, u.gaps.len()));
+            parts.push(format!(
+                "{} samples missing in {} gaps",
+                u.samples_missing,
+                u.gaps.len()
+            ));
         }
         if !u.crc_failures.is_empty() {
-            let first: Vec<String> = u.crc_failures.iter().take(3).map(|o| o.to_string()).collect();
-            parts.push(format!("{} records failed their CRC (bytes {}{})", u.crc_failures.len(), first.join(", "), if u.crc_failures.len() > 3 { ", …" } else { "" }));
+            let first: Vec<String> = u
+                .crc_failures
+                .iter()
+                .take(3)
+                .map(|o| o.to_string())
+                .collect();
+            parts.push(format!(
+                "{} records failed their CRC (bytes {}{})",
+                u.crc_failures.len(),
+                first.join(", "),
+                if u.crc_failures.len() > 3 {
+                    ", …"
+                } else {
+                    ""
+                }
+            ));
         }
         if !u.bad_magic.is_empty() {
-            parts.push(format!("{} slots with a bad record magic", u.bad_magic.len()));
+            parts.push(format!(
+                "{} slots with a bad record magic",
+                u.bad_magic.len()
+            ));
         }
         if u.duplicates > 0 {
             parts.push(format!("{} duplicated records dropped", u.duplicates));
         }
         if !u.conflicts.is_empty() {
-            parts.push(format!("{} conflicting records (first copy kept)", u.conflicts.len()));
+            parts.push(format!(
+                "{} conflicting records (first copy kept)",
+                u.conflicts.len()
+            ));
         }
         if u.truncated {
             parts.push("truncated (no end-of-session record or a partial last record)".into());

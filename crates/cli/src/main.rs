@@ -23,7 +23,11 @@ fn main() -> std::process::ExitCode {
             // --help and --version print to stdout and exit 0; usage errors exit 2. A closed
             // pipe while printing help is not worth a message.
             let _ = e.print();
-            return std::process::ExitCode::from(if e.use_stderr() { Exit::Usage.code() } else { Exit::Success.code() });
+            return std::process::ExitCode::from(if e.use_stderr() {
+                Exit::Usage.code()
+            } else {
+                Exit::Success.code()
+            });
         }
     };
     let code = match commands::run(cli) {
@@ -31,7 +35,11 @@ fn main() -> std::process::ExitCode {
         Err(e) if exit::is_broken_pipe(&e) => Exit::Success,
         Err(e) => {
             eprintln!("error: {e:#}");
-            if e.downcast_ref::<UsageError>().is_some() { Exit::Usage } else { Exit::Error }
+            if e.downcast_ref::<UsageError>().is_some() {
+                Exit::Usage
+            } else {
+                Exit::Error
+            }
         }
     };
     std::process::ExitCode::from(code.code())

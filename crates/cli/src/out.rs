@@ -18,10 +18,16 @@ pub fn check_new(path: &Path, force: bool) -> Result<()> {
         return Ok(());
     }
     if path.is_dir() {
-        bail!("{}: is a folder, expected a file name to write", path.display());
+        bail!(
+            "{}: is a folder, expected a file name to write",
+            path.display()
+        );
     }
     if path.exists() && !force {
-        bail!("{}: already exists; pass --force to overwrite it", path.display());
+        bail!(
+            "{}: already exists; pass --force to overwrite it",
+            path.display()
+        );
     }
     Ok(())
 }
@@ -36,7 +42,8 @@ pub fn check_all_new<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
 
 /// Create a folder (and its parents) for outputs.
 pub fn create_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir).with_context(|| format!("{}: cannot create the output folder", dir.display()))
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("{}: cannot create the output folder", dir.display()))
 }
 
 /// A file being written: bytes go to `.<name>.<pid>.tmp` beside the destination, and only
@@ -55,20 +62,47 @@ impl AtomicFile {
     /// Start writing `dest` (refused when it exists and `force` is not set).
     pub fn create(dest: &Path, force: bool) -> Result<AtomicFile> {
         check_new(dest, force)?;
-        let name = dest.file_name().with_context(|| format!("{}: expected a file name", dest.display()))?;
-        let dir = dest.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-        let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
-        let file = File::create(&tmp).with_context(|| format!("{}: cannot create a temporary file in {}", dest.display(), dir.display()))?;
-        Ok(AtomicFile { dest: dest.to_path_buf(), tmp, writer: Some(BufWriter::new(file)), committed: false })
+        let name = dest
+            .file_name()
+            .with_context(|| format!("{}: expected a file name", dest.display()))?;
+        let dir = dest
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        let tmp = dir.join(format!(
+            ".{}.{}.tmp",
+            name.to_string_lossy(),
+            std::process::id()
+        ));
+        let file = File::create(&tmp).with_context(|| {
+            format!(
+                "{}: cannot create a temporary file in {}",
+                dest.display(),
+                dir.display()
+            )
+        })?;
+        Ok(AtomicFile {
+            dest: dest.to_path_buf(),
+            tmp,
+            writer: Some(BufWriter::new(file)),
+            committed: false,
+        })
     }
 
     /// Flush and rename into place. (No fsync: the rename protects against a failed run, which
     /// is what matters here; syncing every output costs seconds on some file systems.)
     pub fn commit(mut self) -> Result<()> {
         if let Some(w) = self.writer.take() {
-            w.into_inner().map_err(|e| e.into_error()).with_context(|| format!("{}: write failed", self.dest.display()))?;
+            w.into_inner()
+                .map_err(|e| e.into_error())
+                .with_context(|| format!("{}: write failed", self.dest.display()))?;
         }
-        std::fs::rename(&self.tmp, &self.dest).with_context(|| format!("{}: cannot move the finished file into place", self.dest.display()))?;
+        std::fs::rename(&self.tmp, &self.dest).with_context(|| {
+            format!(
+                "{}: cannot move the finished file into place",
+                self.dest.display()
+            )
+        })?;
         self.committed = true;
         Ok(())
     }
@@ -100,7 +134,11 @@ impl Drop for AtomicFile {
 }
 
 /// Write one output: to stdout when `path` is `-`, else atomically to the file.
-pub fn write_with(path: &Path, force: bool, f: impl FnOnce(&mut dyn Write) -> Result<()>) -> Result<()> {
+pub fn write_with(
+    path: &Path,
+    force: bool,
+    f: impl FnOnce(&mut dyn Write) -> Result<()>,
+) -> Result<()> {
     if is_stdout(path) {
         let stdout = std::io::stdout();
         let mut lock = BufWriter::new(stdout.lock());
@@ -122,12 +160,14 @@ pub fn write_bytes(path: &Path, force: bool, bytes: &[u8]) -> Result<()> {
 pub fn print(text: &str) -> Result<()> {
     let stdout = std::io::stdout();
     let mut lock = stdout.lock();
-    lock.write_all(text.as_bytes()).context("writing to stdout")?;
+    lock.write_all(text.as_bytes())
+        .context("writing to stdout")?;
     lock.flush().context("writing to stdout")?;
     Ok(())
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

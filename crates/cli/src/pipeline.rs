@@ -12,23 +12,46 @@ use kneel_sdlog::ImuStream;
 use crate::cli::{Method, TimeRange};
 use crate::config::Config;
 
-/// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes.
-pub fn incline(stream: &ImuStream, cfg: &Config, bar: &ProgressBar) -> Result<Vec<Output>> {
+/// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes. `smooth`:
+/// the offline two-filter smoother (forward and time-reversed filters combined) instead of the
+/// causal filter.
+pub fn incline(
+    stream: &ImuStream,
+    cfg: &Config,
+    smooth: bool,
+    bar: &ProgressBar,
+) -> Result<Vec<Output>> {
     let mut out = Vec::with_capacity(stream.len());
     const TICK: usize = 4096;
-    kneel_ekf::incline_into(&stream.t_s, &stream.gyro_rad_s, &stream.accel_m_s2, &cfg.ekf, |o| {
+    let sink = |o| {
         out.push(o);
         if out.len() % TICK == 0 {
             bar.inc(TICK as u64);
         }
-    })
-    .with_context(|| format!("inclination filter on `{}`", stream.label))?;
+    };
+    let (t, g, a) = (&stream.t_s, &stream.gyro_rad_s, &stream.accel_m_s2);
+    let r = if smooth {
+        kneel_ekf::smooth_into(t, g, a, &cfg.ekf, sink)
+    } else {
+        kneel_ekf::incline_into(t, g, a, &cfg.ekf, sink)
+    };
+    r.with_context(|| {
+        format!(
+            "inclination {} on `{}`",
+            if smooth { "smoother" } else { "filter" },
+            stream.label
+        )
+    })?;
     bar.inc((out.len() % TICK) as u64);
     Ok(out)
 }
 
 /// Write the inclination CSV of DESIGN §4: `t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags`.
-pub fn write_inclination_csv(w: &mut dyn Write, t_s: &[f64], out: &[Output]) -> std::io::Result<()> {
+pub fn write_inclination_csv(
+    w: &mut dyn Write,
+    t_s: &[f64],
+    out: &[Output],
+) -> std::io::Result<()> {
     writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
     for (t, o) in t_s.iter().zip(out) {
         writeln!(
@@ -42,7 +65,10 @@ pub fn write_inclination_csv(w: &mut dyn Write, t_s: &[f64], out: &[Output]) -> 
 
 /// The `up` vectors and their 1-σ of a filter run.
 pub fn ups(out: &[Output]) -> (Vec<[f64; 3]>, Vec<f64>) {
-    (out.iter().map(|o| o.up).collect(), out.iter().map(|o| o.sigma_deg).collect())
+    (
+        out.iter().map(|o| o.up).collect(),
+        out.iter().map(|o| o.sigma_deg).collect(),
+    )
 }
 
 /// A thigh and a shank stream with their inclinations, sample-aligned.
@@ -64,10 +90,22 @@ pub struct Pair<'a> {
 
 impl<'a> Pair<'a> {
     /// Pair two streams with their filter outputs, checking they share one time base.
-    pub fn new(thigh: &'a ImuStream, shank: &'a ImuStream, inc_thigh: &[Output], inc_shank: &[Output]) -> Result<Pair<'a>> {
+    pub fn new(
+        thigh: &'a ImuStream,
+        shank: &'a ImuStream,
+        inc_thigh: &[Output],
+        inc_shank: &[Output],
+    ) -> Result<Pair<'a>> {
         let (up_thigh, sigma_thigh_deg) = ups(inc_thigh);
         let (up_shank, sigma_shank_deg) = ups(inc_shank);
-        let p = Pair { thigh, shank, up_thigh, up_shank, sigma_thigh_deg, sigma_shank_deg };
+        let p = Pair {
+            thigh,
+            shank,
+            up_thigh,
+            up_shank,
+            sigma_thigh_deg,
+            sigma_shank_deg,
+        };
         kneel_knee::check_pair(&p.recording_thigh(), &p.recording_shank()).with_context(|| {
             format!(
                 "thigh `{}` ({} samples) and shank `{}` ({} samples) do not form one recording (decode raw logs together with `kneel decode`)",
@@ -81,24 +119,63 @@ impl<'a> Pair<'a> {
     }
 
     fn recording_thigh(&self) -> ImuRecording<'_> {
-        ImuRecording { t_s: &self.thigh.t_s, gyro_rad_s: &self.thigh.gyro_rad_s, accel_m_s2: &self.thigh.accel_m_s2, up: &self.up_thigh }
+        ImuRecording {
+            t_s: &self.thigh.t_s,
+            gyro_rad_s: &self.thigh.gyro_rad_s,
+            accel_m_s2: &self.thigh.accel_m_s2,
+            up: &self.up_thigh,
+        }
     }
 
     fn recording_shank(&self) -> ImuRecording<'_> {
-        ImuRecording { t_s: &self.shank.t_s, gyro_rad_s: &self.shank.gyro_rad_s, accel_m_s2: &self.shank.accel_m_s2, up: &self.up_shank }
+        ImuRecording {
+            t_s: &self.shank.t_s,
+            gyro_rad_s: &self.shank.gyro_rad_s,
+            accel_m_s2: &self.shank.accel_m_s2,
+            up: &self.up_shank,
+        }
     }
 
     /// IMU-only calibration (hinge axes from the movement, `M12_0` from the standing window).
-    pub fn calibrate(&self, static_s: TimeRange, functional: Option<TimeRange>, cfg: &Config) -> Result<(Calibration, CalibrationQuality)> {
+    pub fn calibrate(
+        &self,
+        static_s: TimeRange,
+        functional: Option<TimeRange>,
+        cfg: &Config,
+    ) -> Result<(Calibration, CalibrationQuality)> {
         let fw = functional.map(|r| [r.start_s, r.end_s]);
-        kneel_knee::calibrate_imu_only(&self.recording_thigh(), &self.recording_shank(), [static_s.start_s, static_s.end_s], fw, &cfg.calibrate)
-            .with_context(|| format!("IMU-only calibration (static window {static_s}{})", functional.map(|f| format!(", functional window {f}")).unwrap_or_default()))
+        kneel_knee::calibrate_imu_only(
+            &self.recording_thigh(),
+            &self.recording_shank(),
+            [static_s.start_s, static_s.end_s],
+            fw,
+            &cfg.calibrate,
+        )
+        .with_context(|| {
+            format!(
+                "IMU-only calibration (static window {static_s}{})",
+                functional
+                    .map(|f| format!(", functional window {f}"))
+                    .unwrap_or_default()
+            )
+        })
     }
 
     /// The knee angle by the chosen estimator.
-    pub fn knee(&self, method: Method, calib: &Calibration, cfg: &Config) -> Result<Vec<KneeSample>> {
+    pub fn knee(
+        &self,
+        method: Method,
+        calib: &Calibration,
+        cfg: &Config,
+    ) -> Result<Vec<KneeSample>> {
         let r = match method {
-            Method::Paper => kneel_knee::knee_paper_with(&self.up_thigh, &self.up_shank, Some((&self.sigma_thigh_deg, &self.sigma_shank_deg)), calib, cfg.knee),
+            Method::Paper => kneel_knee::knee_paper_with(
+                &self.up_thigh,
+                &self.up_shank,
+                Some((&self.sigma_thigh_deg, &self.sigma_shank_deg)),
+                calib,
+                cfg.knee,
+            ),
             Method::Fused => {
                 let input = FusionInput {
                     t_s: &self.thigh.t_s,

@@ -30,38 +30,80 @@ enum ImageFormat {
 }
 
 fn format_of(path: &Path) -> Result<ImageFormat> {
-    match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
         Some("png") => Ok(ImageFormat::Png),
         Some("svg") => Ok(ImageFormat::Svg),
-        other => bail!("{}: expected a .png or .svg file name, found extension {:?}", path.display(), other.unwrap_or("")),
+        other => bail!(
+            "{}: expected a .png or .svg file name, found extension {:?}",
+            path.display(),
+            other.unwrap_or("")
+        ),
     }
 }
 
 /// Parse `WxH`.
 pub fn parse_size(s: &str) -> Result<(u32, u32)> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| crate::exit::usage(format!("--size: expected WIDTHxHEIGHT, found `{s}`")))?;
-    let p = |x: &str| x.trim().parse::<u32>().ok().filter(|v| (100..=20000).contains(v));
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| crate::exit::usage(format!("--size: expected WIDTHxHEIGHT, found `{s}`")))?;
+    let p = |x: &str| {
+        x.trim()
+            .parse::<u32>()
+            .ok()
+            .filter(|v| (100..=20000).contains(v))
+    };
     match (p(w), p(h)) {
         (Some(w), Some(h)) => Ok((w, h)),
-        _ => Err(crate::exit::usage(format!("--size: expected two whole numbers of pixels between 100 and 20000, found `{s}`"))),
+        _ => Err(crate::exit::usage(format!(
+            "--size: expected two whole numbers of pixels between 100 and 20000, found `{s}`"
+        ))),
     }
 }
 
 /// Draw the plot into `path` (.png or .svg). `windows` empty: the whole recording.
 ///
 /// `captions` name the panels (one per window, or none).
-pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series: &KneeSeries<'_>, windows: &[TimeRange], captions: &[String]) -> Result<()> {
+pub fn plot_knee(
+    path: &Path,
+    force: bool,
+    size: (u32, u32),
+    title: &str,
+    series: &KneeSeries<'_>,
+    windows: &[TimeRange],
+    captions: &[String],
+) -> Result<()> {
     crate::out::check_new(path, force)?;
     let format = format_of(path)?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
-        bail!("{}: nothing to plot: the knee series is empty", path.display());
+        bail!(
+            "{}: nothing to plot: the knee series is empty",
+            path.display()
+        );
     };
-    let whole = [TimeRange { start_s: t0, end_s: t1 }];
-    let windows: Vec<TimeRange> = (if windows.is_empty() { &whole[..] } else { windows })
+    let whole = [TimeRange {
+        start_s: t0,
+        end_s: t1,
+    }];
+    let windows: Vec<TimeRange> = (if windows.is_empty() {
+        &whole[..]
+    } else {
+        windows
+    })
+    .iter()
+    .map(|w| TimeRange {
+        start_s: w.start_s.max(t0),
+        end_s: w.end_s.min(t1),
+    })
+    .collect();
+    if let Some(w) = windows
         .iter()
-        .map(|w| TimeRange { start_s: w.start_s.max(t0), end_s: w.end_s.min(t1) })
-        .collect();
-    if let Some(w) = windows.iter().find(|w| !(w.end_s > w.start_s)) {
+        .find(|w| w.end_s.partial_cmp(&w.start_s) != Some(std::cmp::Ordering::Greater))
+    {
         bail!("window {w} holds no samples: the knee series spans {t0}..{t1} s");
     }
     match format {
@@ -77,20 +119,35 @@ pub fn plot_knee(path: &Path, force: bool, size: (u32, u32), title: &str, series
         ImageFormat::Png => {
             // The bitmap encoder picks the format by extension and writes on present(): draw
             // into a temporary .png beside the destination, then rename it into place.
-            let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-            let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+            let dir = path
+                .parent()
+                .filter(|p| !p.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            let name = path
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default();
             let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
             let result = (|| -> Result<()> {
                 let root = BitMapBackend::new(&tmp, size).into_drawing_area();
                 draw(&root, title, series, &windows, captions)?;
-                root.present().map_err(|e| anyhow!("{}: cannot write the image: {e:?}", path.display()))?;
+                root.present()
+                    .map_err(|e| anyhow!("{}: cannot write the image: {e:?}", path.display()))?;
                 Ok(())
             })();
             if let Err(e) = result {
                 let _ = std::fs::remove_file(&tmp);
-                return Err(e.context(format!("{}: drawing failed (PNG text needs a system sans-serif font; .svg needs none)", path.display())));
+                return Err(e.context(format!(
+                    "{}: drawing failed (PNG text needs a system sans-serif font; .svg needs none)",
+                    path.display()
+                )));
             }
-            std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot move the finished image into place", path.display()))
+            std::fs::rename(&tmp, path).with_context(|| {
+                format!(
+                    "{}: cannot move the finished image into place",
+                    path.display()
+                )
+            })
         }
     }
 }
@@ -104,7 +161,13 @@ fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
-fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, title: &str, s: &KneeSeries<'_>, windows: &[TimeRange], captions: &[String]) -> Result<()>
+fn draw<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    s: &KneeSeries<'_>,
+    windows: &[TimeRange],
+    captions: &[String],
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -114,8 +177,17 @@ where
     let rows = root.split_evenly((windows.len(), 1));
     for (k, (area, w)) in rows.iter().zip(windows).enumerate() {
         let idx: Vec<usize> = (0..s.t_s.len()).filter(|&i| w.contains(s.t_s[i])).collect();
-        let err: Option<Vec<f64>> = s.reference_deg.map(|r| idx.iter().map(|&i| s.knee_deg[i] - r[i]).collect());
-        let (ylo, yhi) = range_of(idx.iter().map(|&i| s.knee_deg[i]).chain(s.reference_deg.into_iter().flat_map(|r| idx.iter().map(move |&i| r[i])))).unwrap_or((-1.0, 1.0));
+        let err: Option<Vec<f64>> = s
+            .reference_deg
+            .map(|r| idx.iter().map(|&i| s.knee_deg[i] - r[i]).collect());
+        let (ylo, yhi) = range_of(
+            idx.iter().map(|&i| s.knee_deg[i]).chain(
+                s.reference_deg
+                    .into_iter()
+                    .flat_map(|r| idx.iter().map(move |&i| r[i])),
+            ),
+        )
+        .unwrap_or((-1.0, 1.0));
         // Headroom above for the legend.
         let pad = ((yhi - ylo) * 0.08).max(1.0);
         let pad_top = ((yhi - ylo) * 0.3).max(2.0);
@@ -137,7 +209,12 @@ where
             .build_cartesian_2d(w.start_s..w.end_s, (ylo - pad)..(yhi + pad_top))
             .map_err(e)?;
         let mut mesh = chart.configure_mesh();
-        mesh.y_desc("knee (deg)").y_labels(6).y_label_formatter(&|v| format!("{v:.0}")).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18)).light_line_style(WHITE.mix(0.0));
+        mesh.y_desc("knee (deg)")
+            .y_labels(6)
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18))
+            .light_line_style(WHITE.mix(0.0));
         if err.is_some() {
             mesh.x_labels(0);
         } else {
@@ -146,14 +223,22 @@ where
         mesh.draw().map_err(e)?;
         if let Some(r) = s.reference_deg {
             chart
-                .draw_series(LineSeries::new(idx.iter().filter(|&&i| r[i].is_finite()).map(|&i| (s.t_s[i], r[i])), BLACK.stroke_width(2)))
+                .draw_series(LineSeries::new(
+                    idx.iter()
+                        .filter(|&&i| r[i].is_finite())
+                        .map(|&i| (s.t_s[i], r[i])),
+                    BLACK.stroke_width(2),
+                ))
                 .map_err(e)?
                 .label("reference")
                 .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], BLACK.stroke_width(2)));
         }
         let blue = RGBColor(30, 100, 220);
         chart
-            .draw_series(LineSeries::new(idx.iter().map(|&i| (s.t_s[i], s.knee_deg[i])), blue.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                idx.iter().map(|&i| (s.t_s[i], s.knee_deg[i])),
+                blue.stroke_width(2),
+            ))
             .map_err(e)?
             .label(s.label)
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], blue.stroke_width(2)));
@@ -167,7 +252,10 @@ where
             .map_err(e)?;
 
         if let (Some(err), Some(bottom)) = (err, bottom) {
-            let m = range_of(err.iter().map(|v| v.abs())).map_or(1.0, |(_, hi)| hi).max(1.0) * 1.1;
+            let m = range_of(err.iter().map(|v| v.abs()))
+                .map_or(1.0, |(_, hi)| hi)
+                .max(1.0)
+                * 1.1;
             let mut ec = ChartBuilder::on(&bottom)
                 .margin(8)
                 .x_label_area_size(36)
@@ -184,10 +272,20 @@ where
                 .light_line_style(WHITE.mix(0.0))
                 .draw()
                 .map_err(e)?;
-            ec.draw_series(LineSeries::new([(w.start_s, 0.0), (w.end_s, 0.0)], BLACK.mix(0.5))).map_err(e)?;
+            ec.draw_series(LineSeries::new(
+                [(w.start_s, 0.0), (w.end_s, 0.0)],
+                BLACK.mix(0.5),
+            ))
+            .map_err(e)?;
             let red = RGBColor(210, 40, 40);
-            ec.draw_series(LineSeries::new(idx.iter().zip(&err).filter(|(_, v)| v.is_finite()).map(|(&i, &v)| (s.t_s[i], v)), red.stroke_width(1)))
-                .map_err(e)?;
+            ec.draw_series(LineSeries::new(
+                idx.iter()
+                    .zip(&err)
+                    .filter(|(_, v)| v.is_finite())
+                    .map(|(&i, &v)| (s.t_s[i], v)),
+                red.stroke_width(1),
+            ))
+            .map_err(e)?;
         }
     }
     Ok(())

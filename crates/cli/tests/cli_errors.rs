@@ -1,6 +1,8 @@
 //! Every error path of the command line: messages that name the file and the line or record,
 //! exit codes 1 / 2 / 3, no partial outputs, no overwriting without --force.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 mod common;
 
 use std::path::Path;
@@ -11,7 +13,10 @@ const GOOD: &str = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n0.
 
 /// No file left in `dir` but those named (no partial output, no temporary file).
 fn only_files(dir: &Path, names: &[&str]) {
-    let mut found: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut found: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     found.sort();
     let mut want: Vec<String> = names.iter().map(|s| s.to_string()).collect();
     want.sort();
@@ -23,10 +28,26 @@ fn malformed_csv_names_file_line_and_column_and_leaves_no_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let cases = [
-        ("bad_number.csv", "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,0,zero,0,0,9.8\n", &["bad_number.csv", "line 3", "gz", "zero"][..]),
-        ("missing_column.csv", "t,gx,gy,ax,ay,az\n0,0,0,0,0,9.8\n", &["missing_column.csv", "line 1", "`gz`"]),
-        ("backwards.csv", "t,gx,gy,gz,ax,ay,az\n0.02,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n", &["backwards.csv", "line 3", "not increasing"]),
-        ("empty.csv", "t,gx,gy,gz,ax,ay,az\n", &["empty.csv", "no samples"]),
+        (
+            "bad_number.csv",
+            "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,0,zero,0,0,9.8\n",
+            &["bad_number.csv", "line 3", "gz", "zero"][..],
+        ),
+        (
+            "missing_column.csv",
+            "t,gx,gy,ax,ay,az\n0,0,0,0,0,9.8\n",
+            &["missing_column.csv", "line 1", "`gz`"],
+        ),
+        (
+            "backwards.csv",
+            "t,gx,gy,gz,ax,ay,az\n0.02,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n",
+            &["backwards.csv", "line 3", "not increasing"],
+        ),
+        (
+            "empty.csv",
+            "t,gx,gy,gz,ax,ay,az\n",
+            &["empty.csv", "no samples"],
+        ),
     ];
     let mut names = Vec::new();
     for (name, text, words) in cases {
@@ -41,12 +62,36 @@ fn malformed_csv_names_file_line_and_column_and_leaves_no_output() {
         only_files(d, &names);
     }
     // The same in eval's reader.
-    std::fs::write(d.join("knee.csv"), "t,knee_deg,sigma_deg,observability,flags\n0,1,1,1,0\n0.01,oops,1,1,0\n").unwrap();
+    std::fs::write(
+        d.join("knee.csv"),
+        "t,knee_deg,sigma_deg,observability,flags\n0,1,1,1,0\n0.01,oops,1,1,0\n",
+    )
+    .unwrap();
     std::fs::write(d.join("truth.csv"), "t,knee_deg,speed_mph\n0,0,0\n1,0,0\n").unwrap();
-    let (code, _, stderr) = run(&["eval", "--estimate", "knee.csv", "--reference", "truth.csv"], d);
+    let (code, _, stderr) = run(
+        &["eval", "--estimate", "knee.csv", "--reference", "truth.csv"],
+        d,
+    );
     assert_eq!(code, 1);
-    assert!(stderr.contains("knee.csv") && stderr.contains("line 3") && stderr.contains("knee_deg") && stderr.contains("oops"), "{stderr}");
-    let (code, _, stderr) = run(&["eval", "--estimate", "truth.csv", "--reference", "truth.csv", "--by", "segment"], d);
+    assert!(
+        stderr.contains("knee.csv")
+            && stderr.contains("line 3")
+            && stderr.contains("knee_deg")
+            && stderr.contains("oops"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = run(
+        &[
+            "eval",
+            "--estimate",
+            "truth.csv",
+            "--reference",
+            "truth.csv",
+            "--by",
+            "segment",
+        ],
+        d,
+    );
     assert_eq!(code, 1);
     assert!(stderr.contains("missing column `segment`"), "{stderr}");
 }
@@ -69,24 +114,64 @@ fn wrong_units_are_detected_from_the_magnitudes() {
         let v: Vec<&str> = line.split(',').collect();
         let f = |k: usize, s: f64| (v[k].parse::<f64>().unwrap() * s).to_string();
         let to_dps = 180.0 / std::f64::consts::PI;
-        dps.push_str(&format!("{},{},{},{},{},{},{},{}\n", v[0], f(1, to_dps), f(2, to_dps), f(3, to_dps), v[4], v[5], v[6], v[7]));
+        dps.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            v[0],
+            f(1, to_dps),
+            f(2, to_dps),
+            f(3, to_dps),
+            v[4],
+            v[5],
+            v[6],
+            v[7]
+        ));
         let to_g = 1.0 / 9.80665;
-        g.push_str(&format!("{},{},{},{},{},{},{},{}\n", v[0], v[1], v[2], v[3], f(4, to_g), f(5, to_g), f(6, to_g), v[7]));
+        g.push_str(&format!(
+            "{},{},{},{},{},{},{},{}\n",
+            v[0],
+            v[1],
+            v[2],
+            v[3],
+            f(4, to_g),
+            f(5, to_g),
+            f(6, to_g),
+            v[7]
+        ));
     }
     std::fs::write(d.join("dps.csv"), dps).unwrap();
     std::fs::write(d.join("g.csv"), g).unwrap();
     let (code, _, stderr) = run(&["incline", "dps.csv", "-o", "a.csv", "-q"], d);
     assert_eq!(code, 0, "{stderr}");
-    assert!(stderr.contains("warning") && stderr.contains("°/s") && stderr.contains("--gyro-unit dps"), "{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("°/s") && stderr.contains("--gyro-unit dps"),
+        "{stderr}"
+    );
     // Told the right unit, no warning.
-    let (_, _, stderr) = run(&["incline", "dps.csv", "--gyro-unit", "dps", "-o", "b.csv", "-q"], d);
+    let (_, _, stderr) = run(
+        &[
+            "incline",
+            "dps.csv",
+            "--gyro-unit",
+            "dps",
+            "-o",
+            "b.csv",
+            "-q",
+        ],
+        d,
+    );
     assert!(!stderr.contains("warning"), "{stderr}");
     let (_, _, stderr) = run(&["incline", "g.csv", "-o", "c.csv", "-q"], d);
     assert!(stderr.contains("--acc-unit g"), "{stderr}");
-    let (_, _, stderr) = run(&["incline", "g.csv", "--acc-unit", "g", "-o", "d.csv", "-q"], d);
+    let (_, _, stderr) = run(
+        &["incline", "g.csv", "--acc-unit", "g", "-o", "d.csv", "-q"],
+        d,
+    );
     assert!(!stderr.contains("warning"), "{stderr}");
     // The correctly read files give the same inclination.
-    let (b, a) = (std::fs::read_to_string(d.join("b.csv")).unwrap(), std::fs::read_to_string(sim.join("thigh.csv")).unwrap());
+    let (b, a) = (
+        std::fs::read_to_string(d.join("b.csv")).unwrap(),
+        std::fs::read_to_string(sim.join("thigh.csv")).unwrap(),
+    );
     assert_eq!(b.lines().count(), a.lines().count());
 }
 
@@ -115,16 +200,25 @@ fn corrupt_and_truncated_logs_finish_with_data_loss() {
     std::fs::write(d.join("corrupt.imul"), &corrupt).unwrap();
     let (code, stderr) = decode(d, &["corrupt.imul", shank], "c");
     assert_eq!(code, 3, "{stderr}");
-    assert!(stderr.contains("data loss") && stderr.contains("CRC"), "{stderr}");
+    assert!(
+        stderr.contains("data loss") && stderr.contains("CRC"),
+        "{stderr}"
+    );
     let report = common::json(&d.join("c/report.json"));
     assert!(report["data_loss"].as_bool().unwrap());
     let crc = report["units"][0]["crc_failures"].as_array().unwrap();
     assert_eq!(crc.len(), 3, "{crc:?}");
     assert_eq!(crc[0].as_u64().unwrap(), 512 + 32 * 100);
     // Strict mode refuses the file, naming the byte offset.
-    let (code, _, stderr) = run(&["decode", "corrupt.imul", shank, "--out", "s", "--strict"], d);
+    let (code, _, stderr) = run(
+        &["decode", "corrupt.imul", shank, "--out", "s", "--strict"],
+        d,
+    );
     assert_eq!(code, 1);
-    assert!(stderr.contains("corrupt.imul") && stderr.contains(&format!("{}", 512 + 32 * 100)), "{stderr}");
+    assert!(
+        stderr.contains("corrupt.imul") && stderr.contains(&format!("{}", 512 + 32 * 100)),
+        "{stderr}"
+    );
 
     // Cut in the middle of a record near the end: truncated, and still decoded.
     let cut = &bytes[..bytes.len() - 32 * 40 - 13];
@@ -132,9 +226,19 @@ fn corrupt_and_truncated_logs_finish_with_data_loss() {
     let (code, stderr) = decode(d, &["cut.imul", shank], "t");
     assert_eq!(code, 3, "{stderr}");
     assert!(stderr.contains("truncated"), "{stderr}");
-    assert!(common::json(&d.join("t/report.json"))["units"][0]["truncated"].as_bool().unwrap());
+    assert!(
+        common::json(&d.join("t/report.json"))["units"][0]["truncated"]
+            .as_bool()
+            .unwrap()
+    );
     // `angle` on the damaged log also finishes, with exit 3.
-    let (code, _, stderr) = run(&["angle", "--thigh", "cut.imul", "--shank", shank, "--static", "1:9.5", "-o", "k.csv", "-q"], d);
+    let (code, _, stderr) = run(
+        &[
+            "angle", "--thigh", "cut.imul", "--shank", shank, "--static", "1:9.5", "-o", "k.csv",
+            "-q",
+        ],
+        d,
+    );
     assert_eq!(code, 3, "{stderr}");
     assert!(d.join("k.csv").is_file());
 
@@ -152,15 +256,34 @@ fn missing_sync_pulse_fails_unless_aligned_by_start_time() {
     let mut cfg = kneel_sim::SimConfig::walking(2.0, 10.0, 13);
     cfg.standing_s = 5.0;
     let rec = kneel_sim::simulate(&cfg).unwrap();
-    let opts = kneel_sim::ImulOptions { sync: Some(Vec::new()), ..kneel_sim::ImulOptions::default() };
+    let opts = kneel_sim::ImulOptions {
+        sync: Some(Vec::new()),
+        ..kneel_sim::ImulOptions::default()
+    };
     kneel_sim::write_imul(&rec, &opts, d).unwrap();
     let (code, stderr) = decode(d, &["thigh.imul", "shank.imul"], "a");
     assert_eq!(code, 1, "{stderr}");
-    assert!(stderr.contains("sync") && stderr.contains("SHANK"), "{stderr}");
+    assert!(
+        stderr.contains("sync") && stderr.contains("SHANK"),
+        "{stderr}"
+    );
     assert!(!d.join("a").exists(), "nothing written on failure");
-    let (code, _, stderr) = run(&["decode", "thigh.imul", "shank.imul", "--out", "b", "--align-by-start-time"], d);
+    let (code, _, stderr) = run(
+        &[
+            "decode",
+            "thigh.imul",
+            "shank.imul",
+            "--out",
+            "b",
+            "--align-by-start-time",
+        ],
+        d,
+    );
     assert!(code == 0 || code == 3, "{stderr}");
-    assert!(stderr.contains("warning") && stderr.contains("start time"), "{stderr}");
+    assert!(
+        stderr.contains("warning") && stderr.contains("start time"),
+        "{stderr}"
+    );
     assert!(d.join("b/THIGH.csv").is_file());
 }
 
@@ -170,20 +293,79 @@ fn mismatched_recordings_are_refused() {
     let d = dir.path();
     let a = simulate(d, "a", "csv", 14);
     // Another recording, 4 s longer, with a different rate.
-    ok(&["simulate", "--out", "b", "--speeds", "1,4", "--segment-s", "14", "--rate", "120", "-q"], d);
-    let (code, _, stderr) = run(&["angle", "--thigh", a.join("thigh.csv").to_str().unwrap(), "--shank", "b/shank.csv", "--static", "1:9", "-o", "k.csv"], d);
+    ok(
+        &[
+            "simulate",
+            "--out",
+            "b",
+            "--speeds",
+            "1,4",
+            "--segment-s",
+            "14",
+            "--rate",
+            "120",
+            "-q",
+        ],
+        d,
+    );
+    let (code, _, stderr) = run(
+        &[
+            "angle",
+            "--thigh",
+            a.join("thigh.csv").to_str().unwrap(),
+            "--shank",
+            "b/shank.csv",
+            "--static",
+            "1:9",
+            "-o",
+            "k.csv",
+        ],
+        d,
+    );
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("do not form one recording"), "{stderr}");
     assert!(!d.join("k.csv").exists());
     // A calibration file that is not one.
     std::fs::write(d.join("bad.json"), "{\"hinge_thigh\": [0, 1, 0]}").unwrap();
-    let (code, _, stderr) = run(&["angle", "--thigh", "a/thigh.csv", "--shank", "a/shank.csv", "--calib", "bad.json", "-o", "k.csv"], d);
+    let (code, _, stderr) = run(
+        &[
+            "angle",
+            "--thigh",
+            "a/thigh.csv",
+            "--shank",
+            "a/shank.csv",
+            "--calib",
+            "bad.json",
+            "-o",
+            "k.csv",
+        ],
+        d,
+    );
     assert_eq!(code, 1);
-    assert!(stderr.contains("bad.json") && stderr.contains("hinge_shank"), "{stderr}");
+    assert!(
+        stderr.contains("bad.json") && stderr.contains("hinge_shank"),
+        "{stderr}"
+    );
     // A static window where the subject walks.
-    let (code, _, stderr) = run(&["calibrate", "--thigh", "a/thigh.csv", "--shank", "a/shank.csv", "--static", "15:20", "-o", "c.json"], d);
+    let (code, _, stderr) = run(
+        &[
+            "calibrate",
+            "--thigh",
+            "a/thigh.csv",
+            "--shank",
+            "a/shank.csv",
+            "--static",
+            "15:20",
+            "-o",
+            "c.json",
+        ],
+        d,
+    );
     assert_eq!(code, 1);
-    assert!(stderr.contains("not still") && stderr.contains("15"), "{stderr}");
+    assert!(
+        stderr.contains("not still") && stderr.contains("15"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -196,18 +378,45 @@ fn existing_outputs_need_force_and_usage_errors_exit_2() {
     std::fs::write(d.join("out.csv"), "keep me").unwrap();
     let (code, _, stderr) = run(&["incline", "imu.csv", "-o", "out.csv"], d);
     assert_eq!(code, 1);
-    assert!(stderr.contains("out.csv") && stderr.contains("already exists") && stderr.contains("--force"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(d.join("out.csv")).unwrap(), "keep me");
+    assert!(
+        stderr.contains("out.csv")
+            && stderr.contains("already exists")
+            && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("out.csv")).unwrap(),
+        "keep me"
+    );
     ok(&["incline", "imu.csv", "-o", "out.csv", "--force"], d);
     assert_eq!(std::fs::read_to_string(d.join("out.csv")).unwrap(), first);
 
     for args in [
         &["incline", "imu.csv"][..],
         &["frobnicate"],
-        &["angle", "--thigh", "a.csv", "--shank", "b.csv", "-o", "k.csv"],
-        &["calibrate", "--thigh", "a", "--shank", "b", "--static", "9:1", "-o", "c.json"],
+        &[
+            "angle", "--thigh", "a.csv", "--shank", "b.csv", "-o", "k.csv",
+        ],
+        &[
+            "calibrate",
+            "--thigh",
+            "a",
+            "--shank",
+            "b",
+            "--static",
+            "9:1",
+            "-o",
+            "c.json",
+        ],
         &["incline", "imu.csv", "-o", "x.csv", "--set", "nonsense"],
-        &["incline", "imu.csv", "-o", "x.csv", "--gyro-unit", "furlongs"],
+        &[
+            "incline",
+            "imu.csv",
+            "-o",
+            "x.csv",
+            "--gyro-unit",
+            "furlongs",
+        ],
         &["plot", "out.csv", "-o", "p.png", "--size", "big"],
     ] {
         let (code, _, stderr) = run(args, d);
@@ -215,14 +424,27 @@ fn existing_outputs_need_force_and_usage_errors_exit_2() {
         assert!(!stderr.is_empty());
     }
     // An inclination estimate scored without saying which IMU.
-    std::fs::write(d.join("truth.csv"), "t,knee_deg,up1_x,up1_y,up1_z\n0,0,0,0,1\n1,0,0,0,1\n").unwrap();
-    let (code, _, stderr) = run(&["eval", "--estimate", "out.csv", "--reference", "truth.csv"], d);
+    std::fs::write(
+        d.join("truth.csv"),
+        "t,knee_deg,up1_x,up1_y,up1_z\n0,0,0,0,1\n1,0,0,0,1\n",
+    )
+    .unwrap();
+    let (code, _, stderr) = run(
+        &["eval", "--estimate", "out.csv", "--reference", "truth.csv"],
+        d,
+    );
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("--segment"), "{stderr}");
     // A parameter file with a typo.
     std::fs::write(d.join("p.toml"), "[ekf]\nacel_std_m_s2 = 1.0\n").unwrap();
-    let (code, _, stderr) = run(&["incline", "imu.csv", "-o", "y.csv", "--config", "p.toml"], d);
+    let (code, _, stderr) = run(
+        &["incline", "imu.csv", "-o", "y.csv", "--config", "p.toml"],
+        d,
+    );
     assert_eq!(code, 1);
-    assert!(stderr.contains("p.toml") && stderr.contains("acel_std_m_s2"), "{stderr}");
+    assert!(
+        stderr.contains("p.toml") && stderr.contains("acel_std_m_s2"),
+        "{stderr}"
+    );
     only_files(d, &["imu.csv", "out.csv", "truth.csv", "p.toml"]);
 }

@@ -1,6 +1,8 @@
 //! End to end through the binary: simulate → decode → incline → calibrate → angle → eval →
 //! plot, with accuracy asserted against the simulator's truth; demo, batch, bench, config.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
+
 mod common;
 
 use std::io::Read;
@@ -16,10 +18,30 @@ fn csv_pipeline_is_accurate_against_the_truth() {
     let s = |n: &str| sim.join(n).to_str().unwrap().to_string();
 
     // Inclination of each IMU against the true up vectors.
-    ok(&["incline", &s("thigh.csv"), "-o", "thigh_inc.csv", "-q"], d);
-    ok(&["incline", &s("shank.csv"), "-o", "shank_inc.csv", "-q"], d);
+    ok(
+        &["incline", &s("thigh.csv"), "-o", "thigh_inc.csv", "-q"],
+        d,
+    );
+    ok(
+        &["incline", &s("shank.csv"), "-o", "shank_inc.csv", "-q"],
+        d,
+    );
     for (file, seg) in [("thigh_inc.csv", "thigh"), ("shank_inc.csv", "shank")] {
-        ok(&["eval", "--estimate", file, "--reference", &s("truth.csv"), "--segment", seg, "--json", &format!("{seg}_eval.json"), "-q"], d);
+        ok(
+            &[
+                "eval",
+                "--estimate",
+                file,
+                "--reference",
+                &s("truth.csv"),
+                "--segment",
+                seg,
+                "--json",
+                &format!("{seg}_eval.json"),
+                "-q",
+            ],
+            d,
+        );
         let score = json(&d.join(format!("{seg}_eval.json")));
         assert_eq!(score["quantity"], "inclination_deg");
         let r = rms(&score, "all");
@@ -29,7 +51,21 @@ fn csv_pipeline_is_accurate_against_the_truth() {
     assert!(header.starts_with("t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags\n"));
 
     // IMU-only calibration close to the true one.
-    ok(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "calib.json", "-q"], d);
+    ok(
+        &[
+            "calibrate",
+            "--thigh",
+            &s("thigh.csv"),
+            "--shank",
+            &s("shank.csv"),
+            "--static",
+            "1:9.5",
+            "-o",
+            "calib.json",
+            "-q",
+        ],
+        d,
+    );
     let est = json(&d.join("calib.json"));
     let truth = json(&sim.join("calibration.json"));
     for key in ["hinge_thigh", "hinge_shank"] {
@@ -38,9 +74,41 @@ fn csv_pipeline_is_accurate_against_the_truth() {
     }
 
     // Knee angle from that calibration, scored per speed.
-    ok(&["angle", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--calib", "calib.json", "-o", "knee.csv", "-q"], d);
-    let table = ok(&["eval", "--estimate", "knee.csv", "--reference", &s("truth.csv"), "--by", "speed_mph", "--json", "knee_eval.json", "--csv", "knee_eval.csv"], d);
-    assert!(table.contains("speed_mph") && table.contains("rms_deg"), "{table}");
+    ok(
+        &[
+            "angle",
+            "--thigh",
+            &s("thigh.csv"),
+            "--shank",
+            &s("shank.csv"),
+            "--calib",
+            "calib.json",
+            "-o",
+            "knee.csv",
+            "-q",
+        ],
+        d,
+    );
+    let table = ok(
+        &[
+            "eval",
+            "--estimate",
+            "knee.csv",
+            "--reference",
+            &s("truth.csv"),
+            "--by",
+            "speed_mph",
+            "--json",
+            "knee_eval.json",
+            "--csv",
+            "knee_eval.csv",
+        ],
+        d,
+    );
+    assert!(
+        table.contains("speed_mph") && table.contains("rms_deg"),
+        "{table}"
+    );
     let score = json(&d.join("knee_eval.json"));
     assert_eq!(score["by"], "speed_mph");
     let all = rms(&score, "all");
@@ -50,20 +118,76 @@ fn csv_pipeline_is_accurate_against_the_truth() {
         assert!(r < 2.0, "knee RMS at {speed} mph {r}°");
     }
     let csv = std::fs::read_to_string(d.join("knee_eval.csv")).unwrap();
-    assert!(csv.starts_with("speed_mph,samples,rms_deg,mean_deg,max_abs_deg\nall,"), "{csv}");
+    assert!(
+        csv.starts_with("speed_mph,samples,rms_deg,mean_deg,max_abs_deg\nall,"),
+        "{csv}"
+    );
 
     // The paper estimator, calibrating on the fly, is as good here.
-    ok(&["angle", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "1:9.5", "--method", "paper", "-o", "knee_paper.csv", "--save-calib", "c2.json", "-q"], d);
-    ok(&["eval", "--estimate", "knee_paper.csv", "--reference", &s("truth.csv"), "--json", "paper_eval.json"], d);
+    ok(
+        &[
+            "angle",
+            "--thigh",
+            &s("thigh.csv"),
+            "--shank",
+            &s("shank.csv"),
+            "--static",
+            "1:9.5",
+            "--method",
+            "paper",
+            "-o",
+            "knee_paper.csv",
+            "--save-calib",
+            "c2.json",
+            "-q",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "eval",
+            "--estimate",
+            "knee_paper.csv",
+            "--reference",
+            &s("truth.csv"),
+            "--json",
+            "paper_eval.json",
+        ],
+        d,
+    );
     let r = rms(&json(&d.join("paper_eval.json")), "all");
     assert!(r < 2.0, "paper knee RMS {r}°");
-    assert_eq!(json(&d.join("c2.json")), est, "the saved calibration is the one `calibrate` finds");
+    assert_eq!(
+        json(&d.join("c2.json")),
+        est,
+        "the saved calibration is the one `calibrate` finds"
+    );
 
     // Plots in both formats.
-    ok(&["plot", "knee.csv", "--reference", &s("truth.csv"), "-o", "knee.svg", "--window", "12:16", "--window", "25:29", "-q"], d);
+    ok(
+        &[
+            "plot",
+            "knee.csv",
+            "--reference",
+            &s("truth.csv"),
+            "-o",
+            "knee.svg",
+            "--window",
+            "12:16",
+            "--window",
+            "25:29",
+            "-q",
+        ],
+        d,
+    );
     let svg = std::fs::read_to_string(d.join("knee.svg")).unwrap();
     assert!(svg.starts_with("<svg") && svg.contains("knee (deg)") && svg.contains("error (deg)"));
-    ok(&["plot", "knee.csv", "-o", "knee.png", "--size", "800x400", "-q"], d);
+    ok(
+        &[
+            "plot", "knee.csv", "-o", "knee.png", "--size", "800x400", "-q",
+        ],
+        d,
+    );
     let png = std::fs::read(d.join("knee.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
 }
@@ -74,12 +198,36 @@ fn raw_logs_decode_align_and_give_the_knee_angle() {
     let d = dir.path();
     let sim = simulate(d, "sim", "imul", 4);
     let s = |n: &str| sim.join(n).to_str().unwrap().to_string();
-    ok(&["decode", &s("thigh.imul"), &s("shank.imul"), "--out", "dec", "-q"], d);
+    ok(
+        &[
+            "decode",
+            &s("thigh.imul"),
+            &s("shank.imul"),
+            "--out",
+            "dec",
+            "-q",
+        ],
+        d,
+    );
     let report = json(&d.join("dec/report.json"));
     let units = report["units"].as_array().unwrap();
     assert_eq!(units.len(), 2);
     for u in units {
-        for key in ["file", "label", "format", "records", "crc_failures", "duplicates", "conflicts", "gaps", "truncated", "saturation", "effective_rate_hz", "sync", "clock_map"] {
+        for key in [
+            "file",
+            "label",
+            "format",
+            "records",
+            "crc_failures",
+            "duplicates",
+            "conflicts",
+            "gaps",
+            "truncated",
+            "saturation",
+            "effective_rate_hz",
+            "sync",
+            "clock_map",
+        ] {
             assert!(u.get(key).is_some(), "report lacks {key}");
         }
         assert_eq!(u["format"], "imul");
@@ -90,12 +238,53 @@ fn raw_logs_decode_align_and_give_the_knee_angle() {
     assert!(d.join("dec/THIGH.csv").is_file() && d.join("dec/SHANK.csv").is_file());
 
     // Decoded CSVs and the raw logs given straight to `angle` agree, and both are accurate.
-    ok(&["angle", "--thigh", "dec/THIGH.csv", "--shank", "dec/SHANK.csv", "--static", "1:9.5", "-o", "knee_csv.csv", "-q"], d);
-    ok(&["angle", "--thigh", &s("thigh.imul"), "--shank", &s("shank.imul"), "--static", "1:9.5", "-o", "knee_raw.csv", "-q"], d);
+    ok(
+        &[
+            "angle",
+            "--thigh",
+            "dec/THIGH.csv",
+            "--shank",
+            "dec/SHANK.csv",
+            "--static",
+            "1:9.5",
+            "-o",
+            "knee_csv.csv",
+            "-q",
+        ],
+        d,
+    );
+    ok(
+        &[
+            "angle",
+            "--thigh",
+            &s("thigh.imul"),
+            "--shank",
+            &s("shank.imul"),
+            "--static",
+            "1:9.5",
+            "-o",
+            "knee_raw.csv",
+            "-q",
+        ],
+        d,
+    );
     let a = std::fs::read_to_string(d.join("knee_csv.csv")).unwrap();
     let b = std::fs::read_to_string(d.join("knee_raw.csv")).unwrap();
     assert_eq!(a.lines().count(), b.lines().count());
-    ok(&["eval", "--estimate", "knee_raw.csv", "--reference", &s("truth.csv"), "--by", "speed_mph", "--json", "e.json"], d);
+    ok(
+        &[
+            "eval",
+            "--estimate",
+            "knee_raw.csv",
+            "--reference",
+            &s("truth.csv"),
+            "--by",
+            "speed_mph",
+            "--json",
+            "e.json",
+        ],
+        d,
+    );
     let e = json(&d.join("e.json"));
     let r = rms(&e, "all");
     assert!(r < 1.5, "knee RMS from raw logs {r}°");
@@ -106,10 +295,27 @@ fn demo_prints_the_table_and_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let stdout = ok(&["demo", "--out", "demo", "--segment-s", "6", "-q"], d);
-    for row in ["standing", "1 mph", "2 mph", "3 mph", "4 mph", "5 mph", "all"] {
+    for row in [
+        "standing", "1 mph", "2 mph", "3 mph", "4 mph", "5 mph", "all",
+    ] {
         assert!(stdout.contains(row), "no row {row}:\n{stdout}");
     }
-    for f in ["thigh.imul", "shank.imul", "thigh.csv", "shank.csv", "decode_report.json", "calib.json", "knee_fused.csv", "knee_paper.csv", "truth.csv", "report.json", "report.md", "table.csv", "knee.png", "knee_full.png"] {
+    for f in [
+        "thigh.imul",
+        "shank.imul",
+        "thigh.csv",
+        "shank.csv",
+        "decode_report.json",
+        "calib.json",
+        "knee_fused.csv",
+        "knee_paper.csv",
+        "truth.csv",
+        "report.json",
+        "report.md",
+        "table.csv",
+        "knee.png",
+        "knee_full.png",
+    ] {
         assert!(d.join("demo").join(f).is_file(), "demo did not write {f}");
     }
     let report = json(&d.join("demo/report.json"));
@@ -141,14 +347,27 @@ fn batch_processes_every_recording_and_reports_failures() {
     std::fs::copy(s2.join("shank.csv"), d.join("in/manifest/b.csv")).unwrap();
     std::fs::write(d.join("in/manifest/kneel.toml"), "thigh = \"a.csv\"\nshank = \"b.csv\"\nstatic = [1.0, 9.0]\nmethod = \"paper\"\ntruth = \"../subject2/walk/truth.csv\"\n").unwrap();
 
-    let (code, _, stderr) = run(&["batch", "in", "--out", "out", "--static", "1:9.5", "-j", "2"], d);
+    let (code, _, stderr) = run(
+        &[
+            "batch", "in", "--out", "out", "--static", "1:9.5", "-j", "2",
+        ],
+        d,
+    );
     assert_eq!(code, 1, "one recording fails: {stderr}");
-    assert!(stderr.contains("broken") && stderr.contains("missing column"), "{stderr}");
+    assert!(
+        stderr.contains("broken") && stderr.contains("missing column"),
+        "{stderr}"
+    );
     let summary = std::fs::read_to_string(d.join("out/summary.csv")).unwrap();
     let mut rdr = csv::Reader::from_reader(summary.as_bytes());
     let rows: Vec<csv::StringRecord> = rdr.records().map(Result::unwrap).collect();
     assert_eq!(rows.len(), 4, "{summary}");
-    let find = |name: &str| rows.iter().find(|r| &r[0] == name).unwrap_or_else(|| panic!("no {name} in {summary}")).clone();
+    let find = |name: &str| {
+        rows.iter()
+            .find(|r| &r[0] == name)
+            .unwrap_or_else(|| panic!("no {name} in {summary}"))
+            .clone()
+    };
     assert_eq!(&find("broken")[1], "error");
     for name in ["subject1", "subject2/walk", "manifest"] {
         let r = find(name);
@@ -158,7 +377,10 @@ fn batch_processes_every_recording_and_reports_failures() {
         assert!(d.join("out").join(name).join("knee.csv").is_file());
     }
     assert_eq!(&find("manifest")[4], "paper");
-    assert!(d.join("out/subject1/report.json").is_file(), "decode report of the raw logs");
+    assert!(
+        d.join("out/subject1/report.json").is_file(),
+        "decode report of the raw logs"
+    );
 }
 
 #[test]
@@ -168,14 +390,38 @@ fn config_bench_help_version_and_broken_pipe() {
     let toml = ok(&["config"], d);
     assert!(toml.contains("[ekf]") && toml.contains("gravity_m_s2"));
     std::fs::write(d.join("p.toml"), &toml).unwrap();
-    let again = ok(&["config", "--config", "p.toml", "--set", "ekf.gravity_m_s2=9.81"], d);
+    let again = ok(
+        &[
+            "config",
+            "--config",
+            "p.toml",
+            "--set",
+            "ekf.gravity_m_s2=9.81",
+        ],
+        d,
+    );
     assert!(again.contains("gravity_m_s2 = 9.81"), "{again}");
 
-    let bench = ok(&["bench", "--json", "--seconds", "5", "--min-time-s", "0", "-q"], d);
+    let bench = ok(
+        &[
+            "bench",
+            "--json",
+            "--seconds",
+            "5",
+            "--min-time-s",
+            "0",
+            "-q",
+        ],
+        d,
+    );
     let b: serde_json::Value = serde_json::from_str(&bench).unwrap();
     let stages = b["stages"].as_array().unwrap();
     assert!(stages.len() >= 5);
-    assert!(stages.iter().all(|s| s["samples_per_s"].as_f64().unwrap() > 0.0));
+    assert!(
+        stages
+            .iter()
+            .all(|s| s["samples_per_s"].as_f64().unwrap() > 0.0)
+    );
 
     let version = ok(&["--version"], d);
     assert!(version.starts_with("kneel "), "{version}");
@@ -194,14 +440,23 @@ fn config_bench_help_version_and_broken_pipe() {
     ] {
         let help = ok(&[sub, "--help"], d);
         for w in words {
-            assert!(help.contains(w), "`kneel {sub} --help` does not mention {w}:\n{help}");
+            assert!(
+                help.contains(w),
+                "`kneel {sub} --help` does not mention {w}:\n{help}"
+            );
         }
     }
 
     // `kneel incline x.csv -o - | head`: the reader goes away; kneel ends quietly with 0.
     let sim = simulate(d, "sim", "csv", 7);
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_kneel"))
-        .args(["incline", sim.join("thigh.csv").to_str().unwrap(), "-o", "-", "-q"])
+        .args([
+            "incline",
+            sim.join("thigh.csv").to_str().unwrap(),
+            "-o",
+            "-",
+            "-q",
+        ])
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -210,6 +465,15 @@ fn config_bench_help_version_and_broken_pipe() {
     child.stdout.take().unwrap().read_exact(&mut head).unwrap();
     let out = child.wait_with_output().unwrap();
     assert!(head.starts_with(b"t,roll_deg"));
-    assert_eq!(out.status.code(), Some(0), "stderr: {}", String::from_utf8_lossy(&out.stderr));
-    assert!(out.stderr.is_empty(), "stderr: {}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        out.stderr.is_empty(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

@@ -14,16 +14,20 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         out::check_new(p, ctx.force)?;
     }
     let file_calib = match &a.calib {
-        Some(p) => Some(kneel_knee::Calibration::read(p).with_context(|| format!("{}: calibration file", p.display()))?),
+        Some(p) => Some(
+            kneel_knee::Calibration::read(p)
+                .with_context(|| format!("{}: calibration file", p.display()))?,
+        ),
         None => None,
     };
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input)?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smooth)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (file_calib, a.static_s) {
         (Some(c), _) => c,
         (None, Some(w)) => {
             let (c, q) = pair.calibrate(w, a.functional, &ctx.cfg)?;
-            ctx.ui.info(format!("calibration: {}", pipeline::quality_line(&q)));
+            ctx.ui
+                .info(format!("calibration: {}", pipeline::quality_line(&q)));
             if let Some(p) = &a.save_calib {
                 write_calibration(p, ctx.force, &c)?;
             }
@@ -32,6 +36,8 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         (None, None) => return Err(usage("give --calib FILE or --static A:B")),
     };
     let knee = pair.knee(a.method, &calib, &ctx.cfg)?;
-    out::write_with(&a.output, ctx.force, |w| pipeline::write_knee_csv(w, &t.t_s, &knee))?;
+    out::write_with(&a.output, ctx.force, |w| {
+        pipeline::write_knee_csv(w, &t.t_s, &knee)
+    })?;
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }

@@ -52,15 +52,28 @@ pub struct Recording {
 }
 
 fn is_input(p: &Path) -> bool {
-    p.extension().and_then(|e| e.to_str()).is_some_and(|e| ["csv", "imul", "cwa"].contains(&e.to_ascii_lowercase().as_str()))
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| ["csv", "imul", "cwa"].contains(&e.to_ascii_lowercase().as_str()))
 }
 
 /// Pick the one file whose name contains `word`; raw logs win over CSVs (a folder holding a
 /// log and its decoded CSV is one recording).
 fn pick(files: &[PathBuf], word: &str) -> std::result::Result<Option<PathBuf>, String> {
-    let name = |p: &PathBuf| p.file_name().map(|n| n.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
-    let hits: Vec<&PathBuf> = files.iter().filter(|p| is_input(p) && name(p).contains(word) && !name(p).starts_with('.')).collect();
-    let raw: Vec<&PathBuf> = hits.iter().copied().filter(|p| !name(p).ends_with(".csv")).collect();
+    let name = |p: &PathBuf| {
+        p.file_name()
+            .map(|n| n.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default()
+    };
+    let hits: Vec<&PathBuf> = files
+        .iter()
+        .filter(|p| is_input(p) && name(p).contains(word) && !name(p).starts_with('.'))
+        .collect();
+    let raw: Vec<&PathBuf> = hits
+        .iter()
+        .copied()
+        .filter(|p| !name(p).ends_with(".csv"))
+        .collect();
     let pool = if raw.is_empty() { hits } else { raw };
     match pool.len() {
         0 => Ok(None),
@@ -79,11 +92,15 @@ pub fn discover(root: &Path, skip: &Path) -> Result<Vec<Recording>> {
     let mut found = Vec::new();
     let mut stack = vec![root.to_path_buf()];
     while let Some(dir) = stack.pop() {
-        if skip.as_ref().is_some_and(|s| dir.canonicalize().ok().as_ref() == Some(s)) {
+        if skip
+            .as_ref()
+            .is_some_and(|s| dir.canonicalize().ok().as_ref() == Some(s))
+        {
             continue;
         }
         let mut files = Vec::new();
-        let entries = std::fs::read_dir(&dir).with_context(|| format!("{}: cannot list the folder", dir.display()))?;
+        let entries = std::fs::read_dir(&dir)
+            .with_context(|| format!("{}: cannot list the folder", dir.display()))?;
         for e in entries {
             let e = e.with_context(|| format!("{}: cannot list the folder", dir.display()))?;
             let p = e.path();
@@ -103,24 +120,60 @@ pub fn discover(root: &Path, skip: &Path) -> Result<Vec<Recording>> {
         };
         let manifest_path = dir.join(MANIFEST);
         if manifest_path.is_file() {
-            let (manifest, problem) = match std::fs::read_to_string(&manifest_path).map_err(|e| e.to_string()).and_then(|t| toml::from_str::<Manifest>(&t).map_err(|e| e.to_string())) {
+            let (manifest, problem) = match std::fs::read_to_string(&manifest_path)
+                .map_err(|e| e.to_string())
+                .and_then(|t| toml::from_str::<Manifest>(&t).map_err(|e| e.to_string()))
+            {
                 Ok(m) if m.thigh.is_some() && m.shank.is_some() => (m, None),
-                Ok(m) => (m, Some(format!("{}: expected keys `thigh` and `shank`", manifest_path.display()))),
-                Err(e) => (Manifest::default(), Some(format!("{}: {e}", manifest_path.display()))),
+                Ok(m) => (
+                    m,
+                    Some(format!(
+                        "{}: expected keys `thigh` and `shank`",
+                        manifest_path.display()
+                    )),
+                ),
+                Err(e) => (
+                    Manifest::default(),
+                    Some(format!("{}: {e}", manifest_path.display())),
+                ),
             };
-            found.push(Recording { dir: dir.clone(), name, manifest, problem });
+            found.push(Recording {
+                dir: dir.clone(),
+                name,
+                manifest,
+                problem,
+            });
             continue;
         }
         match (pick(&files, "thigh"), pick(&files, "shank")) {
             (Ok(Some(t)), Ok(Some(s))) => {
-                let manifest = Manifest { thigh: Some(t), shank: Some(s), ..Manifest::default() };
-                found.push(Recording { dir: dir.clone(), name, manifest, problem: None });
+                let manifest = Manifest {
+                    thigh: Some(t),
+                    shank: Some(s),
+                    ..Manifest::default()
+                };
+                found.push(Recording {
+                    dir: dir.clone(),
+                    name,
+                    manifest,
+                    problem: None,
+                });
             }
             (Ok(None), Ok(None)) => {}
-            (Err(e), _) | (_, Err(e)) => found.push(Recording { dir: dir.clone(), name, manifest: Manifest::default(), problem: Some(e) }),
+            (Err(e), _) | (_, Err(e)) => found.push(Recording {
+                dir: dir.clone(),
+                name,
+                manifest: Manifest::default(),
+                problem: Some(e),
+            }),
             (Ok(t), Ok(_)) => {
                 let missing = if t.is_none() { "thigh" } else { "shank" };
-                found.push(Recording { dir: dir.clone(), name, manifest: Manifest::default(), problem: Some(format!("no {missing} file beside the other one")) });
+                found.push(Recording {
+                    dir: dir.clone(),
+                    name,
+                    manifest: Manifest::default(),
+                    problem: Some(format!("no {missing} file beside the other one")),
+                });
             }
         }
     }
@@ -142,17 +195,34 @@ struct Outcome {
 }
 
 fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
-    v.map(|[a, b]| TimeRange { start_s: a, end_s: b })
+    v.map(|[a, b]| TimeRange {
+        start_s: a,
+        end_s: b,
+    })
 }
 
-/// Process one recording into `out_dir`. Returns (samples, duration, method, knee RMS, loss lines).
-fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<(usize, f64, Method, Option<f64>, Vec<String>)> {
+/// What processing one recording gave: (samples, duration s, method, knee RMS vs a truth
+/// if there was one, what the decode lost).
+type Processed = (usize, f64, Method, Option<f64>, Vec<String>);
+
+/// Process one recording into `out_dir`.
+fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<Processed> {
     if let Some(p) = &rec.problem {
         bail!("{p}");
     }
     let m = &rec.manifest;
-    let rel = |p: &Option<PathBuf>| p.as_ref().map(|p| if p.is_absolute() { p.clone() } else { rec.dir.join(p) });
-    let (Some(thigh), Some(shank)) = (rel(&m.thigh), rel(&m.shank)) else { bail!("no thigh and shank inputs") };
+    let rel = |p: &Option<PathBuf>| {
+        p.as_ref().map(|p| {
+            if p.is_absolute() {
+                p.clone()
+            } else {
+                rec.dir.join(p)
+            }
+        })
+    };
+    let (Some(thigh), Some(shank)) = (rel(&m.thigh), rel(&m.shank)) else {
+        bail!("no thigh and shank inputs")
+    };
     let method = m.method.unwrap_or(a.method);
     let static_s = range(m.static_s).or(a.static_s);
     let functional = range(m.functional).or(a.functional);
@@ -160,28 +230,50 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<
     if calib_file.is_none() && static_s.is_none() {
         bail!("no calibration: pass --static A:B or give `static` or `calib` in {MANIFEST}");
     }
-    let names = ["thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "report.json", "eval.json"];
+    let names = [
+        "thigh_inclination.csv",
+        "shank_inclination.csv",
+        "knee.csv",
+        "calib.json",
+        "report.json",
+        "eval.json",
+    ];
     let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     out::check_all_new(&paths, ctx.force)?;
 
     // Quiet inside the workers: progress is per recording, messages are collected.
-    let inner = super::Ctx { ui: crate::ui::Ui { quiet: true }, ..ctx.clone() };
-    let (t, s, inc_t, inc_s, report) = super::calibrate::load_pair(&inner, &thigh, &shank, &a.input)?;
+    let inner = super::Ctx {
+        ui: crate::ui::Ui { quiet: true },
+        ..ctx.clone()
+    };
+    let (t, s, inc_t, inc_s, report) =
+        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, a.smooth)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (&calib_file, static_s) {
-        (Some(p), _) => kneel_knee::Calibration::read(p).with_context(|| format!("{}: calibration file", p.display()))?,
+        (Some(p), _) => kneel_knee::Calibration::read(p)
+            .with_context(|| format!("{}: calibration file", p.display()))?,
         (None, Some(w)) => pair.calibrate(w, functional, &ctx.cfg)?.0,
         (None, None) => bail!("no calibration"),
     };
     let knee = pair.knee(method, &calib, &ctx.cfg)?;
     out::create_dir(out_dir)?;
-    out::write_with(&paths[0], ctx.force, |w| pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into))?;
-    out::write_with(&paths[1], ctx.force, |w| pipeline::write_inclination_csv(w, &s.t_s, &inc_s).map_err(Into::into))?;
-    out::write_with(&paths[2], ctx.force, |w| pipeline::write_knee_csv(w, &t.t_s, &knee))?;
+    out::write_with(&paths[0], ctx.force, |w| {
+        pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into)
+    })?;
+    out::write_with(&paths[1], ctx.force, |w| {
+        pipeline::write_inclination_csv(w, &s.t_s, &inc_s).map_err(Into::into)
+    })?;
+    out::write_with(&paths[2], ctx.force, |w| {
+        pipeline::write_knee_csv(w, &t.t_s, &knee)
+    })?;
     write_calibration(&paths[3], ctx.force, &calib)?;
     let mut loss = Vec::new();
     if let Some(r) = &report {
-        out::write_bytes(&paths[4], ctx.force, format!("{}\n", r.to_json()).as_bytes())?;
+        out::write_bytes(
+            &paths[4],
+            ctx.force,
+            format!("{}\n", r.to_json()).as_bytes(),
+        )?;
         if r.data_loss {
             loss = crate::input::data_loss_lines(r);
         }
@@ -194,10 +286,24 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<
         let r = eval::interp(t_ref, reference.col("knee_deg")?, &t.t_s);
         let est: Vec<f64> = knee.iter().map(|k| k.knee_deg).collect();
         let errors = eval::knee_errors(&est, &r, 0.0);
-        let groups = if reference.has("speed_mph") { Some(eval::nearest(t_ref, reference.col("speed_mph")?, &t.t_s)) } else { None };
-        let score = eval::summarize("knee_deg", &t.t_s, &errors, groups.as_deref().map(|g| ("speed_mph", g)), None);
+        let groups = if reference.has("speed_mph") {
+            Some(eval::nearest(t_ref, reference.col("speed_mph")?, &t.t_s))
+        } else {
+            None
+        };
+        let score = eval::summarize(
+            "knee_deg",
+            &t.t_s,
+            &errors,
+            groups.as_deref().map(|g| ("speed_mph", g)),
+            None,
+        );
         knee_rms = score.rows.first().map(|r| r.rms_deg);
-        out::write_bytes(&paths[5], ctx.force, format!("{}\n", serde_json::to_string_pretty(&score)?).as_bytes())?;
+        out::write_bytes(
+            &paths[5],
+            ctx.force,
+            format!("{}\n", serde_json::to_string_pretty(&score)?).as_bytes(),
+        )?;
     }
     let duration_s = match (t.t_s.first(), t.t_s.last()) {
         (Some(a), Some(b)) => b - a,
@@ -214,25 +320,39 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
     out::check_new(&summary, ctx.force)?;
     let recs = discover(&a.dir, &a.out)?;
     if recs.is_empty() {
-        bail!("{}: no recordings found (a folder with a thigh and a shank log or IMU CSV, or a {MANIFEST})", a.dir.display());
+        bail!(
+            "{}: no recordings found (a folder with a thigh and a shank log or IMU CSV, or a {MANIFEST})",
+            a.dir.display()
+        );
     }
     out::create_dir(&a.out)?;
     let threads = a.jobs.unwrap_or(0);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("starting the worker threads")?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("starting the worker threads")?;
     let bar = ctx.ui.bar(recs.len() as u64, "batch");
     let started = Instant::now();
     let outcomes: Vec<Outcome> = pool.install(|| {
         recs.par_iter()
             .map(|rec| {
                 let t0 = Instant::now();
-                let out_dir = if rec.name == "." { a.out.clone() } else { a.out.join(&rec.name) };
+                let out_dir = if rec.name == "." {
+                    a.out.clone()
+                } else {
+                    a.out.join(&rec.name)
+                };
                 let r = process(ctx, a, rec, &out_dir);
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {
                     Ok((samples, duration_s, method, knee_rms_deg, loss)) => Outcome {
                         name: rec.name.clone(),
-                        status: if loss.is_empty() { Exit::Success } else { Exit::DataLoss },
+                        status: if loss.is_empty() {
+                            Exit::Success
+                        } else {
+                            Exit::DataLoss
+                        },
                         samples,
                         duration_s,
                         method,
@@ -240,7 +360,16 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                         wall_s,
                         message: loss.join("; "),
                     },
-                    Err(e) => Outcome { name: rec.name.clone(), status: Exit::Error, samples: 0, duration_s: 0.0, method: a.method, knee_rms_deg: None, wall_s, message: format!("{e:#}") },
+                    Err(e) => Outcome {
+                        name: rec.name.clone(),
+                        status: Exit::Error,
+                        samples: 0,
+                        duration_s: 0.0,
+                        method: a.method,
+                        knee_rms_deg: None,
+                        wall_s,
+                        message: format!("{e:#}"),
+                    },
                 }
             })
             .collect()
@@ -249,7 +378,16 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
     let wall_s = started.elapsed().as_secs_f64();
     out::write_with(&summary, ctx.force, |w| {
         let mut c = csv::Writer::from_writer(w);
-        c.write_record(["recording", "status", "samples", "duration_s", "method", "knee_rms_deg", "wall_s", "message"])?;
+        c.write_record([
+            "recording",
+            "status",
+            "samples",
+            "duration_s",
+            "method",
+            "knee_rms_deg",
+            "wall_s",
+            "message",
+        ])?;
         for o in &outcomes {
             let status = match o.status {
                 Exit::Success => "ok",
@@ -262,7 +400,9 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 o.samples.to_string(),
                 format!("{:.3}", o.duration_s),
                 o.method.name().to_string(),
-                o.knee_rms_deg.map(|v| format!("{v:.4}")).unwrap_or_default(),
+                o.knee_rms_deg
+                    .map(|v| format!("{v:.4}"))
+                    .unwrap_or_default(),
                 format!("{:.3}", o.wall_s),
                 o.message.clone(),
             ])?;

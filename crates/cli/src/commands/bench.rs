@@ -58,8 +58,16 @@ fn time_it(min_time_s: f64, mut f: impl FnMut() -> Result<()>) -> Result<(usize,
 }
 
 pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
-    if !(a.seconds >= 5.0 && a.seconds.is_finite()) || !(a.rate > 0.0 && a.rate.is_finite()) || !(a.min_time_s >= 0.0) {
-        return Err(usage("bench: expected --seconds ≥ 5, --rate > 0 and --min-time-s ≥ 0"));
+    let valid = a.seconds.is_finite()
+        && a.seconds >= 5.0
+        && a.rate.is_finite()
+        && a.rate > 0.0
+        && a.min_time_s.is_finite()
+        && a.min_time_s >= 0.0;
+    if !valid {
+        return Err(usage(
+            "bench: expected --seconds ≥ 5, --rate > 0 and --min-time-s ≥ 0",
+        ));
     }
     if cfg!(debug_assertions) {
         ctx.ui.warn("this is a debug build: the numbers are far below a release build's (cargo run --release -p kneel-cli -- bench)");
@@ -67,42 +75,104 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
     let mut sim = kneel_sim::SimConfig::walking(3.0, a.seconds, 1);
     sim.rate_hz = a.rate;
     let rec = kneel_sim::simulate(&sim).context("simulating the benchmark recording")?;
-    let logs = kneel_sim::to_imul(&rec, &kneel_sim::ImulOptions::default()).context("logging the benchmark recording")?;
+    let logs = kneel_sim::to_imul(&rec, &kneel_sim::ImulOptions::default())
+        .context("logging the benchmark recording")?;
     let n = rec.thigh.len();
     let cfg = &ctx.cfg;
     let hidden = indicatif::ProgressBar::hidden();
-    let inc_t = crate::pipeline::incline(&rec.thigh, cfg, &hidden)?;
-    let inc_s = crate::pipeline::incline(&rec.shank, cfg, &hidden)?;
+    let inc_t = crate::pipeline::incline(&rec.thigh, cfg, false, &hidden)?;
+    let inc_s = crate::pipeline::incline(&rec.shank, cfg, false, &hidden)?;
     let pair = Pair::new(&rec.thigh, &rec.shank, &inc_t, &inc_s)?;
-    let static_s = TimeRange { start_s: 1.0, end_s: sim.standing_s - 0.5 };
+    let static_s = TimeRange {
+        start_s: 1.0,
+        end_s: sim.standing_s - 0.5,
+    };
     let (calib, _) = pair.calibrate(static_s, None, cfg)?;
     let decode_opts = kneel_sdlog::DecodeOptions::default();
-    let inputs = [kneel_sdlog::LogInput { file: "thigh.imul", bytes: &logs.thigh.bytes }, kneel_sdlog::LogInput { file: "shank.imul", bytes: &logs.shank.bytes }];
+    let inputs = [
+        kneel_sdlog::LogInput {
+            file: "thigh.imul",
+            bytes: &logs.thigh.bytes,
+        },
+        kneel_sdlog::LogInput {
+            file: "shank.imul",
+            bytes: &logs.shank.bytes,
+        },
+    ];
 
     let bar = ctx.ui.bar(6, "bench");
     let mut stages = Vec::new();
     let mut add = |stage: &str, unit: &str, samples: usize, (runs, el): (usize, f64)| {
         let sps = samples as f64 * runs as f64 / el;
-        stages.push(Stage { stage: stage.into(), unit: unit.into(), samples, runs, samples_per_s: sps, realtime_factor: sps / a.rate });
+        stages.push(Stage {
+            stage: stage.into(),
+            unit: unit.into(),
+            samples,
+            runs,
+            samples_per_s: sps,
+            realtime_factor: sps / a.rate,
+        });
         bar.inc(1);
     };
     let t = a.min_time_s;
-    add("inclination EKF", "samples of one IMU", n, time_it(t, || crate::pipeline::incline(&rec.thigh, cfg, &hidden).map(drop))?);
-    add("knee, paper estimator", "sample pairs", n, time_it(t, || pair.knee(Method::Paper, &calib, cfg).map(drop))?);
-    add("knee, fused estimator", "sample pairs", n, time_it(t, || pair.knee(Method::Fused, &calib, cfg).map(drop))?);
-    add("IMU-only calibration", "sample pairs", n, time_it(t, || pair.calibrate(static_s, None, cfg).map(drop))?);
-    add("IMUL decode + align (2 units)", "sample pairs", n, time_it(t, || kneel_sdlog::decode_logs(&inputs, &decode_opts).map(drop).map_err(Into::into))?);
-    add("whole pipeline", "sample pairs", n, time_it(t, || {
-        let al = kneel_sdlog::decode_logs(&inputs, &decode_opts)?;
-        let (th, sh) = (&al.streams[0], &al.streams[1]);
-        let it = crate::pipeline::incline(th, cfg, &hidden)?;
-        let is = crate::pipeline::incline(sh, cfg, &hidden)?;
-        let p = Pair::new(th, sh, &it, &is)?;
-        let (c, _) = p.calibrate(static_s, None, cfg)?;
-        p.knee(Method::Fused, &c, cfg).map(drop)
-    })?);
+    add(
+        "inclination EKF",
+        "samples of one IMU",
+        n,
+        time_it(t, || {
+            crate::pipeline::incline(&rec.thigh, cfg, false, &hidden).map(drop)
+        })?,
+    );
+    add(
+        "knee, paper estimator",
+        "sample pairs",
+        n,
+        time_it(t, || pair.knee(Method::Paper, &calib, cfg).map(drop))?,
+    );
+    add(
+        "knee, fused estimator",
+        "sample pairs",
+        n,
+        time_it(t, || pair.knee(Method::Fused, &calib, cfg).map(drop))?,
+    );
+    add(
+        "IMU-only calibration",
+        "sample pairs",
+        n,
+        time_it(t, || pair.calibrate(static_s, None, cfg).map(drop))?,
+    );
+    add(
+        "IMUL decode + align (2 units)",
+        "sample pairs",
+        n,
+        time_it(t, || {
+            kneel_sdlog::decode_logs(&inputs, &decode_opts)
+                .map(drop)
+                .map_err(Into::into)
+        })?,
+    );
+    add(
+        "whole pipeline",
+        "sample pairs",
+        n,
+        time_it(t, || {
+            let al = kneel_sdlog::decode_logs(&inputs, &decode_opts)?;
+            let (th, sh) = (&al.streams[0], &al.streams[1]);
+            let it = crate::pipeline::incline(th, cfg, false, &hidden)?;
+            let is = crate::pipeline::incline(sh, cfg, false, &hidden)?;
+            let p = Pair::new(th, sh, &it, &is)?;
+            let (c, _) = p.calibrate(static_s, None, cfg)?;
+            p.knee(Method::Fused, &c, cfg).map(drop)
+        })?,
+    );
     bar.finish_and_clear();
-    let b = Bench { rate_hz: a.rate, duration_s: sim.duration_s(), optimized_build: !cfg!(debug_assertions), cores: rayon::current_num_threads(), stages };
+    let b = Bench {
+        rate_hz: a.rate,
+        duration_s: sim.duration_s(),
+        optimized_build: !cfg!(debug_assertions),
+        cores: rayon::current_num_threads(),
+        stages,
+    };
     if a.json {
         crate::out::print(&format!("{}\n", serde_json::to_string_pretty(&b)?))?;
     } else {
@@ -110,9 +180,15 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
             "Throughput on one core, simulated walking at {} Hz ({:.0} s, {n} samples per IMU); {} cores for `kneel batch`\n",
             b.rate_hz, b.duration_s, b.cores
         );
-        s.push_str(&format!("{:<32} {:>14} {:>12}  {}\n", "stage", "samples/s", "x real time", "per"));
+        s.push_str(&format!(
+            "{:<32} {:>14} {:>12}  {}\n",
+            "stage", "samples/s", "x real time", "per"
+        ));
         for st in &b.stages {
-            s.push_str(&format!("{:<32} {:>14.0} {:>12.0}  {}\n", st.stage, st.samples_per_s, st.realtime_factor, st.unit));
+            s.push_str(&format!(
+                "{:<32} {:>14.0} {:>12.0}  {}\n",
+                st.stage, st.samples_per_s, st.realtime_factor, st.unit
+            ));
         }
         crate::out::print(&s)?;
     }

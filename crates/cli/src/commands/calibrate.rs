@@ -8,26 +8,47 @@ use crate::cli::{CalibrateArgs, InputArgs};
 use crate::exit::Exit;
 use crate::{out, pipeline};
 
+/// A thigh and a shank stream, their inclinations, and the decode report of raw inputs.
+pub type LoadedPair = (
+    ImuStream,
+    ImuStream,
+    Vec<kneel_ekf::Output>,
+    Vec<kneel_ekf::Output>,
+    Option<kneel_sdlog::DecodeReport>,
+);
+
 /// Read the thigh and shank inputs (decoded together when raw) and run both filters.
-pub fn load_pair(ctx: &Ctx, thigh: &std::path::Path, shank: &std::path::Path, input: &InputArgs) -> Result<(ImuStream, ImuStream, Vec<kneel_ekf::Output>, Vec<kneel_ekf::Output>, Option<kneel_sdlog::DecodeReport>)> {
-    let loaded = crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
+pub fn load_pair(
+    ctx: &Ctx,
+    thigh: &std::path::Path,
+    shank: &std::path::Path,
+    input: &InputArgs,
+    smooth: bool,
+) -> Result<LoadedPair> {
+    let loaded =
+        crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
     let mut it = loaded.streams.into_iter();
     let (Some(t), Some(s)) = (it.next(), it.next()) else {
-        bail!("expected two IMU streams from {} and {}", thigh.display(), shank.display());
+        bail!(
+            "expected two IMU streams from {} and {}",
+            thigh.display(),
+            shank.display()
+        );
     };
     let bar = ctx.ui.bar((t.len() + s.len()) as u64, "incline");
-    let inc_t = pipeline::incline(&t, &ctx.cfg, &bar)?;
-    let inc_s = pipeline::incline(&s, &ctx.cfg, &bar)?;
+    let inc_t = pipeline::incline(&t, &ctx.cfg, smooth, &bar)?;
+    let inc_s = pipeline::incline(&s, &ctx.cfg, smooth, &bar)?;
     bar.finish_and_clear();
     Ok((t, s, inc_t, inc_s, loaded.report))
 }
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     out::check_new(&a.output, ctx.force)?;
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input)?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
-    ctx.ui.info(format!("calibration: {}", pipeline::quality_line(&quality)));
+    ctx.ui
+        .info(format!("calibration: {}", pipeline::quality_line(&quality)));
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }

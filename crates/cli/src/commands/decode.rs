@@ -12,7 +12,16 @@ use crate::out;
 
 /// A label made safe as a file name, distinct from those already taken.
 pub fn file_label(label: &str, taken: &mut HashSet<String>) -> String {
-    let mut base: String = label.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' }).collect();
+    let mut base: String = label
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
     base = base.trim_start_matches('.').to_string();
     if base.is_empty() || base == "report" {
         base = format!("unit_{base}");
@@ -30,8 +39,14 @@ pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
     if a.out.is_file() {
         bail!("{}: is a file, expected a folder", a.out.display());
     }
-    let aligned = kneel_sdlog::decode_files(&a.logs, &a.input.decode_options()).map_err(anyhow::Error::new)?;
-    for w in aligned.report.warnings.iter().chain(aligned.report.units.iter().flat_map(|u| u.warnings.iter())) {
+    let aligned = kneel_sdlog::decode_files(&a.logs, &a.input.decode_options())
+        .map_err(anyhow::Error::new)?;
+    for w in aligned
+        .report
+        .warnings
+        .iter()
+        .chain(aligned.report.units.iter().flat_map(|u| u.warnings.iter()))
+    {
         ctx.ui.warn(w);
     }
     for (p, s) in a.logs.iter().zip(&aligned.streams) {
@@ -42,9 +57,20 @@ pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
     write_all(ctx, a, aligned.streams, aligned.report)
 }
 
-fn write_all(ctx: &Ctx, a: &DecodeArgs, streams: Vec<kneel_sdlog::ImuStream>, report: kneel_sdlog::DecodeReport) -> Result<Exit> {
+fn write_all(
+    ctx: &Ctx,
+    a: &DecodeArgs,
+    streams: Vec<kneel_sdlog::ImuStream>,
+    report: kneel_sdlog::DecodeReport,
+) -> Result<Exit> {
     let mut taken = HashSet::new();
-    let paths: Vec<PathBuf> = streams.iter().map(|s| a.out.join(format!("{}.csv", file_label(&s.label, &mut taken)))).collect();
+    let paths: Vec<PathBuf> = streams
+        .iter()
+        .map(|s| {
+            a.out
+                .join(format!("{}.csv", file_label(&s.label, &mut taken)))
+        })
+        .collect();
     let report_path = a.out.join("report.json");
     out::check_all_new(&paths, ctx.force)?;
     out::check_new(&report_path, ctx.force)?;

@@ -15,7 +15,8 @@ use crate::plot::{KneeSeries, plot_knee};
 use crate::{out, pipeline};
 
 /// Knee RMS error of Cooper et al. 2009, Table 2 (mean over 7 subjects), degrees, at 1–5 mph.
-pub const PAPER_TABLE2_KNEE_DEG: [(f64, f64); 5] = [(1.0, 0.7), (2.0, 0.8), (3.0, 1.0), (4.0, 2.3), (5.0, 3.4)];
+pub const PAPER_TABLE2_KNEE_DEG: [(f64, f64); 5] =
+    [(1.0, 0.7), (2.0, 0.8), (3.0, 1.0), (4.0, 2.3), (5.0, 3.4)];
 
 /// One row of the demo's table.
 #[derive(Debug, Clone, Serialize)]
@@ -63,23 +64,44 @@ pub struct DemoReport {
 
 fn rotation_angle_deg(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> f64 {
     // trace(A·Bᵀ) = 1 + 2 cos θ
-    let tr: f64 = (0..3).flat_map(|i| (0..3).map(move |j| (i, j))).map(|(i, j)| a[i][j] * b[i][j]).sum();
+    let tr: f64 = (0..3)
+        .flat_map(|i| (0..3).map(move |j| (i, j)))
+        .map(|(i, j)| a[i][j] * b[i][j])
+        .sum();
     ((tr - 1.0) / 2.0).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 fn default_out() -> PathBuf {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs())
+        .unwrap_or(0);
     PathBuf::from(format!("kneel-demo-{secs}"))
 }
 
 /// The table as aligned text (stdout) and as Markdown (report.md).
 fn table_text(rows: &[DemoRow], markdown: bool) -> String {
     let mut s = String::new();
-    let head = ["speed", "samples", "knee paper", "knee fused", "Cooper 2009", "thigh incl.", "shank incl."];
+    let head = [
+        "speed",
+        "samples",
+        "knee paper",
+        "knee fused",
+        "Cooper 2009",
+        "thigh incl.",
+        "shank incl.",
+    ];
     if markdown {
-        s.push_str(&format!("| {} |\n|{}\n", head.join(" | "), "---|".repeat(head.len())));
+        s.push_str(&format!(
+            "| {} |\n|{}\n",
+            head.join(" | "),
+            "---|".repeat(head.len())
+        ));
     } else {
-        s.push_str(&format!("{:>10} {:>8} {:>11} {:>11} {:>12} {:>12} {:>12}\n", head[0], head[1], head[2], head[3], head[4], head[5], head[6]));
+        s.push_str(&format!(
+            "{:>10} {:>8} {:>11} {:>11} {:>12} {:>12} {:>12}\n",
+            head[0], head[1], head[2], head[3], head[4], head[5], head[6]
+        ));
     }
     for r in rows {
         let speed = match r.speed.as_str() {
@@ -87,16 +109,27 @@ fn table_text(rows: &[DemoRow], markdown: bool) -> String {
             "0" => "standing".to_string(),
             v => format!("{v} mph"),
         };
-        let paper = r.cooper2009_knee_rms_deg.map(|v| format!("{v:.1}")).unwrap_or_else(|| "–".into());
+        let paper = r
+            .cooper2009_knee_rms_deg
+            .map(|v| format!("{v:.1}"))
+            .unwrap_or_else(|| "–".into());
         if markdown {
             s.push_str(&format!(
                 "| {speed} | {} | {:.2} | {:.2} | {paper} | {:.2} | {:.2} |\n",
-                r.samples, r.knee_paper_rms_deg, r.knee_fused_rms_deg, r.thigh_inclination_rms_deg, r.shank_inclination_rms_deg
+                r.samples,
+                r.knee_paper_rms_deg,
+                r.knee_fused_rms_deg,
+                r.thigh_inclination_rms_deg,
+                r.shank_inclination_rms_deg
             ));
         } else {
             s.push_str(&format!(
                 "{speed:>10} {:>8} {:>11.2} {:>11.2} {paper:>12} {:>12.2} {:>12.2}\n",
-                r.samples, r.knee_paper_rms_deg, r.knee_fused_rms_deg, r.thigh_inclination_rms_deg, r.shank_inclination_rms_deg
+                r.samples,
+                r.knee_paper_rms_deg,
+                r.knee_fused_rms_deg,
+                r.thigh_inclination_rms_deg,
+                r.shank_inclination_rms_deg
             ));
         }
     }
@@ -104,7 +137,12 @@ fn table_text(rows: &[DemoRow], markdown: bool) -> String {
 }
 
 fn rows(paper: &Score, fused: &Score, thigh: &Score, shank: &Score) -> Vec<DemoRow> {
-    let find = |s: &Score, g: &str| s.rows.iter().find(|r| r.group == g).map_or(f64::NAN, |r| r.rms_deg);
+    let find = |s: &Score, g: &str| {
+        s.rows
+            .iter()
+            .find(|r| r.group == g)
+            .map_or(f64::NAN, |r| r.rms_deg)
+    };
     let mut order: Vec<&eval::Row> = paper.rows.iter().skip(1).collect();
     order.extend(paper.rows.first());
     order
@@ -114,7 +152,12 @@ fn rows(paper: &Score, fused: &Score, thigh: &Score, shank: &Score) -> Vec<DemoR
             samples: r.samples,
             knee_paper_rms_deg: r.rms_deg,
             knee_fused_rms_deg: find(fused, &r.group),
-            cooper2009_knee_rms_deg: r.value.and_then(|v| PAPER_TABLE2_KNEE_DEG.iter().find(|(s, _)| *s == v).map(|(_, k)| *k)),
+            cooper2009_knee_rms_deg: r.value.and_then(|v| {
+                PAPER_TABLE2_KNEE_DEG
+                    .iter()
+                    .find(|(s, _)| *s == v)
+                    .map(|(_, k)| *k)
+            }),
             thigh_inclination_rms_deg: find(thigh, &r.group),
             shank_inclination_rms_deg: find(shank, &r.group),
         })
@@ -132,14 +175,25 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
         }
     };
     if !(a.segment_s >= 5.0 && a.segment_s.is_finite()) {
-        return Err(crate::exit::usage(format!("--segment-s: expected at least 5 s per speed, found {}", a.segment_s)));
+        return Err(crate::exit::usage(format!(
+            "--segment-s: expected at least 5 s per speed, found {}",
+            a.segment_s
+        )));
     }
     let dir = a.out.clone().unwrap_or_else(default_out);
     if dir.is_file() {
         bail!("{}: is a file, expected a folder", dir.display());
     }
-    if dir.is_dir() && std::fs::read_dir(&dir).map(|mut d| d.next().is_some()).unwrap_or(false) && !ctx.force {
-        bail!("{}: already exists and is not empty; pass --force to overwrite its files", dir.display());
+    if dir.is_dir()
+        && std::fs::read_dir(&dir)
+            .map(|mut d| d.next().is_some())
+            .unwrap_or(false)
+        && !ctx.force
+    {
+        bail!(
+            "{}: already exists and is not empty; pass --force to overwrite its files",
+            dir.display()
+        );
     }
     out::create_dir(&dir)?;
     let p = |name: &str| dir.join(name);
@@ -149,7 +203,10 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     for s in &mut sim.segments {
         s.duration_s = a.segment_s;
     }
-    ctx.ui.info(format!("simulating the paper's protocol: standing {} s, then 1–5 mph × {} s (seed {})", sim.standing_s, a.segment_s, a.seed));
+    ctx.ui.info(format!(
+        "simulating the paper's protocol: standing {} s, then 1–5 mph × {} s (seed {})",
+        sim.standing_s, a.segment_s, a.seed
+    ));
     let rec = kneel_sim::simulate(&sim).context("simulation")?;
     let opts = kneel_sim::ImulOptions::default();
     let logs = super::simulate::write_imul(&dir, ctx.force, &rec, &opts)?;
@@ -158,36 +215,69 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     lap("simulate + log", &mut timings);
 
     // 2. Decode and align the two logs on the thigh unit's clock.
-    let input = InputArgs { gyro_unit: GyroUnitArg::Rad, acc_unit: AccUnitArg::Ms2, strict: false, rate: None, align_by_start_time: false };
+    let input = InputArgs {
+        gyro_unit: GyroUnitArg::Rad,
+        acc_unit: AccUnitArg::Ms2,
+        strict: false,
+        rate: None,
+        align_by_start_time: false,
+    };
     let loaded = crate::input::read_many(&logs, &input, &ctx.ui)?;
     let report = loaded.report.context("the demo's logs were not decoded")?;
-    let [thigh, shank] = <[kneel_sdlog::ImuStream; 2]>::try_from(loaded.streams).map_err(|_| anyhow::anyhow!("expected two decoded units"))?;
-    out::write_with(&p("thigh.csv"), ctx.force, |w| thigh.write_csv_to(w).map_err(Into::into))?;
-    out::write_with(&p("shank.csv"), ctx.force, |w| shank.write_csv_to(w).map_err(Into::into))?;
-    out::write_bytes(&p("decode_report.json"), ctx.force, format!("{}\n", report.to_json()).as_bytes())?;
+    let [thigh, shank] = <[kneel_sdlog::ImuStream; 2]>::try_from(loaded.streams)
+        .map_err(|_| anyhow::anyhow!("expected two decoded units"))?;
+    out::write_with(&p("thigh.csv"), ctx.force, |w| {
+        thigh.write_csv_to(w).map_err(Into::into)
+    })?;
+    out::write_with(&p("shank.csv"), ctx.force, |w| {
+        shank.write_csv_to(w).map_err(Into::into)
+    })?;
+    out::write_bytes(
+        &p("decode_report.json"),
+        ctx.force,
+        format!("{}\n", report.to_json()).as_bytes(),
+    )?;
     for u in &report.units {
-        ctx.ui.info(format!("decoded {}: {} samples, clock drift {:+.1} ppm ({:?}), {} sync trains", u.label, u.samples, u.clock_map.drift_ppm, u.clock_map.method, u.sync.trains));
+        ctx.ui.info(format!(
+            "decoded {}: {} samples, clock drift {:+.1} ppm ({:?}), {} sync trains",
+            u.label, u.samples, u.clock_map.drift_ppm, u.clock_map.method, u.sync.trains
+        ));
     }
     lap("decode + align", &mut timings);
 
     // 3. Inclination of both units.
     let bar = ctx.ui.bar((thigh.len() + shank.len()) as u64, "incline");
-    let inc_t = pipeline::incline(&thigh, &ctx.cfg, &bar)?;
-    let inc_s = pipeline::incline(&shank, &ctx.cfg, &bar)?;
+    let inc_t = pipeline::incline(&thigh, &ctx.cfg, false, &bar)?;
+    let inc_s = pipeline::incline(&shank, &ctx.cfg, false, &bar)?;
     bar.finish_and_clear();
-    out::write_with(&p("thigh_inclination.csv"), ctx.force, |w| pipeline::write_inclination_csv(w, &thigh.t_s, &inc_t).map_err(Into::into))?;
-    out::write_with(&p("shank_inclination.csv"), ctx.force, |w| pipeline::write_inclination_csv(w, &shank.t_s, &inc_s).map_err(Into::into))?;
+    out::write_with(&p("thigh_inclination.csv"), ctx.force, |w| {
+        pipeline::write_inclination_csv(w, &thigh.t_s, &inc_t).map_err(Into::into)
+    })?;
+    out::write_with(&p("shank_inclination.csv"), ctx.force, |w| {
+        pipeline::write_inclination_csv(w, &shank.t_s, &inc_s).map_err(Into::into)
+    })?;
     lap("inclination (2 EKFs)", &mut timings);
 
     // 4. Calibrate from the IMUs alone: the standing window (after the filters settle, before
     //    the gait starts) and the walking after it.
     let pair = pipeline::Pair::new(&thigh, &shank, &inc_t, &inc_s)?;
     let t0 = thigh.t_s.first().copied().unwrap_or(0.0);
-    let static_s = TimeRange { start_s: t0 + 1.0, end_s: opts.thigh_clock.local_s(rec.standing_window_s.1) - 0.5 };
+    let static_s = TimeRange {
+        start_s: t0 + 1.0,
+        end_s: opts.thigh_clock.local_s(rec.standing_window_s.1) - 0.5,
+    };
     let (calib, quality) = pair.calibrate(static_s, None, &ctx.cfg)?;
     write_calibration(&p("calib.json"), ctx.force, &calib)?;
-    let true_cal = Calibration { hinge_thigh: rec.calibration.hinge_thigh, hinge_shank: rec.calibration.hinge_shank, m12_0: rec.calibration.m12_0, knee0_deg: rec.calibration.knee0_deg };
-    let hinge_axis_error_deg = [eval::angle_deg(&calib.hinge_thigh, &true_cal.hinge_thigh), eval::angle_deg(&calib.hinge_shank, &true_cal.hinge_shank)];
+    let true_cal = Calibration {
+        hinge_thigh: rec.calibration.hinge_thigh,
+        hinge_shank: rec.calibration.hinge_shank,
+        m12_0: rec.calibration.m12_0,
+        knee0_deg: rec.calibration.knee0_deg,
+    };
+    let hinge_axis_error_deg = [
+        eval::angle_deg(&calib.hinge_thigh, &true_cal.hinge_thigh),
+        eval::angle_deg(&calib.hinge_shank, &true_cal.hinge_shank),
+    ];
     let m12_error_deg = rotation_angle_deg(&calib.m12_0, &true_cal.m12_0);
     ctx.ui.info(format!(
         "IMU-only calibration from {static_s} s + walking: hinge axis error thigh {:.2}°, shank {:.2}°, M12_0 error {m12_error_deg:.2}° ({})",
@@ -200,8 +290,12 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     // 5. Knee angle, both estimators.
     let knee_paper = pair.knee(Method::Paper, &calib, &ctx.cfg)?;
     let knee_fused = pair.knee(Method::Fused, &calib, &ctx.cfg)?;
-    out::write_with(&p("knee_paper.csv"), ctx.force, |w| pipeline::write_knee_csv(w, &thigh.t_s, &knee_paper))?;
-    out::write_with(&p("knee_fused.csv"), ctx.force, |w| pipeline::write_knee_csv(w, &thigh.t_s, &knee_fused))?;
+    out::write_with(&p("knee_paper.csv"), ctx.force, |w| {
+        pipeline::write_knee_csv(w, &thigh.t_s, &knee_paper)
+    })?;
+    out::write_with(&p("knee_fused.csv"), ctx.force, |w| {
+        pipeline::write_knee_csv(w, &thigh.t_s, &knee_fused)
+    })?;
     lap("knee angle (2 estimators)", &mut timings);
 
     // 6. Score against the truth (interpolated onto the decoded grid), per speed.
@@ -212,28 +306,80 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     let kp: Vec<f64> = knee_paper.iter().map(|k| k.knee_deg).collect();
     let kf: Vec<f64> = knee_fused.iter().map(|k| k.knee_deg).collect();
     let ref0 = rec.calibration.knee0_deg;
-    let s_paper = eval::summarize("knee_deg", t, &eval::knee_errors(&kp, &ref_knee, ref0), by, None);
-    let s_fused = eval::summarize("knee_deg", t, &eval::knee_errors(&kf, &ref_knee, ref0), by, None);
+    let s_paper = eval::summarize(
+        "knee_deg",
+        t,
+        &eval::knee_errors(&kp, &ref_knee, ref0),
+        by,
+        None,
+    );
+    let s_fused = eval::summarize(
+        "knee_deg",
+        t,
+        &eval::knee_errors(&kf, &ref_knee, ref0),
+        by,
+        None,
+    );
     let up_t: Vec<[f64; 3]> = inc_t.iter().map(|o| o.up).collect();
     let up_s: Vec<[f64; 3]> = inc_s.iter().map(|o| o.up).collect();
-    let s_thigh = eval::summarize("inclination_deg", t, &eval::up_errors(&up_t, &eval::interp3(&truth.t_s, &truth.up_thigh, t)), by, None);
-    let s_shank = eval::summarize("inclination_deg", t, &eval::up_errors(&up_s, &eval::interp3(&truth.t_s, &truth.up_shank, t)), by, None);
+    let s_thigh = eval::summarize(
+        "inclination_deg",
+        t,
+        &eval::up_errors(&up_t, &eval::interp3(&truth.t_s, &truth.up_thigh, t)),
+        by,
+        None,
+    );
+    let s_shank = eval::summarize(
+        "inclination_deg",
+        t,
+        &eval::up_errors(&up_s, &eval::interp3(&truth.t_s, &truth.up_shank, t)),
+        by,
+        None,
+    );
     let table = rows(&s_paper, &s_fused, &s_thigh, &s_shank);
     lap("score", &mut timings);
 
     // 7. Plots: one panel per speed (5 s from the middle of each), and the whole recording.
-    let series = KneeSeries { t_s: t, knee_deg: &kf, reference_deg: Some(&ref_knee), label: "fused estimate" };
+    let series = KneeSeries {
+        t_s: t,
+        knee_deg: &kf,
+        reference_deg: Some(&ref_knee),
+        label: "fused estimate",
+    };
     let mut windows = Vec::new();
-    let captions: Vec<String> = sim.segments.iter().map(|s| format!("{} mph", s.speed_mph)).collect();
+    let captions: Vec<String> = sim
+        .segments
+        .iter()
+        .map(|s| format!("{} mph", s.speed_mph))
+        .collect();
     let mut start = rec.standing_window_s.1;
     for seg in &sim.segments {
         let mid = opts.thigh_clock.local_s(start + seg.duration_s / 2.0);
-        windows.push(TimeRange { start_s: mid - 2.5, end_s: mid + 2.5 });
+        windows.push(TimeRange {
+            start_s: mid - 2.5,
+            end_s: mid + 2.5,
+        });
         start += seg.duration_s;
     }
     let panel_h = 340;
-    plot_knee(&p("knee.png"), ctx.force, (1600, panel_h * windows.len() as u32 + 60), "knee angle, 5 s at each speed (1–5 mph): fused estimate, truth, error", &series, &windows, &captions)?;
-    plot_knee(&p("knee_full.png"), ctx.force, (1800, 700), "knee angle over the whole protocol: fused estimate, truth, error", &series, &[], &[])?;
+    plot_knee(
+        &p("knee.png"),
+        ctx.force,
+        (1600, panel_h * windows.len() as u32 + 60),
+        "knee angle, 5 s at each speed (1–5 mph): fused estimate, truth, error",
+        &series,
+        &windows,
+        &captions,
+    )?;
+    plot_knee(
+        &p("knee_full.png"),
+        ctx.force,
+        (1800, 700),
+        "knee angle over the whole protocol: fused estimate, truth, error",
+        &series,
+        &[],
+        &[],
+    )?;
     lap("plot", &mut timings);
 
     let total_s = started.elapsed().as_secs_f64();
@@ -250,9 +396,16 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
         timings_s: timings.clone(),
         data_loss: report.data_loss,
     };
-    out::write_bytes(&p("report.json"), ctx.force, format!("{}\n", serde_json::to_string_pretty(&demo)?).as_bytes())?;
+    out::write_bytes(
+        &p("report.json"),
+        ctx.force,
+        format!("{}\n", serde_json::to_string_pretty(&demo)?).as_bytes(),
+    )?;
     out::write_with(&p("table.csv"), ctx.force, |w| {
-        writeln!(w, "speed_mph,samples,knee_paper_rms_deg,knee_fused_rms_deg,cooper2009_knee_rms_deg,thigh_inclination_rms_deg,shank_inclination_rms_deg")?;
+        writeln!(
+            w,
+            "speed_mph,samples,knee_paper_rms_deg,knee_fused_rms_deg,cooper2009_knee_rms_deg,thigh_inclination_rms_deg,shank_inclination_rms_deg"
+        )?;
         for r in &table {
             writeln!(
                 w,
@@ -261,7 +414,9 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
                 r.samples,
                 r.knee_paper_rms_deg,
                 r.knee_fused_rms_deg,
-                r.cooper2009_knee_rms_deg.map(|v| v.to_string()).unwrap_or_default(),
+                r.cooper2009_knee_rms_deg
+                    .map(|v| v.to_string())
+                    .unwrap_or_default(),
                 r.thigh_inclination_rms_deg,
                 r.shank_inclination_rms_deg
             )?;
@@ -287,7 +442,8 @@ pub fn run(ctx: &Ctx, a: &DemoArgs) -> Result<Exit> {
     );
     out::write_bytes(&p("report.md"), ctx.force, md.as_bytes())?;
     out::print(&format!("{heading}\n{}", table_text(&table, false)))?;
-    ctx.ui.info(format!("wrote {} in {total_s:.2} s", display_dir(&dir)));
+    ctx.ui
+        .info(format!("wrote {} in {total_s:.2} s", display_dir(&dir)));
     Ok(data_loss_exit(&ctx.ui, Some(&report)))
 }
 

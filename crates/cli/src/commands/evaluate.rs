@@ -19,37 +19,68 @@ pub fn score_files(a: &EvalArgs) -> Result<Score> {
         let ref0 = match a.zero {
             Some(w) => {
                 let k = reference.col("knee_deg")?;
-                let v: Vec<f64> = (0..t_ref.len()).filter(|&i| w.contains(t_ref[i]) && k[i].is_finite()).map(|i| k[i]).collect();
+                let v: Vec<f64> = (0..t_ref.len())
+                    .filter(|&i| w.contains(t_ref[i]) && k[i].is_finite())
+                    .map(|i| k[i])
+                    .collect();
                 if v.is_empty() {
-                    anyhow::bail!("{}: no reference samples in the --zero window {w}", a.reference.display());
+                    anyhow::bail!(
+                        "{}: no reference samples in the --zero window {w}",
+                        a.reference.display()
+                    );
                 }
                 v.iter().sum::<f64>() / v.len() as f64
             }
             None => 0.0,
         };
-        ("knee_deg", eval::knee_errors(est.col("knee_deg")?, &r, ref0))
+        (
+            "knee_deg",
+            eval::knee_errors(est.col("knee_deg")?, &r, ref0),
+        )
     } else if est.has("up_x") {
         let prefix = match a.segment {
             Some(SegmentArg::Thigh) => "up1",
             Some(SegmentArg::Shank) => "up2",
-            None => return Err(usage(format!("{}: an inclination estimate needs --segment thigh|shank to pick the reference's up1 or up2", a.estimate.display()))),
+            // A one-IMU reference (e.g. optical truth) has plain up_x,up_y,up_z.
+            None if reference.has("up_x") => "up",
+            None => {
+                return Err(usage(format!(
+                    "{}: an inclination estimate needs --segment thigh|shank to pick the reference's up1 or up2",
+                    a.estimate.display()
+                )));
+            }
         };
         let r = eval::interp3(t_ref, &reference.vec3(prefix)?, t_est);
         ("inclination_deg", eval::up_errors(&est.vec3("up")?, &r))
     } else {
-        anyhow::bail!("{}: line 1: expected a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z), found `{}`", a.estimate.display(), est.headers.join(","));
+        anyhow::bail!(
+            "{}: line 1: expected a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z), found `{}`",
+            a.estimate.display(),
+            est.headers.join(",")
+        );
     };
     let groups = match &a.by {
-        Some(col) => Some((col.as_str(), eval::nearest(t_ref, reference.col(col)?, t_est))),
+        Some(col) => Some((
+            col.as_str(),
+            eval::nearest(t_ref, reference.col(col)?, t_est),
+        )),
         None => None,
     };
-    let score = eval::summarize(quantity, t_est, &errors, groups.as_ref().map(|(n, g)| (*n, g.as_slice())), a.window);
+    let score = eval::summarize(
+        quantity,
+        t_est,
+        &errors,
+        groups.as_ref().map(|(n, g)| (*n, g.as_slice())),
+        a.window,
+    );
     if score.rows[0].samples == 0 {
         anyhow::bail!(
             "{} and {}: no estimate sample lies within the reference's time span{} ({} skipped)",
             a.estimate.display(),
             a.reference.display(),
-            a.window.map(|w| format!(" and the window {w}")).unwrap_or_default(),
+            a.window
+                .map(|w| format!(" and the window {w}"))
+                .unwrap_or_default(),
             score.skipped
         );
     }
@@ -61,7 +92,8 @@ pub fn run(ctx: &Ctx, a: &EvalArgs) -> Result<Exit> {
         out::check_new(p, ctx.force)?;
     }
     let score = score_files(a)?;
-    let to_stdout = a.json.as_deref().is_some_and(out::is_stdout) || a.csv.as_deref().is_some_and(out::is_stdout);
+    let to_stdout = a.json.as_deref().is_some_and(out::is_stdout)
+        || a.csv.as_deref().is_some_and(out::is_stdout);
     if let Some(p) = &a.json {
         let mut text = serde_json::to_string_pretty(&score).context("serialising the score")?;
         text.push('\n');
@@ -74,7 +106,10 @@ pub fn run(ctx: &Ctx, a: &EvalArgs) -> Result<Exit> {
         out::print(&score.to_text())?;
     }
     if score.skipped > 0 {
-        ctx.ui.info(format!("{} estimate samples not scored (outside the reference or the window, or NaN)", score.skipped));
+        ctx.ui.info(format!(
+            "{} estimate samples not scored (outside the reference or the window, or NaN)",
+            score.skipped
+        ));
     }
     Ok(Exit::Success)
 }

@@ -34,7 +34,13 @@ pub struct Ctx {
 /// Run the parsed command line.
 pub fn run(cli: Cli) -> Result<Exit> {
     let cfg = Config::load(cli.global.config.as_deref(), &cli.global.set)?;
-    let ctx = Ctx { ui: Ui { quiet: cli.global.quiet }, force: cli.global.force, cfg };
+    let ctx = Ctx {
+        ui: Ui {
+            quiet: cli.global.quiet,
+        },
+        force: cli.global.force,
+        cfg,
+    };
     match cli.command {
         Command::Demo(a) => demo::run(&ctx, &a),
         Command::Simulate(a) => simulate::run(&ctx, &a),
@@ -55,9 +61,13 @@ pub fn run(cli: Cli) -> Result<Exit> {
 
 /// Write a calibration file (or stdout).
 pub fn write_calibration(path: &Path, force: bool, calib: &kneel_knee::Calibration) -> Result<()> {
-    let mut text = calib.to_json_string().context("serialising the calibration")?;
+    let mut text = calib
+        .to_json_string()
+        .context("serialising the calibration")?;
     text.push('\n');
-    crate::out::write_with(path, force, |w| w.write_all(text.as_bytes()).map_err(Into::into))
+    crate::out::write_with(path, force, |w| {
+        w.write_all(text.as_bytes()).map_err(Into::into)
+    })
 }
 
 /// Exit 3 (and say what was lost) when a decode lost data.

@@ -21,8 +21,16 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
         }
         None => None,
     };
-    let title = a.title.clone().unwrap_or_else(|| format!("knee angle: {}", a.input.display()));
-    let series = KneeSeries { t_s: t, knee_deg: knee, reference_deg: reference.as_deref(), label: "estimate" };
+    let title = a
+        .title
+        .clone()
+        .unwrap_or_else(|| format!("knee angle: {}", a.input.display()));
+    let series = KneeSeries {
+        t_s: t,
+        knee_deg: knee,
+        reference_deg: reference.as_deref(),
+        label: "estimate",
+    };
     plot_knee(&a.output, ctx.force, size, &title, &series, &a.window, &[])?;
     ctx.ui.info(format!("wrote {}", a.output.display()));
     Ok(Exit::Success)

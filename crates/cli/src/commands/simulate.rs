@@ -18,7 +18,14 @@ pub fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
             let mut cfg = SimConfig::paper_protocol(a.seed);
             cfg.rate_hz = a.rate;
             cfg.standing_s = a.standing_s;
-            cfg.segments = a.speeds.iter().map(|&speed_mph| SpeedSegment { speed_mph, duration_s: a.segment_s }).collect();
+            cfg.segments = a
+                .speeds
+                .iter()
+                .map(|&speed_mph| SpeedSegment {
+                    speed_mph,
+                    duration_s: a.segment_s,
+                })
+                .collect();
             if a.random_mountings {
                 cfg = cfg.with_random_mountings();
             }
@@ -26,7 +33,11 @@ pub fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
                 cfg = cfg.with_ideal_sensors();
             }
             if a.protocol == Protocol::Turns {
-                cfg.path = kneel_sim::Path::Turns { turn_deg: 90.0, interval_s: 20.0, turn_s: 3.0 };
+                cfg.path = kneel_sim::Path::Turns {
+                    turn_deg: 90.0,
+                    interval_s: 20.0,
+                    turn_s: 3.0,
+                };
             }
             cfg
         }
@@ -36,12 +47,17 @@ pub fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
 }
 
 fn read_sim_config(p: &Path) -> Result<SimConfig> {
-    let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-    let is_toml = p.extension().is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
+    let is_toml = p
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
     if is_toml {
-        toml::from_str(&text).with_context(|| format!("{}: not a simulator configuration", p.display()))
+        toml::from_str(&text)
+            .with_context(|| format!("{}: not a simulator configuration", p.display()))
     } else {
-        serde_json::from_str(&text).with_context(|| format!("{}: not a simulator configuration", p.display()))
+        serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a simulator configuration", p.display()))
     }
 }
 
@@ -56,8 +72,15 @@ pub fn truth_on_clock(rec: &Recording, opts: &ImulOptions) -> kneel_sim::Truth {
 }
 
 /// Write the truth CSV and the true calibration into `dir`.
-pub fn write_truth(dir: &Path, force: bool, truth: &kneel_sim::Truth, rec: &Recording) -> Result<()> {
-    out::write_with(&dir.join("truth.csv"), force, |w| kneel_sim::write_truth_csv(truth, w).map_err(Into::into))?;
+pub fn write_truth(
+    dir: &Path,
+    force: bool,
+    truth: &kneel_sim::Truth,
+    rec: &Recording,
+) -> Result<()> {
+    out::write_with(&dir.join("truth.csv"), force, |w| {
+        kneel_sim::write_truth_csv(truth, w).map_err(Into::into)
+    })?;
     out::write_with(&dir.join("calibration.json"), force, |w| {
         kneel_sim::write_calibration_json(&rec.calibration, &mut *w)?;
         w.write_all(b"\n")?;
@@ -71,7 +94,12 @@ pub fn write_truth(dir: &Path, force: bool, truth: &kneel_sim::Truth, rec: &Reco
 }
 
 /// Write IMUL logs of a recording: `thigh.imul`, `shank.imul`.
-pub fn write_imul(dir: &Path, force: bool, rec: &Recording, opts: &ImulOptions) -> Result<[PathBuf; 2]> {
+pub fn write_imul(
+    dir: &Path,
+    force: bool,
+    rec: &Recording,
+    opts: &ImulOptions,
+) -> Result<[PathBuf; 2]> {
     let logs = kneel_sim::to_imul(rec, opts).context("logging the simulated units as IMUL")?;
     let paths = [dir.join("thigh.imul"), dir.join("shank.imul")];
     out::write_bytes(&paths[0], force, &logs.thigh.bytes)?;
@@ -85,7 +113,11 @@ pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
         SimFormat::Csv => &["thigh.csv", "shank.csv"],
         SimFormat::Imul => &["thigh.imul", "shank.imul"],
     };
-    let targets: Vec<PathBuf> = names.iter().chain(&["truth.csv", "calibration.json", "config.json"]).map(|n| a.out.join(n)).collect();
+    let targets: Vec<PathBuf> = names
+        .iter()
+        .chain(&["truth.csv", "calibration.json", "config.json"])
+        .map(|n| a.out.join(n))
+        .collect();
     out::check_all_new(&targets, ctx.force)?;
     if a.out.is_file() {
         bail!("{}: is a file, expected a folder", a.out.display());
@@ -96,8 +128,12 @@ pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
     out::create_dir(&a.out)?;
     match a.format {
         SimFormat::Csv => {
-            out::write_with(&targets[0], ctx.force, |w| rec.thigh.write_csv_to(w).map_err(Into::into))?;
-            out::write_with(&targets[1], ctx.force, |w| rec.shank.write_csv_to(w).map_err(Into::into))?;
+            out::write_with(&targets[0], ctx.force, |w| {
+                rec.thigh.write_csv_to(w).map_err(Into::into)
+            })?;
+            out::write_with(&targets[1], ctx.force, |w| {
+                rec.shank.write_csv_to(w).map_err(Into::into)
+            })?;
             write_truth(&a.out, ctx.force, &rec.truth, &rec)?;
         }
         SimFormat::Imul => {

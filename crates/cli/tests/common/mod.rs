@@ -1,5 +1,6 @@
 //! Helpers for the end-to-end tests: run the built `kneel` binary, simulate short recordings.
 
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
@@ -15,14 +16,25 @@ pub fn kneel() -> Command {
 
 /// Run and return (exit code, stdout, stderr).
 pub fn run(args: &[&str], cwd: &Path) -> (i32, String, String) {
-    let out = kneel().args(args).current_dir(cwd).output().expect("run kneel");
-    (out.status.code().unwrap_or(-1), String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+    let out = kneel()
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run kneel");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
 }
 
 /// Run, expect exit 0, return stdout.
 pub fn ok(args: &[&str], cwd: &Path) -> String {
     let (code, stdout, stderr) = run(args, cwd);
-    assert_eq!(code, 0, "kneel {args:?} exited {code}\nstdout:\n{stdout}\nstderr:\n{stderr}");
+    assert_eq!(
+        code, 0,
+        "kneel {args:?} exited {code}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+    );
     stdout
 }
 
@@ -31,18 +43,38 @@ pub fn ok(args: &[&str], cwd: &Path) -> String {
 pub fn simulate(dir: &Path, name: &str, format: &str, seed: u64) -> PathBuf {
     let out = dir.join(name);
     let seed = seed.to_string();
-    ok(&["simulate", "--out", out.to_str().unwrap(), "--speeds", "1,4", "--segment-s", "12", "--seed", &seed, "--format", format, "-q"], dir);
+    ok(
+        &[
+            "simulate",
+            "--out",
+            out.to_str().unwrap(),
+            "--speeds",
+            "1,4",
+            "--segment-s",
+            "12",
+            "--seed",
+            &seed,
+            "--format",
+            format,
+            "-q",
+        ],
+        dir,
+    );
     out
 }
 
 /// Parse a JSON file.
 pub fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).expect("valid JSON")
+    serde_json::from_str(
+        &std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())),
+    )
+    .expect("valid JSON")
 }
 
 /// Angle between two 3-vectors, degrees.
 pub fn angle_deg(a: &serde_json::Value, b: &serde_json::Value) -> f64 {
-    let v = |x: &serde_json::Value| -> [f64; 3] { [0, 1, 2].map(|i| x[i].as_f64().expect("number")) };
+    let v =
+        |x: &serde_json::Value| -> [f64; 3] { [0, 1, 2].map(|i| x[i].as_f64().expect("number")) };
     let (a, b) = (v(a), v(b));
     let dot: f64 = (0..3).map(|i| a[i] * b[i]).sum();
     let na = (0..3).map(|i| a[i] * a[i]).sum::<f64>().sqrt();
@@ -52,7 +84,12 @@ pub fn angle_deg(a: &serde_json::Value, b: &serde_json::Value) -> f64 {
 
 /// The `rms_deg` of the row `group` in an eval JSON.
 pub fn rms(score: &serde_json::Value, group: &str) -> f64 {
-    score["rows"].as_array().expect("rows").iter().find(|r| r["group"] == group).unwrap_or_else(|| panic!("no row {group} in {score}"))["rms_deg"]
+    score["rows"]
+        .as_array()
+        .expect("rows")
+        .iter()
+        .find(|r| r["group"] == group)
+        .unwrap_or_else(|| panic!("no row {group} in {score}"))["rms_deg"]
         .as_f64()
         .expect("rms")
 }
