@@ -4,6 +4,7 @@
 //!
 //! ```text
 //! py_reference incline IMU.csv OUT.csv [PARAMS.toml]
+//! py_reference smooth IMU.csv OUT.csv
 //! py_reference knee THIGH.csv SHANK.csv STATIC_START_S STATIC_END_S (paper|fused) OUT.csv CALIB_OUT.json
 //! py_reference simulate SEED SEGMENT_S OUT_DIR
 //! ```
@@ -34,13 +35,17 @@ fn incline(stream: &ImuStream, p: &Params) -> Res<Vec<kneel_ekf::Output>> {
 fn main() -> Res<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
-        Some("incline") if args.len() == 3 || args.len() == 4 => {
+        Some(cmd @ ("incline" | "smooth")) if args.len() == 3 || args.len() == 4 => {
             let s = ImuStream::read_csv(Path::new(&args[1]), CsvUnits::default())?;
             let p = match args.get(3) {
                 Some(f) => Params::from_toml_str(&std::fs::read_to_string(f)?)?,
                 None => Params::default(),
             };
-            let out = incline(&s, &p)?;
+            let out = if cmd == "smooth" {
+                kneel_ekf::smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p)?
+            } else {
+                incline(&s, &p)?
+            };
             let mut w = std::io::BufWriter::new(std::fs::File::create(&args[2])?);
             writeln!(
                 w,

@@ -85,7 +85,8 @@ fn check_same_len(gyr: usize, acc: usize) -> PyResult<()> {
 
 /// The inclination filter over a whole recording (kneel_ekf::incline).
 #[pyfunction]
-#[pyo3(signature = (gyr, acc, fs=None, *, t=None, params=None, **overrides))]
+#[pyo3(signature = (gyr, acc, fs=None, *, t=None, params=None, smooth=false, **overrides))]
+#[allow(clippy::too_many_arguments)]
 pub fn incline<'py>(
     py: Python<'py>,
     gyr: &Bound<'py, PyAny>,
@@ -93,6 +94,7 @@ pub fn incline<'py>(
     fs: Option<f64>,
     t: Option<&Bound<'py, PyAny>>,
     params: Option<&Bound<'py, PyAny>>,
+    smooth: bool,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = self::params(params, overrides)?;
@@ -103,7 +105,12 @@ pub fn incline<'py>(
     let (gs, as_) = (g.rows(), a.rows());
     let cols = py.detach(|| {
         let mut c = Columns::with_capacity(t_s.len());
-        kneel_ekf::incline_into(&t_s, gs, as_, &p, |o| c.push(&o)).map(|()| c)
+        let r = if smooth {
+            kneel_ekf::smooth_into(&t_s, gs, as_, &p, |o| c.push(&o))
+        } else {
+            kneel_ekf::incline_into(&t_s, gs, as_, &p, |o| c.push(&o))
+        };
+        r.map(|()| c)
     });
     cols.map_err(errors::ekf)?.into_dict(py, Some(t_s))
 }

@@ -106,7 +106,46 @@ def test_params_toml_round_trip_and_replace(tmp: Path) -> None:
     q = kneel.Params.read(f)
     assert q.gyro_range_dps == 2000.0 and q.accel_std_m_s2 == kneel.Params().accel_std_m_s2
     assert p.replace(gyro_range_dps=2000.0).gyro_range_dps == 2000.0
-    assert kneel.default_config_toml() == kneel.Params().to_toml()
+    # The CLI's parameter file: a section per library.
+    text = kneel.default_config_toml()
+    for section in ("[ekf]", "[knee]", "[fusion]", "[calibrate]"):
+        assert section in text
+    cfg = kneel.Config.from_toml("[ekf]\ngyro_range_dps = 2000.0\n[fusion]\ngate_sigma = 4.0\n")
+    assert cfg.ekf.gyro_range_dps == 2000.0 and cfg.fusion["gate_sigma"] == 4.0
+    assert cfg.knee == kneel.Config().knee
+    assert kneel.Config.from_toml(cfg.to_toml()) == cfg
+    f2 = tmp / "kneel.toml"
+    f2.write_text(cfg.to_toml(), encoding="utf-8")
+    assert kneel.Config.read(f2) == cfg
+    with pytest.raises(kneel.ParameterError, match="fusoin"):
+        kneel.Config.from_toml("[fusoin]\ngate_sigma = 4.0\n")
+    with pytest.raises(kneel.ParameterError, match="gate_sigm"):
+        kneel.Config(fusion={"gate_sigm": 1.0})
+
+
+def test_config_sections_reach_the_estimators(short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    cfg = kneel.Config(ekf=kneel.Params(accel_meas_std_m_s2=2.0), fusion={"adapt_time_s": 0.0, "angle_std_floor_deg": 5.0})
+    a = kneel.knee_angle(s.thigh, s.shank, s.calibration, params=cfg)
+    b = kneel.knee_angle(s.thigh, s.shank, s.calibration, params=cfg.ekf, fusion_params={"adapt_time_s": 0.0, "angle_std_floor_deg": 5.0})
+    np.testing.assert_array_equal(a.knee_deg, b.knee_deg)
+    c = kneel.knee_angle(s.thigh, s.shank, s.calibration, params=cfg.ekf)
+    assert not np.array_equal(a.knee_deg, c.knee_deg)
+    np.testing.assert_array_equal(s.thigh.incline(cfg).up, s.thigh.incline(cfg.ekf).up)
+
+
+def test_smoother(short_sim: kneel.Simulation) -> None:
+    s = short_sim.shank
+    fwd, smo = s.incline(), s.incline(smooth=True)
+    assert np.all(smo.flags & kneel.EkfFlags.SMOOTHED)
+    assert not np.any(fwd.flags & kneel.EkfFlags.SMOOTHED)
+    def rms(inc: kneel.Inclination) -> float:
+        up = short_sim.truth.up_shank
+        c = np.linalg.norm(np.cross(inc.up, up), axis=1)
+        return float(np.sqrt(np.mean(np.degrees(np.arctan2(c, np.sum(inc.up * up, axis=1))) ** 2)))
+    # Both follow the truth; the smoother is a different estimate.
+    assert rms(fwd) < 2.0 and rms(smo) < 2.0
+    assert not np.array_equal(fwd.up, smo.up)
 
 
 def test_params_change_the_result(short_sim: kneel.Simulation) -> None:

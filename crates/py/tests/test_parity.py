@@ -47,6 +47,15 @@ def test_incline_matches_rust_on_a_simulated_recording(reference: Reference, tmp
     assert_inclination_identical(data.incline(), read_columns(out))
 
 
+def test_smoother_matches_rust(reference: Reference, tmp_path: Path) -> None:
+    s = sim(seed=11, speeds_mph=(2.0, 5.0), segment_s=15.0)
+    imu = tmp_path / "thigh.csv"
+    s.thigh.to_csv(imu)
+    out = tmp_path / "smooth.csv"
+    reference("smooth", imu, out)
+    assert_inclination_identical(kneel.read_log(imu).incline(smooth=True), read_columns(out))
+
+
 def test_incline_matches_rust_with_a_parameter_file(reference: Reference, tmp_path: Path) -> None:
     s = sim(seed=11, speeds_mph=(2.0, 5.0), segment_s=15.0)
     imu = tmp_path / "thigh.csv"

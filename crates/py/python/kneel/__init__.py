@@ -49,6 +49,7 @@ __all__ = [
     "AngleIntegration",
     "Calibration",
     "CalibrationError",
+    "Config",
     "Decoded",
     "DecodeError",
     "Ekf",
@@ -120,6 +121,8 @@ class EkfFlags(enum.IntFlag):
     """The time step was longer than max_step_s (sub-steps) or max_gap_s (re-initialised)."""
     REST = 1 << 12
     """The sensor was at rest: a zero-rate pseudo-measurement was applied."""
+    SMOOTHED = 1 << 13
+    """The output combines the forward and the backward filter (``smooth=True``)."""
 
 
 class KneeFlags(enum.IntFlag):
@@ -242,19 +245,80 @@ class Params:
             return cls.from_toml(f.read())
 
 
+_CONFIG_DEFAULTS: Dict[str, Any] = _core.default_config()
+
+
+@dataclass(frozen=True)
+class Config:
+    """The parameter file of the command line (``kneel config``, ``--config FILE``): one
+    section per library — ``[ekf]`` (:class:`Params`), ``[knee]`` (the paper estimator),
+    ``[fusion]`` (the gyro-aided fusion) and ``[calibrate]`` (the IMU-only calibration).
+    Missing sections and keys take their defaults; unknown ones are a :class:`ParameterError`.
+    Pass it as ``params=`` to :func:`incline`, :func:`calibrate` or :func:`knee_angle`.
+    """
+
+    ekf: Params = field(default_factory=Params)
+    """The inclination filter's parameters."""
+    knee: Dict[str, Any] = field(default_factory=lambda: dict(_CONFIG_DEFAULTS["knee"]))
+    """The paper estimator's settings (min_observability, inclination_sigma_deg, max_sigma_deg)."""
+    fusion: Dict[str, Any] = field(default_factory=lambda: dict(_CONFIG_DEFAULTS["fusion"]))
+    """The fusion filter's settings."""
+    calibrate: Dict[str, Any] = field(default_factory=lambda: dict(_CONFIG_DEFAULTS["calibrate"]))
+    """The IMU-only calibration's settings and acceptance limits."""
+
+    def __post_init__(self) -> None:
+        ekf = self.ekf if isinstance(self.ekf, Params) else Params.from_dict(self.ekf)
+        full = _core.check_config({"ekf": ekf.to_dict(), "knee": self.knee, "fusion": self.fusion, "calibrate": self.calibrate})
+        object.__setattr__(self, "ekf", ekf)
+        for k in ("knee", "fusion", "calibrate"):
+            object.__setattr__(self, k, full[k])
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The sections as plain dicts."""
+        return {"ekf": self.ekf.to_dict(), "knee": dict(self.knee), "fusion": dict(self.fusion), "calibrate": dict(self.calibrate)}
+
+    def to_toml(self) -> str:
+        """The parameter file's TOML text (readable by ``kneel ... --config``)."""
+        return _core.config_to_toml(self.to_dict())
+
+    @classmethod
+    def from_toml(cls, text: str) -> "Config":
+        """Parse the parameter file's TOML text."""
+        d = _core.config_from_toml(text)
+        return cls(Params(**d["ekf"]), d["knee"], d["fusion"], d["calibrate"])
+
+    @classmethod
+    def read(cls, path: PathLike) -> "Config":
+        """Read a parameter file (the format of ``kneel config``)."""
+        with open(path, encoding="utf-8") as f:
+            return cls.from_toml(f.read())
+
+
 def default_config_toml() -> str:
-    """The default parameters as TOML text (what ``kneel config`` prints)."""
-    return Params().to_toml()
+    """The default parameter file as TOML text (the content of ``kneel config``)."""
+    return Config().to_toml()
 
 
-def _params_dict(params: Union[Params, Mapping[str, Any], None], overrides: Mapping[str, Any]) -> Dict[str, Any]:
+def _params_dict(params: Union[Params, Config, Mapping[str, Any], None], overrides: Mapping[str, Any]) -> Dict[str, Any]:
     base: Dict[str, Any] = {}
-    if isinstance(params, Params):
+    if isinstance(params, Config):
+        base = params.ekf.to_dict()
+    elif isinstance(params, Params):
         base = params.to_dict()
     elif params is not None:
         base = dict(params)
     base.update(overrides)
     return base
+
+
+def _section(params: Union[Params, Config, Mapping[str, Any], None], name: str, given: Optional[Mapping[str, Any]]) -> Optional[Mapping[str, Any]]:
+    """Explicit settings win; else the section of a Config; else the defaults (None)."""
+    if given is not None:
+        return given
+    if isinstance(params, Config):
+        section: Mapping[str, Any] = getattr(params, name)
+        return section
+    return None
 
 
 def _frame(columns: Mapping[str, Any]) -> "pandas.DataFrame":
@@ -335,9 +399,9 @@ class ImuData:
         k = (self.t_s >= start_s) & (self.t_s <= end_s)
         return ImuData(self.label, self.t_s[k], self.gyro_rad_s[k], self.accel_m_s2[k], self.flags[k], self.report)
 
-    def incline(self, params: Union[Params, Mapping[str, Any], None] = None, **overrides: Any) -> "Inclination":
+    def incline(self, params: Union[Params, Config, Mapping[str, Any], None] = None, smooth: bool = False, **overrides: Any) -> "Inclination":
         """The inclination filter over this stream (see :func:`incline`)."""
-        return incline(self.gyro_rad_s, self.accel_m_s2, t=self.t_s, params=params, **overrides)
+        return incline(self.gyro_rad_s, self.accel_m_s2, t=self.t_s, params=params, smooth=smooth, **overrides)
 
     def to_dict(self) -> Dict[str, Any]:
         """Columns of the IMU CSV: t, gx, gy, gz, ax, ay, az, flags."""
@@ -420,7 +484,8 @@ def incline(
     fs: Optional[float] = None,
     *,
     t: Optional[npt.ArrayLike] = None,
-    params: Union[Params, Mapping[str, Any], None] = None,
+    params: Union[Params, Config, Mapping[str, Any], None] = None,
+    smooth: bool = False,
     **overrides: Any,
 ) -> Inclination:
     """Run the inclination filter over a whole recording (``kneel incline``).
@@ -431,6 +496,8 @@ def incline(
         fs: sample rate, Hz (sample k at k/fs s) — or give ``t`` instead.
         t: sample times, s, shape (N,), strictly increasing (each sample's own step is used).
         params: a :class:`Params` or a mapping of parameter names to values.
+        smooth: the offline two-filter smoother (a forward and a time-reversed filter
+            combined, ``kneel incline --smooth``) instead of the causal filter.
         **overrides: parameter values by name, e.g. ``accel_meas_std_m_s2=3.0``.
 
     The filter starts from the still samples at the beginning (roll, pitch and gyro bias
@@ -438,7 +505,7 @@ def incline(
     a bad time axis, :class:`ParameterError` for a bad parameter, :class:`FilterError` when no
     sample has a usable accelerometer vector.
     """
-    d = _core.incline(gyr, acc, fs, t=t, params=_params_dict(params, overrides))
+    d = _core.incline(gyr, acc, fs, t=t, params=_params_dict(params, overrides), smooth=smooth)
     return _inclination(d)
 
 
@@ -525,7 +592,7 @@ def calibrate(
     static_s: Tuple[float, float],
     functional_s: Optional[Tuple[float, float]] = None,
     *,
-    params: Union[Params, Mapping[str, Any], None] = None,
+    params: Union[Params, Config, Mapping[str, Any], None] = None,
     calib_params: Optional[Mapping[str, Any]] = None,
 ) -> Calibration:
     """The hinge calibration from the IMUs alone (``kneel calibrate``).
@@ -536,7 +603,8 @@ def calibrate(
             knee angle there is 0 by definition.
         functional_s: the movement window the hinge axis is fitted on (default: everything
             after the static window).
-        params: inclination filter parameters.
+        params: inclination filter parameters (:class:`Params`), or a :class:`Config` whose
+            ``[calibrate]`` section is also used.
         calib_params: settings and acceptance limits of the IMU-only calibration
             (``kneel._core.default_knee_params()["calibration"]`` lists them).
 
@@ -546,7 +614,9 @@ def calibrate(
     t1, g1, a1 = _imu_args("thigh", thigh)
     t2, g2, a2 = _imu_args("shank", shank)
     a, b = static_s
-    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, (float(a), float(b)), _window(functional_s), _params_dict(params, {}), calib_params)
+    c, q = _core.calibrate(
+        t1, g1, a1, t2, g2, a2, (float(a), float(b)), _window(functional_s), _params_dict(params, {}), _section(params, "calibrate", calib_params)
+    )
     return Calibration.from_dict(c, q)
 
 
@@ -590,7 +660,7 @@ def knee_angle(
     static_s: Optional[Tuple[float, float]] = None,
     functional_s: Optional[Tuple[float, float]] = None,
     method: Literal["fused", "paper"] = "fused",
-    params: Union[Params, Mapping[str, Any], None] = None,
+    params: Union[Params, Config, Mapping[str, Any], None] = None,
     fusion_params: Optional[Mapping[str, Any]] = None,
     paper_params: Optional[Mapping[str, Any]] = None,
     calib_params: Optional[Mapping[str, Any]] = None,
@@ -606,7 +676,8 @@ def knee_angle(
         thigh, shank: the two IMUs' streams on one time base.
         calib: a :class:`Calibration` — or give ``static_s`` to calibrate from the IMUs.
         static_s, functional_s: windows for the IMU-only calibration (see :func:`calibrate`).
-        params: inclination filter parameters.
+        params: inclination filter parameters (:class:`Params`), or a :class:`Config` whose
+            other sections are used too.
         fusion_params, paper_params, calib_params: settings of the fusion filter, the paper
             estimator and the IMU-only calibration by name
             (``kneel._core.default_knee_params()`` lists them).
@@ -616,7 +687,8 @@ def knee_angle(
     cal = calib.to_dict() if isinstance(calib, Calibration) else calib
     d = _core.knee_angle(
         t1, g1, a1, t2, g2, a2, cal, _window(static_s), _window(functional_s), method,
-        _params_dict(params, {}), fusion_params, paper_params, calib_params,
+        _params_dict(params, {}), _section(params, "fusion", fusion_params), _section(params, "knee", paper_params),
+        _section(params, "calibrate", calib_params),
     )
     used = calib if isinstance(calib, Calibration) else Calibration.from_dict(d["calibration"], d["quality"])
     return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used)
