@@ -32,17 +32,27 @@ pub struct Cli {
 #[derive(Debug, Clone, Args)]
 pub struct GlobalArgs {
     /// No progress bars and no informational messages (warnings and errors still go to stderr).
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, help_heading = "Global options")]
     pub quiet: bool,
     /// Overwrite output files that already exist.
-    #[arg(short, long, global = true)]
+    #[arg(short, long, global = true, help_heading = "Global options")]
     pub force: bool,
     /// Parameter file (TOML, sections [ekf], [knee], [fusion], [calibrate]; `kneel config`
     /// prints the defaults). Missing keys take their defaults; unknown keys are an error.
-    #[arg(long, global = true, value_name = "params.toml")]
+    #[arg(
+        long,
+        global = true,
+        help_heading = "Global options",
+        value_name = "params.toml"
+    )]
     pub config: Option<PathBuf>,
     /// Override one parameter after --config, e.g. `--set ekf.accel_std_m_s2=2.5` (repeatable).
-    #[arg(long = "set", global = true, value_name = "SECTION.KEY=VALUE")]
+    #[arg(
+        long = "set",
+        global = true,
+        help_heading = "Global options",
+        value_name = "SECTION.KEY=VALUE"
+    )]
     pub set: Vec<String>,
 }
 

@@ -161,6 +161,42 @@ fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
     (lo <= hi).then_some((lo, hi))
 }
 
+/// The points of `v` over `idx` to draw in `buckets` pixel columns: all of them when there
+/// are few, else each column's minimum and maximum in time order, so that a dense signal is
+/// drawn as its envelope instead of aliasing into a moiré.
+fn decimate(t: &[f64], v: &[f64], idx: &[usize], buckets: usize) -> Vec<(f64, f64)> {
+    let finite: Vec<usize> = idx.iter().copied().filter(|&i| v[i].is_finite()).collect();
+    if finite.len() <= 2 * buckets.max(1) {
+        return finite.iter().map(|&i| (t[i], v[i])).collect();
+    }
+    let (t0, t1) = (t[finite[0]], t[finite[finite.len() - 1]]);
+    let width = (t1 - t0) / buckets as f64;
+    let mut out = Vec::with_capacity(2 * buckets);
+    let mut k = 0;
+    while k < finite.len() {
+        let b = ((t[finite[k]] - t0) / width).floor();
+        let (mut lo, mut hi) = (finite[k], finite[k]);
+        let mut j = k;
+        while j < finite.len() && ((t[finite[j]] - t0) / width).floor() == b {
+            let i = finite[j];
+            if v[i] < v[lo] {
+                lo = i;
+            }
+            if v[i] > v[hi] {
+                hi = i;
+            }
+            j += 1;
+        }
+        let (a, c) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+        out.push((t[a], v[a]));
+        if c != a {
+            out.push((t[c], v[c]));
+        }
+        k = j;
+    }
+    out
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
@@ -179,7 +215,11 @@ where
         let idx: Vec<usize> = (0..s.t_s.len()).filter(|&i| w.contains(s.t_s[i])).collect();
         let err: Option<Vec<f64>> = s
             .reference_deg
-            .map(|r| idx.iter().map(|&i| s.knee_deg[i] - r[i]).collect());
+            .map(|r| s.knee_deg.iter().zip(r).map(|(k, r)| k - r).collect());
+        let columns = area.dim_in_pixel().0 as usize;
+        // Wide strokes are drawn as polygons with mitred joins, which spike at the sharp turns
+        // of a dense signal's envelope: thin lines there.
+        let width = if idx.len() > 2 * columns { 1 } else { 2 };
         let (ylo, yhi) = range_of(
             idx.iter().map(|&i| s.knee_deg[i]).chain(
                 s.reference_deg
@@ -224,10 +264,8 @@ where
         if let Some(r) = s.reference_deg {
             chart
                 .draw_series(LineSeries::new(
-                    idx.iter()
-                        .filter(|&&i| r[i].is_finite())
-                        .map(|&i| (s.t_s[i], r[i])),
-                    BLACK.stroke_width(2),
+                    decimate(s.t_s, r, &idx, columns),
+                    BLACK.stroke_width(width),
                 ))
                 .map_err(e)?
                 .label("reference")
@@ -236,8 +274,8 @@ where
         let blue = RGBColor(30, 100, 220);
         chart
             .draw_series(LineSeries::new(
-                idx.iter().map(|&i| (s.t_s[i], s.knee_deg[i])),
-                blue.stroke_width(2),
+                decimate(s.t_s, s.knee_deg, &idx, columns),
+                blue.stroke_width(width),
             ))
             .map_err(e)?
             .label(s.label)
@@ -252,7 +290,7 @@ where
             .map_err(e)?;
 
         if let (Some(err), Some(bottom)) = (err, bottom) {
-            let m = range_of(err.iter().map(|v| v.abs()))
+            let m = range_of(idx.iter().map(|&i| err[i].abs()))
                 .map_or(1.0, |(_, hi)| hi)
                 .max(1.0)
                 * 1.1;
@@ -279,14 +317,30 @@ where
             .map_err(e)?;
             let red = RGBColor(210, 40, 40);
             ec.draw_series(LineSeries::new(
-                idx.iter()
-                    .zip(&err)
-                    .filter(|(_, v)| v.is_finite())
-                    .map(|(&i, &v)| (s.t_s[i], v)),
+                decimate(s.t_s, &err, &idx, columns),
                 red.stroke_width(1),
             ))
             .map_err(e)?;
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn decimation_keeps_the_envelope_and_small_series_whole() {
+        let t: Vec<f64> = (0..1000).map(|i| f64::from(i) * 0.01).collect();
+        let v: Vec<f64> = t.iter().map(|x| (x * 40.0).sin()).collect();
+        let idx: Vec<usize> = (0..1000).collect();
+        assert_eq!(decimate(&t, &v, &idx, 600).len(), 1000);
+        let d = decimate(&t, &v, &idx, 50);
+        assert!(d.len() <= 100 && d.len() >= 50, "{}", d.len());
+        assert!(d.windows(2).all(|w| w[1].0 >= w[0].0), "time order");
+        let hi = d.iter().map(|p| p.1).fold(f64::MIN, f64::max);
+        let lo = d.iter().map(|p| p.1).fold(f64::MAX, f64::min);
+        assert!(hi > 0.999 && lo < -0.999, "{lo} {hi}");
+    }
 }
