@@ -165,19 +165,22 @@ fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
 /// are few, else each column's minimum and maximum in time order, so that a dense signal is
 /// drawn as its envelope instead of aliasing into a moiré.
 fn decimate(t: &[f64], v: &[f64], idx: &[usize], buckets: usize) -> Vec<(f64, f64)> {
+    let buckets = buckets.max(1);
     let finite: Vec<usize> = idx.iter().copied().filter(|&i| v[i].is_finite()).collect();
-    if finite.len() <= 2 * buckets.max(1) {
+    if finite.len() <= 2 * buckets {
         return finite.iter().map(|&i| (t[i], v[i])).collect();
     }
     let (t0, t1) = (t[finite[0]], t[finite[finite.len() - 1]]);
     let width = (t1 - t0) / buckets as f64;
+    // The last sample (at t1) belongs to the last column, not one past it.
+    let bucket = |x: f64| (((x - t0) / width).floor() as usize).min(buckets - 1);
     let mut out = Vec::with_capacity(2 * buckets);
     let mut k = 0;
     while k < finite.len() {
-        let b = ((t[finite[k]] - t0) / width).floor();
+        let b = bucket(t[finite[k]]);
         let (mut lo, mut hi) = (finite[k], finite[k]);
         let mut j = k;
-        while j < finite.len() && ((t[finite[j]] - t0) / width).floor() == b {
+        while j < finite.len() && bucket(t[finite[j]]) == b {
             let i = finite[j];
             if v[i] < v[lo] {
                 lo = i;
