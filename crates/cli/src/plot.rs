@@ -22,6 +22,23 @@ pub struct KneeSeries<'a> {
     pub label: &'a str,
 }
 
+/// A subset of DejaVu Sans (licence in `assets/LICENSE-DejaVu.txt`), so that text needs no
+/// system font in either format.
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans-subset.ttf");
+
+/// Register the embedded font as plotters' "sans-serif", once.
+fn register_font() -> Result<()> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
+    if ok {
+        Ok(())
+    } else {
+        bail!("the embedded plot font could not be loaded")
+    }
+}
+
 /// Image formats by extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum ImageFormat {
@@ -79,6 +96,7 @@ pub fn plot_knee(
 ) -> Result<()> {
     crate::out::check_new(path, force)?;
     let format = format_of(path)?;
+    register_font()?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
         bail!(
             "{}: nothing to plot: the knee series is empty",
@@ -137,10 +155,7 @@ pub fn plot_knee(
             })();
             if let Err(e) = result {
                 let _ = std::fs::remove_file(&tmp);
-                return Err(e.context(format!(
-                    "{}: drawing failed (PNG text needs a system sans-serif font; .svg needs none)",
-                    path.display()
-                )));
+                return Err(e.context(format!("{}: drawing failed", path.display())));
             }
             std::fs::rename(&tmp, path).with_context(|| {
                 format!(
