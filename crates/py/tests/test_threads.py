@@ -53,10 +53,19 @@ def test_two_threads_run_in_parallel() -> None:
     rate = 20_000 / (time.perf_counter() - t0)
     g, a = long_input(int(min(max(rate * 0.5, 50_000), 2_000_000)))
     wall(1, g, a)  # warm up
-    one = min(wall(1, g, a) for _ in range(2))
-    two = min(wall(2, g, a) for _ in range(2))
-    print(f"one thread {one:.3f} s, two threads {two:.3f} s ({two / one:.2f}x) for {len(g)} samples each")
-    assert two < 1.6 * one, f"two threads took {two:.3f} s, one took {one:.3f} s: the GIL is not released (or the machine is busy)"
+    # Other load on the machine only ever adds time, so the fastest runs are the closest to
+    # the truth: compare the fastest two-thread run with the fastest one-thread run. With the
+    # GIL held two threads can never beat twice one; a few rounds ride out bursts of load.
+    ones: List[float] = []
+    twos: List[float] = []
+    for _ in range(5):
+        ones.append(wall(1, g, a))
+        twos.append(wall(2, g, a))
+        print(f"one thread {ones[-1]:.3f} s, two threads {twos[-1]:.3f} s for {len(g)} samples each")
+        if len(ones) >= 2 and min(twos) < 1.6 * min(ones):
+            break
+    one, two = min(ones), min(twos)
+    assert two < 1.6 * one, f"two threads took {two:.3f} s, one took {one:.3f} s ({two / one:.2f}x): the GIL is not released (or the machine is busy)"
 
 
 def test_python_runs_while_a_computation_is_in_progress() -> None:
