@@ -32,7 +32,7 @@ impl Ui {
         }
         let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
         let style = ProgressStyle::with_template(
-            "{msg:>10} [{bar:36}] {percent:>3}% {per_sec:>14} eta {eta}",
+            "{msg:>10} [{bar:36}] {percent:>3}% {human_pos}/{human_len} eta {eta}",
         )
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> ");
