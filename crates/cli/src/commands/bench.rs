@@ -157,7 +157,9 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         n,
         time_it(t, || {
             let al = kneel_sdlog::decode_logs(&inputs, &decode_opts)?;
-            let (th, sh) = (&al.streams[0], &al.streams[1]);
+            let [th, sh] = al.streams.as_slice() else {
+                anyhow::bail!("expected two decoded units")
+            };
             let it = crate::pipeline::incline(th, cfg, false, &hidden)?;
             let is = crate::pipeline::incline(sh, cfg, false, &hidden)?;
             let p = Pair::new(th, sh, &it, &is)?;
