@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 
 import numpy as np
+import pytest
 
 import kneel
 
@@ -47,3 +48,18 @@ def test_broad_inclination_accuracy() -> None:
     rms = float(np.sqrt(np.mean(err**2)))
     print(f"BROAD {f.stem}: inclination RMS {rms:.2f}° over {ok.sum()} samples")
     assert rms < 2.0
+
+
+def test_accelerometer_only_log() -> None:
+    d = data_dir("cwa")
+    if d is None:
+        return
+    imu = kneel.read_log(d / "ax3_sample.cwa")
+    assert len(imu) == 58_800 and np.isnan(imu.gyro_rad_s).all()
+    inc = imu.incline(accel_range_g=16.0)
+    # No gyro: every sample says so, and the accelerometer alone still gives finite inclinations.
+    assert np.all(inc.flags & kneel.EkfFlags.GYRO_MISSING)
+    assert np.all(np.isfinite(inc.up))
+    # Two logs that never overlapped in time cannot be aligned: a DecodeError that says so.
+    with pytest.raises(kneel.DecodeError, match="share no time"):
+        kneel.read_logs([d / "ax6_sample.cwa", d / "ax3_sample.cwa"], align_by_start_time=True)
