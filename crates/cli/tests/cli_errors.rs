@@ -242,6 +242,28 @@ fn corrupt_and_truncated_logs_finish_with_data_loss() {
     assert_eq!(code, 3, "{stderr}");
     assert!(d.join("k.csv").is_file());
 
+    // In a batch, the damaged recording is processed and reported as data loss: exit 3.
+    std::fs::create_dir_all(d.join("batch/r1")).unwrap();
+    std::fs::copy(d.join("cut.imul"), d.join("batch/r1/thigh.imul")).unwrap();
+    std::fs::copy(shank, d.join("batch/r1/shank.imul")).unwrap();
+    let (code, _, stderr) = run(
+        &["batch", "batch", "--out", "bout", "--static", "1:9.5", "-q"],
+        d,
+    );
+    assert_eq!(code, 3, "{stderr}");
+    assert!(
+        stderr.contains("r1") && stderr.contains("truncated"),
+        "{stderr}"
+    );
+    let summary = std::fs::read_to_string(d.join("bout/summary.csv")).unwrap();
+    assert!(
+        summary
+            .lines()
+            .nth(1)
+            .is_some_and(|l| l.starts_with("r1,data_loss,")),
+        "{summary}"
+    );
+
     // Not a log at all, and an empty file.
     std::fs::write(d.join("junk.imul"), b"IMUL\x01garbage").unwrap();
     let (code, stderr) = decode(d, &["junk.imul"], "j");

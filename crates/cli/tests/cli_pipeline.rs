@@ -117,6 +117,21 @@ fn csv_pipeline_is_accurate_against_the_truth() {
         let r = rms(&score, speed);
         assert!(r < 2.0, "knee RMS at {speed} mph {r}°");
     }
+    // `--json -` prints the JSON alone on stdout.
+    let stdout = ok(
+        &[
+            "eval",
+            "--estimate",
+            "knee.csv",
+            "--reference",
+            &s("truth.csv"),
+            "--json",
+            "-",
+        ],
+        d,
+    );
+    let printed: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(rms(&printed, "all"), all);
     let csv = std::fs::read_to_string(d.join("knee_eval.csv")).unwrap();
     assert!(
         csv.starts_with("speed_mph,samples,rms_deg,mean_deg,max_abs_deg\nall,"),
