@@ -137,6 +137,15 @@ def test_calibration_errors(short_sim: kneel.Simulation) -> None:
         kneel.knee_angle(s.thigh, s.shank, s.calibration, fusion_params={"gate_sigma": -1.0})
 
 
+def test_imu_data_checks_its_arrays() -> None:
+    t = np.arange(10) / 100.0
+    with pytest.raises(ValueError, match=r"accel_m_s2: expected shape \(10, 3\).*\(9, 3\)"):
+        kneel.ImuData("x", t, np.zeros((10, 3)), np.zeros((9, 3)))
+    with pytest.raises(ValueError, match="flags"):
+        kneel.ImuData("x", t, np.zeros((10, 3)), np.zeros((10, 3)), np.zeros(3, dtype=np.uint8))
+    assert kneel.ImuData("x", t, np.zeros((10, 3)), np.zeros((10, 3))).flags.shape == (10,)
+
+
 def test_simulation_errors() -> None:
     with pytest.raises(kneel.ParameterError, match="rate_hz"):
         kneel.simulate(rate_hz=-5.0, segment_s=1.0)

@@ -349,8 +349,14 @@ class ImuData:
 
     def __post_init__(self) -> None:
         n = len(self.t_s)
-        if self.flags.shape != (n,):
+        for name in ("gyro_rad_s", "accel_m_s2"):
+            shape = np.shape(getattr(self, name))
+            if shape != (n, 3):
+                raise ValueError(f"{name}: expected shape ({n}, 3) (the length of t_s), found shape {shape}")
+        if len(self.flags) == 0 and n > 0:
             object.__setattr__(self, "flags", np.zeros(n, dtype=np.uint8))
+        elif np.shape(self.flags) != (n,):
+            raise ValueError(f"flags: expected shape ({n},) (the length of t_s), found shape {np.shape(self.flags)}")
 
     @classmethod
     def from_arrays(
