@@ -109,7 +109,11 @@ pub fn incline_into(
     }
     let ic = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
     let mut ekf = Ekf::new(params.clone())?;
-    ekf.initialize(ic.accel_m_s2, ic.gyro_bias_rad_s)?;
+    if ic.still_samples >= 10 {
+        ekf.initialize(ic.accel_m_s2, ic.gyro_bias_rad_s)?;
+    } else {
+        ekf.initialize_moving(ic.accel_m_s2, ic.gyro_bias_rad_s)?;
+    }
     for i in 0..t_s.len() {
         let dt = if i == 0 { 0.0 } else { t_s[i] - t_s[i - 1] };
         let mut o = if i == 0 {

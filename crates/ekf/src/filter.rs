@@ -272,11 +272,31 @@ impl Ekf {
             return Err(Error::NoValidAccel);
         }
         let b = Vector3::from(gyro_bias_rad_s).map(|v| if v.is_finite() { v } else { 0.0 });
-        self.init_state(&a, &b);
+        self.init_state(&a, &b, false);
         Ok(())
     }
 
-    fn init_state(&mut self, accel: &Vector3<f64>, bias: &Vector3<f64>) {
+    /// Initialise from one accelerometer sample taken while the sensor may be moving: as
+    /// [`Ekf::initialize`], with the angles' initial 1σ at `init_moving_angle_std_deg`, since
+    /// linear acceleration can tilt the first reading by tens of degrees.
+    pub fn initialize_moving(&mut self, accel_m_s2: [f64; 3], gyro_bias_rad_s: [f64; 3]) -> Result<()> {
+        self.initialize(accel_m_s2, gyro_bias_rad_s)?;
+        self.widen_initial_angles();
+        Ok(())
+    }
+
+    fn widen_initial_angles(&mut self) {
+        let var = self.params.init_moving_angle_std_deg.to_radians().powi(2);
+        for i in [idx::ROLL, idx::PITCH] {
+            for j in 0..N_STATES {
+                self.p[(i, j)] = 0.0;
+                self.p[(j, i)] = 0.0;
+            }
+            self.p[(i, i)] = var;
+        }
+    }
+
+    fn init_state(&mut self, accel: &Vector3<f64>, bias: &Vector3<f64>, moving: bool) {
         let (r, p) = euler::angles_from_up(Sequence::E321, accel);
         let (seq, r, p) = if p.abs() > self.derived.switch_rad {
             let (r2, p2) = euler::angles_from_up(Sequence::E312, accel);
@@ -294,6 +314,9 @@ impl Ekf {
         self.initialized = true;
         self.accel_innov_ms = [self.derived.accel_var; 3];
         self.rest = RestDetector::default();
+        if moving {
+            self.widen_initial_angles();
+        }
     }
 
     /// Whether the sensor is at rest: for at least `rest_min_s`, the bias-corrected gyro norm
@@ -754,7 +777,7 @@ impl Ekf {
             let a = Vector3::from(accel_m_s2);
             let n = a.norm();
             if n.is_finite() && n > 1e-3 * self.params.gravity_m_s2 {
-                self.init_state(&a, &Vector3::zeros());
+                self.init_state(&a, &Vector3::zeros(), true);
                 flags.0 |= Flags::INIT;
                 // Seed the angular-rate state with the first gyro reading.
                 for k in 0..3 {
@@ -777,7 +800,7 @@ impl Ekf {
             let a = Vector3::from(accel_m_s2);
             let n = a.norm();
             if n.is_finite() && n > 1e-3 * self.params.gravity_m_s2 {
-                self.init_state(&a, &bias);
+                self.init_state(&a, &bias, true);
                 flags.0 |= Flags::INIT;
             } else {
                 self.predict_substeps(dt_s.min(self.params.max_gap_s));
@@ -797,7 +820,7 @@ impl Ekf {
             let a = Vector3::from(accel_m_s2);
             let a = if a.iter().all(|v| v.is_finite()) && a.norm() > 0.0 { a } else { self.up() };
             let a = if a.iter().all(|v| v.is_finite()) { a } else { Vector3::z() };
-            self.init_state(&a, &Vector3::zeros());
+            self.init_state(&a, &Vector3::zeros(), true);
             flags.0 |= Flags::INIT | Flags::COV_REPAIRED;
         }
         if self.check_covariance() {

@@ -62,8 +62,11 @@ pub struct Params {
     pub init_rate_std_rad_s: f64,
     /// Initial 1σ of the gyro bias, rad/s.
     pub init_bias_std_rad_s: f64,
-    /// Initial 1σ of roll and pitch, degrees.
+    /// Initial 1σ of roll and pitch when initialised from a still window, degrees.
     pub init_angle_std_deg: f64,
+    /// Initial 1σ of roll and pitch when initialised from a sample that may be moving (the
+    /// start of a recording that is not still, after a gap, streaming), degrees.
+    pub init_moving_angle_std_deg: f64,
 
     /// Angle integration rule: `"midpoint"` (default) or `"paper"` (eq. 6 exactly).
     pub angle_integration: AngleIntegration,
@@ -100,6 +103,10 @@ pub struct Params {
     /// Rest: 1σ of the zero-rate pseudo-measurement, rad/s.
     pub rest_rate_std_rad_s: f64,
 
+    /// Offline smoothing: how long a filter that did not start from a still window takes to
+    /// converge, s; its weight in the smoother ramps up over this time.
+    pub smooth_converge_s: f64,
+
     /// Length of the window at the start searched for still samples to initialise from, s.
     pub init_window_s: f64,
     /// A start sample is still when its gyro norm is below this, rad/s.
@@ -127,6 +134,7 @@ impl Default for Params {
             init_rate_std_rad_s: 0.2,
             init_bias_std_rad_s: 0.05,
             init_angle_std_deg: 5.0,
+            init_moving_angle_std_deg: 30.0,
             angle_integration: AngleIntegration::Midpoint,
             switch_threshold_deg: 60.0,
             gyro_range_dps: 1200.0,
@@ -140,6 +148,7 @@ impl Default for Params {
             rest_gyro_dev_rad_s: 0.03,
             rest_accel_dev_m_s2: 0.4,
             rest_rate_std_rad_s: 0.005,
+            smooth_converge_s: 90.0,
             init_window_s: 1.0,
             still_gyro_max_rad_s: 0.3,
             still_accel_tol_m_s2: 0.5,
@@ -169,7 +178,7 @@ impl Params {
 
     /// Check every value is in its valid range.
     pub fn validate(&self) -> Result<()> {
-        let positive: [(&'static str, f64); 20] = [
+        let positive: [(&'static str, f64); 21] = [
             ("gravity_m_s2", self.gravity_m_s2),
             ("accel_std_m_s2", self.accel_std_m_s2),
             ("rate_std_rad_s", self.rate_std_rad_s),
@@ -181,6 +190,7 @@ impl Params {
             ("init_rate_std_rad_s", self.init_rate_std_rad_s),
             ("init_bias_std_rad_s", self.init_bias_std_rad_s),
             ("init_angle_std_deg", self.init_angle_std_deg),
+            ("init_moving_angle_std_deg", self.init_moving_angle_std_deg),
             ("gyro_range_dps", self.gyro_range_dps),
             ("accel_range_g", self.accel_range_g),
             ("outlier_gate_sigma", self.outlier_gate_sigma),
@@ -196,7 +206,7 @@ impl Params {
                 return Err(Error::InvalidParameter { name, expected: "a finite value > 0", found: v });
             }
         }
-        let non_negative: [(&'static str, f64); 10] = [
+        let non_negative: [(&'static str, f64); 11] = [
             ("accel_corr_rate_1_s", self.accel_corr_rate_1_s),
             ("velocity_damping_1_s2", self.velocity_damping_1_s2),
             ("rate_corr_rate_1_s", self.rate_corr_rate_1_s),
@@ -207,6 +217,7 @@ impl Params {
             ("outlier_reject_sigma", self.outlier_reject_sigma),
             ("accel_noise_adapt_s", self.accel_noise_adapt_s),
             ("rest_min_s", self.rest_min_s),
+            ("smooth_converge_s", self.smooth_converge_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -8,10 +8,16 @@
 //! form of the fixed-interval smoother). The 321/312 switching needs no special care because
 //! the combination works on the sequence-free `up` vector.
 //!
+//! A filter that starts in motion (not from a still window) needs time to converge — tens of
+//! seconds while running — and its covariance does not show how far off it still is. So each
+//! filter's weight is scaled by `(τ/T)²` (capped at 1), τ the time since that filter started and
+//! T = `smooth_converge_s` (90 s), unless it started from a still window (then T = 0): at the end of a
+//! recording that stops while running, the smoothed estimate leans on the forward filter.
+//!
 //! Memory: the backward pass keeps 40 bytes per sample (an hour at 100 Hz: 14 MB) besides the
 //! reversed copy of the input while it runs.
 
-use crate::batch::{check_inputs, incline_into};
+use crate::batch::{check_inputs, incline_into, initial_conditions};
 use crate::error::Result;
 use crate::euler;
 use crate::filter::{Flags, Output};
@@ -48,28 +54,37 @@ pub fn smooth_into(
     if n == 0 {
         return Ok(());
     }
+    let converge = |still: bool| if still { 0.0 } else { params.smooth_converge_s };
     let mut backward: Vec<Backward> = Vec::with_capacity(n);
+    let t_conv_b;
     {
         let t_rev: Vec<f64> = t_s.iter().rev().map(|t| -t).collect();
         let g_rev: Vec<[f64; 3]> = gyro_rad_s.iter().rev().map(|g| [-g[0], -g[1], -g[2]]).collect();
         let a_rev: Vec<[f64; 3]> = accel_m_s2.iter().rev().copied().collect();
+        t_conv_b = converge(initial_conditions(&t_rev, &g_rev, &a_rev, params)?.still_samples >= 10);
         incline_into(&t_rev, &g_rev, &a_rev, params, |o| {
             backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 })
         })?;
     }
     backward.reverse();
+    let t_conv_f = converge(initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?.still_samples >= 10);
+    let (t_first, t_last) = (t_s[0], t_s[n - 1]);
+    let ramp = |tau: f64, t_conv: f64| if t_conv <= 0.0 { 1.0 } else { (tau / t_conv).clamp(0.0, 1.0).powi(2) };
     let mut i = 0usize;
     incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
         let b = backward[i];
+        let t = t_s[i];
         i += 1;
-        sink(combine(&f, &b));
+        sink(combine(&f, &b, ramp(t - t_first, t_conv_f), ramp(t_last - t, t_conv_b)));
     })
 }
 
-fn combine(f: &Output, b: &Backward) -> Output {
+fn combine(f: &Output, b: &Backward, scale_f: f64, scale_b: f64) -> Output {
     let sf = f.sigma_deg.to_radians();
-    let wf = if sf.is_finite() && sf > 0.0 { 1.0 / (sf * sf) } else { 0.0 };
-    let wb = if b.sigma_rad.is_finite() && b.sigma_rad > 0.0 { 1.0 / (b.sigma_rad * b.sigma_rad) } else { 0.0 };
+    let wf = if sf.is_finite() && sf > 0.0 { scale_f / (sf * sf) } else { 0.0 };
+    let wb = if b.sigma_rad.is_finite() && b.sigma_rad > 0.0 { scale_b / (b.sigma_rad * b.sigma_rad) } else { 0.0 };
+    // Both filters still converging (a short recording in motion): the forward one alone.
+    let (wf, wb) = if wf + wb > 0.0 { (wf, wb) } else { (1.0, 0.0) };
     let mut o = *f;
     o.flags = Flags(f.flags.0 | b.flags | Flags::SMOOTHED);
     if wf + wb <= 0.0 {
@@ -85,6 +100,15 @@ fn combine(f: &Output, b: &Backward) -> Output {
     o.up = [u.x, u.y, u.z];
     o.roll_deg = roll.to_degrees();
     o.pitch_deg = pitch.to_degrees();
-    o.sigma_deg = (1.0 / (wf + wb)).sqrt().to_degrees();
+    let (wf0, wb0) = (if sf > 0.0 { 1.0 / (sf * sf) } else { 0.0 }, if b.sigma_rad > 0.0 { 1.0 / (b.sigma_rad * b.sigma_rad) } else { 0.0 });
+    let sigma = if wf + wb > 0.0 && (wf0 + wb0) > 0.0 {
+        // The σ of the weighted mean of the two, each at its own σ.
+        let (a, c) = (wf / (wf + wb), wb / (wf + wb));
+        let var = a * a / wf0.max(1e-300) * f64::from(u8::from(wf0 > 0.0)) + c * c / wb0.max(1e-300) * f64::from(u8::from(wb0 > 0.0));
+        var.sqrt()
+    } else {
+        sf
+    };
+    o.sigma_deg = sigma.to_degrees();
     o
 }
