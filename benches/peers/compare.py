@@ -57,23 +57,22 @@ def broad_inputs(data: Path):
 
 
 def sim_inputs(kneel):
-    rec = kneel.simulate()
+    """The simulated paper protocol (standing, then 1–5 mph for 60 s each), both segments."""
+    rec = kneel.simulate(seed=1)
     res = []
     for seg in ("thigh", "shank"):
-        s = rec[seg]
-        truth = rec["truth"]
-        up = np.asarray(truth[f"up_{seg}"])
-        t = np.asarray(s["t_s"])
-        mask = np.asarray(truth["speed_mph"]) > 0
-        res.append((f"simulated protocol, {seg}", t, np.asarray(s["gyro_rad_s"]), np.asarray(s["accel_m_s2"]), up, mask))
+        s = getattr(rec, seg)
+        up = np.asarray(getattr(rec.truth, f"up_{seg}"))
+        mask = np.asarray(rec.truth.speed_mph) > 0
+        res.append((f"simulated protocol, {seg}", np.asarray(s.t_s), np.asarray(s.gyro_rad_s), np.asarray(s.accel_m_s2), up, mask))
     return res
 
 
 def run_kneel(kneel, t, gyr, acc, smooth=False):
     t0 = time.perf_counter()
-    r = kneel.incline(gyr, acc, t=t, smooth=smooth) if smooth else kneel.incline(gyr, acc, t=t)
+    r = kneel.incline(gyr, acc, t=t, smooth=smooth)
     el = time.perf_counter() - t0
-    return np.asarray(r["up"]), el
+    return np.asarray(r.up), el
 
 
 def run_vqf(t, gyr, acc, offline=False):
@@ -95,18 +94,16 @@ def run_fusion(t, gyr, acc):
     import imufusion
 
     ahrs = imufusion.Ahrs()
-    dt = np.diff(t, prepend=t[0] - np.median(np.diff(t)))
-    g = np.degrees(gyr)
-    a = acc / G
-    up = np.empty_like(acc)
+    ahrs.set_sample_period(float(np.median(np.diff(t))))
+    g = np.ascontiguousarray(np.degrees(gyr))
+    a = np.ascontiguousarray(acc / G)
+    quats = np.empty((len(t), 4))
     t0 = time.perf_counter()
     for i in range(len(t)):
-        ahrs.update_no_magnetometer(g[i], a[i], float(dt[i]))
-        q = ahrs.quaternion
-        w, x, y, z = q.w, q.x, q.y, q.z
-        up[i] = (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y))
+        ahrs.update_no_magnetometer(g[i], a[i])
+        quats[i] = ahrs.get_quaternion()
     el = time.perf_counter() - t0
-    return up, el
+    return up_from_quat_z_up(quats), el
 
 
 def run_ahrs_ekf(t, gyr, acc):
@@ -114,7 +111,7 @@ def run_ahrs_ekf(t, gyr, acc):
 
     fs = 1.0 / float(np.median(np.diff(t)))
     t0 = time.perf_counter()
-    f = EKF(gyr=gyr, acc=acc, frequency=fs, frame="ENU")
+    f = EKF(gyr=gyr, acc=acc, frequency=fs, frame="NED")
     el = time.perf_counter() - t0
     return up_from_quat_z_up(f.Q), el
 
@@ -142,10 +139,10 @@ def main() -> int:
     import kneel
 
     inputs = broad_inputs(args.data) + sim_inputs(kneel)
-    has_smooth = "smooth" in (kneel.incline.__doc__ or "")
-    filters = [("kneel (causal)", lambda t, g, a: run_kneel(kneel, t, g, a))]
-    if has_smooth:
-        filters.append(("kneel (smoothed)", lambda t, g, a: run_kneel(kneel, t, g, a, smooth=True)))
+    filters = [
+        ("kneel (causal)", lambda t, g, a: run_kneel(kneel, t, g, a)),
+        ("kneel (smoothed)", lambda t, g, a: run_kneel(kneel, t, g, a, smooth=True)),
+    ]
     filters += [
         ("VQF", lambda t, g, a: run_vqf(t, g, a)),
         ("VQF offline", lambda t, g, a: run_vqf(t, g, a, offline=True)),
