@@ -231,19 +231,26 @@ impl PyEkf {
         })
     }
 
-    /// Start from a (mean, still) accelerometer vector, m/s², and a gyro bias, rad/s.
-    #[pyo3(signature = (accel_m_s2, gyro_bias_rad_s=None))]
+    /// Start from a (mean, still) accelerometer vector, m/s², and a gyro bias, rad/s. With
+    /// `moving=True` the sample may be taken in motion: the angles start with the wider
+    /// `init_moving_angle_std_deg`, as the batch filter does when a recording does not start still.
+    #[pyo3(signature = (accel_m_s2, gyro_bias_rad_s=None, *, moving=false))]
     fn initialize(
         &mut self,
         accel_m_s2: &Bound<'_, PyAny>,
         gyro_bias_rad_s: Option<&Bound<'_, PyAny>>,
+        moving: bool,
     ) -> PyResult<()> {
         let a = crate::convert::vec3(accel_m_s2, "accel_m_s2")?;
         let b = match gyro_bias_rad_s {
             Some(b) => crate::convert::vec3(b, "gyro_bias_rad_s")?,
             None => [0.0; 3],
         };
-        self.inner.initialize(a, b).map_err(errors::ekf)
+        if moving {
+            self.inner.initialize_moving(a, b).map_err(errors::ekf)
+        } else {
+            self.inner.initialize(a, b).map_err(errors::ekf)
+        }
     }
 
     /// One sample: predict over `dt_s` (s), update with the gyro (rad/s) and accelerometer

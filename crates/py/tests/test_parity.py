@@ -118,12 +118,13 @@ def test_simulate_matches_rust(reference: Reference, tmp_path: Path) -> None:
 
 def test_streaming_ekf_matches_batch_incline() -> None:
     # Start mid-walk: the batch filter then starts from the first sample's accelerometer with
-    # zero bias, which the streaming filter can be told to do.
+    # zero bias and the wider initial angle uncertainty of a start in motion, which the
+    # streaming filter can be told to do.
     s = sim(seed=11, speeds_mph=(2.0, 5.0), segment_s=15.0).shank.window(14.0, 40.0)
     batch = s.incline()
     assert batch.flags[0] & kneel.EkfFlags.INIT
     e = kneel.Ekf()
-    e.initialize(s.accel_m_s2[0])
+    e.initialize(s.accel_m_s2[0], moving=True)
     first = e.step(0.0, tuple(s.gyro_rad_s[0]), tuple(s.accel_m_s2[0]))
     assert first.up == tuple(batch.up[0])
     head = e.run(s.gyro_rad_s[1:1000], s.accel_m_s2[1:1000], np.diff(s.t_s[:1000]))
@@ -134,7 +135,7 @@ def test_streaming_ekf_matches_batch_incline() -> None:
     np.testing.assert_array_equal(np.concatenate([head["flags"], tail["flags"]]), batch.flags[1:])
     # Sample by sample gives the same as run().
     e2 = kneel.Ekf()
-    e2.initialize(s.accel_m_s2[0])
+    e2.initialize(s.accel_m_s2[0], moving=True)
     e2.step(0.0, tuple(s.gyro_rad_s[0]), tuple(s.accel_m_s2[0]))
     for i in range(1, 300):
         o = e2.step(float(s.t_s[i] - s.t_s[i - 1]), tuple(s.gyro_rad_s[i]), tuple(s.accel_m_s2[i]))

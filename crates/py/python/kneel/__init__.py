@@ -178,7 +178,9 @@ class Params:
     init_bias_std_rad_s: float = _DEFAULTS["init_bias_std_rad_s"]
     """Initial 1σ of the gyro bias, rad/s."""
     init_angle_std_deg: float = _DEFAULTS["init_angle_std_deg"]
-    """Initial 1σ of roll and pitch, degrees."""
+    """Initial 1σ of roll and pitch when initialised from a still window, degrees."""
+    init_moving_angle_std_deg: float = _DEFAULTS["init_moving_angle_std_deg"]
+    """Initial 1σ of roll and pitch when initialised from a sample that may be moving (the start of a recording that is not still, after a gap, streaming), degrees."""
     angle_integration: AngleIntegration = _DEFAULTS["angle_integration"]
     """Angle integration rule: "midpoint" (default) or "paper" (eq. 6 exactly)."""
     switch_threshold_deg: float = _DEFAULTS["switch_threshold_deg"]
@@ -197,6 +199,8 @@ class Params:
     """A time step longer than this (a gap in the data) re-initialises the filter, s."""
     rest_min_s: float = _DEFAULTS["rest_min_s"]
     """Rest detection: how long the still conditions must hold before a zero-rate pseudo-measurement is applied, s; 0 disables it (the paper has none)."""
+    smooth_converge_s: float = _DEFAULTS["smooth_converge_s"]
+    """Offline smoothing: how long a filter that did not start from a still window takes to converge, s; its weight in the smoother ramps up over this time."""
     rest_gyro_max_rad_s: float = _DEFAULTS["rest_gyro_max_rad_s"]
     """Rest: bias-corrected gyro norm below this, rad/s."""
     rest_gyro_dev_rad_s: float = _DEFAULTS["rest_gyro_dev_rad_s"]
