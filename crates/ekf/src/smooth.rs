@@ -81,15 +81,12 @@ pub fn smooth_into(
 
 fn combine(f: &Output, b: &Backward, scale_f: f64, scale_b: f64) -> Output {
     let sf = f.sigma_deg.to_radians();
-    let wf = if sf.is_finite() && sf > 0.0 { scale_f / (sf * sf) } else { 0.0 };
-    let wb = if b.sigma_rad.is_finite() && b.sigma_rad > 0.0 { scale_b / (b.sigma_rad * b.sigma_rad) } else { 0.0 };
+    let weight = |s: f64, scale: f64| if s.is_finite() && s > 0.0 { scale / (s * s) } else { 0.0 };
+    let (wf, wb) = (weight(sf, scale_f), weight(b.sigma_rad, scale_b));
     // Both filters still converging (a short recording in motion): the forward one alone.
     let (wf, wb) = if wf + wb > 0.0 { (wf, wb) } else { (1.0, 0.0) };
     let mut o = *f;
     o.flags = Flags(f.flags.0 | b.flags | Flags::SMOOTHED);
-    if wf + wb <= 0.0 {
-        return o;
-    }
     let u = nalgebra::Vector3::from(f.up) * wf + nalgebra::Vector3::from(b.up) * wb;
     let norm = u.norm();
     if !(norm.is_finite() && norm > 0.0) {
@@ -100,15 +97,8 @@ fn combine(f: &Output, b: &Backward, scale_f: f64, scale_b: f64) -> Output {
     o.up = [u.x, u.y, u.z];
     o.roll_deg = roll.to_degrees();
     o.pitch_deg = pitch.to_degrees();
-    let (wf0, wb0) = (if sf > 0.0 { 1.0 / (sf * sf) } else { 0.0 }, if b.sigma_rad > 0.0 { 1.0 / (b.sigma_rad * b.sigma_rad) } else { 0.0 });
-    let sigma = if wf + wb > 0.0 && (wf0 + wb0) > 0.0 {
-        // The σ of the weighted mean of the two, each at its own σ.
-        let (a, c) = (wf / (wf + wb), wb / (wf + wb));
-        let var = a * a / wf0.max(1e-300) * f64::from(u8::from(wf0 > 0.0)) + c * c / wb0.max(1e-300) * f64::from(u8::from(wb0 > 0.0));
-        var.sqrt()
-    } else {
-        sf
-    };
-    o.sigma_deg = sigma.to_degrees();
+    // The σ of the weighted mean of the two, each at its own σ.
+    let term = |w: f64, s: f64| if w > 0.0 { (w / (wf + wb) * s).powi(2) } else { 0.0 };
+    o.sigma_deg = (term(wf, sf) + term(wb, b.sigma_rad)).sqrt().to_degrees();
     o
 }
