@@ -1,13 +1,16 @@
 //! Tuning of the EKF parameters: a coordinate search with multiplicative steps that minimises
 //! the mean RMS inclination error over simulated treadmill gait (the paper's protocol, several
-//! seeds and mountings, both segments, every speed) plus the BROAD trials when present.
+//! seeds and mountings, both segments, every speed) plus the BROAD trials when present, each
+//! scored for the causal filter and for the offline smoother.
 //!
 //! `cargo run --release --example tune [start.toml] > tuned.toml`
 //! (`SIM_SAMPLING=average` simulates sensors whose samples are means over their sample period,
 //! `instant` instantaneous values, the simulator's default;
+//! `OBJECTIVE=causal` scores the causal filter only, `OBJECTIVE=smoothed` the smoother only;
 //! `ROUNDS=0` only scores the start.)
 //! Progress goes to stderr; the tuned parameters, as TOML, to stdout.
-use kneel::ekf::{incline, inclination_error_deg, Params};
+use kneel::ekf::{incline, inclination_error_deg, smooth, Params};
+use rayon::prelude::*;
 use kneel::sim::{simulate, Mounting, SimConfig};
 use std::path::PathBuf;
 
@@ -21,8 +24,9 @@ struct Case {
     groups: usize,
 }
 
-fn score_case(c: &Case, p: &Params) -> Vec<f64> {
-    let Ok(out) = incline(&c.t_s, &c.gyro, &c.accel, p) else { return vec![f64::INFINITY; c.groups] };
+fn score_case(c: &Case, p: &Params, smoothed: bool) -> Vec<f64> {
+    let out = if smoothed { smooth(&c.t_s, &c.gyro, &c.accel, p) } else { incline(&c.t_s, &c.gyro, &c.accel, p) };
+    let Ok(out) = out else { return vec![f64::INFINITY; c.groups] };
     let mut s = vec![0.0; c.groups];
     let mut n = vec![0usize; c.groups];
     for i in 0..out.len() {
@@ -89,11 +93,14 @@ fn sim_cases(seeds: &[u64]) -> Vec<Case> {
     v
 }
 
-/// The objective: mean over gait cases and speeds, plus the BROAD mean when present.
-fn objective(sim: &[Case], broad: &[Case], p: &Params) -> (f64, f64, f64) {
-    let gait: Vec<f64> = sim.iter().flat_map(|c| score_case(c, p)).collect();
-    let gait = gait.iter().sum::<f64>() / gait.len() as f64;
-    let b = if broad.is_empty() { 0.0 } else { broad.iter().map(|c| score_case(c, p)[0]).sum::<f64>() / broad.len() as f64 };
+/// The objective: mean over gait cases and speeds, plus the BROAD mean when present; with
+/// `modes` lists which to score, the causal filter (false) and the smoother (true), averaged.
+fn objective(sim: &[Case], broad: &[Case], p: &Params, modes: &[bool]) -> (f64, f64, f64) {
+    let mean = |cases: &[Case]| -> f64 {
+        let v: Vec<f64> = modes.par_iter().flat_map(|&m| cases.par_iter().flat_map_iter(move |c| score_case(c, p, m))).collect();
+        if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
+    };
+    let (gait, b) = (mean(sim), mean(broad));
     (gait + b, gait, b)
 }
 
@@ -104,7 +111,13 @@ fn main() {
     };
     let sim = sim_cases(&[101, 102, 103]);
     let broad = broad_cases();
-    let (mut best, g, b) = objective(&sim, &broad, &p);
+    let modes: &[bool] = match std::env::var("OBJECTIVE").as_deref() {
+        Ok("causal") => &[false],
+        Ok("smoothed") => &[true],
+        _ => &[false, true],
+    };
+    let objective = |p: &Params| objective(&sim, &broad, p, modes);
+    let (mut best, g, b) = objective(&p);
     eprintln!("start: objective {best:.4} (gait {g:.4}, BROAD {b:.4})");
     type Knob = fn(&mut Params) -> &mut f64;
     let knobs: Vec<(&str, Knob)> = vec![
@@ -118,6 +131,9 @@ fn main() {
         ("bias_std_rad_s", |p| &mut p.bias_std_rad_s),
         ("gyro_meas_std_rad_s", |p| &mut p.gyro_meas_std_rad_s),
         ("outlier_gate_sigma", |p| &mut p.outlier_gate_sigma),
+        ("smooth_converge_s", |p| &mut p.smooth_converge_s),
+        ("init_bias_std_rad_s", |p| &mut p.init_bias_std_rad_s),
+        ("rest_rate_std_rad_s", |p| &mut p.rest_rate_std_rad_s),
     ];
     let rounds: usize = std::env::var("ROUNDS").ok().and_then(|s| s.parse().ok()).unwrap_or(4);
     let mut factor: f64 = std::env::var("FACTOR").ok().and_then(|s| s.parse().ok()).unwrap_or(2.0);
@@ -132,7 +148,7 @@ fn main() {
                 if q.validate().is_err() {
                     continue;
                 }
-                let (s, g, b) = objective(&sim, &broad, &q);
+                let (s, g, b) = objective(&q);
                 if s < best {
                     best = s;
                     p = q;
@@ -143,7 +159,7 @@ fn main() {
         }
         factor = factor.sqrt();
     }
-    let (s, g, b) = objective(&sim, &broad, &p);
+    let (s, g, b) = objective(&p);
     eprintln!("final: objective {s:.4} (gait {g:.4}, BROAD {b:.4})");
     print!("{}", p.to_toml_string());
 }

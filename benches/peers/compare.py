@@ -143,8 +143,6 @@ def main() -> int:
         ("kneel (causal)", lambda t, g, a: run_kneel(kneel, t, g, a)),
         ("kneel (smoothed)", lambda t, g, a: run_kneel(kneel, t, g, a, smooth=True)),
         # The rule for sensors whose samples are means over the period ending at them.
-        ("kneel latest-sample rule (causal)", lambda t, g, a: run_kneel(kneel, t, g, a, angle_integration="latest")),
-        ("kneel latest-sample rule (smoothed)", lambda t, g, a: run_kneel(kneel, t, g, a, smooth=True, angle_integration="latest")),
     ]
     filters += [
         ("VQF", lambda t, g, a: run_vqf(t, g, a)),
@@ -153,7 +151,7 @@ def main() -> int:
     ]
     if not args.skip_ahrs:
         filters.append(("ahrs EKF", run_ahrs_ekf))
-    fast = {"kneel (causal)", "kneel (smoothed)", "kneel latest-sample rule (causal)", "kneel latest-sample rule (smoothed)", "VQF", "VQF offline"}
+    fast = {"kneel (causal)", "kneel (smoothed)", "VQF", "VQF offline"}
 
     rows = []
     totals = {name: [0.0, 0.0] for name, _ in filters}

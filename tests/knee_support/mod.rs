@@ -241,7 +241,8 @@ pub fn truth_consistency(seed: u64, segment_s: f64) -> Result<(f64, f64), Box<dy
         sigma_thigh_deg: None,
         sigma_shank_deg: None,
     };
-    let fused = knee::knee_fused(&input, &cal, FusionParams::default())?;
+    // The truth's rates are instantaneous values, not means over the sample period.
+    let fused = knee::knee_fused(&input, &cal, FusionParams { gyro_samples_are_means: false, ..FusionParams::default() })?;
     let reference = |i: usize| t.knee_deg[i] - rec.calibration.knee0_deg;
     let max_paper = (0..t.len()).map(|i| (paper[i].knee_deg - reference(i)).abs()).fold(0.0, f64::max);
     let rms_fused = ((0..t.len()).map(|i| (fused[i].knee_deg - reference(i)).powi(2)).sum::<f64>() / t.len() as f64).sqrt();

@@ -315,7 +315,9 @@ pub struct SimulateArgs {
     /// Mount both sensors in random orientations (default: x along the segment).
     #[arg(long)]
     pub random_mountings: bool,
-    /// Perfect sensors: no noise, bias, scale error, saturation or vibration.
+    /// Perfect sensors: no noise, bias, scale error, saturation or vibration, and samples that
+    /// are the exact values at their time stamps (the EKF's `angle_integration = "midpoint"`
+    /// rule is the exact one for them).
     #[arg(long)]
     pub ideal: bool,
     /// A full simulator configuration (JSON or TOML, as in the config.json it writes) instead

@@ -73,8 +73,9 @@ pub struct Params {
     /// start of a recording that is not still, after a gap, streaming), degrees.
     pub init_moving_angle_std_deg: f64,
 
-    /// Angle integration rule: `"midpoint"` (default: samples are instantaneous values),
-    /// `"latest"` (samples are means over the period ending at them) or `"paper"` (eq. 6).
+    /// Angle integration rule: `"latest"` (default: samples are means over the period ending at
+    /// them, as real IMUs that low-pass and decimate deliver them), `"midpoint"` (samples are
+    /// instantaneous values) or `"paper"` (eq. 6).
     pub angle_integration: AngleIntegration,
 
     /// Switch Euler sequence when the current sequence's singular angle (θ in 321, φ in 312)
@@ -125,27 +126,27 @@ impl Default for Params {
     fn default() -> Self {
         Self {
             gravity_m_s2: 9.80665,
-            accel_corr_rate_1_s: 6.586,
+            accel_corr_rate_1_s: 7.182,
             accel_std_m_s2: 36.98,
-            velocity_damping_1_s2: 258.1,
-            rate_corr_rate_1_s: 25.44,
-            rate_std_rad_s: 37.74,
+            velocity_damping_1_s2: 306.9,
+            rate_corr_rate_1_s: 89.36,
+            rate_std_rad_s: 9.853,
             bias_corr_rate_1_s: 1.0 / 600.0,
-            bias_std_rad_s: 0.02341,
+            bias_std_rad_s: 0.01885,
             accel_meas_std_m_s2: 1.918,
-            gyro_meas_std_rad_s: 0.08559,
-            accel_noise_adapt_s: 1.514,
+            gyro_meas_std_rad_s: 0.09747,
+            accel_noise_adapt_s: 2.9,
             init_velocity_std_m_s: 0.2,
             init_accel_std_m_s2: 1.0,
             init_rate_std_rad_s: 0.2,
-            init_bias_std_rad_s: 0.05,
+            init_bias_std_rad_s: 0.02726,
             init_angle_std_deg: 5.0,
             init_moving_angle_std_deg: 30.0,
-            angle_integration: AngleIntegration::Midpoint,
+            angle_integration: AngleIntegration::Latest,
             switch_threshold_deg: 60.0,
             gyro_range_dps: 1200.0,
             accel_range_g: 5.0,
-            outlier_gate_sigma: 2.5,
+            outlier_gate_sigma: 1.693,
             outlier_reject_sigma: 30.0,
             max_step_s: 0.02,
             max_gap_s: 5.0,
@@ -153,8 +154,8 @@ impl Default for Params {
             rest_gyro_max_rad_s: 0.1,
             rest_gyro_dev_rad_s: 0.03,
             rest_accel_dev_m_s2: 0.4,
-            rest_rate_std_rad_s: 0.005,
-            smooth_converge_s: 90.0,
+            rest_rate_std_rad_s: 0.01915,
+            smooth_converge_s: 111.8,
             init_window_s: 1.0,
             still_gyro_max_rad_s: 0.3,
             still_accel_tol_m_s2: 0.5,

@@ -11,7 +11,7 @@
 //! A filter that starts in motion (not from a still window) needs time to converge — tens of
 //! seconds while running — and its covariance does not show how far off it still is. So each
 //! filter's weight is scaled by `(τ/T)²` (capped at 1), τ the time since that filter started and
-//! T = `smooth_converge_s` (90 s), unless it started from a still window (then T = 0): at the end of a
+//! T = `smooth_converge_s` (112 s), unless it started from a still window (then T = 0): at the end of a
 //! recording that stops while running, the smoothed estimate leans on the forward filter.
 //!
 //! Memory: the backward pass keeps 40 bytes per sample (an hour at 100 Hz: 14 MB) besides the

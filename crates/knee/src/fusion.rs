@@ -76,6 +76,19 @@ pub struct FusionParams {
     /// `gyro_range_dps`, which makes the same test. Default 1200, that parameter's default.
     #[serde(skip)]
     pub gyro_range_dps: f64,
+    /// What a gyro sample is: the mean rate over the sample period that ends at its time
+    /// stamp (true, as real IMUs that low-pass and decimate deliver it), or the instantaneous
+    /// rate at its time stamp (false). The step to a sample integrates that sample's rate
+    /// alone, or the mean of the two samples around the step. Not read from configuration
+    /// files: the CLI and the Python package set it from the inclination filter's
+    /// `angle_integration` (true for `"latest"`), which describes the same sensors. Default
+    /// true, as that parameter's default.
+    #[serde(skip, default = "samples_are_means_default")]
+    pub gyro_samples_are_means: bool,
+}
+
+fn samples_are_means_default() -> bool {
+    true
 }
 
 impl Default for FusionParams {
@@ -87,7 +100,7 @@ impl Default for FusionParams {
             initial_bias_std_rad_s: 0.05,
             angle_std_floor_deg: 0.5,
             angle_error_std_deg: 1.0,
-            angle_error_time_s: 1000.0,
+            angle_error_time_s: 300.0,
             reference_std_deg: 0.1,
             residual_gain: 0.0,
             gate_sigma: 3.0,
@@ -98,6 +111,7 @@ impl Default for FusionParams {
             adapt_scale_min: 0.01,
             adapt_scale_max: 100.0,
             gyro_range_dps: 1200.0,
+            gyro_samples_are_means: true,
         }
     }
 }
@@ -248,7 +262,10 @@ impl KneeFusion {
         if self.initialised {
             match (rate, dt_s.is_finite() && dt_s > 0.0) {
                 (Some(r), true) => {
-                    let r_mean = self.previous_rate_rad_s.map_or(r, |p| 0.5 * (p + r));
+                    let r_mean = match self.previous_rate_rad_s {
+                        Some(p) if !self.params.gyro_samples_are_means => 0.5 * (p + r),
+                        _ => r,
+                    };
                     let f = self.predict(dt_s, r_mean, magnitude_rad_s);
                     self.last_prior = (f, self.x, self.p);
                     self.since_update_s += dt_s;
@@ -546,6 +563,11 @@ impl KneeFusion {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The synthetic recordings' gyro rates are instantaneous values at the time stamps.
+    fn instantaneous() -> FusionParams {
+        FusionParams { gyro_samples_are_means: false, ..FusionParams::default() }
+    }
     use crate::paper::knee_paper;
     use crate::synth::{Synth, SynthOptions, rms, synth};
 
@@ -562,7 +584,7 @@ mod tests {
     fn fusion_removes_gait_locked_inclination_error() {
         let s = synth(&SynthOptions { seed: 7, moving_s: 40.0, incl_error_deg: 6.0, ..Default::default() });
         let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
-        let fused = fused(&s, FusionParams::default());
+        let fused = fused(&s, instantaneous());
         let after = 1000..s.t_s.len(); // once the bias has converged
         let (ep, ef) = (err_rms(&paper, &s, after.clone()), err_rms(&fused, &s, after));
         assert!(ep > 1.5, "the test needs a visible inclination error: {ep}");
@@ -573,8 +595,8 @@ mod tests {
     fn smoothing_improves_on_the_forward_filter() {
         let s = synth(&SynthOptions { seed: 12, moving_s: 30.0, incl_error_deg: 6.0, up_noise_deg: 1.0, ..Default::default() });
         let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
-        let fwd = knee_fused(&input, &s.truth, FusionParams::default()).unwrap();
-        let smooth = knee_fused_smoothed(&input, &s.truth, FusionParams::default()).unwrap();
+        let fwd = knee_fused(&input, &s.truth, instantaneous()).unwrap();
+        let smooth = knee_fused_smoothed(&input, &s.truth, instantaneous()).unwrap();
         let all = 0..s.t_s.len();
         let (ef, es) = (err_rms(&fwd, &s, all.clone()), err_rms(&smooth, &s, all));
         assert!(es < ef, "smoothed {es:.3}° vs forward {ef:.3}°");
@@ -586,7 +608,7 @@ mod tests {
         let s = synth(&SynthOptions { seed: 8, moving_s: 40.0, ..Default::default() });
         let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
         let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
-        let mut f = KneeFusion::new(&s.truth, FusionParams::default()).unwrap();
+        let mut f = KneeFusion::new(&s.truth, instantaneous()).unwrap();
         let mut out = Vec::new();
         for i in 0..s.t_s.len() {
             let dt = if i == 0 { 0.0 } else { s.t_s[i] - s.t_s[i - 1] };
@@ -608,7 +630,7 @@ mod tests {
     fn fusion_bridges_when_gravity_is_along_the_hinge() {
         let s = synth(&SynthOptions { seed: 9, moving_s: 40.0, lie_on_side_s: Some((25.0, 29.0)), ..Default::default() });
         let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
-        let fused = fused(&s, FusionParams::default());
+        let fused = fused(&s, instantaneous());
         let side = 2550..2850;
         assert!(side.clone().all(|i| paper[i].flags.contains(KneeFlags::LOW_OBSERVABILITY)));
         assert!(side.clone().all(|i| fused[i].flags.contains(KneeFlags::BRIDGED)));
@@ -633,15 +655,15 @@ mod tests {
         let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
         let reference = [0.5, 2.5]; // inside the synthetic standing window (3 s)
         let paper = knee_paper(&s.up1, &s.up2, &s.truth).unwrap();
-        let plain = knee_fused(&input, &s.truth, FusionParams::default()).unwrap();
-        let referenced = knee_fused_with_reference(&input, reference, &s.truth, FusionParams::default()).unwrap();
-        let smoothed = knee_fused_smoothed_with_reference(&input, reference, &s.truth, FusionParams::default()).unwrap();
+        let plain = knee_fused(&input, &s.truth, instantaneous()).unwrap();
+        let referenced = knee_fused_with_reference(&input, reference, &s.truth, instantaneous()).unwrap();
+        let smoothed = knee_fused_smoothed_with_reference(&input, reference, &s.truth, instantaneous()).unwrap();
         let moving = 400..s.t_s.len();
         let (ep, ef, er, es) = (err_rms(&paper, &s, moving.clone()), err_rms(&plain, &s, moving.clone()), err_rms(&referenced, &s, moving.clone()), err_rms(&smoothed, &s, moving));
         assert!(ep > 1.4 && ef > 1.2, "the offset should show without a reference: paper {ep:.3}°, fused {ef:.3}°");
         assert!(er < 0.3 && es < 0.3, "with the reference pose: forward {er:.3}°, smoothed {es:.3}°");
         // The streaming filter reports what it learnt.
-        let mut f = KneeFusion::new(&s.truth, FusionParams::default()).unwrap();
+        let mut f = KneeFusion::new(&s.truth, instantaneous()).unwrap();
         for i in 0..s.t_s.len() {
             f.set_reference_pose((reference[0]..=reference[1]).contains(&s.t_s[i]));
             let dt = if i == 0 { 0.0 } else { s.t_s[i] - s.t_s[i - 1] };
@@ -649,13 +671,13 @@ mod tests {
         }
         assert!(!f.at_reference_pose());
         assert!((f.inclination_offset_deg().abs() - 1.5).abs() < 0.3, "offset {}°", f.inclination_offset_deg());
-        assert!(matches!(knee_fused_with_reference(&input, [2.0, 1.0], &s.truth, FusionParams::default()), Err(Error::InvalidParameter { .. })));
+        assert!(matches!(knee_fused_with_reference(&input, [2.0, 1.0], &s.truth, instantaneous()), Err(Error::InvalidParameter { .. })));
     }
 
     #[test]
     fn bad_samples_and_parameters() {
         let s = synth(&SynthOptions { seed: 10, moving_s: 2.0, ..Default::default() });
-        let mut f = KneeFusion::new(&s.truth, FusionParams::default()).unwrap();
+        let mut f = KneeFusion::new(&s.truth, instantaneous()).unwrap();
         let a = f.step(0.0, s.gyro1[0], s.gyro2[0], s.up1[0], s.up2[0], 1.0, 1.0);
         let b = f.step(0.01, [f64::NAN; 3], s.gyro2[1], [f64::NAN; 3], s.up2[1], 1.0, 1.0);
         assert!(b.flags.contains(KneeFlags::INVALID_INPUT) && b.flags.contains(KneeFlags::BRIDGED));
@@ -663,6 +685,6 @@ mod tests {
         let p = FusionParams { gate_sigma: -1.0, ..Default::default() };
         assert!(matches!(KneeFusion::new(&s.truth, p), Err(Error::InvalidParameter { .. })));
         let input = FusionInput { t_s: &s.t_s[1..], gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };
-        assert!(matches!(knee_fused(&input, &s.truth, FusionParams::default()), Err(Error::LengthMismatch { .. })));
+        assert!(matches!(knee_fused(&input, &s.truth, instantaneous()), Err(Error::LengthMismatch { .. })));
     }
 }

@@ -234,8 +234,13 @@ pub fn knee_chunk<'py>(
                 )));
             }
             check_same("params", &p, &s.params)?;
-            // The fusion's gyro range is not stored: it is the inclination filter's.
-            let stored = FusionParams { gyro_range_dps: s.params.gyro_range_dps, ..s.fusion };
+            // The fusion's gyro range and sample timing are not stored: they are the
+            // inclination filter's.
+            let stored = FusionParams {
+                gyro_range_dps: s.params.gyro_range_dps,
+                gyro_samples_are_means: s.params.angle_integration == kneel_ekf::AngleIntegration::Latest,
+                ..s.fusion
+            };
             check_same("fusion_params", &fp, &stored)?;
             check_same("paper_params", &pp, &s.paper)?;
             Some(s)

@@ -171,8 +171,9 @@ pub struct SensorErrors {
     /// Each output sample is the mean of the (anti-aliased) signal over the sample period that
     /// ends at its time stamp, as a sensor that averages or decimates an internal high-rate
     /// signal delivers it, instead of its value at the time stamp. Both sensors, bursts
-    /// included; integrated on steps of at most `1 / internal_rate_hz`. Default false
-    /// (instantaneous samples).
+    /// included; integrated on steps of at most `1 / internal_rate_hz`. Default true: real
+    /// MEMS IMUs low-pass and decimate an internal high-rate signal, so their samples lag the
+    /// instantaneous value by about half a sample; false gives instantaneous samples.
     pub interval_average: bool,
 }
 
@@ -193,13 +194,15 @@ impl Default for SensorErrors {
             bursts: true,
             anti_alias_hz: 0.0,
             internal_rate_hz: 1000.0,
-            interval_average: false,
+            interval_average: true,
         }
     }
 }
 
 impl SensorErrors {
-    /// A perfect sensor: no noise, bias, scale, misalignment, saturation or bursts.
+    /// A perfect sensor: no noise, bias, scale, misalignment, saturation or bursts, and each
+    /// sample the exact value at its time stamp (no averaging over the sample period; the
+    /// inclination filter's `angle_integration = "midpoint"` is the rule for such samples).
     pub fn ideal() -> Self {
         SensorErrors {
             gyro_noise_std_rad_s: 0.0,
@@ -212,6 +215,7 @@ impl SensorErrors {
             misalignment_std_rad: 0.0,
             saturate: false,
             bursts: false,
+            interval_average: false,
             ..SensorErrors::default()
         }
     }

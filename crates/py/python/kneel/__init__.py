@@ -323,7 +323,7 @@ class Params:
     init_moving_angle_std_deg: float = _DEFAULTS["init_moving_angle_std_deg"]
     """Initial 1σ of roll and pitch when initialised from a sample that may be moving (the start of a recording that is not still, after a gap, streaming), degrees."""
     angle_integration: AngleIntegration = _DEFAULTS["angle_integration"]
-    """Angle integration rule: "midpoint" (default; instantaneous samples), "latest" (samples that are means over the period ending at them) or "paper" (eq. 6 exactly)."""
+    """Angle integration rule: "latest" (default; samples that are means over the period ending at them, as real IMUs that low-pass and decimate deliver them), "midpoint" (instantaneous samples) or "paper" (eq. 6 exactly)."""
     switch_threshold_deg: float = _DEFAULTS["switch_threshold_deg"]
     """Switch Euler sequence when the current sequence's singular angle (θ in 321, φ in 312) exceeds this, degrees. After a switch the new sequence's angle is at most 90° minus this, which gives the hysteresis."""
     gyro_range_dps: float = _DEFAULTS["gyro_range_dps"]
@@ -1112,7 +1112,8 @@ def simulate(
 
     The paper's protocol by default: standing ``standing_s`` s, then each speed in
     ``speeds_mph`` for ``segment_s`` s, sampled at ``rate_hz``; seeded and deterministic.
-    ``ideal_sensors`` turns off every sensor error; ``random_mountings`` mounts both IMUs in
+    ``ideal_sensors`` turns off every sensor error and samples instantaneously (for such
+    samples ``Params(angle_integration="midpoint")`` is the exact rule); ``random_mountings`` mounts both IMUs in
     random orientations. ``config``, a mapping, overrides any other field of the simulator's
     config (nested mappings merge; ``kneel._core.default_sim_config()`` shows them all; a file
     name is a TypeError: load the file into a dict first).
