@@ -7,12 +7,40 @@
 //! (`SIM_SAMPLING=average` simulates sensors whose samples are means over their sample period,
 //! `instant` instantaneous values, the simulator's default;
 //! `OBJECTIVE=causal` scores the causal filter only, `OBJECTIVE=smoothed` the smoother only;
+//! `GAIT=knee` scores the simulated gait by the knee angle that the paper's hinge estimator
+//! (true calibration) makes of the two inclinations, instead of by the inclinations;
+//! `BROAD_CAUSAL_MAX=0.555` penalises a causal BROAD mean above that steeply;
 //! `ROUNDS=0` only scores the start.)
 //! Progress goes to stderr; the tuned parameters, as TOML, to stdout.
 use kneel::ekf::{incline, inclination_error_deg, smooth, Params};
 use rayon::prelude::*;
 use kneel::sim::{simulate, Mounting, SimConfig};
 use std::path::PathBuf;
+
+/// A simulated recording scored by its knee angle: both units, the true calibration and knee.
+struct KneeCase {
+    thigh: Case,
+    shank: Case,
+    calib: kneel::knee::Calibration,
+    /// The true knee angle less the calibration pose's, degrees.
+    knee_deg: Vec<f64>,
+}
+
+fn score_knee(c: &KneeCase, p: &Params, smoothed: bool) -> Vec<f64> {
+    let run = |u: &Case| if smoothed { smooth(&u.t_s, &u.gyro, &u.accel, p) } else { incline(&u.t_s, &u.gyro, &u.accel, p) };
+    let (Ok(o1), Ok(o2)) = (run(&c.thigh), run(&c.shank)) else { return vec![f64::INFINITY; c.thigh.groups] };
+    let up = |o: &[kneel::ekf::Output]| o.iter().map(|o| o.up).collect::<Vec<_>>();
+    let Ok(k) = kneel::knee::knee_paper(&up(&o1), &up(&o2), &c.calib) else { return vec![f64::INFINITY; c.thigh.groups] };
+    let mut s = vec![0.0; c.thigh.groups];
+    let mut n = vec![0usize; c.thigh.groups];
+    for i in 0..k.len() {
+        if let Some(g) = c.thigh.group[i] {
+            s[g] += (k[i].knee_deg - c.knee_deg[i]).powi(2);
+            n[g] += 1;
+        }
+    }
+    s.iter().zip(&n).map(|(s, &n)| if n > 0 { (s / n as f64).sqrt() } else { 0.0 }).collect()
+}
 
 struct Case {
     t_s: Vec<f64>,
@@ -69,8 +97,9 @@ fn broad_cases() -> Vec<Case> {
         .collect()
 }
 
-fn sim_cases(seeds: &[u64]) -> Vec<Case> {
+fn sim_cases(seeds: &[u64]) -> (Vec<Case>, Vec<KneeCase>) {
     let mut v = vec![];
+    let mut knees = vec![];
     for &seed in seeds {
         let mut cfg = SimConfig::paper_protocol(seed);
         if let Ok(s) = std::env::var("SIM_SAMPLING") {
@@ -86,22 +115,44 @@ fn sim_cases(seeds: &[u64]) -> Vec<Case> {
         let rec = simulate(&cfg).expect("simulate");
         // Groups: the five speeds (segments 1..=5); standing is not scored.
         let group: Vec<Option<usize>> = rec.truth.segment.iter().map(|&s| (s >= 1).then(|| (s - 1) as usize)).collect();
-        for (imu, up) in [(&rec.thigh, &rec.truth.up_thigh), (&rec.shank, &rec.truth.up_shank)] {
-            v.push(Case { t_s: imu.t_s.clone(), gyro: imu.gyro_rad_s.clone(), accel: imu.accel_m_s2.clone(), up: up.iter().map(|u| Some(*u)).collect(), group: group.clone(), groups: 5 });
+        let case = |imu: &kneel::sdlog::ImuStream, up: &[[f64; 3]]| Case { t_s: imu.t_s.clone(), gyro: imu.gyro_rad_s.clone(), accel: imu.accel_m_s2.clone(), up: up.iter().map(|u| Some(*u)).collect(), group: group.clone(), groups: 5 };
+        let (thigh, shank) = (case(&rec.thigh, &rec.truth.up_thigh), case(&rec.shank, &rec.truth.up_shank));
+        let c = &rec.calibration;
+        let calib = kneel::knee::Calibration { hinge_thigh: c.hinge_thigh, hinge_shank: c.hinge_shank, m12_0: c.m12_0, knee0_deg: c.knee0_deg };
+        let knee_deg = rec.truth.knee_deg.iter().map(|k| k - c.knee0_deg).collect();
+        if rec.thigh.t_s == rec.truth.t_s && rec.shank.t_s == rec.truth.t_s {
+            knees.push(KneeCase { thigh: case(&rec.thigh, &rec.truth.up_thigh), shank: case(&rec.shank, &rec.truth.up_shank), calib, knee_deg });
         }
+        v.push(thigh);
+        v.push(shank);
     }
-    v
+    (v, knees)
 }
 
 /// The objective: mean over gait cases and speeds, plus the BROAD mean when present; with
 /// `modes` lists which to score, the causal filter (false) and the smoother (true), averaged.
-fn objective(sim: &[Case], broad: &[Case], p: &Params, modes: &[bool]) -> (f64, f64, f64) {
+fn objective(sim: &[Case], knees: Option<&[KneeCase]>, broad: &[Case], p: &Params, modes: &[bool]) -> (f64, f64, f64) {
     let mean = |cases: &[Case]| -> f64 {
         let v: Vec<f64> = modes.par_iter().flat_map(|&m| cases.par_iter().flat_map_iter(move |c| score_case(c, p, m))).collect();
         if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
     };
-    let (gait, b) = (mean(sim), mean(broad));
-    (gait + b, gait, b)
+    let gait = match knees {
+        Some(knees) => {
+            let v: Vec<f64> = modes.par_iter().flat_map(|&m| knees.par_iter().flat_map_iter(move |c| score_knee(c, p, m))).collect();
+            v.iter().sum::<f64>() / v.len().max(1) as f64
+        }
+        None => mean(sim),
+    };
+    let b = mean(broad);
+    // `BROAD_CAUSAL_MAX`: a causal BROAD mean above it is penalised steeply (a constraint).
+    let penalty = match std::env::var("BROAD_CAUSAL_MAX").ok().and_then(|s| s.parse::<f64>().ok()) {
+        Some(max) if !broad.is_empty() => {
+            let causal = broad.par_iter().map(|c| score_case(c, p, false)[0]).sum::<f64>() / broad.len() as f64;
+            10.0 * (causal - max).max(0.0)
+        }
+        _ => 0.0,
+    };
+    (gait + b + penalty, gait, b)
 }
 
 fn main() {
@@ -109,14 +160,15 @@ fn main() {
         Some(f) => Params::from_toml_str(&std::fs::read_to_string(f).expect("read")).expect("params"),
         None => Params::default(),
     };
-    let sim = sim_cases(&[101, 102, 103]);
+    let (sim, knees) = sim_cases(&[101, 102, 103]);
+    let knees = (std::env::var("GAIT").as_deref() == Ok("knee")).then_some(&knees[..]);
     let broad = broad_cases();
     let modes: &[bool] = match std::env::var("OBJECTIVE").as_deref() {
         Ok("causal") => &[false],
         Ok("smoothed") => &[true],
         _ => &[false, true],
     };
-    let objective = |p: &Params| objective(&sim, &broad, p, modes);
+    let objective = |p: &Params| objective(&sim, knees, &broad, p, modes);
     let (mut best, g, b) = objective(&p);
     eprintln!("start: objective {best:.4} (gait {g:.4}, BROAD {b:.4})");
     type Knob = fn(&mut Params) -> &mut f64;
