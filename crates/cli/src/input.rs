@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use kneel_sdlog::{
-    AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream,
+    AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
     LogInput, Mode,
 };
 
@@ -152,75 +152,32 @@ pub fn decode_warnings(report: &DecodeReport) -> Vec<String> {
         .collect()
 }
 
-/// Gyro norm (rad/s) no body-worn gyro reaches: 2000 °/s, the widest common MEMS range, is
-/// 35 rad/s. A file in °/s read as rad/s exceeds it as soon as the limb moves.
-const GYRO_IMPLAUSIBLE_RAD_S: f64 = 40.0;
-
-/// Below this 99th-percentile gyro norm, rad/s, a recording is as good as still.
-const GYRO_STILL_RAD_S: f64 = 0.3;
-/// Above this SD of the accelerometer norm, m/s², the sensor moves (walking: several m/s²).
-const ACC_MOVING_SD_M_S2: f64 = 1.0;
-
-/// Look at the magnitudes for inputs given in the wrong unit.
-///
-/// - Gyro: a 99th-percentile norm above 40 rad/s (2300 °/s) is beyond any body-worn gyro,
-///   so the file is most likely in °/s; with `--gyro-unit dps`, one below 0.3 rad/s while the
-///   accelerometer norm varies by more than 1 m/s² (SD) means the file is in rad/s already.
-/// - Accelerometer: the median norm should be near 1 g; near 1 (read as m/s²) means the file
-///   is in g, near 96 (read as g) means it is in m/s².
+/// Look at the magnitudes for inputs given in the wrong unit ([`kneel_sdlog::unit_findings`],
+/// the check the Python package makes too), as messages that say which option to change.
 pub fn unit_warnings(s: &ImuStream, args: &InputArgs) -> Vec<String> {
-    let mut out = Vec::new();
-    let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let mut g: Vec<f64> = s
-        .gyro_rad_s
-        .iter()
-        .map(norm)
-        .filter(|x| x.is_finite())
-        .collect();
-    let mut a: Vec<f64> = s
-        .accel_m_s2
-        .iter()
-        .map(norm)
-        .filter(|x| x.is_finite())
-        .collect();
-    // `--gyro-unit dps` on rad/s data shrinks the rates 57-fold: the gyro then barely moves
-    // while the accelerometer shows plain movement.
-    let acc_sd = {
-        let n = a.len().max(1) as f64;
-        let m = a.iter().sum::<f64>() / n;
-        (a.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n).sqrt()
-    };
-    if let Some(p99) = percentile(&mut g, 0.99) {
-        if p99 > GYRO_IMPLAUSIBLE_RAD_S && args.gyro_unit == GyroUnitArg::Rad {
-            out.push(format!(
-                "gyro norms reach {p99:.0} rad/s (99th percentile), beyond any body-worn gyro: the gyro columns look like °/s; pass --gyro-unit dps"
-            ));
-        } else if args.gyro_unit == GyroUnitArg::Dps && p99 < GYRO_STILL_RAD_S && acc_sd > ACC_MOVING_SD_M_S2 {
-            out.push(format!(
-                "with --gyro-unit dps the gyro norms stay below {p99:.2} rad/s (99th percentile) while the accelerometer norm varies by {acc_sd:.1} m/s² (SD): the gyro columns look like rad/s already; drop --gyro-unit dps"
-            ));
-        }
-    }
-    if let Some(med) = percentile(&mut a, 0.5) {
-        let g0 = kneel_sim::STANDARD_GRAVITY_M_S2;
-        if (0.5..2.0).contains(&med) && args.acc_unit == AccUnitArg::Ms2 {
-            out.push(format!("the median accelerometer norm is {med:.2} m/s², about 1 g read as m/s²: the columns look like g; pass --acc-unit g"));
-        } else if (0.5 * g0 * g0..2.0 * g0 * g0).contains(&med) && args.acc_unit == AccUnitArg::G {
-            out.push(format!("the median accelerometer norm is {:.1} g: the columns look like m/s²; drop --acc-unit g", med / g0));
-        } else if !(0.5 * g0..2.0 * g0).contains(&med) {
-            out.push(format!("the median accelerometer norm is {med:.2} m/s², far from gravity ({g0} m/s²): check the units and the data"));
-        }
-    }
-    out
-}
-
-fn percentile(v: &mut [f64], q: f64) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    let k = ((v.len() - 1) as f64 * q).round() as usize;
-    let (_, x, _) = v.select_nth_unstable_by(k, f64::total_cmp);
-    Some(*x)
+    let units = args.csv_units();
+    kneel_sdlog::unit_findings(&s.gyro_rad_s, &s.accel_m_s2, units.gyro, units.accel)
+        .into_iter()
+        .map(|f| match f {
+            UnitFinding::GyroLooksDps { p99_rad_s } => format!(
+                "gyro norms reach {p99_rad_s:.0} rad/s (99th percentile), beyond any body-worn gyro: the gyro columns look like °/s; pass --gyro-unit dps"
+            ),
+            UnitFinding::GyroLooksRad { p99_rad_s, accel_norm_sd_m_s2 } => format!(
+                "with --gyro-unit dps the gyro norms stay below {p99_rad_s:.2} rad/s (99th percentile) while the accelerometer norm varies by {accel_norm_sd_m_s2:.1} m/s² (SD): the gyro columns look like rad/s already; drop --gyro-unit dps"
+            ),
+            UnitFinding::AccelLooksG { median_m_s2 } => format!(
+                "the median accelerometer norm is {median_m_s2:.2} m/s², about 1 g read as m/s²: the columns look like g; pass --acc-unit g"
+            ),
+            UnitFinding::AccelLooksMs2 { median_m_s2 } => format!(
+                "the median accelerometer norm is {:.1} g: the columns look like m/s²; drop --acc-unit g",
+                median_m_s2 / kneel_sdlog::cwa::STANDARD_GRAVITY_M_S2
+            ),
+            UnitFinding::AccelFarFromGravity { median_m_s2 } => format!(
+                "the median accelerometer norm is {median_m_s2:.2} m/s², far from gravity ({} m/s²): check the units and the data",
+                kneel_sdlog::cwa::STANDARD_GRAVITY_M_S2
+            ),
+        })
+        .collect()
 }
 
 /// The human summary of what a decode lost or repaired (empty when nothing).

@@ -26,13 +26,7 @@ pub fn stream_dict<'py>(py: Python<'py>, s: ImuStream) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-fn options(
-    strict: bool,
-    rate_hz: Option<f64>,
-    align_by_start_time: bool,
-    gyro_unit: &str,
-    acc_unit: &str,
-) -> PyResult<DecodeOptions> {
+fn units(gyro_unit: &str, acc_unit: &str) -> PyResult<CsvUnits> {
     let gyro = match gyro_unit {
         "rad" | "rad/s" => GyroUnit::Rad,
         "dps" | "deg/s" => GyroUnit::Dps,
@@ -51,11 +45,22 @@ fn options(
             )));
         }
     };
+    Ok(CsvUnits { gyro, accel })
+}
+
+fn options(
+    strict: bool,
+    rate_hz: Option<f64>,
+    align_by_start_time: bool,
+    gyro_unit: &str,
+    acc_unit: &str,
+) -> PyResult<DecodeOptions> {
+    let csv_units = units(gyro_unit, acc_unit)?;
     Ok(DecodeOptions {
         mode: if strict { Mode::Strict } else { Mode::Lossy },
         rate_hz,
         align_by_start_time,
-        csv_units: CsvUnits { gyro, accel },
+        csv_units,
     })
 }
 
@@ -144,4 +149,33 @@ pub fn write_imu_csv(
         s.write_csv_to(file).map_err(|e| (path.clone(), e))
     })
     .map_err(|(p, e)| errors::io_error(&p, &e))
+}
+
+/// What the magnitudes of a stream (rad/s and m/s², converted from the stated units) say about
+/// its units, by `kneel_sdlog::unit_findings` (the CLI's check): a list of
+/// `(kind, value, accel_norm_sd_m_s2)`, kind one of `"gyro_looks_dps"`, `"gyro_looks_rad"`,
+/// `"acc_looks_g"`, `"acc_looks_ms2"`, `"acc_far_from_gravity"`; value the gyro norm's 99th
+/// percentile (rad/s) or the accelerometer norm's median (m/s²); the SD only for
+/// `"gyro_looks_rad"` (else NaN).
+#[pyfunction]
+#[pyo3(signature = (gyro_rad_s, accel_m_s2, *, gyro_unit="rad", acc_unit="ms2"))]
+pub fn unit_findings(
+    gyro_rad_s: &Bound<'_, PyAny>,
+    accel_m_s2: &Bound<'_, PyAny>,
+    gyro_unit: &str,
+    acc_unit: &str,
+) -> PyResult<Vec<(&'static str, f64, f64)>> {
+    let u = units(gyro_unit, acc_unit)?;
+    let (g, a) = (rows3(gyro_rad_s, "gyro_rad_s")?, rows3(accel_m_s2, "accel_m_s2")?);
+    use kneel_sdlog::UnitFinding as F;
+    Ok(kneel_sdlog::unit_findings(g.rows(), a.rows(), u.gyro, u.accel)
+        .into_iter()
+        .map(|f| match f {
+            F::GyroLooksDps { p99_rad_s } => ("gyro_looks_dps", p99_rad_s, f64::NAN),
+            F::GyroLooksRad { p99_rad_s, accel_norm_sd_m_s2 } => ("gyro_looks_rad", p99_rad_s, accel_norm_sd_m_s2),
+            F::AccelLooksG { median_m_s2 } => ("acc_looks_g", median_m_s2, f64::NAN),
+            F::AccelLooksMs2 { median_m_s2 } => ("acc_looks_ms2", median_m_s2, f64::NAN),
+            F::AccelFarFromGravity { median_m_s2 } => ("acc_far_from_gravity", median_m_s2, f64::NAN),
+        })
+        .collect())
 }

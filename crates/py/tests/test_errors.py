@@ -333,6 +333,10 @@ def test_wrong_units_warn(tmp_path: Path, short_sim: kneel.Simulation) -> None:
     # Told g for a file in m/s², it says so.
     with pytest.warns(kneel.UnitWarning, match=r"looks like m/s².*drop acc_unit=\"g\""):
         kneel.read_log(_rewritten(tmp_path, s, "ms2.csv", 1.0, 1.0), acc_unit="g")
+    # Told °/s for a file in rad/s, too (the CLI's check: a gyro that barely moves while the
+    # accelerometer does).
+    with pytest.warns(kneel.UnitWarning, match=r"rad\.csv: with gyro_unit=\"dps\" the gyro norms stay below .*looks like rad/s already; drop gyro_unit=\"dps\""):
+        kneel.read_log(_rewritten(tmp_path, s, "rad.csv", 1.0, 1.0), gyro_unit="dps")
 
 
 def test_distributed_windows_are_checked(short_sim: kneel.Simulation) -> None:

@@ -26,6 +26,7 @@ pub mod imul;
 pub mod report;
 pub mod stream;
 pub mod sync;
+pub mod units;
 
 pub use align::{
     Aligned, DecodeOptions, FileBytes, Format, LogInput, UnitLog, decode_files, decode_logs,
@@ -35,3 +36,4 @@ pub use error::{Error, Result};
 pub use imul::Mode;
 pub use report::{DecodeReport, UnitReport};
 pub use stream::{AccelUnit, CsvUnits, GyroUnit, ImuStream, SampleFlags};
+pub use units::{unit_findings, UnitFinding};

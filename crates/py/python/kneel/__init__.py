@@ -154,12 +154,6 @@ def _read_text(path: PathLike, error: type, what: str) -> Tuple[str, str]:
     return name, text
 
 
-def _percentile(x: "npt.NDArray[np.float64]", q: float) -> float:
-    """The sample of rank round((n - 1)·q) (the CLI's unit check uses the same rule)."""
-    k = int(round((len(x) - 1) * q))
-    return float(np.partition(x, k)[k])
-
-
 def _as3(a: Any) -> Optional["npt.NDArray[np.float64]"]:
     """An (N, 3) float array, or None if it is not one (the call that receives it says so)."""
     if not isinstance(a, np.ndarray) or a.dtype.kind != "f":
@@ -174,44 +168,31 @@ def _as3(a: Any) -> Optional["npt.NDArray[np.float64]"]:
     return a
 
 
-def _norms(x: "npt.NDArray[np.float64]") -> Optional["npt.NDArray[np.float64]"]:
-    """The finite row norms, or None when there are none."""
-    x = np.asarray(x, dtype=np.float64)
-    with np.errstate(over="ignore", invalid="ignore"):
-        n = np.sqrt(np.einsum("ij,ij->i", x, x))
-    n = n[np.isfinite(n)]
-    return n if len(n) else None
-
-
-_GYRO_IMPLAUSIBLE_RAD_S = 40.0
-"""A gyro norm (rad/s) no body-worn gyro reaches (2000 °/s, the widest common MEMS range,
-is 35 rad/s): a stream in °/s read as rad/s exceeds it as soon as the limb moves."""
 _G0 = 9.80665
 
 
 def _unit_problems(gyr: Any, acc: Any, gyro_unit: str = "rad", acc_unit: str = "ms2", far: bool = False) -> List[Tuple[str, str]]:
-    """What the magnitudes say about the units, as in the CLI (``kneel`` warns the same way):
-    (what was found, what it looks like) pairs. A 99th-percentile gyro norm above 40 rad/s
-    (2300 °/s) looks like °/s; a median accelerometer norm near 1 (as m/s²) looks like g,
-    near 96 (as g) like m/s²; with ``far`` also a median far from gravity."""
+    """What the magnitudes say about the units, by the CLI's own check
+    (``kneel_sdlog::unit_findings``): (what was found, what it looks like) pairs. A
+    99th-percentile gyro norm above 40 rad/s (2300 °/s) looks like °/s; with ``gyro_unit="dps"``
+    one below 0.3 rad/s while the accelerometer moves looks like rad/s; a median accelerometer
+    norm near 1 (as m/s²) looks like g, near 96 (as g) like m/s²; with ``far`` also a median far
+    from gravity."""
     out: List[Tuple[str, str]] = []
     gyr, acc = _as3(gyr), _as3(acc)
     if gyr is None or acc is None or len(gyr) != len(acc):
         return out  # the computation reports what is wrong with the arrays
-    g = _norms(gyr)
-    if g is not None and gyro_unit == "rad":
-        p99 = _percentile(g, 0.99)
-        if p99 > _GYRO_IMPLAUSIBLE_RAD_S:
-            out.append(("gyro", f"gyro norms reach {p99:.0f} rad/s (99th percentile), beyond any body-worn gyro: the gyro looks like °/s"))
-    a = _norms(acc)
-    if a is not None:
-        med = _percentile(a, 0.5)
-        if 0.5 <= med < 2.0 and acc_unit == "ms2":
-            out.append(("acc", f"the median accelerometer norm is {med:.2f} m/s², about 1 g read as m/s²: the accelerometer looks like g"))
-        elif 0.5 * _G0 * _G0 <= med < 2.0 * _G0 * _G0 and acc_unit == "g":
-            out.append(("acc", f"the median accelerometer norm is {med / _G0:.1f} g: the accelerometer looks like m/s²"))
-        elif far and not (0.5 * _G0 <= med < 2.0 * _G0):
-            out.append(("far", f"the median accelerometer norm is {med:.2f} m/s², far from gravity ({_G0} m/s²): check the units and the data"))
+    for kind, value, sd in _core.unit_findings(gyr, acc, gyro_unit=gyro_unit, acc_unit=acc_unit):
+        if kind == "gyro_looks_dps":
+            out.append(("gyro", f"gyro norms reach {value:.0f} rad/s (99th percentile), beyond any body-worn gyro: the gyro looks like °/s"))
+        elif kind == "gyro_looks_rad":
+            out.append(("gyro_rad", f"with gyro_unit=\"dps\" the gyro norms stay below {value:.2f} rad/s (99th percentile) while the accelerometer norm varies by {sd:.1f} m/s² (SD): the gyro looks like rad/s already"))
+        elif kind == "acc_looks_g":
+            out.append(("acc", f"the median accelerometer norm is {value:.2f} m/s², about 1 g read as m/s²: the accelerometer looks like g"))
+        elif kind == "acc_looks_ms2":
+            out.append(("acc", f"the median accelerometer norm is {value / _G0:.1f} g: the accelerometer looks like m/s²"))
+        elif kind == "acc_far_from_gravity" and far:
+            out.append(("far", f"the median accelerometer norm is {value:.2f} m/s², far from gravity ({_G0} m/s²): check the units and the data"))
     return out
 
 
@@ -222,7 +203,8 @@ def _warn_units(name: str, gyr: Any, acc: Any) -> None:
         "acc": "convert it to m/s² (× 9.80665, or read_log(..., acc_unit=\"g\"))",
     }
     for kind, msg in _unit_problems(gyr, acc):
-        warnings.warn(f"{name}: {msg}; {hints[kind]}", UnitWarning, stacklevel=3)
+        hint = hints.get(kind)
+        warnings.warn(f"{name}: {msg}; {hint}" if hint else f"{name}: {msg}", UnitWarning, stacklevel=3)
 
 
 def _pandas() -> Any:
@@ -1014,7 +996,7 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
         gyro_unit=gyro_unit, acc_unit=acc_unit,
     )
     # As the CLI after decoding (the units of an IMU CSV are the caller's to say).
-    hints = {"gyro": '; pass gyro_unit="dps" (the unit of IMU CSV inputs)', "acc": '; pass acc_unit="g" (the unit of IMU CSV inputs)', "far": ""}
+    hints = {"gyro": '; pass gyro_unit="dps" (the unit of IMU CSV inputs)', "gyro_rad": '; drop gyro_unit="dps"', "acc": '; pass acc_unit="g" (the unit of IMU CSV inputs)', "far": ""}
     if acc_unit == "g":
         hints["acc"] = '; drop acc_unit="g"'
     for name, u in zip(names, units):

@@ -33,6 +33,7 @@ __all__ = [
     "hinge_angle",
     "knee_angle",
     "read_logs",
+    "unit_findings",
     "write_imu_csv",
     "default_sim_config",
     "simulate",
@@ -171,6 +172,13 @@ def read_logs(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
 ) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]: ...
+def unit_findings(
+    gyro_rad_s: npt.ArrayLike,
+    accel_m_s2: npt.ArrayLike,
+    *,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+) -> List[Tuple[str, float, float]]: ...
 def write_imu_csv(
     path: Union[str, PathLike[str]],
     t_s: npt.ArrayLike,
