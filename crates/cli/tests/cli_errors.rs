@@ -289,10 +289,15 @@ fn missing_sync_pulse_fails_unless_aligned_by_start_time() {
     kneel_sim::write_imul(&rec, &opts, d).unwrap();
     let (code, stderr) = decode(d, &["thigh.imul", "shank.imul"], "a");
     assert_eq!(code, 1, "{stderr}");
+    // The error names the unit, its file and the option.
     assert!(
-        stderr.contains("sync") && stderr.contains("SHANK"),
+        stderr.contains("sync")
+            && stderr.contains("SHANK")
+            && stderr.contains("shank.imul")
+            && stderr.contains("--align-by-start-time"),
         "{stderr}"
     );
+    assert!(!stderr.contains("pass the option"), "{stderr}");
     assert!(!d.join("a").exists(), "nothing written on failure");
     let (code, _, stderr) = run(
         &[

@@ -234,7 +234,7 @@ fn csv_empty_lines_and_non_finite_gyro_values_name_file_line_and_column() {
 }
 
 #[test]
-fn per_unit_warnings_and_alignment_errors_name_the_file() {
+fn per_unit_warnings_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let sim = sim_imul(d);
@@ -254,35 +254,6 @@ fn per_unit_warnings_and_alignment_errors_name_the_file() {
     let (code, _, stderr) = run(&["decode", "sim/shank.imul", "cut.imul", "--out", "b"], d);
     assert_eq!(code, 3, "{stderr}");
     line_starting(&stderr, "warning: cut.imul: end record:");
-
-    // No sync pulses: the error names the unit, its file and the option.
-    let mut cfg = kneel_sim::SimConfig::walking(2.0, 10.0, 13);
-    cfg.standing_s = 5.0;
-    let rec = kneel_sim::simulate(&cfg).unwrap();
-    let opts = kneel_sim::ImulOptions {
-        sync: Some(Vec::new()),
-        ..kneel_sim::ImulOptions::default()
-    };
-    std::fs::create_dir(d.join("nosync")).unwrap();
-    kneel_sim::write_imul(&rec, &opts, &d.join("nosync")).unwrap();
-    let (code, _, stderr) = run(
-        &[
-            "decode",
-            "nosync/thigh.imul",
-            "nosync/shank.imul",
-            "--out",
-            "c",
-        ],
-        d,
-    );
-    assert_eq!(code, 1, "{stderr}");
-    assert!(
-        stderr.contains("SHANK")
-            && stderr.contains("nosync/shank.imul")
-            && stderr.contains("--align-by-start-time"),
-        "{stderr}"
-    );
-    assert!(!stderr.contains("pass the option"), "{stderr}");
 }
 
 #[test]
