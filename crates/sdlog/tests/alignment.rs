@@ -275,7 +275,16 @@ fn no_sync_is_an_error_unless_start_time_alignment_is_asked_for() {
     let e = decode_logs(&inputs, &DecodeOptions::default())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("no sync train") && e.contains("R_SHANK"), "{e}");
+    // The error names the unit, both files and the option (the library's and the CLI's name).
+    assert!(
+        e.contains("no sync train")
+            && e.contains("R_SHANK")
+            && e.contains("b.imul")
+            && e.contains("a.imul")
+            && e.contains("align_by_start_time")
+            && e.contains("--align-by-start-time"),
+        "{e}"
+    );
     let al = decode_logs(
         &inputs,
         &DecodeOptions {
@@ -286,7 +295,10 @@ fn no_sync_is_an_error_unless_start_time_alignment_is_asked_for() {
     .unwrap();
     assert_eq!(al.report.units[1].clock_map.method, ClockMethod::StartTime);
     assert!(
-        al.report.warnings.iter().any(|w| w.contains("start time")),
+        al.report
+            .warnings
+            .iter()
+            .any(|w| w.contains("R_SHANK (b.imul)") && w.contains("start time")),
         "{:?}",
         al.report.warnings
     );

@@ -262,7 +262,7 @@ fn non_finite_gyro_values_are_errors_like_accelerometer_ones() {
 }
 
 #[test]
-fn alignment_failures_name_the_file_and_the_option() {
+fn a_bad_rate_names_the_option() {
     let a = log("THIGH", 20.0, false);
     let b = log("SHANK", 20.0, false);
     let inputs = [
@@ -275,33 +275,6 @@ fn alignment_failures_name_the_file_and_the_option() {
             bytes: &b,
         },
     ];
-    let msg = decode_logs(&inputs, &DecodeOptions::default())
-        .unwrap_err()
-        .to_string();
-    assert!(
-        msg.contains("SHANK")
-            && msg.contains("s.imul")
-            && msg.contains("t.imul")
-            && msg.contains("align_by_start_time")
-            && msg.contains("--align-by-start-time"),
-        "{msg}"
-    );
-    let al = decode_logs(
-        &inputs,
-        &DecodeOptions {
-            align_by_start_time: true,
-            ..DecodeOptions::default()
-        },
-    )
-    .unwrap();
-    assert!(
-        al.report
-            .warnings
-            .iter()
-            .any(|w| w.contains("SHANK (s.imul)") && w.contains("start time")),
-        "{:?}",
-        al.report.warnings
-    );
     // A bad rate names the option, with the CLI's name.
     let msg = decode_logs(
         &inputs,
