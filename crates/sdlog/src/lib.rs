@@ -36,4 +36,4 @@ pub use error::{Error, Result};
 pub use imul::Mode;
 pub use report::{DecodeReport, UnitReport};
 pub use stream::{AccelUnit, CsvUnits, GyroUnit, ImuStream, SampleFlags};
-pub use units::{unit_findings, UnitFinding};
+pub use units::{UnitFinding, unit_findings};

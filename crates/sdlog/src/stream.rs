@@ -423,9 +423,24 @@ impl ImuStream {
         }
         // A column named twice would be read from its first copy only: say so instead.
         for name in COLUMNS.iter().chain(&["flags"]) {
-            let at: Vec<usize> = headers.iter().enumerate().filter(|(_, h)| h == name).map(|(i, _)| i + 1).collect();
+            let at: Vec<usize> = headers
+                .iter()
+                .enumerate()
+                .filter(|(_, h)| h == name)
+                .map(|(i, _)| i + 1)
+                .collect();
             if at.len() > 1 {
-                return Err(err(1, format!("column `{name}` appears {} times (columns {}): each column must be named once", at.len(), at.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", "))));
+                return Err(err(
+                    1,
+                    format!(
+                        "column `{name}` appears {} times (columns {}): each column must be named once",
+                        at.len(),
+                        at.iter()
+                            .map(|i| i.to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ));
             }
         }
         let flags_idx = headers.iter().position(|h| h == "flags");

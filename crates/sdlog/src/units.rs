@@ -56,7 +56,10 @@ pub enum UnitFinding {
 impl UnitFinding {
     /// Whether the finding is about the gyro (else the accelerometer).
     pub fn is_gyro(&self) -> bool {
-        matches!(self, UnitFinding::GyroLooksDps { .. } | UnitFinding::GyroLooksRad { .. })
+        matches!(
+            self,
+            UnitFinding::GyroLooksDps { .. } | UnitFinding::GyroLooksRad { .. }
+        )
     }
 }
 
@@ -74,11 +77,24 @@ fn percentile(v: &mut [f64], q: f64) -> Option<f64> {
 /// `accel_unit` say what unit the data was stated in (and converted from); the arrays are in
 /// rad/s and m/s². Non-finite samples are left out. At most one gyro and one accelerometer
 /// finding.
-pub fn unit_findings(gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], gyro_unit: GyroUnit, accel_unit: AccelUnit) -> Vec<UnitFinding> {
+pub fn unit_findings(
+    gyro_rad_s: &[[f64; 3]],
+    accel_m_s2: &[[f64; 3]],
+    gyro_unit: GyroUnit,
+    accel_unit: AccelUnit,
+) -> Vec<UnitFinding> {
     let mut out = Vec::new();
     let norm = |v: &[f64; 3]| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    let mut g: Vec<f64> = gyro_rad_s.iter().map(norm).filter(|x| x.is_finite()).collect();
-    let mut a: Vec<f64> = accel_m_s2.iter().map(norm).filter(|x| x.is_finite()).collect();
+    let mut g: Vec<f64> = gyro_rad_s
+        .iter()
+        .map(norm)
+        .filter(|x| x.is_finite())
+        .collect();
+    let mut a: Vec<f64> = accel_m_s2
+        .iter()
+        .map(norm)
+        .filter(|x| x.is_finite())
+        .collect();
     let accel_norm_sd_m_s2 = {
         let n = a.len().max(1) as f64;
         let m = a.iter().sum::<f64>() / n;
@@ -86,9 +102,16 @@ pub fn unit_findings(gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], gyro_unit
     };
     if let Some(p99_rad_s) = percentile(&mut g, 0.99) {
         match gyro_unit {
-            GyroUnit::Rad if p99_rad_s > GYRO_IMPLAUSIBLE_RAD_S => out.push(UnitFinding::GyroLooksDps { p99_rad_s }),
-            GyroUnit::Dps if p99_rad_s < GYRO_STILL_RAD_S && accel_norm_sd_m_s2 > ACC_MOVING_SD_M_S2 => {
-                out.push(UnitFinding::GyroLooksRad { p99_rad_s, accel_norm_sd_m_s2 })
+            GyroUnit::Rad if p99_rad_s > GYRO_IMPLAUSIBLE_RAD_S => {
+                out.push(UnitFinding::GyroLooksDps { p99_rad_s })
+            }
+            GyroUnit::Dps
+                if p99_rad_s < GYRO_STILL_RAD_S && accel_norm_sd_m_s2 > ACC_MOVING_SD_M_S2 =>
+            {
+                out.push(UnitFinding::GyroLooksRad {
+                    p99_rad_s,
+                    accel_norm_sd_m_s2,
+                })
             }
             _ => {}
         }
@@ -97,7 +120,9 @@ pub fn unit_findings(gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], gyro_unit
         let g0 = STANDARD_GRAVITY_M_S2;
         if (0.5..2.0).contains(&median_m_s2) && accel_unit == AccelUnit::Ms2 {
             out.push(UnitFinding::AccelLooksG { median_m_s2 });
-        } else if (0.5 * g0 * g0..2.0 * g0 * g0).contains(&median_m_s2) && accel_unit == AccelUnit::G {
+        } else if (0.5 * g0 * g0..2.0 * g0 * g0).contains(&median_m_s2)
+            && accel_unit == AccelUnit::G
+        {
             out.push(UnitFinding::AccelLooksMs2 { median_m_s2 });
         } else if !(0.5 * g0..2.0 * g0).contains(&median_m_s2) {
             out.push(UnitFinding::AccelFarFromGravity { median_m_s2 });
@@ -111,8 +136,18 @@ mod tests {
     use super::*;
 
     fn walk(n: usize, gyro_scale: f64, accel_scale: f64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-        let g: Vec<[f64; 3]> = (0..n).map(|i| [gyro_scale * (i as f64 * 0.05).sin(), 0.0, 0.0]).collect();
-        let a: Vec<[f64; 3]> = (0..n).map(|i| [0.0, 3.0 * (i as f64 * 0.05).sin() * accel_scale, 9.80665 * accel_scale]).collect();
+        let g: Vec<[f64; 3]> = (0..n)
+            .map(|i| [gyro_scale * (i as f64 * 0.05).sin(), 0.0, 0.0])
+            .collect();
+        let a: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                [
+                    0.0,
+                    3.0 * (i as f64 * 0.05).sin() * accel_scale,
+                    9.80665 * accel_scale,
+                ]
+            })
+            .collect();
         (g, a)
     }
 
@@ -126,8 +161,14 @@ mod tests {
     fn degrees_per_second_and_g_read_as_si_are_found() {
         let (g, a) = walk(1000, 5.0_f64.to_degrees(), 1.0 / 9.80665);
         let f = unit_findings(&g, &a, GyroUnit::Rad, AccelUnit::Ms2);
-        assert!(matches!(f[0], UnitFinding::GyroLooksDps { p99_rad_s } if p99_rad_s > 250.0), "{f:?}");
-        assert!(matches!(f[1], UnitFinding::AccelLooksG { median_m_s2 } if (median_m_s2 - 1.0).abs() < 0.1), "{f:?}");
+        assert!(
+            matches!(f[0], UnitFinding::GyroLooksDps { p99_rad_s } if p99_rad_s > 250.0),
+            "{f:?}"
+        );
+        assert!(
+            matches!(f[1], UnitFinding::AccelLooksG { median_m_s2 } if (median_m_s2 - 1.0).abs() < 0.1),
+            "{f:?}"
+        );
         assert!(f[0].is_gyro() && !f[1].is_gyro());
     }
 
@@ -145,7 +186,10 @@ mod tests {
         let (g, mut a) = walk(1000, 1.0, 3.0);
         a[0] = [f64::NAN; 3];
         let f = unit_findings(&g, &a, GyroUnit::Rad, AccelUnit::Ms2);
-        assert!(matches!(f[..], [UnitFinding::AccelFarFromGravity { median_m_s2 }] if median_m_s2 > 25.0), "{f:?}");
+        assert!(
+            matches!(f[..], [UnitFinding::AccelFarFromGravity { median_m_s2 }] if median_m_s2 > 25.0),
+            "{f:?}"
+        );
         assert!(unit_findings(&[], &[], GyroUnit::Rad, AccelUnit::Ms2).is_empty());
     }
 }

@@ -291,5 +291,10 @@ fn a_bad_rate_names_the_option() {
 #[test]
 fn a_column_named_twice_is_an_error_not_a_silent_choice() {
     let msg = csv_err("t,gx,gy,gz,ax,ay,az,gx\n0,0,0,0,0,0,9.8,5\n0.01,0,0,0,0,0,9.8,5\n");
-    assert!(msg.contains("in.csv") && msg.contains("line 1") && msg.contains("`gx` appears 2 times (columns 2, 8)"), "{msg}");
+    assert!(
+        msg.contains("in.csv")
+            && msg.contains("line 1")
+            && msg.contains("`gx` appears 2 times (columns 2, 8)"),
+        "{msg}"
+    );
 }
