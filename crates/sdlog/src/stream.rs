@@ -631,17 +631,17 @@ mod tests {
         assert!((r.accel_m_s2[0][2] - 9.80665).abs() < 1e-12);
     }
 
+    /// The message of reading `text` as the IMU CSV `file`, which must fail.
+    fn csv_error(text: &str, file: &str) -> String {
+        ImuStream::read_csv_from(text.as_bytes(), Path::new(file), "x", CsvUnits::default())
+            .unwrap_err()
+            .to_string()
+    }
+
     #[test]
     fn csv_errors_name_the_line() {
         let bad_number = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,zero,0,0,0,9.8\n";
-        let e = ImuStream::read_csv_from(
-            bad_number.as_bytes(),
-            Path::new("b.csv"),
-            "b",
-            CsvUnits::default(),
-        )
-        .unwrap_err();
-        let msg = e.to_string();
+        let msg = csv_error(bad_number, "b.csv");
         assert!(
             msg.contains("b.csv")
                 && msg.contains("line 3")
@@ -651,39 +651,18 @@ mod tests {
         );
 
         let missing = "t,gx,gy,ax,ay,az\n0,0,0,0,0,9.8\n";
-        let msg = ImuStream::read_csv_from(
-            missing.as_bytes(),
-            Path::new("m.csv"),
-            "m",
-            CsvUnits::default(),
-        )
-        .unwrap_err()
-        .to_string();
+        let msg = csv_error(missing, "m.csv");
         assert!(msg.contains("line 1") && msg.contains("gz"), "{msg}");
 
         let backwards = "t,gx,gy,gz,ax,ay,az\n0.02,0,0,0,0,0,9.8\n0.01,0,0,0,0,0,9.8\n";
-        let msg = ImuStream::read_csv_from(
-            backwards.as_bytes(),
-            Path::new("t.csv"),
-            "t",
-            CsvUnits::default(),
-        )
-        .unwrap_err()
-        .to_string();
+        let msg = csv_error(backwards, "t.csv");
         assert!(
             msg.contains("line 3") && msg.contains("not increasing"),
             "{msg}"
         );
 
         let nan_acc = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,NaN,0,9.8\n";
-        let msg = ImuStream::read_csv_from(
-            nan_acc.as_bytes(),
-            Path::new("n.csv"),
-            "n",
-            CsvUnits::default(),
-        )
-        .unwrap_err()
-        .to_string();
+        let msg = csv_error(nan_acc, "n.csv");
         assert!(msg.contains("line 2") && msg.contains("ax"), "{msg}");
     }
 
