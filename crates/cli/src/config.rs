@@ -74,7 +74,7 @@ impl Config {
         // The fusion's gyro range is the inclination filter's (not a key of its own).
         cfg.fusion.gyro_range_dps = cfg.ekf.gyro_range_dps;
         // ... and so is what a gyro sample is.
-        cfg.fusion.gyro_samples_are_means = cfg.ekf.angle_integration == kneel_ekf::AngleIntegration::Latest;
+        cfg.fusion.gyro_samples_are_means = cfg.ekf.samples_are_means();
         Ok(cfg)
     }
 }

@@ -164,6 +164,13 @@ impl Default for Params {
 }
 
 impl Params {
+    /// Whether each sample is the mean over the sample period that ends at it (the
+    /// `"latest"` rule's sensors) rather than the value at its time stamp: a property of the
+    /// sensors, which the knee fusion's gyro integration follows too.
+    pub fn samples_are_means(&self) -> bool {
+        self.angle_integration == AngleIntegration::Latest
+    }
+
     /// Parse from TOML text (missing keys take their defaults).
     pub fn from_toml_str(text: &str) -> Result<Params> {
         let p: Params = toml::from_str(text).map_err(|e| Error::ParseParams(e.to_string()))?;

@@ -81,7 +81,7 @@ pub struct FusionParams {
     /// rate at its time stamp (false). The step to a sample integrates that sample's rate
     /// alone, or the mean of the two samples around the step. Not read from configuration
     /// files: the CLI and the Python package set it from the inclination filter's
-    /// `angle_integration` (true for `"latest"`), which describes the same sensors. Default
+    /// `angle_integration` (`Params::samples_are_means`), which describes the same sensors. Default
     /// true, as that parameter's default.
     #[serde(skip, default = "samples_are_means_default")]
     pub gyro_samples_are_means: bool,
@@ -563,13 +563,13 @@ impl KneeFusion {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::paper::knee_paper;
+    use crate::synth::{Synth, SynthOptions, rms, synth};
 
     /// The synthetic recordings' gyro rates are instantaneous values at the time stamps.
     fn instantaneous() -> FusionParams {
         FusionParams { gyro_samples_are_means: false, ..FusionParams::default() }
     }
-    use crate::paper::knee_paper;
-    use crate::synth::{Synth, SynthOptions, rms, synth};
 
     fn fused(s: &Synth, p: FusionParams) -> Vec<KneeSample> {
         let input = FusionInput { t_s: &s.t_s, gyro_thigh_rad_s: &s.gyro1, gyro_shank_rad_s: &s.gyro2, up_thigh: &s.up1, up_shank: &s.up2, sigma_thigh_deg: None, sigma_shank_deg: None };

@@ -238,7 +238,7 @@ pub fn knee_chunk<'py>(
             // inclination filter's.
             let stored = FusionParams {
                 gyro_range_dps: s.params.gyro_range_dps,
-                gyro_samples_are_means: s.params.angle_integration == kneel_ekf::AngleIntegration::Latest,
+                gyro_samples_are_means: s.params.samples_are_means(),
                 ..s.fusion
             };
             check_same("fusion_params", &fp, &stored)?;

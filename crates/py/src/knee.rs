@@ -132,7 +132,7 @@ pub(crate) fn knee_settings(
     )?;
     // A gyro sample at or beyond the range is missing for the fusion as for the filter.
     fp.gyro_range_dps = p.gyro_range_dps;
-    fp.gyro_samples_are_means = p.angle_integration == kneel_ekf::AngleIntegration::Latest;
+    fp.gyro_samples_are_means = p.samples_are_means();
     let pp: PaperParams = json::build(&PaperParams::default(), paper_params, None, "paper_params")?;
     let cp: ImuCalibParams = json::build(
         &ImuCalibParams::default(),
