@@ -17,24 +17,26 @@ use rayon::prelude::*;
 use kneel::sim::{simulate, Mounting, SimConfig};
 use std::path::PathBuf;
 
-/// A simulated recording scored by its knee angle: both units, the true calibration and knee.
+/// A simulated recording scored by its knee angle: its two units (indices into the gait
+/// cases), the true calibration and knee.
 struct KneeCase {
-    thigh: Case,
-    shank: Case,
+    thigh: usize,
+    shank: usize,
     calib: kneel::knee::Calibration,
     /// The true knee angle less the calibration pose's, degrees.
     knee_deg: Vec<f64>,
 }
 
-fn score_knee(c: &KneeCase, p: &Params, smoothed: bool) -> Vec<f64> {
+fn score_knee(c: &KneeCase, sim: &[Case], p: &Params, smoothed: bool) -> Vec<f64> {
+    let (thigh, shank) = (&sim[c.thigh], &sim[c.shank]);
     let run = |u: &Case| if smoothed { smooth(&u.t_s, &u.gyro, &u.accel, p) } else { incline(&u.t_s, &u.gyro, &u.accel, p) };
-    let (Ok(o1), Ok(o2)) = (run(&c.thigh), run(&c.shank)) else { return vec![f64::INFINITY; c.thigh.groups] };
+    let (Ok(o1), Ok(o2)) = (run(thigh), run(shank)) else { return vec![f64::INFINITY; thigh.groups] };
     let up = |o: &[kneel::ekf::Output]| o.iter().map(|o| o.up).collect::<Vec<_>>();
-    let Ok(k) = kneel::knee::knee_paper(&up(&o1), &up(&o2), &c.calib) else { return vec![f64::INFINITY; c.thigh.groups] };
-    let mut s = vec![0.0; c.thigh.groups];
-    let mut n = vec![0usize; c.thigh.groups];
+    let Ok(k) = kneel::knee::knee_paper(&up(&o1), &up(&o2), &c.calib) else { return vec![f64::INFINITY; thigh.groups] };
+    let mut s = vec![0.0; thigh.groups];
+    let mut n = vec![0usize; thigh.groups];
     for i in 0..k.len() {
-        if let Some(g) = c.thigh.group[i] {
+        if let Some(g) = thigh.group[i] {
             s[g] += (k[i].knee_deg - c.knee_deg[i]).powi(2);
             n[g] += 1;
         }
@@ -116,38 +118,35 @@ fn sim_cases(seeds: &[u64]) -> (Vec<Case>, Vec<KneeCase>) {
         // Groups: the five speeds (segments 1..=5); standing is not scored.
         let group: Vec<Option<usize>> = rec.truth.segment.iter().map(|&s| (s >= 1).then(|| (s - 1) as usize)).collect();
         let case = |imu: &kneel::sdlog::ImuStream, up: &[[f64; 3]]| Case { t_s: imu.t_s.clone(), gyro: imu.gyro_rad_s.clone(), accel: imu.accel_m_s2.clone(), up: up.iter().map(|u| Some(*u)).collect(), group: group.clone(), groups: 5 };
-        let (thigh, shank) = (case(&rec.thigh, &rec.truth.up_thigh), case(&rec.shank, &rec.truth.up_shank));
         let c = &rec.calibration;
-        let calib = kneel::knee::Calibration { hinge_thigh: c.hinge_thigh, hinge_shank: c.hinge_shank, m12_0: c.m12_0, knee0_deg: c.knee0_deg };
-        let knee_deg = rec.truth.knee_deg.iter().map(|k| k - c.knee0_deg).collect();
         if rec.thigh.t_s == rec.truth.t_s && rec.shank.t_s == rec.truth.t_s {
-            knees.push(KneeCase { thigh: case(&rec.thigh, &rec.truth.up_thigh), shank: case(&rec.shank, &rec.truth.up_shank), calib, knee_deg });
+            let calib = kneel::knee::Calibration { hinge_thigh: c.hinge_thigh, hinge_shank: c.hinge_shank, m12_0: c.m12_0, knee0_deg: c.knee0_deg };
+            let knee_deg = rec.truth.knee_deg.iter().map(|k| k - c.knee0_deg).collect();
+            knees.push(KneeCase { thigh: v.len(), shank: v.len() + 1, calib, knee_deg });
         }
-        v.push(thigh);
-        v.push(shank);
+        v.push(case(&rec.thigh, &rec.truth.up_thigh));
+        v.push(case(&rec.shank, &rec.truth.up_shank));
     }
     (v, knees)
 }
 
-/// The objective: mean over gait cases and speeds, plus the BROAD mean when present; with
-/// `modes` lists which to score, the causal filter (false) and the smoother (true), averaged.
-fn objective(sim: &[Case], knees: Option<&[KneeCase]>, broad: &[Case], p: &Params, modes: &[bool]) -> (f64, f64, f64) {
-    let mean = |cases: &[Case]| -> f64 {
-        let v: Vec<f64> = modes.par_iter().flat_map(|&m| cases.par_iter().flat_map_iter(move |c| score_case(c, p, m))).collect();
-        if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 }
-    };
-    let gait = match knees {
-        Some(knees) => {
-            let v: Vec<f64> = modes.par_iter().flat_map(|&m| knees.par_iter().flat_map_iter(move |c| score_knee(c, p, m))).collect();
-            v.iter().sum::<f64>() / v.len().max(1) as f64
-        }
-        None => mean(sim),
-    };
-    let b = mean(broad);
-    // `BROAD_CAUSAL_MAX`: a causal BROAD mean above it is penalised steeply (a constraint).
-    let penalty = match std::env::var("BROAD_CAUSAL_MAX").ok().and_then(|s| s.parse::<f64>().ok()) {
+/// The objective: mean over gait cases and speeds (or their knee angles), plus the BROAD mean
+/// when present; `modes` lists which to score, the causal filter (false) and the smoother
+/// (true), averaged. With `broad_causal_max` a causal BROAD mean above it is penalised steeply
+/// (a constraint).
+fn objective(sim: &[Case], knees: Option<&[KneeCase]>, broad: &[Case], p: &Params, modes: &[bool], broad_causal_max: Option<f64>) -> (f64, f64, f64) {
+    let mean = |v: Vec<f64>| if v.is_empty() { 0.0 } else { v.iter().sum::<f64>() / v.len() as f64 };
+    let gait = mean(match knees {
+        Some(knees) => modes.par_iter().flat_map(|&m| knees.par_iter().flat_map_iter(move |c| score_knee(c, sim, p, m))).collect(),
+        None => modes.par_iter().flat_map(|&m| sim.par_iter().flat_map_iter(move |c| score_case(c, p, m))).collect(),
+    });
+    // BROAD per mode (one score per trial), so that the constraint reuses the causal one.
+    let broad_mode = |m: bool| mean(broad.par_iter().map(|c| score_case(c, p, m)[0]).collect());
+    let by_mode: Vec<(bool, f64)> = modes.iter().map(|&m| (m, broad_mode(m))).collect();
+    let b = mean(by_mode.iter().map(|&(_, s)| s).collect());
+    let penalty = match broad_causal_max {
         Some(max) if !broad.is_empty() => {
-            let causal = broad.par_iter().map(|c| score_case(c, p, false)[0]).sum::<f64>() / broad.len() as f64;
+            let causal = by_mode.iter().find(|&&(m, _)| !m).map_or_else(|| broad_mode(false), |&(_, s)| s);
             10.0 * (causal - max).max(0.0)
         }
         _ => 0.0,
@@ -168,7 +167,8 @@ fn main() {
         Ok("smoothed") => &[true],
         _ => &[false, true],
     };
-    let objective = |p: &Params| objective(&sim, knees, &broad, p, modes);
+    let broad_causal_max = std::env::var("BROAD_CAUSAL_MAX").ok().and_then(|s| s.parse::<f64>().ok());
+    let objective = |p: &Params| objective(&sim, knees, &broad, p, modes, broad_causal_max);
     let (mut best, g, b) = objective(&p);
     eprintln!("start: objective {best:.4} (gait {g:.4}, BROAD {b:.4})");
     type Knob = fn(&mut Params) -> &mut f64;
