@@ -12,18 +12,13 @@ Run with the peers' venv: `benches/peers/run` first, then
 from __future__ import annotations
 
 import numpy as np
-import vqf  # type: ignore[import-untyped]
 
 import kneel
+from compare import run_vqf
 
 
 def vqf_up(imu: kneel.ImuData, offline: bool) -> np.ndarray:
-    ts = float(np.median(np.diff(imu.t_s)))
-    g = np.ascontiguousarray(imu.gyro_rad_s, dtype=np.float64)
-    a = np.ascontiguousarray(imu.accel_m_s2, dtype=np.float64)
-    q = (vqf.offlineVQF(g, a, None, ts) if offline else vqf.VQF(ts).updateBatch(g, a))["quat6D"]
-    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    return run_vqf(np.asarray(imu.t_s), np.asarray(imu.gyro_rad_s), np.asarray(imu.accel_m_s2), offline=offline)[0]
 
 
 def main() -> None:
