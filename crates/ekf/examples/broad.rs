@@ -29,5 +29,5 @@ fn main() {
         sum_s += rms_s;
         println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg  ({:.2} M samples/s causal)", tr.name, rms, rms_s, tr.t_s.len() as f64 / el / 1e6);
     }
-    println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg", "mean", sum / trials.len() as f64, sum_s / trials.len() as f64);
+    println!("{:40} causal {:6.4} deg  smoothed {:6.4} deg", "mean", sum / trials.len() as f64, sum_s / trials.len() as f64);
 }

@@ -113,6 +113,10 @@ pub struct Params {
     /// Offline smoothing: how long a filter that did not start from a still window takes to
     /// converge, s; its weight in the smoother ramps up over this time.
     pub smooth_converge_s: f64,
+    /// Offline smoothing: time constant of the zero-phase gyro stage that follows the two
+    /// filters (their `up` is averaged with the bias-corrected gyro's attitude pulled to the
+    /// forward–backward low-passed accelerometer), s; 0 leaves the two-filter estimate alone.
+    pub smooth_gyro_tau_s: f64,
 
     /// Length of the window at the start searched for still samples to initialise from, s.
     pub init_window_s: f64,
@@ -156,6 +160,7 @@ impl Default for Params {
             rest_accel_dev_m_s2: 0.4,
             rest_rate_std_rad_s: 0.01915,
             smooth_converge_s: 111.8,
+            smooth_gyro_tau_s: 1.0,
             init_window_s: 1.0,
             still_gyro_max_rad_s: 0.3,
             still_accel_tol_m_s2: 0.5,
@@ -220,7 +225,7 @@ impl Params {
                 return Err(Error::InvalidParameter { name, expected: "a finite value > 0", found: v });
             }
         }
-        let non_negative: [(&'static str, f64); 11] = [
+        let non_negative: [(&'static str, f64); 12] = [
             ("accel_corr_rate_1_s", self.accel_corr_rate_1_s),
             ("velocity_damping_1_s2", self.velocity_damping_1_s2),
             ("rate_corr_rate_1_s", self.rate_corr_rate_1_s),
@@ -232,6 +237,7 @@ impl Params {
             ("accel_noise_adapt_s", self.accel_noise_adapt_s),
             ("rest_min_s", self.rest_min_s),
             ("smooth_converge_s", self.smooth_converge_s),
+            ("smooth_gyro_tau_s", self.smooth_gyro_tau_s),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {

@@ -22,6 +22,7 @@ use crate::error::Result;
 use crate::euler;
 use crate::filter::{Flags, Output};
 use crate::params::{AngleIntegration, Params};
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// What the backward pass keeps of each sample.
 #[derive(Clone, Copy)]
@@ -71,12 +72,174 @@ pub fn smooth_into(
     let (t_first, t_last) = (t_s[0], t_s[n - 1]);
     let ramp = |tau: f64, t_conv: f64| if t_conv <= 0.0 { 1.0 } else { (tau / t_conv).clamp(0.0, 1.0).powi(2) };
     let mut i = 0usize;
-    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
+    let mut two_filter = |f: Output| {
         let b = backward[i];
         let t = t_s[i];
         i += 1;
-        sink(combine(&f, &b, ramp(t - t_first, t_conv_f), ramp(t_last - t, t_conv_b)));
+        combine(&f, &b, ramp(t - t_first, t_conv_f), ramp(t_last - t, t_conv_b))
+    };
+    if params.smooth_gyro_tau_s <= 0.0 {
+        return incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| sink(two_filter(f)));
+    }
+    // A first forward pass for the stage's bias and stretches (13 bytes per sample), so that
+    // no pass has to keep whole outputs.
+    let mut bias: Vec<[f32; 3]> = Vec::with_capacity(n);
+    let mut restart: Vec<bool> = Vec::with_capacity(n);
+    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
+        if f.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
+            bias.push(f.gyro_bias_rad_s.map(|v| v as f32));
+        }
+        restart.push(!f.up.iter().all(|v| v.is_finite()) || f.flags.any(Flags::INIT | Flags::BAD_DT));
+    })?;
+    let stage = GyroStage::new(t_s, gyro_rad_s, accel_m_s2, params, median(&mut bias), restart);
+    drop(bias);
+    let accel = stage.filtered_accel();
+    let mut attitude = stage.attitudes().zip(&accel);
+    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
+        let mut o = two_filter(f);
+        let (q, filtered) = attitude.next().expect("one attitude per sample");
+        stage.blend(&mut o, &q, filtered);
+        sink(o)
     })
+}
+
+/// The per-axis median of the forward filter's bias estimates (zero where there are none).
+fn median(bias: &mut [[f32; 3]]) -> Vector3<f64> {
+    let mut m = Vector3::zeros();
+    if bias.is_empty() {
+        return m;
+    }
+    let mid = bias.len() / 2;
+    for k in 0..3 {
+        let (_, v, _) = bias.select_nth_unstable_by(mid, |a, b| a[k].total_cmp(&b[k]));
+        m[k] = f64::from(v[k]);
+    }
+    m
+}
+
+/// The zero-phase gyro stage of the smoother (`smooth_gyro_tau_s` > 0).
+///
+/// Within each stretch of usable gyro samples, the gyro less one constant bias (the median of
+/// the forward filter's estimates) is integrated into the attitude `R_k` of the sensor in a frame
+/// that turns with the integration's error only; the accelerometer samples expressed in that
+/// frame, `R_k f_k`, are low-passed forward and backward (twice, first order, time constant τ),
+/// which keeps their mean, gravity, without lag; `R_kᵀ` of its direction is the stage's `up`.
+/// Over a few τ the gyro's integration error is small, and because the averaging window is
+/// symmetric a slow drift of the frame (a residual bias) cancels to first order. The result is
+/// averaged with the two-filter estimate: the stage takes the accelerometer's linear
+/// accelerations out by averaging where the EKF models them, and each is better on different
+/// motions (`docs/ekf.md`).
+struct GyroStage<'a> {
+    t_s: &'a [f64],
+    gyro_rad_s: &'a [[f64; 3]],
+    accel_m_s2: &'a [[f64; 3]],
+    bias: Vector3<f64>,
+    means: bool,
+    tau_s: f64,
+    /// Per sample: whether the stage's attitude restarts here (no usable step to it).
+    restart: Vec<bool>,
+}
+
+impl<'a> GyroStage<'a> {
+    /// `not_tracking[k]`: the forward filter has no estimate at sample k or re-initialised there.
+    fn new(
+        t_s: &'a [f64],
+        gyro_rad_s: &'a [[f64; 3]],
+        accel_m_s2: &'a [[f64; 3]],
+        params: &Params,
+        bias: Vector3<f64>,
+        mut not_tracking: Vec<bool>,
+    ) -> GyroStage<'a> {
+        let gyro_range = params.gyro_range_dps.to_radians();
+        let usable = |k: usize| gyro_rad_s[k].iter().all(|x| x.is_finite() && x.abs() < gyro_range);
+        let means = params.samples_are_means();
+        for (k, r) in not_tracking.iter_mut().enumerate() {
+            *r = *r
+                || k == 0
+                || !(t_s[k] - t_s[k - 1] <= params.max_gap_s)
+                || !usable(k)
+                || (!means && !usable(k - 1));
+        }
+        GyroStage { t_s, gyro_rad_s, accel_m_s2, bias, means, tau_s: params.smooth_gyro_tau_s, restart: not_tracking }
+    }
+
+    /// The attitudes `R_k` in time order.
+    fn attitudes(&self) -> impl Iterator<Item = UnitQuaternion<f64>> + '_ {
+        let mut q = UnitQuaternion::identity();
+        (0..self.t_s.len()).map(move |k| {
+            if self.restart[k] {
+                q = UnitQuaternion::identity();
+            } else {
+                let z = Vector3::from(self.gyro_rad_s[k]);
+                let w = if self.means { z } else { 0.5 * (z + Vector3::from(self.gyro_rad_s[k - 1])) } - self.bias;
+                q *= UnitQuaternion::from_scaled_axis(w * (self.t_s[k] - self.t_s[k - 1]));
+            }
+            q
+        })
+    }
+
+    /// The accelerometer in the stage's frame, low-passed forward and backward, with its weight
+    /// (a sample with a missing component has weight 0; 32 bytes per sample).
+    fn filtered_accel(&self) -> Vec<[f64; 4]> {
+        let mut s: Vec<[f64; 4]> = self
+            .attitudes()
+            .zip(self.accel_m_s2)
+            .map(|(q, a)| {
+                if a.iter().all(|x| x.is_finite()) {
+                    let f = q * Vector3::from(*a);
+                    [f.x, f.y, f.z, 1.0]
+                } else {
+                    [0.0; 4]
+                }
+            })
+            .collect();
+        for _ in 0..2 {
+            self.low_pass(&mut s, false);
+            self.low_pass(&mut s, true);
+        }
+        s
+    }
+
+    /// First-order low-pass of `s` in place, forward or backward in time, restarting with the
+    /// stretches of [`GyroStage::attitudes`].
+    fn low_pass(&self, s: &mut [[f64; 4]], backward: bool) {
+        let n = s.len();
+        let mut y = [0.0; 4];
+        for j in 0..n {
+            // `later` is the sample at the end of the step that joins k to the sample before it
+            // in the sweep's order.
+            let (k, later) = if backward { (n - 1 - j, n - j) } else { (j, j) };
+            if j == 0 || self.restart[later] {
+                y = s[k];
+                continue;
+            }
+            let a = 1.0 - (-(self.t_s[later] - self.t_s[later - 1]) / self.tau_s).exp();
+            for c in 0..4 {
+                y[c] += a * (s[k][c] - y[c]);
+            }
+            s[k] = y;
+        }
+    }
+
+    /// Replace a usable output's `up` (and its angles) by its mean with the stage's.
+    fn blend(&self, o: &mut Output, q: &UnitQuaternion<f64>, filtered: &[f64; 4]) {
+        let [x, y, z, w] = *filtered;
+        let f = Vector3::new(x, y, z);
+        let norm = f.norm();
+        if !(w > 1e-6 && norm.is_finite() && norm > 0.0 && o.up.iter().all(|v| v.is_finite())) {
+            return;
+        }
+        let u = Vector3::from(o.up) + q.inverse_transform_vector(&(f / norm));
+        let norm = u.norm();
+        if !(norm.is_finite() && norm > 0.0) {
+            return;
+        }
+        let u = u / norm;
+        let (roll, pitch) = euler::angles_from_up(o.seq, &u);
+        o.up = [u.x, u.y, u.z];
+        o.roll_deg = roll.to_degrees();
+        o.pitch_deg = pitch.to_degrees();
+    }
 }
 
 /// The samples of the time-reversed recording (`map` negates the gyro). With `angle_integration

@@ -32,6 +32,6 @@ fn broad_trials_mean_rms_inclination_error() {
     // Issue target: at or below VQF's 0.56° causally, with the defaults.
     assert!(mean <= 0.56, "mean BROAD RMS inclination error {mean:.3} deg, above VQF's 0.56");
     assert!(mean_s < mean, "smoothing made BROAD worse: {mean_s:.3} vs {mean:.3} deg");
-    // The smoother's level today (0.509°); offline VQF's 0.49° is not reached yet.
-    assert!(mean_s <= 0.515, "mean smoothed BROAD RMS inclination error {mean_s:.3} deg");
+    // Issue target: at or below offline VQF's 0.49° with the smoother.
+    assert!(mean_s <= 0.49, "mean smoothed BROAD RMS inclination error {mean_s:.4} deg, above offline VQF's 0.49");
 }
