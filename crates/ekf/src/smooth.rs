@@ -136,6 +136,9 @@ struct GyroStage<'a> {
     bias: Vector3<f64>,
     means: bool,
     tau_s: f64,
+    accel_range: f64,
+    gravity_m_s2: f64,
+    mean_step_s: f64,
     /// Per sample: whether the stage's attitude restarts here (no usable step to it).
     restart: Vec<bool>,
 }
@@ -153,6 +156,8 @@ impl<'a> GyroStage<'a> {
         let gyro_range = params.gyro_range_dps.to_radians();
         let usable = |k: usize| gyro_rad_s[k].iter().all(|x| x.is_finite() && x.abs() < gyro_range);
         let means = params.samples_are_means();
+        let n = t_s.len();
+        let mean_step_s = if n > 1 { (t_s[n - 1] - t_s[0]) / (n - 1) as f64 } else { 0.0 };
         for (k, r) in not_tracking.iter_mut().enumerate() {
             *r = *r
                 || k == 0
@@ -160,7 +165,7 @@ impl<'a> GyroStage<'a> {
                 || !usable(k)
                 || (!means && !usable(k - 1));
         }
-        GyroStage { t_s, gyro_rad_s, accel_m_s2, bias, means, tau_s: params.smooth_gyro_tau_s, restart: not_tracking }
+        GyroStage { t_s, gyro_rad_s, accel_m_s2, bias, means, tau_s: params.smooth_gyro_tau_s, accel_range: params.accel_range_g * params.gravity_m_s2, gravity_m_s2: params.gravity_m_s2, mean_step_s, restart: not_tracking }
     }
 
     /// The attitudes `R_k` in time order.
@@ -179,14 +184,20 @@ impl<'a> GyroStage<'a> {
     }
 
     /// The accelerometer in the stage's frame, low-passed forward and backward, with its weight
-    /// (a sample with a missing component has weight 0; 32 bytes per sample).
+    /// (32 bytes per sample). A sample with a missing component, a norm below 10⁻³ g (the
+    /// filter's invalid sample) or a component beyond twice the sensor's range (not a reading of
+    /// such a sensor) has weight 0. Components beyond the range are taken at the range, as a
+    /// clipping sensor reports them: leaving such samples out would bias the mean by the part of
+    /// the peak within the range.
     fn filtered_accel(&self) -> Vec<[f64; 4]> {
+        let (range, tiny) = (self.accel_range, 1e-3 * self.gravity_m_s2);
         let mut s: Vec<[f64; 4]> = self
             .attitudes()
             .zip(self.accel_m_s2)
             .map(|(q, a)| {
-                if a.iter().all(|x| x.is_finite()) {
-                    let f = q * Vector3::from(*a);
+                let a = Vector3::from(*a);
+                if a.iter().all(|x| x.is_finite() && x.abs() <= 2.0 * range) && a.norm() >= tiny {
+                    let f = q * a.map(|x| x.clamp(-range, range));
                     [f.x, f.y, f.z, 1.0]
                 } else {
                     [0.0; 4]
@@ -200,8 +211,10 @@ impl<'a> GyroStage<'a> {
         s
     }
 
-    /// First-order low-pass of `s` in place, forward or backward in time, restarting with the
-    /// stretches of [`GyroStage::attitudes`].
+    /// First-order low-pass of `s` in place, forward or backward in time, over each stretch of
+    /// [`GyroStage::attitudes`] alone: outside its stretch a sample counts as zero, so that after
+    /// all passes the weight channel is the part of the (symmetric) averaging kernel that fell on
+    /// usable samples of the stretch: near 1 inside, about ½ at a stretch's ends.
     fn low_pass(&self, s: &mut [[f64; 4]], backward: bool) {
         let n = s.len();
         let mut y = [0.0; 4];
@@ -209,11 +222,14 @@ impl<'a> GyroStage<'a> {
             // `later` is the sample at the end of the step that joins k to the sample before it
             // in the sweep's order.
             let (k, later) = if backward { (n - 1 - j, n - j) } else { (j, j) };
-            if j == 0 || self.restart[later] {
-                y = s[k];
-                continue;
-            }
-            let a = 1.0 - (-(self.t_s[later] - self.t_s[later - 1]) / self.tau_s).exp();
+            // A stretch's first sample in the sweep enters with the weight of a mean step.
+            let dt = if j == 0 || self.restart[later] {
+                y = [0.0; 4];
+                self.mean_step_s
+            } else {
+                self.t_s[later] - self.t_s[later - 1]
+            };
+            let a = 1.0 - (-dt / self.tau_s).exp();
             for c in 0..4 {
                 y[c] += a * (s[k][c] - y[c]);
             }
@@ -221,15 +237,19 @@ impl<'a> GyroStage<'a> {
         }
     }
 
-    /// Replace a usable output's `up` (and its angles) by its mean with the stage's.
+    /// Average a usable output's `up` (and its angles) with the stage's, the stage's weight
+    /// falling from 1 to 0 as the part of its averaging kernel on usable samples, w, falls from
+    /// 1 to ½ (near the ends of a stretch its average is one-sided, and linear accelerations do
+    /// not cancel in it).
     fn blend(&self, o: &mut Output, q: &UnitQuaternion<f64>, filtered: &[f64; 4]) {
         let [x, y, z, w] = *filtered;
         let f = Vector3::new(x, y, z);
         let norm = f.norm();
-        if !(w > 1e-6 && norm.is_finite() && norm > 0.0 && o.up.iter().all(|v| v.is_finite())) {
+        let weight = (2.0 * w - 1.0).min(1.0);
+        if !(weight > 0.0 && norm.is_finite() && norm > 0.0 && o.up.iter().all(|v| v.is_finite())) {
             return;
         }
-        let u = Vector3::from(o.up) + q.inverse_transform_vector(&(f / norm));
+        let u = Vector3::from(o.up) + q.inverse_transform_vector(&(f / norm)) * weight;
         let norm = u.norm();
         if !(norm.is_finite() && norm > 0.0) {
             return;

@@ -239,3 +239,48 @@ fn angle_integration_rule_matches_the_sampling_model() {
     assert!(lat_avg < 1.1 * mid_inst, "latest on averaged {lat_avg:.3} vs midpoint on instantaneous {mid_inst:.3}");
     assert!(mid_inst_s < mid_inst && lat_avg_s < lat_avg, "smoothing did not help: {mid_inst_s:.3}, {lat_avg_s:.3}");
 }
+
+#[test]
+fn smoother_gyro_stage_lowers_the_error_and_survives_bad_samples() {
+    // A swing with linear accelerations of a few m/s² (averaging sensors, gyro bias).
+    let w = 2.0 * std::f64::consts::PI * 0.8;
+    let rate = |t: f64| Vector3::new(0.9, 0.35, 0.2) * if t < 2.0 { 0.0 } else { 3.0 * (w * (t - 2.0)).sin() };
+    let lin = |t: f64| Vector3::new(2.5 * (2.0 * w * t).sin(), 1.5 * (w * t + 0.5).cos(), 2.0 * (3.0 * w * t).sin());
+    let s = synth::make_sampled(attitude(15.0, 25.0), 90.0, 100.0, rate, lin, 0.003, 0.03, [0.01, -0.008, 0.005], 13, true);
+    let two_filter = Params { smooth_gyro_tau_s: 0.0, ..Params::default() };
+    let rms = |up_true: &[[f64; 3]], o: &[kneel_ekf::Output], skip: &dyn Fn(usize) -> bool| {
+        let e: Vec<f64> = o.iter().zip(up_true).enumerate().filter(|(i, _)| !skip(*i)).map(|(_, (o, u))| inclination_error_deg(u, &o.up)).collect();
+        (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let staged = kneel_ekf::smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &Params::default()).unwrap();
+    let plain = kneel_ekf::smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &two_filter).unwrap();
+    let (e_staged, e_plain) = (rms(&s.up_true, &staged, &|i| i < 300), rms(&s.up_true, &plain, &|i| i < 300));
+    eprintln!("smoothed: two filters {e_plain:.3} deg, with the gyro stage {e_staged:.3} deg");
+    assert!(e_staged < 0.75 * e_plain, "gyro stage {e_staged:.3} deg vs two filters {e_plain:.3} deg");
+    // The stage moves `up` and the angles only.
+    for (a, b) in staged.iter().zip(&plain) {
+        assert_eq!((a.flags, a.sigma_deg, a.gyro_bias_rad_s, a.rate_rad_s, a.seq), (b.flags, b.sigma_deg, b.gyro_bias_rad_s, b.rate_rad_s, b.seq));
+        assert!(inclination_error_deg(&a.up, &b.up) < 3.0);
+    }
+
+    // Missing and absurd samples and a gap longer than max_gap_s: the stage restarts around
+    // them and still helps.
+    let (mut t, mut gyro, mut accel) = (s.t_s.clone(), s.gyro_rad_s.clone(), s.accel_m_s2.clone());
+    for g in &mut gyro[1000..1006] {
+        *g = [f64::NAN; 3];
+    }
+    gyro[1500] = [40.0, 0.0, 0.0];
+    accel[2000] = [f64::NAN, 1.0, 9.0];
+    accel[2500] = [1e12, -1e12, 1e12];
+    accel[2600] = [0.0; 3];
+    for v in &mut t[4000..] {
+        *v += 6.0;
+    }
+    let skip = |i: usize| i < 300 || (4000..4300).contains(&i);
+    let staged = kneel_ekf::smooth(&t, &gyro, &accel, &Params::default()).unwrap();
+    let plain = kneel_ekf::smooth(&t, &gyro, &accel, &two_filter).unwrap();
+    assert!(staged.iter().all(|o| o.up.iter().all(|v| v.is_finite())));
+    let (e_staged, e_plain) = (rms(&s.up_true, &staged, &skip), rms(&s.up_true, &plain, &skip));
+    eprintln!("with bad samples and a gap: two filters {e_plain:.3} deg, with the gyro stage {e_staged:.3} deg");
+    assert!(e_staged < 0.9 * e_plain, "gyro stage {e_staged:.3} deg vs two filters {e_plain:.3} deg");
+}
