@@ -184,6 +184,7 @@ fn main() {
         ("gyro_meas_std_rad_s", |p| &mut p.gyro_meas_std_rad_s),
         ("outlier_gate_sigma", |p| &mut p.outlier_gate_sigma),
         ("smooth_converge_s", |p| &mut p.smooth_converge_s),
+        ("smooth_gyro_tau_s", |p| &mut p.smooth_gyro_tau_s),
         ("init_bias_std_rad_s", |p| &mut p.init_bias_std_rad_s),
         ("rest_rate_std_rad_s", |p| &mut p.rest_rate_std_rad_s),
     ];

@@ -324,6 +324,8 @@ class Params:
     """Rest detection: how long the still conditions must hold before a zero-rate pseudo-measurement is applied, s; 0 disables it (the paper has none)."""
     smooth_converge_s: float = _DEFAULTS["smooth_converge_s"]
     """Offline smoothing: how long a filter that did not start from a still window takes to converge, s; its weight in the smoother ramps up over this time."""
+    smooth_gyro_tau_s: float = _DEFAULTS["smooth_gyro_tau_s"]
+    """Offline smoothing: time constant of the zero-phase gyro stage after the two filters (their ``up`` averaged with the bias-corrected gyro's attitude pulled to the forward–backward low-passed accelerometer), s; 0 leaves the two-filter estimate alone."""
     rest_gyro_max_rad_s: float = _DEFAULTS["rest_gyro_max_rad_s"]
     """Rest: bias-corrected gyro norm below this, rad/s."""
     rest_gyro_dev_rad_s: float = _DEFAULTS["rest_gyro_dev_rad_s"]
