@@ -56,7 +56,10 @@ pub fn smooth_into(
         return Ok(());
     }
     let converge = |still: bool| if still { 0.0 } else { params.smooth_converge_s };
+    let staged = params.smooth_gyro_tau_s > 0.0;
     let mut backward: Vec<Backward> = Vec::with_capacity(n);
+    // The backward filter's bias estimates, for the gyro stage (12 bytes per sample).
+    let mut backward_bias: Vec<[f32; 3]> = Vec::with_capacity(if staged { n } else { 0 });
     let t_conv_b;
     {
         let t_rev: Vec<f64> = t_s.iter().rev().map(|t| -t).collect();
@@ -64,11 +67,16 @@ pub fn smooth_into(
         let a_rev = reversed(accel_m_s2, params.angle_integration, |a| *a);
         t_conv_b = converge(initial_conditions(&t_rev, &g_rev, &a_rev, params)?.still_samples >= 10);
         incline_into(&t_rev, &g_rev, &a_rev, params, |o| {
-            backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 })
+            backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 });
+            // Time reversal negates the gyro, and with it the bias the backward filter sees.
+            if staged && o.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
+                backward_bias.push(o.gyro_bias_rad_s.map(|v| -v as f32));
+            }
         })?;
     }
     backward.reverse();
-    let t_conv_f = converge(initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?.still_samples >= 10);
+    let start = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
+    let t_conv_f = converge(start.still_samples >= 10);
     let (t_first, t_last) = (t_s[0], t_s[n - 1]);
     let ramp = |tau: f64, t_conv: f64| if t_conv <= 0.0 { 1.0 } else { (tau / t_conv).clamp(0.0, 1.0).powi(2) };
     let mut i = 0usize;
@@ -78,21 +86,14 @@ pub fn smooth_into(
         i += 1;
         combine(&f, &b, ramp(t - t_first, t_conv_f), ramp(t_last - t, t_conv_b))
     };
-    if params.smooth_gyro_tau_s <= 0.0 {
+    if !staged {
         return incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| sink(two_filter(f)));
     }
-    // A first forward pass for the stage's bias and stretches (13 bytes per sample), so that
-    // no pass has to keep whole outputs.
-    let mut bias: Vec<[f32; 3]> = Vec::with_capacity(n);
-    let mut restart: Vec<bool> = Vec::with_capacity(n);
-    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
-        if f.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
-            bias.push(f.gyro_bias_rad_s.map(|v| v as f32));
-        }
-        restart.push(!f.up.iter().all(|v| v.is_finite()) || f.flags.any(Flags::INIT | Flags::BAD_DT));
-    })?;
-    let stage = GyroStage::new(t_s, gyro_rad_s, accel_m_s2, params, median(&mut bias), restart);
-    drop(bias);
+    // The stage's gyro bias: the mean over the still start when there is one (the forward
+    // filter's own initial estimate), else the median of the backward filter's estimates.
+    let bias = if start.still_samples >= 10 { Vector3::from(start.gyro_bias_rad_s) } else { median(&mut backward_bias) };
+    drop(backward_bias);
+    let stage = GyroStage::new(t_s, gyro_rad_s, accel_m_s2, params, bias, start.first_valid);
     let accel = stage.filtered_accel();
     let mut attitude = stage.attitudes().zip(&accel);
     incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
@@ -103,7 +104,7 @@ pub fn smooth_into(
     })
 }
 
-/// The per-axis median of the forward filter's bias estimates (zero where there are none).
+/// The per-axis median of bias estimates (zero where there are none).
 fn median(bias: &mut [[f32; 3]]) -> Vector3<f64> {
     let mut m = Vector3::zeros();
     if bias.is_empty() {
@@ -119,8 +120,7 @@ fn median(bias: &mut [[f32; 3]]) -> Vector3<f64> {
 
 /// The zero-phase gyro stage of the smoother (`smooth_gyro_tau_s` > 0).
 ///
-/// Within each stretch of usable gyro samples, the gyro less one constant bias (the median of
-/// the forward filter's estimates) is integrated into the attitude `R_k` of the sensor in a frame
+/// Within each stretch of usable gyro samples, the gyro less one constant bias is integrated into the attitude `R_k` of the sensor in a frame
 /// that turns with the integration's error only; the accelerometer samples expressed in that
 /// frame, `R_k f_k`, are low-passed forward and backward (twice, first order, time constant τ),
 /// which keeps their mean, gravity, without lag; `R_kᵀ` of its direction is the stage's `up`.
@@ -144,28 +144,30 @@ struct GyroStage<'a> {
 }
 
 impl<'a> GyroStage<'a> {
-    /// `not_tracking[k]`: the forward filter has no estimate at sample k or re-initialised there.
-    fn new(
-        t_s: &'a [f64],
-        gyro_rad_s: &'a [[f64; 3]],
-        accel_m_s2: &'a [[f64; 3]],
-        params: &Params,
-        bias: Vector3<f64>,
-        mut not_tracking: Vec<bool>,
-    ) -> GyroStage<'a> {
+    /// `first_valid`: the forward filter's first sample (where it initialises).
+    fn new(t_s: &'a [f64], gyro_rad_s: &'a [[f64; 3]], accel_m_s2: &'a [[f64; 3]], params: &Params, bias: Vector3<f64>, first_valid: usize) -> GyroStage<'a> {
         let gyro_range = params.gyro_range_dps.to_radians();
         let usable = |k: usize| gyro_rad_s[k].iter().all(|x| x.is_finite() && x.abs() < gyro_range);
         let means = params.samples_are_means();
         let n = t_s.len();
         let mean_step_s = if n > 1 { (t_s[n - 1] - t_s[0]) / (n - 1) as f64 } else { 0.0 };
-        for (k, r) in not_tracking.iter_mut().enumerate() {
-            *r = *r
-                || k == 0
-                || !(t_s[k] - t_s[k - 1] <= params.max_gap_s)
-                || !usable(k)
-                || (!means && !usable(k - 1));
+        // The stage restarts where the filter starts or re-initialises after a gap, and where
+        // the rotation over the step to a sample is not known.
+        let restart = (0..n)
+            .map(|k| k <= first_valid || !(t_s[k] - t_s[k - 1] <= params.max_gap_s) || !usable(k) || (!means && !usable(k - 1)))
+            .collect();
+        GyroStage {
+            t_s,
+            gyro_rad_s,
+            accel_m_s2,
+            bias,
+            means,
+            tau_s: params.smooth_gyro_tau_s,
+            accel_range: params.accel_range_g * params.gravity_m_s2,
+            gravity_m_s2: params.gravity_m_s2,
+            mean_step_s,
+            restart,
         }
-        GyroStage { t_s, gyro_rad_s, accel_m_s2, bias, means, tau_s: params.smooth_gyro_tau_s, accel_range: params.accel_range_g * params.gravity_m_s2, gravity_m_s2: params.gravity_m_s2, mean_step_s, restart: not_tracking }
     }
 
     /// The attitudes `R_k` in time order.

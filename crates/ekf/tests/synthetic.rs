@@ -263,6 +263,14 @@ fn smoother_gyro_stage_lowers_the_error_and_survives_bad_samples() {
         assert!(inclination_error_deg(&a.up, &b.up) < 3.0);
     }
 
+    // Starting in motion (no still start for the stage's bias: the backward filter's is used).
+    let cut = 250;
+    let moving = |p: &Params| kneel_ekf::smooth(&s.t_s[cut..], &s.gyro_rad_s[cut..], &s.accel_m_s2[cut..], p).unwrap();
+    let (staged_m, plain_m) = (moving(&Params::default()), moving(&two_filter));
+    let (e_staged, e_plain) = (rms(&s.up_true[cut..], &staged_m, &|i| i < 1000), rms(&s.up_true[cut..], &plain_m, &|i| i < 1000));
+    eprintln!("starting in motion: two filters {e_plain:.3} deg, with the gyro stage {e_staged:.3} deg");
+    assert!(e_staged < 0.75 * e_plain, "gyro stage {e_staged:.3} deg vs two filters {e_plain:.3} deg");
+
     // Missing and absurd samples and a gap longer than max_gap_s: the stage restarts around
     // them and still helps.
     let (mut t, mut gyro, mut accel) = (s.t_s.clone(), s.gyro_rad_s.clone(), s.accel_m_s2.clone());
