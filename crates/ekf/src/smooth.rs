@@ -14,8 +14,13 @@
 //! T = `smooth_converge_s` (112 s), unless it started from a still window (then T = 0): at the end of a
 //! recording that stops while running, the smoothed estimate leans on the forward filter.
 //!
-//! Memory: the backward pass keeps 40 bytes per sample (an hour at 100 Hz: 14 MB) besides the
-//! reversed copy of the input while it runs.
+//! A zero-phase gyro stage follows (`smooth_gyro_tau_s` > 0; `docs/ekf.md`): the gyro's
+//! attitude, pulled to the forward–backward low-passed accelerometer, gives a second `up`, and
+//! the output is the mean of the two.
+//!
+//! Memory: the backward pass keeps 40 bytes per sample and its bias estimates 12, the stage 32
+//! (an hour at 100 Hz: 30 MB), besides the reversed copy of the input while the backward pass
+//! runs.
 
 use crate::batch::{check_inputs, incline_into, initial_conditions};
 use crate::error::Result;
@@ -34,8 +39,9 @@ struct Backward {
 
 /// Smoothed inclination over a whole recording: the same inputs and outputs as
 /// [`crate::incline`], each output combining the forward and the backward filter
-/// (flagged [`Flags::SMOOTHED`]). Roll and pitch are given in the forward filter's sequence;
-/// the rate and bias fields are the forward filter's.
+/// (flagged [`Flags::SMOOTHED`]) and, with `smooth_gyro_tau_s` > 0, the gyro stage. Roll and
+/// pitch are given in the forward filter's sequence; σ is the two filters'; the rate and bias
+/// fields are the forward filter's.
 pub fn smooth(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params) -> Result<Vec<Output>> {
     let mut out = Vec::with_capacity(t_s.len());
     smooth_into(t_s, gyro_rad_s, accel_m_s2, params, |o| out.push(o))?;
