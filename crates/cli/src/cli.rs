@@ -349,8 +349,8 @@ pub struct InclineArgs {
     /// The inclination CSV to write (`-` for stdout).
     #[arg(short, long, value_name = "OUT.csv")]
     pub output: PathBuf,
-    /// Offline: the two-filter smoother (forward and time-reversed filters combined) instead of
-    /// the causal filter; more accurate, not usable in real time.
+    /// Offline: the smoother (forward and time-reversed filters combined, then the zero-phase
+    /// gyro stage) instead of the causal filter; more accurate, not usable in real time.
     #[arg(long)]
     pub smooth: bool,
     /// Input options.
@@ -408,9 +408,9 @@ pub struct AngleArgs {
     /// The knee CSV to write (`-` for stdout).
     #[arg(short, long, value_name = "knee.csv")]
     pub output: PathBuf,
-    /// Offline smoothing, the default for whole files: the two-filter smoother for the
-    /// inclinations (forward and time-reversed filters combined) and the RTS smoother of the
-    /// knee fusion.
+    /// Offline smoothing, the default for whole files: the smoother for the inclinations
+    /// (forward and time-reversed filters combined, then the zero-phase gyro stage) and the RTS
+    /// smoother of the knee fusion.
     #[arg(long, overrides_with = "causal")]
     pub smooth: bool,
     /// Causal filters only, each sample from the samples before it (what a real-time device
@@ -510,8 +510,8 @@ pub struct BatchArgs {
     /// The knee estimator (a manifest may choose another).
     #[arg(long, value_enum, default_value_t = Method::Fused)]
     pub method: Method,
-    /// Offline smoothing (the default): the two-filter inclination smoother and the RTS
-    /// smoother of the knee fusion.
+    /// Offline smoothing (the default): the inclination smoother (two filters and the gyro
+    /// stage) and the RTS smoother of the knee fusion.
     #[arg(long, overrides_with = "causal")]
     pub smooth: bool,
     /// Causal filters only (what a real-time device would compute).

@@ -13,7 +13,7 @@ use crate::cli::{Method, TimeRange};
 use crate::config::Config;
 
 /// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes. `smooth`:
-/// the offline two-filter smoother (forward and time-reversed filters combined) instead of the
+/// the offline smoother (forward and time-reversed filters combined, then the gyro stage) instead of the
 /// causal filter.
 pub fn incline(
     stream: &ImuStream,

@@ -652,8 +652,8 @@ def incline(
         fs: sample rate, Hz (sample k at k/fs s) — or give ``t`` instead.
         t: sample times, s, shape (N,), strictly increasing (each sample's own step is used).
         params: a :class:`Params` or a mapping of parameter names to values.
-        smooth: the offline two-filter smoother (a forward and a time-reversed filter
-            combined, ``kneel incline --smooth``) instead of the causal filter.
+        smooth: the offline smoother (a forward and a time-reversed filter combined, then
+            the zero-phase gyro stage; ``kneel incline --smooth``) instead of the causal filter.
         **overrides: parameter values by name, e.g. ``accel_meas_std_m_s2=3.0``.
 
     The filter starts from the still samples at the beginning (roll, pitch and gyro bias

@@ -877,7 +877,7 @@ def run(
         static_s, functional_s, method: for recordings that do not set their own.
         params: a :class:`kneel.Config` (every section) or the inclination filter's
             :class:`kneel.Params`.
-        smooth: the offline smoothers (the inclination filters' two-filter smoother and the
+        smooth: the offline smoothers (the inclination filters' smoother and the
             fusion's RTS smoother), as ``kneel batch`` runs by default; False for the causal
             filters (``kneel batch --causal``). Default: smoothed, except with `chunk_s`, whose
             chunks are causal (smoothing needs the whole recording: True with `chunk_s` is an
