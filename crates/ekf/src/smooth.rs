@@ -126,8 +126,9 @@ fn median(bias: &mut [[f32; 3]]) -> Vector3<f64> {
 
 /// The zero-phase gyro stage of the smoother (`smooth_gyro_tau_s` > 0).
 ///
-/// Within each stretch of usable gyro samples, the gyro less one constant bias is integrated into the attitude `R_k` of the sensor in a frame
-/// that turns with the integration's error only; the accelerometer samples expressed in that
+/// Within each stretch of usable gyro samples, the gyro less one constant bias is integrated
+/// into the attitude `R_k` of the sensor in a frame that turns with the integration's error
+/// only; the accelerometer samples expressed in that
 /// frame, `R_k f_k`, are low-passed forward and backward (twice, first order, time constant τ),
 /// which keeps their mean, gravity, without lag; `R_kᵀ` of its direction is the stage's `up`.
 /// Over a few τ the gyro's integration error is small, and because the averaging window is
