@@ -22,12 +22,15 @@ fn main() {
         let el = t0.elapsed().as_secs_f64();
         let up: Vec<[f64; 3]> = out.iter().map(|o| o.up).collect();
         let rms = common::broad_rms_deg(&tr, &up);
+        let t1 = std::time::Instant::now();
         let sm = kneel_ekf::smooth(&tr.t_s, &tr.gyro_rad_s, &tr.accel_m_s2, &params).expect("smooth");
+        let el_s = t1.elapsed().as_secs_f64();
         let ups: Vec<[f64; 3]> = sm.iter().map(|o| o.up).collect();
         let rms_s = common::broad_rms_deg(&tr, &ups);
         sum += rms;
         sum_s += rms_s;
-        println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg  ({:.2} M samples/s causal)", tr.name, rms, rms_s, tr.t_s.len() as f64 / el / 1e6);
+        let n = tr.t_s.len() as f64;
+        println!("{:40} causal {:6.3} deg  smoothed {:6.3} deg  ({:.2} M samples/s causal, {:.2} M smoothed)", tr.name, rms, rms_s, n / el / 1e6, n / el_s / 1e6);
     }
     println!("{:40} causal {:6.4} deg  smoothed {:6.4} deg", "mean", sum / trials.len() as f64, sum_s / trials.len() as f64);
 }

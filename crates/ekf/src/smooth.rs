@@ -227,6 +227,8 @@ impl<'a> GyroStage<'a> {
     fn low_pass(&self, s: &mut [[f64; 4]], backward: bool) {
         let n = s.len();
         let mut y = [0.0; 4];
+        // The step's weight, recomputed only when the step changes.
+        let (mut last_dt, mut a) = (f64::NAN, 0.0);
         for j in 0..n {
             // `later` is the sample at the end of the step that joins k to the sample before it
             // in the sweep's order.
@@ -238,7 +240,9 @@ impl<'a> GyroStage<'a> {
             } else {
                 self.t_s[later] - self.t_s[later - 1]
             };
-            let a = 1.0 - (-dt / self.tau_s).exp();
+            if dt != last_dt {
+                (last_dt, a) = (dt, 1.0 - (-dt / self.tau_s).exp());
+            }
             for c in 0..4 {
                 y[c] += a * (s[k][c] - y[c]);
             }
