@@ -122,8 +122,8 @@ impl Derived {
         d[idx::ROLL] = p.init_angle_std_deg.to_radians().powi(2);
         d[idx::PITCH] = d[idx::ROLL];
         Derived {
-            gyro_range_rad_s: p.gyro_range_dps.to_radians(),
-            accel_range_m_s2: p.accel_range_g * 9.80665,
+            gyro_range_rad_s: p.gyro_range_rad_s(),
+            accel_range_m_s2: p.accel_range_m_s2(),
             switch_rad: p.switch_threshold_deg.to_radians(),
             accel_var: p.accel_meas_std_m_s2.powi(2),
             gyro_var: p.gyro_meas_std_rad_s.powi(2),

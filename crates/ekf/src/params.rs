@@ -176,6 +176,17 @@ impl Params {
         self.angle_integration == AngleIntegration::Latest
     }
 
+    /// The gyro's full scale, rad/s: a component at or beyond it is saturated.
+    pub fn gyro_range_rad_s(&self) -> f64 {
+        self.gyro_range_dps.to_radians()
+    }
+
+    /// The accelerometer's full scale, m/s² (`accel_range_g` in standard gravity): a component
+    /// at or beyond it is saturated.
+    pub fn accel_range_m_s2(&self) -> f64 {
+        self.accel_range_g * 9.80665
+    }
+
     /// Parse from TOML text (missing keys take their defaults).
     pub fn from_toml_str(text: &str) -> Result<Params> {
         let p: Params = toml::from_str(text).map_err(|e| Error::ParseParams(e.to_string()))?;

@@ -153,7 +153,7 @@ struct GyroStage<'a> {
 impl<'a> GyroStage<'a> {
     /// `first_valid`: the forward filter's first sample (where it initialises).
     fn new(t_s: &'a [f64], gyro_rad_s: &'a [[f64; 3]], accel_m_s2: &'a [[f64; 3]], params: &Params, bias: Vector3<f64>, first_valid: usize) -> GyroStage<'a> {
-        let gyro_range = params.gyro_range_dps.to_radians();
+        let gyro_range = params.gyro_range_rad_s();
         let usable = |k: usize| gyro_rad_s[k].iter().all(|x| x.is_finite() && x.abs() < gyro_range);
         let means = params.samples_are_means();
         let n = t_s.len();
@@ -170,7 +170,7 @@ impl<'a> GyroStage<'a> {
             bias,
             means,
             tau_s: params.smooth_gyro_tau_s,
-            accel_range: params.accel_range_g * params.gravity_m_s2,
+            accel_range: params.accel_range_m_s2(),
             gravity_m_s2: params.gravity_m_s2,
             mean_step_s,
             restart,
