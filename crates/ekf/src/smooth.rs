@@ -18,9 +18,9 @@
 //! attitude, pulled to the forward–backward low-passed accelerometer, gives a second `up`, and
 //! the output is the mean of the two.
 //!
-//! Memory: the backward pass keeps 40 bytes per sample and its bias estimates 12, the stage 32
-//! (an hour at 100 Hz: 30 MB), besides the reversed copy of the input while the backward pass
-//! runs.
+//! Memory: the backward pass keeps 40 bytes per sample (and, for a recording that does not
+//! start still, its bias estimates, 12), the stage 32 (an hour at 100 Hz: 26–30 MB), besides
+//! the reversed copy of the input while the backward pass runs.
 
 use crate::batch::{check_inputs, incline_into, initial_conditions};
 use crate::error::Result;
@@ -63,9 +63,13 @@ pub fn smooth_into(
     }
     let converge = |still: bool| if still { 0.0 } else { params.smooth_converge_s };
     let staged = params.smooth_gyro_tau_s > 0.0;
+    let start = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
+    let still_start = start.still_samples >= 10;
     let mut backward: Vec<Backward> = Vec::with_capacity(n);
-    // The backward filter's bias estimates, for the gyro stage (12 bytes per sample).
-    let mut backward_bias: Vec<[f32; 3]> = Vec::with_capacity(if staged { n } else { 0 });
+    // The backward filter's bias estimates, for a gyro stage without a still start to take its
+    // bias from (12 bytes per sample).
+    let keep_bias = staged && !still_start;
+    let mut backward_bias: Vec<[f32; 3]> = Vec::with_capacity(if keep_bias { n } else { 0 });
     let t_conv_b;
     {
         let t_rev: Vec<f64> = t_s.iter().rev().map(|t| -t).collect();
@@ -75,14 +79,13 @@ pub fn smooth_into(
         incline_into(&t_rev, &g_rev, &a_rev, params, |o| {
             backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 });
             // Time reversal negates the gyro, and with it the bias the backward filter sees.
-            if staged && o.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
+            if keep_bias && o.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
                 backward_bias.push(o.gyro_bias_rad_s.map(|v| -v as f32));
             }
         })?;
     }
     backward.reverse();
-    let start = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
-    let t_conv_f = converge(start.still_samples >= 10);
+    let t_conv_f = converge(still_start);
     let (t_first, t_last) = (t_s[0], t_s[n - 1]);
     let ramp = |tau: f64, t_conv: f64| if t_conv <= 0.0 { 1.0 } else { (tau / t_conv).clamp(0.0, 1.0).powi(2) };
     let mut i = 0usize;
@@ -97,7 +100,7 @@ pub fn smooth_into(
     }
     // The stage's gyro bias: the mean over the still start when there is one (the forward
     // filter's own initial estimate), else the median of the backward filter's estimates.
-    let bias = if start.still_samples >= 10 { Vector3::from(start.gyro_bias_rad_s) } else { median(&mut backward_bias) };
+    let bias = if still_start { Vector3::from(start.gyro_bias_rad_s) } else { median(&mut backward_bias) };
     drop(backward_bias);
     let stage = GyroStage::new(t_s, gyro_rad_s, accel_m_s2, params, bias, start.first_valid);
     let accel = stage.filtered_accel();
