@@ -178,8 +178,8 @@ pub struct KneeFusion {
     since_update_s: f64,
     /// Whether the subject is in the calibration pose (the knee is `knee0`).
     at_reference: bool,
-    /// This sample's prediction `(F, x⁻, P⁻)`, kept for the smoother.
-    last_prior: (Cov, State, Cov),
+    /// How this sample's prior was made from the previous posterior, kept for the smoother.
+    last_prior: Prior,
 }
 
 impl KneeFusion {
@@ -197,7 +197,7 @@ impl KneeFusion {
             noise_scale: 1.0,
             since_update_s: 0.0,
             at_reference: false,
-            last_prior: (Cov::identity(), State::zeros(), Cov::zeros()),
+            last_prior: Prior::NONE,
         })
     }
 
@@ -247,7 +247,7 @@ impl KneeFusion {
         sigma_shank_deg: f64,
     ) -> KneeSample {
         let mut flags = KneeFlags::NONE;
-        self.last_prior = (Cov::identity(), self.x, self.p);
+        self.last_prior = Prior::NONE;
         let (w1, w2) = (Vec3::from(gyro_thigh_rad_s), Vec3::from(gyro_shank_rad_s));
         let range = self.params.gyro_range_dps.to_radians();
         let in_range = w1.iter().chain(w2.iter()).all(|v| v.abs() < range);
@@ -266,15 +266,15 @@ impl KneeFusion {
                         Some(p) if !self.params.gyro_samples_are_means => 0.5 * (p + r),
                         _ => r,
                     };
-                    let f = self.predict(dt_s, r_mean, magnitude_rad_s);
-                    self.last_prior = (f, self.x, self.p);
+                    self.last_prior = self.predict(dt_s, r_mean, magnitude_rad_s);
                     self.since_update_s += dt_s;
                 }
                 (_, false) => flags.insert(KneeFlags::INVALID_INPUT),
                 (None, true) => {
                     // No rate: only let the uncertainty grow, as for an unmodelled motion.
-                    self.p[(KNEE, KNEE)] += (self.params.max_sigma_deg.to_radians() * 0.01).powi(2);
-                    self.last_prior = (Cov::identity(), self.x, self.p);
+                    let q = (self.params.max_sigma_deg.to_radians() * 0.01).powi(2);
+                    self.last_prior = Prior { q: [q, 0.0, 0.0], ..Prior::NONE };
+                    self.p = self.last_prior.covariance(&self.p);
                 }
             }
         }
@@ -323,17 +323,16 @@ impl KneeFusion {
     }
 
     /// `x' = F·x + (r̄·Δt, 0, 0)`, `F = [[1, −Δt, 0], [0, 1, 0], [0, 0, φ]]`, `P' = F·P·Fᵀ + Q`;
-    /// returns F.
-    fn predict(&mut self, dt_s: f64, rate_rad_s: f64, magnitude_rad_s: f64) -> Cov {
+    /// returns what made the prior.
+    fn predict(&mut self, dt_s: f64, rate_rad_s: f64, magnitude_rad_s: f64) -> Prior {
         let phi = (-dt_s / self.params.angle_error_time_s).exp();
-        let f = Cov::new(1.0, -dt_s, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, phi);
-        self.x = f * self.x + State::new(rate_rad_s * dt_s, 0.0, 0.0);
         let q_knee = self.params.angle_random_walk_rad_sqrt_s.powi(2) * dt_s + (self.params.rate_scale_std * magnitude_rad_s * dt_s).powi(2);
         let q_bias = self.params.bias_random_walk_rad_s_sqrt_s.powi(2) * dt_s;
         let q_offset = self.params.angle_error_std_deg.to_radians().powi(2) * (1.0 - phi * phi);
-        self.p = f * self.p * f.transpose() + Cov::from_diagonal(&State::new(q_knee, q_bias, q_offset));
-        self.p = 0.5 * (self.p + self.p.transpose());
-        f
+        let prior = Prior { dt_s, phi, u: rate_rad_s * dt_s, q: [q_knee, q_bias, q_offset] };
+        self.x = prior.state(&self.x);
+        self.p = prior.covariance(&self.p);
+        prior
     }
 
     /// Scalar Joseph-form update with measurement row `h`, innovation `nu`, variance `var`.
@@ -454,18 +453,22 @@ fn smooth(fwd: Vec<ForwardRecord>) -> Result<Vec<KneeSample>> {
     let mut out: Vec<KneeSample> = fwd.iter().map(|r| r.sample).collect();
     let Some(first) = fwd.iter().position(|r| r.initialised) else { return Ok(out) };
     let n = fwd.len();
-    let (mut xs, mut ps) = (fwd[n - 1].x, fwd[n - 1].p);
+    let (mut xs, mut ps) = (State::from(fwd[n - 1].x), unpack(&fwd[n - 1].p));
     for k in (first..n - 1).rev() {
-        let (f, x_prior, p_prior) = fwd[k + 1].prior;
+        let (x, p) = (State::from(fwd[k].x), unpack(&fwd[k].p));
+        // The prior of sample k + 1, made again from this posterior exactly as the forward
+        // filter made it (the same operations on the same numbers).
+        let prior = &fwd[k + 1].prior;
+        let (f, x_prior, p_prior) = (prior.transition(), prior.state(&x), prior.covariance(&p));
         // P⁻ is 3×3 and positive definite after any prediction; solve instead of inverting.
         let Some(chol) = p_prior.cholesky() else {
-            xs = fwd[k].x;
-            ps = fwd[k].p;
+            xs = x;
+            ps = p;
             continue;
         };
-        let c: Cov = chol.solve(&(f * fwd[k].p)).transpose();
-        xs = fwd[k].x + c * (xs - x_prior);
-        ps = fwd[k].p + c * (ps - p_prior) * c.transpose();
+        let c: Cov = chol.solve(&(f * p)).transpose();
+        xs = x + c * (xs - x_prior);
+        ps = p + c * (ps - p_prior) * c.transpose();
         ps = 0.5 * (ps + ps.transpose());
         out[k].knee_deg = xs[KNEE].to_degrees();
         out[k].sigma_deg = ps[(KNEE, KNEE)].max(0.0).sqrt().to_degrees();
@@ -473,13 +476,53 @@ fn smooth(fwd: Vec<ForwardRecord>) -> Result<Vec<KneeSample>> {
     Ok(out)
 }
 
-/// One forward step's output and what the smoother needs.
+/// How a sample's prior `(x⁻, P⁻)` is made from the previous posterior `(x, P)`:
+/// `x⁻ = F·x + (u, 0, 0)`, `P⁻ = F·P·Fᵀ + diag(q)` (symmetrised), with
+/// `F = [[1, −Δt, 0], [0, 1, 0], [0, 0, φ]]`. No prediction is `F = I`, `u = 0`, `q = 0`.
+#[derive(Debug, Clone, Copy)]
+struct Prior {
+    dt_s: f64,
+    phi: f64,
+    u: f64,
+    q: [f64; 3],
+}
+
+impl Prior {
+    const NONE: Prior = Prior { dt_s: 0.0, phi: 1.0, u: 0.0, q: [0.0; 3] };
+
+    fn transition(&self) -> Cov {
+        Cov::new(1.0, -self.dt_s, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, self.phi)
+    }
+
+    fn state(&self, x: &State) -> State {
+        self.transition() * x + State::new(self.u, 0.0, 0.0)
+    }
+
+    fn covariance(&self, p: &Cov) -> Cov {
+        let f = self.transition();
+        let p = f * p * f.transpose() + Cov::from_diagonal(&State::from(self.q));
+        0.5 * (p + p.transpose())
+    }
+}
+
+/// The lower triangle of a symmetric 3×3 matrix, row by row.
+fn pack(p: &Cov) -> [f64; 6] {
+    [p[(0, 0)], p[(1, 0)], p[(1, 1)], p[(2, 0)], p[(2, 1)], p[(2, 2)]]
+}
+
+fn unpack(t: &[f64; 6]) -> Cov {
+    Cov::new(t[0], t[1], t[3], t[1], t[2], t[4], t[3], t[4], t[5])
+}
+
+/// One forward step's output and what the smoother needs: the posterior (P exactly symmetric,
+/// so its lower triangle) and how the step's prior was made, 160 bytes a sample. The prior
+/// itself is made again in the backward pass.
 struct ForwardRecord {
     sample: KneeSample,
+    x: [f64; 3],
+    p: [f64; 6],
+    prior: Prior,
     initialised: bool,
-    x: State,
-    p: Cov,
-    prior: (Cov, State, Cov),
 }
 
 /// The forward filter's samples alone (the causal estimator keeps nothing else per sample).
@@ -493,7 +536,7 @@ fn forward_samples(input: &FusionInput<'_>, reference_s: Option<[f64; 2]>, calib
 fn run_forward(input: &FusionInput<'_>, reference_s: Option<[f64; 2]>, calib: &Calibration, params: FusionParams) -> Result<Vec<ForwardRecord>> {
     let mut out = Vec::with_capacity(input.t_s.len());
     forward_into(input, reference_s, calib, params, |f, sample| {
-        out.push(ForwardRecord { sample, initialised: f.initialised, x: f.x, p: f.p, prior: f.last_prior })
+        out.push(ForwardRecord { sample, initialised: f.initialised, x: f.x.into(), p: pack(&f.p), prior: f.last_prior })
     })?;
     Ok(out)
 }
@@ -569,6 +612,26 @@ mod tests {
     /// The synthetic recordings' gyro rates are instantaneous values at the time stamps.
     fn instantaneous() -> FusionParams {
         FusionParams { gyro_samples_are_means: false, ..FusionParams::default() }
+    }
+
+    #[test]
+    fn smoother_records_are_compact_and_remake_the_prior_exactly() {
+        // 160 bytes a sample: an hour of 100 Hz is 58 MB of records, not the 110 MB that
+        // keeping the prior's matrices took.
+        assert!(std::mem::size_of::<ForwardRecord>() <= 160, "{} bytes", std::mem::size_of::<ForwardRecord>());
+        let s = synth(&SynthOptions::default());
+        let mut f = KneeFusion::new(&s.truth, instantaneous()).unwrap();
+        for i in 0..200 {
+            f.step(0.01, s.gyro1[i], s.gyro2[i], s.up1[i], s.up2[i], f64::NAN, f64::NAN);
+        }
+        let (x, p) = (f.x, f.p);
+        let prior = f.predict(0.01, 0.3, 2.0);
+        // Bit for bit: the backward pass makes the prior again from the stored posterior.
+        assert_eq!(prior.state(&x), f.x);
+        assert_eq!(prior.covariance(&unpack(&pack(&p))), f.p);
+        assert_eq!(unpack(&pack(&f.p)), f.p);
+        assert_eq!(Prior::NONE.state(&x), x);
+        assert_eq!(Prior::NONE.covariance(&p), p);
     }
 
     fn fused(s: &Synth, p: FusionParams) -> Vec<KneeSample> {
