@@ -277,8 +277,10 @@ impl Default for UnitConfig {
 }
 
 /// Heel-strike vibration bursts: at each heel strike of the instrumented leg, a damped
-/// sinusoid `A·e^(−τ/decay)·sin(2π·f·τ)` (τ = time since the strike) is added to the
-/// accelerometer, mostly along the segment axis, and a smaller one to the gyro.
+/// oscillation `A·e^(−τ/decay)·(cos ωτ − sin ωτ/(ω·decay))`, ω = 2π·f (τ = time since the
+/// strike), is added to the accelerometer, mostly along the segment axis, and a smaller one
+/// to the gyro. Its integral over the burst is zero: the sensor rings about its rest
+/// position on the segment, with no net rotation or velocity.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Bursts {

@@ -299,6 +299,19 @@ pub(crate) fn heel_strikes(
     out
 }
 
+/// The shape of one burst, τ ≥ 0 after its strike: `e^(−τ/d)·(cos ωτ − sin ωτ/(ω d))`,
+/// ω = 2πf, d the decay. It is the derivative of the damped oscillation `e^(−τ/d)·sin ωt / ω`
+/// of the sensor about its rest position on the segment, so its integral over the burst is
+/// zero: the tissue rings and brings the sensor back, and a burst leaves no net rotation in the
+/// gyro and no net velocity in the accelerometer. (A damped sine `e^(−τ/d)·sin ωτ` as the
+/// rate itself would turn the sensor by `A·ω/(ω² + 1/d²)` at every strike, 0.3° for the
+/// shank's 1 rad/s when running, which no vibration does and the truth would not show.)
+/// It starts at 1, the strike's jolt, and swings back at the vibration's frequency.
+pub(crate) fn burst_shape(tau_s: f64, freq_hz: f64, decay_s: f64) -> f64 {
+    let om = std::f64::consts::TAU * freq_hz;
+    (-tau_s / decay_s).exp() * ((om * tau_s).cos() - (om * tau_s).sin() / (om * decay_s))
+}
+
 /// Burst (accelerometer, gyro) in the sensor frame of segment `seg` at `t_s`.
 pub(crate) fn burst_at(
     strikes: &[Strike],
@@ -322,7 +335,7 @@ pub(crate) fn burst_at(
             break;
         }
         let (amp, dir) = s.accel[seg];
-        let w = amp * (-tau / bursts.decay_s).exp() * (std::f64::consts::TAU * freq_hz * tau).sin();
+        let w = amp * burst_shape(tau, freq_hz, bursts.decay_s);
         acc += dir * w;
         gyr += s.gyro_dir[seg] * (w * bursts.gyro_rad_s_per_m_s2);
     }
@@ -337,6 +350,32 @@ pub(crate) fn mounts(model: &LegModel) -> [Matrix3<f64>; 2] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_burst_leaves_no_net_rotation_or_velocity() {
+        // ∫ shape dτ over the burst's horizon is 0 (to e^(−8)/(ω d) of the shape's scale d),
+        // while the shape itself is of order one: a vibration, not a turn or a kick.
+        for (f_hz, d_s) in [(28.0, 0.025), (18.0, 0.025), (40.0, 0.01)] {
+            let h = 1e-6;
+            let n = (8.0 * d_s / h) as usize;
+            let (mut integral, mut abs_integral) = (0.0, 0.0);
+            for k in 0..n {
+                let v = burst_shape((k as f64 + 0.5) * h, f_hz, d_s);
+                integral += v * h;
+                abs_integral += v.abs() * h;
+            }
+            assert!(integral.abs() < 1e-3 * d_s, "{f_hz} Hz: ∫ = {integral}");
+            assert!(abs_integral > 0.2 * d_s, "{f_hz} Hz: ∫|·| = {abs_integral}");
+            assert_eq!(burst_shape(0.0, f_hz, d_s), 1.0);
+        }
+        // The damped sine this replaced turned the sensor at every strike.
+        let (om, d) = (std::f64::consts::TAU * 28.0, 0.025);
+        let old: f64 = (0..200_000).map(|k| {
+            let t = (k as f64 + 0.5) * 1e-6;
+            (-t / d).exp() * (om * t).sin() * 1e-6
+        }).sum();
+        assert!(old > 0.005, "{old}");
+    }
 
     fn sine(t: f64, f_hz: f64) -> Sensed {
         let s = (std::f64::consts::TAU * f_hz * t).sin();
