@@ -300,7 +300,7 @@ pub(crate) fn heel_strikes(
 }
 
 /// The shape of one burst, τ ≥ 0 after its strike: `e^(−τ/d)·(cos ωτ − sin ωτ/(ω d))`,
-/// ω = 2πf, d the decay. It is the derivative of the damped oscillation `e^(−τ/d)·sin ωt / ω`
+/// ω = 2πf, d the decay. It is the derivative of the damped oscillation `e^(−τ/d)·sin ωτ / ω`
 /// of the sensor about its rest position on the segment, so its integral over the burst is
 /// zero: the tissue rings and brings the sensor back, and a burst leaves no net rotation in the
 /// gyro and no net velocity in the accelerometer. (A damped sine `e^(−τ/d)·sin ωτ` as the
@@ -309,8 +309,12 @@ pub(crate) fn heel_strikes(
 /// It starts at 1, the strike's jolt, and swings back at the vibration's frequency.
 pub(crate) fn burst_shape(tau_s: f64, freq_hz: f64, decay_s: f64) -> f64 {
     let om = std::f64::consts::TAU * freq_hz;
-    (-tau_s / decay_s).exp() * ((om * tau_s).cos() - (om * tau_s).sin() / (om * decay_s))
+    let (sin, cos) = (om * tau_s).sin_cos();
+    (-tau_s / decay_s).exp() * (cos - sin / (om * decay_s))
 }
+
+/// A burst is cut off this many decay times after its strike (e^(−8) ≈ 3·10⁻⁴ of its start).
+pub(crate) const BURST_HORIZON_DECAYS: f64 = 8.0;
 
 /// Burst (accelerometer, gyro) in the sensor frame of segment `seg` at `t_s`.
 pub(crate) fn burst_at(
@@ -325,7 +329,7 @@ pub(crate) fn burst_at(
     } else {
         bursts.shank_frequency_hz
     };
-    let horizon_s = 8.0 * bursts.decay_s;
+    let horizon_s = BURST_HORIZON_DECAYS * bursts.decay_s;
     let mut acc = Vector3::zeros();
     let mut gyr = Vector3::zeros();
     let end = strikes.partition_point(|s| s.t_s <= t_s);
@@ -357,7 +361,7 @@ mod tests {
         // while the shape itself is of order one: a vibration, not a turn or a kick.
         for (f_hz, d_s) in [(28.0, 0.025), (18.0, 0.025), (40.0, 0.01)] {
             let h = 1e-6;
-            let n = (8.0 * d_s / h) as usize;
+            let n = (BURST_HORIZON_DECAYS * d_s / h) as usize;
             let (mut integral, mut abs_integral) = (0.0, 0.0);
             for k in 0..n {
                 let v = burst_shape((k as f64 + 0.5) * h, f_hz, d_s);
