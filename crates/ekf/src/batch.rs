@@ -127,7 +127,7 @@ pub fn incline_into(
     Ok(())
 }
 
-fn start_filter(ic: &InitialConditions, params: &Params) -> Result<Ekf> {
+pub(crate) fn start_filter(ic: &InitialConditions, params: &Params) -> Result<Ekf> {
     let mut ekf = Ekf::new(params.clone())?;
     if ic.still_samples >= 10 {
         ekf.initialize(ic.accel_m_s2, ic.gyro_bias_rad_s)?;

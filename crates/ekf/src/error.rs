@@ -63,4 +63,12 @@ pub enum Error {
         /// The previous chunk's last time, s.
         prev_s: f64,
     },
+    /// One recording of a batch of several failed.
+    #[error("recording {index}: {source}")]
+    InRecording {
+        /// Its position in the batch, from 0.
+        index: usize,
+        /// What went wrong with it.
+        source: Box<Error>,
+    },
 }

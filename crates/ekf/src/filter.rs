@@ -101,13 +101,13 @@ pub struct Output {
 
 /// Values derived once from the parameters.
 #[derive(Debug, Clone)]
-struct Derived {
-    gyro_range_rad_s: f64,
-    accel_range_m_s2: f64,
-    switch_rad: f64,
-    accel_var: f64,
-    gyro_var: f64,
-    p0: Covariance,
+pub(crate) struct Derived {
+    pub(crate) gyro_range_rad_s: f64,
+    pub(crate) accel_range_m_s2: f64,
+    pub(crate) switch_rad: f64,
+    pub(crate) accel_var: f64,
+    pub(crate) gyro_var: f64,
+    pub(crate) p0: Covariance,
 }
 
 impl Derived {
@@ -142,25 +142,25 @@ impl Derived {
 /// for finite input.
 #[derive(Debug, Clone)]
 pub struct Ekf {
-    params: Params,
-    derived: Derived,
-    x: StateVector,
-    p: Covariance,
-    yaw_rad: f64,
-    seq: Sequence,
-    initialized: bool,
-    samples_since_check: u32,
+    pub(crate) params: Params,
+    pub(crate) derived: Derived,
+    pub(crate) x: StateVector,
+    pub(crate) p: Covariance,
+    pub(crate) yaw_rad: f64,
+    pub(crate) seq: Sequence,
+    pub(crate) initialized: bool,
+    pub(crate) samples_since_check: u32,
     /// Running mean of the squared accelerometer innovations, per axis, (m/s²)².
-    accel_innov_ms: [f64; 3],
+    pub(crate) accel_innov_ms: [f64; 3],
     /// The time step of the last prediction, s (for the running mean's weight).
-    last_dt_s: f64,
-    rest: RestDetector,
-    step_cache: StepCache,
+    pub(crate) last_dt_s: f64,
+    pub(crate) rest: RestDetector,
+    pub(crate) step_cache: StepCache,
     /// Sines and cosines of the angles of the last output `(roll, pitch, trig)`: the next
     /// prediction starts from the same angles.
-    trig_cache: (f64, f64, euler::Trig),
+    pub(crate) trig_cache: (f64, f64, euler::Trig),
     /// Use the plain dense covariance algebra (tests compare the fast kernels with it).
-    dense_reference: bool,
+    pub(crate) dense_reference: bool,
     /// Work space of the covariance kernels, kept so that no sample zeroes or allocates it.
     scratch: Option<Box<Scratch>>,
 }
@@ -269,19 +269,19 @@ pub struct EkfState {
 
 /// Per-step constants of the propagation, recomputed only when Δt changes.
 #[derive(Debug, Clone, Copy)]
-struct StepCache {
-    dt_s: f64,
-    ea: f64,
-    ew: f64,
-    eg: f64,
-    gamma: f64,
-    q_acc: f64,
-    q_rate: f64,
-    q_bias: f64,
+pub(crate) struct StepCache {
+    pub(crate) dt_s: f64,
+    pub(crate) ea: f64,
+    pub(crate) ew: f64,
+    pub(crate) eg: f64,
+    pub(crate) gamma: f64,
+    pub(crate) q_acc: f64,
+    pub(crate) q_rate: f64,
+    pub(crate) q_bias: f64,
 }
 
 impl StepCache {
-    fn new(p: &Params, dt_s: f64) -> StepCache {
+    pub(crate) fn new(p: &Params, dt_s: f64) -> StepCache {
         let ea = (-p.accel_corr_rate_1_s * dt_s).exp();
         let ew = (-p.rate_corr_rate_1_s * dt_s).exp();
         let eg = (-p.bias_corr_rate_1_s * dt_s).exp();
@@ -300,15 +300,15 @@ impl StepCache {
 
 /// Rest detection: low-passed gyro and accelerometer and how far the samples stray from them.
 #[derive(Debug, Clone, Default)]
-struct RestDetector {
-    gyro_lp: [f64; 3],
-    accel_lp: [f64; 3],
-    still_for_s: f64,
-    primed: bool,
+pub(crate) struct RestDetector {
+    pub(crate) gyro_lp: [f64; 3],
+    pub(crate) accel_lp: [f64; 3],
+    pub(crate) still_for_s: f64,
+    pub(crate) primed: bool,
 }
 
 /// Wrap an angle to (−π, π].
-fn wrap_pi(a: f64) -> f64 {
+pub(crate) fn wrap_pi(a: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     if a > PI {
         a - TAU * ((a + PI) / TAU).floor()
@@ -942,11 +942,8 @@ impl Ekf {
 
     #[inline(always)]
     fn sigma_from_trig(&self, t: &euler::Trig) -> f64 {
-        let g = euler::up_jacobian_trig(self.seq, t);
-        let pa = self.p.fixed_view::<2, 2>(idx::ROLL, idx::ROLL);
-        let gtg = g.transpose() * g;
-        let t = gtg[(0, 0)] * pa[(0, 0)] + 2.0 * gtg[(0, 1)] * pa[(0, 1)] + gtg[(1, 1)] * pa[(1, 1)];
-        t.max(0.0).sqrt()
+        let pa = [self.p[(idx::ROLL, idx::ROLL)], self.p[(idx::ROLL, idx::PITCH)], self.p[(idx::PITCH, idx::PITCH)]];
+        sigma_from_trig(self.seq, t, pa)
     }
 
     /// Keep the covariance usable: diagonal positive and finite every sample, a Cholesky test
@@ -1061,6 +1058,13 @@ impl Ekf {
             }
         }
         flags.0 |= self.update_inner(gyro_rad_s, accel_m_s2, half_step_s).0;
+        self.finish_step(flags, accel_m_s2)
+    }
+
+    /// The end of [`Ekf::step`] after the update: sequence switch, recovery from a non-finite
+    /// state, the covariance check, and the output.
+    #[inline(always)]
+    pub(crate) fn finish_step(&mut self, mut flags: Flags, accel_m_s2: [f64; 3]) -> Output {
         if self.maybe_switch_sequence() {
             flags.0 |= Flags::SEQ_SWITCH;
         }
@@ -1111,19 +1115,50 @@ impl Ekf {
 
     #[inline(always)]
     fn output_trig(&self, flags: Flags, t: &euler::Trig) -> Output {
-        let u = euler::up_trig(self.seq, t);
-        Output {
-            roll_deg: self.x[idx::ROLL].to_degrees(),
-            pitch_deg: self.x[idx::PITCH].to_degrees(),
-            seq: self.seq,
-            up: [u.x, u.y, u.z],
-            sigma_deg: self.sigma_from_trig(t).to_degrees(),
-            flags,
-            gyro_bias_rad_s: [self.x[idx::BIAS], self.x[idx::BIAS + 1], self.x[idx::BIAS + 2]],
-            rate_rad_s: [self.x[idx::RATE], self.x[idx::RATE + 1], self.x[idx::RATE + 2]],
-            yaw_deg: self.yaw_rad.to_degrees(),
-        }
+        let x = &self.x;
+        let angle_cov = [self.p[(idx::ROLL, idx::ROLL)], self.p[(idx::ROLL, idx::PITCH)], self.p[(idx::PITCH, idx::PITCH)]];
+        let bias = [x[idx::BIAS], x[idx::BIAS + 1], x[idx::BIAS + 2]];
+        let rate = [x[idx::RATE], x[idx::RATE + 1], x[idx::RATE + 2]];
+        make_output(self.seq, x[idx::ROLL], x[idx::PITCH], angle_cov, bias, rate, self.yaw_rad, t, flags)
     }
+}
+
+/// An [`Output`] from the estimate's parts: `angle_cov` is (P_φφ, P_φθ, P_θθ), `t` the sines and
+/// cosines of roll and pitch (shared by the filter and the lane-parallel batch).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn make_output(
+    seq: Sequence,
+    roll: f64,
+    pitch: f64,
+    angle_cov: [f64; 3],
+    bias: [f64; 3],
+    rate: [f64; 3],
+    yaw_rad: f64,
+    t: &euler::Trig,
+    flags: Flags,
+) -> Output {
+    let u = euler::up_trig(seq, t);
+    Output {
+        roll_deg: roll.to_degrees(),
+        pitch_deg: pitch.to_degrees(),
+        seq,
+        up: [u.x, u.y, u.z],
+        sigma_deg: sigma_from_trig(seq, t, angle_cov).to_degrees(),
+        flags,
+        gyro_bias_rad_s: bias,
+        rate_rad_s: rate,
+        yaw_deg: yaw_rad.to_degrees(),
+    }
+}
+
+/// 1σ inclination uncertainty, rad, from the angles' covariance `(P_φφ, P_φθ, P_θθ)`.
+#[inline(always)]
+fn sigma_from_trig(seq: Sequence, t: &euler::Trig, pa: [f64; 3]) -> f64 {
+    let g = euler::up_jacobian_trig(seq, t);
+    let gtg = g.transpose() * g;
+    let t = gtg[(0, 0)] * pa[0] + 2.0 * gtg[(0, 1)] * pa[1] + gtg[(1, 1)] * pa[2];
+    t.max(0.0).sqrt()
 }
 
 /// `Σ h_j (x_j − x0_j)`: the change of a linearised measurement since the prior.

@@ -22,25 +22,39 @@ const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
 /// π/2 − PIO2_1.
 const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11;
 
+/// The arithmetic the kernels need, so that one definition serves `f64` and the lanes of
+/// [`crate::lanes`] with the same operations in the same order.
+pub(crate) trait Arith: Copy + std::ops::Add<Output = Self> + std::ops::Sub<Output = Self> + std::ops::Mul<Output = Self> {
+    /// The constant `v`.
+    fn c(v: f64) -> Self;
+}
+
+impl Arith for f64 {
+    #[inline(always)]
+    fn c(v: f64) -> f64 {
+        v
+    }
+}
+
 /// sin(x + y) for |x + y| ≤ π/4, y the tail of x.
 #[inline(always)]
-fn k_sin(x: f64, y: f64) -> f64 {
+fn k_sin<T: Arith>(x: T, y: T) -> T {
     let z = x * x;
     let w = z * z;
-    let r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    let r = T::c(S2) + z * (T::c(S3) + z * T::c(S4)) + z * w * (T::c(S5) + z * T::c(S6));
     let v = z * x;
-    x - ((z * (0.5 * y - v * r) - y) - v * S1)
+    x - ((z * (T::c(0.5) * y - v * r) - y) - v * T::c(S1))
 }
 
 /// cos(x + y) for |x + y| ≤ π/4, y the tail of x.
 #[inline(always)]
-fn k_cos(x: f64, y: f64) -> f64 {
+fn k_cos<T: Arith>(x: T, y: T) -> T {
     let z = x * x;
     let w = z * z;
-    let r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    w + (((1.0 - w) - hz) + (z * r - x * y))
+    let r = z * (T::c(C1) + z * (T::c(C2) + z * T::c(C3))) + w * w * (T::c(C4) + z * (T::c(C5) + z * T::c(C6)));
+    let hz = T::c(0.5) * z;
+    let w = T::c(1.0) - hz;
+    w + (((T::c(1.0) - w) - hz) + (z * r - x * y))
 }
 
 /// `(sin x, cos x)`.
@@ -54,7 +68,6 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         return x.sin_cos();
     }
     // Round to nearest by the 1.5·2⁵² trick (no libm call on baseline x86-64).
-    const TOINT: f64 = 6_755_399_441_055_744.0;
     let n = (x * INV_PIO2 + TOINT) - TOINT;
     let r = x - n * PIO2_1;
     let w = n * PIO2_1T;
@@ -67,6 +80,55 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         2 => (-s, -c),
         _ => (-c, s),
     }
+}
+
+/// Round to nearest by the 1.5·2⁵² trick (no libm call on baseline x86-64).
+const TOINT: f64 = 6_755_399_441_055_744.0;
+
+/// [`sin_cos`] of each lane, bit for bit: the short lanes take the reduction with n = 0, which
+/// is exactly the unreduced kernel, and a lane beyond the reduction's range takes the standard
+/// library as [`sin_cos`] does.
+#[inline(always)]
+pub(crate) fn sin_cos_lanes(x: crate::lanes::V) -> (crate::lanes::V, crate::lanes::V) {
+    use crate::lanes::{V, LANES};
+    let mut n = V::splat(0.0);
+    let mut quad = [0u64; LANES];
+    let mut far = false;
+    for i in 0..LANES {
+        let xi = x.0[i];
+        let ax = xi.abs();
+        far |= !(ax < 1.647e6);
+        let t = xi * INV_PIO2 + TOINT;
+        let short = ax <= std::f64::consts::FRAC_PI_4;
+        n.0[i] = if short { 0.0 } else { t - TOINT };
+        // The low bits of t hold n (mod 4) once n is added to 1.5·2⁵².
+        quad[i] = if short { 0 } else { t.to_bits() & 3 };
+    }
+    let r = x - n * V::splat(PIO2_1);
+    let w = n * V::splat(PIO2_1T);
+    let y0 = r - w;
+    let y1 = (r - y0) - w;
+    let (s, c) = (k_sin(y0, y1), k_cos(y0, y1));
+    let (mut so, mut co) = (s, c);
+    for i in 0..LANES {
+        let (si, ci) = (s.0[i], c.0[i]);
+        let (a, b) = match quad[i] {
+            0 => (si, ci),
+            1 => (ci, -si),
+            2 => (-si, -ci),
+            _ => (-ci, si),
+        };
+        so.0[i] = a;
+        co.0[i] = b;
+    }
+    if far {
+        for i in 0..LANES {
+            if !(x.0[i].abs() < 1.647e6) {
+                (so.0[i], co.0[i]) = x.0[i].sin_cos();
+            }
+        }
+    }
+    (so, co)
 }
 
 #[cfg(test)]
