@@ -22,7 +22,7 @@ fn signal(n: usize, phase: f64) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
 fn main() {
     let n: usize = std::env::args().nth(1).and_then(|s| s.parse().ok()).unwrap_or(500_000);
     let p = Params::default();
-    let sigs: Vec<_> = (0..4).map(|k| signal(n, k as f64)).collect();
+    let sigs: Vec<_> = (0..kneel_ekf::lanes::LANES).map(|k| signal(n, k as f64)).collect();
     let recs: Vec<Recording> = sigs.iter().map(|s| Recording { t_s: &s.0, gyro_rad_s: &s.1, accel_m_s2: &s.2 }).collect();
     match std::env::args().nth(2).as_deref() {
         Some("one") => {
@@ -48,7 +48,7 @@ fn main() {
         let many = incline_many(&recs, &p).expect("incline_many");
         let lanes = t0.elapsed().as_secs_f64();
         let check2: f64 = many.iter().map(|o| o.last().expect("output").up[0]).sum();
-        let total = (4 * n) as f64;
+        let total = (sigs.len() * n) as f64;
         println!(
             "one by one: {:.2} M samples/s; in lanes: {:.2} M samples/s ({:.2}×; checksums {check:.9} {check2:.9})",
             total / one / 1e6,

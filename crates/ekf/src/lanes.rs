@@ -60,7 +60,7 @@ macro_rules! lane_op {
             type Output = V;
             #[inline(always)]
             fn $f(self, o: V) -> V {
-                self.zip(o, |a, b| a $op b)
+                self.zip(o, #[inline(always)] |a, b| a $op b)
             }
         }
     };
@@ -74,7 +74,7 @@ impl std::ops::Neg for V {
     type Output = V;
     #[inline(always)]
     fn neg(self) -> V {
-        self.map(|a| -a)
+        self.map(#[inline(always)] |a| -a)
     }
 }
 
@@ -83,6 +83,75 @@ impl Arith for V {
     fn c(v: f64) -> V {
         V::splat(v)
     }
+}
+
+/// `c = P hᵀ − Σₘ κₘcₘ (cₘ·h)` over the `NP` pending updates, each element summed in the
+/// filter's order (the h terms, then the corrections) and kept in a register meanwhile.
+#[inline(always)]
+fn gain_vector<const K: usize, const UNIT: bool, const NP: usize>(p: &[[V; N]; N], pend: &PendV, h: &[(usize, V); K]) -> [V; N] {
+    let t: [V; NP] = build(#[inline(always)] |m| {
+        let cm = &pend.c[m];
+        let mut acc = coef::<UNIT>(h[0].1, cm[h[0].0]);
+        for &(j, hj) in &h[1..] {
+            acc = acc + coef::<UNIT>(hj, cm[j]);
+        }
+        acc
+    });
+    build(#[inline(always)] |i| {
+        let mut acc = s(0.0);
+        for &(j, hj) in h {
+            acc = acc + coef::<UNIT>(hj, p[j][i]);
+        }
+        for m in 0..NP {
+            acc = acc - pend.kc[m][i] * t[m];
+        }
+        acc
+    })
+}
+
+/// `h·x` for a measurement coefficient `h`; with `UNIT` every coefficient is exactly 1 and the
+/// product, which would be `x` bit for bit, is not formed.
+#[inline(always)]
+fn coef<const UNIT: bool>(h: V, x: V) -> V {
+    if UNIT {
+        x
+    } else {
+        h * x
+    }
+}
+
+/// A value to fill arrays with before they are written.
+trait Zero: Copy {
+    fn zero() -> Self;
+}
+impl Zero for V {
+    #[inline(always)]
+    fn zero() -> V {
+        V::splat(0.0)
+    }
+}
+impl Zero for bool {
+    #[inline(always)]
+    fn zero() -> bool {
+        false
+    }
+}
+impl<T: Zero, const K: usize> Zero for [T; K] {
+    #[inline(always)]
+    fn zero() -> [T; K] {
+        [T::zero(); K]
+    }
+}
+
+/// `[f(0), f(1), …]`, inlined: `std::array::from_fn` may stay out of line, and so outside the
+/// AVX2 code the lanes are compiled into.
+#[inline(always)]
+fn build<T: Zero, const M: usize>(f: impl Fn(usize) -> T) -> [T; M] {
+    let mut a = [T::zero(); M];
+    for (i, v) in a.iter_mut().enumerate() {
+        *v = f(i);
+    }
+    a
 }
 
 #[inline(always)]
@@ -97,7 +166,7 @@ fn sel(m: Mask, a: V, b: V) -> V {
 }
 #[inline(always)]
 fn and(a: Mask, b: Mask) -> Mask {
-    std::array::from_fn(|i| a[i] & b[i])
+    build(#[inline(always)] |i| a[i] & b[i])
 }
 #[inline(always)]
 fn any(m: Mask) -> bool {
@@ -148,7 +217,7 @@ impl Seqs {
         if seq.iter().all(|&q| q == seq[0]) {
             Seqs::All(seq[0])
         } else {
-            Seqs::Mixed(std::array::from_fn(|i| seq[i] == Sequence::E312))
+            Seqs::Mixed(build(#[inline(always)] |i| seq[i] == Sequence::E312))
         }
     }
     /// `f` for each lane's sequence.
@@ -159,7 +228,7 @@ impl Seqs {
             Seqs::Mixed(is312) => {
                 let a = f(Sequence::E321);
                 let b = f(Sequence::E312);
-                std::array::from_fn(|k| sel(is312, b[k], a[k]))
+                build(#[inline(always)] |k| sel(is312, b[k], a[k]))
             }
         }
     }
@@ -207,8 +276,8 @@ fn rates_jacobian(seq: Sequence, w: &[V; 3], t: &TrigV) -> [V; 10] {
 /// `A·B` for small row-major matrices, summed as nalgebra does (left to right over k).
 #[inline(always)]
 fn mm<const R: usize, const K: usize, const C: usize>(a: &[[V; K]; R], b: &[[V; C]; K]) -> [[V; C]; R] {
-    std::array::from_fn(|i| {
-        std::array::from_fn(|j| {
+    build(#[inline(always)] |i| {
+        build(#[inline(always)] |j| {
             let mut acc = a[i][0] * b[0][j];
             for k in 1..K {
                 acc = acc + a[i][k] * b[k][j];
@@ -220,7 +289,7 @@ fn mm<const R: usize, const K: usize, const C: usize>(a: &[[V; K]; R], b: &[[V; 
 
 #[inline(always)]
 fn mv<const R: usize, const K: usize>(a: &[[V; K]; R], x: &[V; K]) -> [V; R] {
-    std::array::from_fn(|i| {
+    build(#[inline(always)] |i| {
         let mut acc = a[i][0] * x[0];
         for k in 1..K {
             acc = acc + a[i][k] * x[k];
@@ -231,17 +300,17 @@ fn mv<const R: usize, const K: usize>(a: &[[V; K]; R], x: &[V; K]) -> [V; R] {
 
 #[inline(always)]
 fn scale<const R: usize, const C: usize>(a: &[[V; C]; R], k: V) -> [[V; C]; R] {
-    std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] * k))
+    build(#[inline(always)] |i| build(#[inline(always)] |j| a[i][j] * k))
 }
 
 #[inline(always)]
 fn plus<const R: usize, const C: usize>(a: &[[V; C]; R], b: &[[V; C]; R]) -> [[V; C]; R] {
-    std::array::from_fn(|i| std::array::from_fn(|j| a[i][j] + b[i][j]))
+    build(#[inline(always)] |i| build(#[inline(always)] |j| a[i][j] + b[i][j]))
 }
 
 #[inline(always)]
 fn eye<const R: usize>() -> [[V; R]; R] {
-    std::array::from_fn(|i| std::array::from_fn(|j| s(if i == j { 1.0 } else { 0.0 })))
+    build(#[inline(always)] |i| build(#[inline(always)] |j| s(if i == j { 1.0 } else { 0.0 })))
 }
 
 /// `[v]×` as nalgebra's `cross_matrix`.
@@ -508,14 +577,14 @@ impl Pack {
         // The angle step (latest rule: the rate over the step is the next gyro sample less the
         // bias; its weight c of the rate state is 0).
         let c = 0.0;
-        let wm: [V; 3] = std::array::from_fn(|k| s(c) * x[idx::RATE + k] + s(1.0 - c) * (z[k] - x[idx::BIAS + k]));
+        let wm: [V; 3] = build(#[inline(always)] |k| s(c) * x[idx::RATE + k] + s(1.0 - c) * (z[k] - x[idx::BIAS + k]));
         let t0 = self.trig;
-        let [r1, p1, _] = seqs.each(|q| rates(q, &wm, &t0));
-        let j0 = seqs.each(|q| rates_jacobian(q, &wm, &t0));
+        let [r1, p1, _] = seqs.each(#[inline(always)] |q| rates(q, &wm, &t0));
+        let j0 = seqs.each(#[inline(always)] |q| rates_jacobian(q, &wm, &t0));
         let half = s(0.5) * dt;
         let th = TrigV::new(roll + half * r1, pitch + half * p1);
-        let [roll_dot, pitch_dot, yaw_dot] = seqs.each(|q| rates(q, &wm, &th));
-        let jh = seqs.each(|q| rates_jacobian(q, &wm, &th));
+        let [roll_dot, pitch_dot, yaw_dot] = seqs.each(#[inline(always)] |q| rates(q, &wm, &th));
+        let jh = seqs.each(#[inline(always)] |q| rates_jacobian(q, &wm, &th));
         let je0 = [[j0[0], j0[1]], [j0[2], j0[3]]];
         let jw0 = [[j0[4], j0[5], j0[6]], [j0[7], j0[8], j0[9]]];
         let jeh = [[jh[0], jh[1]], [jh[2], jh[3]]];
@@ -601,8 +670,8 @@ impl Pack {
         }
         // The gyro sample's noise in the angles, G σ² Gᵀ with G = −∂Δ/∂b.
         let gv = s(ctx.gyro_var);
-        let qa: [[V; 2]; 2] = std::array::from_fn(|r| {
-            std::array::from_fn(|c| (feb[r][0] * feb[c][0] + feb[r][1] * feb[c][1] + feb[r][2] * feb[c][2]) * gv)
+        let qa: [[V; 2]; 2] = build(#[inline(always)] |r| {
+            build(#[inline(always)] |c| (feb[r][0] * feb[c][0] + feb[r][1] * feb[c][1] + feb[r][2] * feb[c][2]) * gv)
         });
         for r in 0..2 {
             for c in 0..2 {
@@ -622,8 +691,8 @@ impl Pack {
         for k in 0..3 {
             let h = [(idx::RATE + k, s(1.0)), (idx::BIAS + k, s(1.0))];
             let pred = x0[idx::RATE + k] + x0[idx::BIAS + k];
-            let nu = gyro[k] - pred - self.lin_delta(&h, &x0);
-            self.scalar_update(ctx, &h, nu, Var::Fixed(ctx.gyro_var), false, all, &mut flags);
+            let nu = gyro[k] - pred - self.lin_delta::<2, true>(&h, &x0);
+            self.scalar_update::<2, true>(ctx, &h, nu, Var::Fixed(ctx.gyro_var), false, all, &mut flags);
         }
 
         // Rest: ω = 0.
@@ -636,8 +705,8 @@ impl Pack {
             }
             for k in 0..3 {
                 let h = [(idx::RATE + k, s(1.0))];
-                let nu = -x0[idx::RATE + k] - self.lin_delta(&h, &x0);
-                self.scalar_update(ctx, &h, nu, Var::Fixed(ctx.rest_var), false, rest, &mut flags);
+                let nu = -x0[idx::RATE + k] - self.lin_delta::<1, true>(&h, &x0);
+                self.scalar_update::<1, true>(ctx, &h, nu, Var::Fixed(ctx.rest_var), false, rest, &mut flags);
             }
         }
 
@@ -649,12 +718,12 @@ impl Pack {
         let rzt = [[cy, sy, z], [-sy, cy, z], [z, z, o]];
         let ap = [x0[idx::ACC] + z, x0[idx::ACC + 1] + z, x0[idx::ACC + 2] + s(ctx.gravity)];
         let b = mv(&rzt, &ap);
-        let parts = seqs.each(|q| force_parts(q, &t, &b));
+        let parts = seqs.each(#[inline(always)] |q| force_parts(q, &t, &b));
         let m = [[parts[0], parts[1], parts[2]], [parts[3], parts[4], parts[5]], [parts[6], parts[7], parts[8]]];
         let f = mv(&m, &b);
         let ja = mm(&m, &rzt);
         let je = [[parts[9], parts[12]], [parts[10], parts[13]], [parts[11], parts[14]]];
-        let w: [V; 3] = std::array::from_fn(|k| gyro[k] - x0[idx::BIAS + k]);
+        let w: [V; 3] = build(#[inline(always)] |k| gyro[k] - x0[idx::BIAS + k]);
         let turn = plus(&eye(), &scale(&cross(&w), half_step));
         let jb = scale(&cross(&f), half_step);
         let f = mv(&turn, &f);
@@ -671,8 +740,8 @@ impl Pack {
                 (idx::BIAS + 1, jb[k][1]),
                 (idx::BIAS + 2, jb[k][2]),
             ];
-            let nu = accel[k] - f[k] - self.lin_delta(&h, &x0);
-            self.scalar_update(ctx, &h, nu, Var::Accel(k), true, all, &mut flags);
+            let nu = accel[k] - f[k] - self.lin_delta::<8, false>(&h, &x0);
+            self.scalar_update::<8, false>(ctx, &h, nu, Var::Accel(k), true, all, &mut flags);
         }
         self.fold();
         self.x[idx::ROLL] = wrap_lanes(self.x[idx::ROLL]);
@@ -682,10 +751,10 @@ impl Pack {
 
     /// `Σ h_j (x_j − x0_j)`.
     #[inline(always)]
-    fn lin_delta<const K: usize>(&self, h: &[(usize, V); K], x0: &[V; N]) -> V {
-        let mut acc = h[0].1 * (self.x[h[0].0] - x0[h[0].0]);
+    fn lin_delta<const K: usize, const UNIT: bool>(&self, h: &[(usize, V); K], x0: &[V; N]) -> V {
+        let mut acc = coef::<UNIT>(h[0].1, self.x[h[0].0] - x0[h[0].0]);
         for &(j, hj) in &h[1..] {
-            acc = acc + hj * (self.x[j] - x0[j]);
+            acc = acc + coef::<UNIT>(hj, self.x[j] - x0[j]);
         }
         acc
     }
@@ -698,7 +767,7 @@ impl Pack {
             return [false; LANES];
         }
         let primed = self.primed;
-        let w = (self.last_dt / s(0.25)).map(|v| v.clamp(0.0, 1.0));
+        let w = (self.last_dt / s(0.25)).map(#[inline(always)] |v| v.clamp(0.0, 1.0));
         let (mut dg, mut da, mut corrected, mut raw, mut an) = (s(0.0), s(0.0), s(0.0), s(0.0), s(0.0));
         for k in 0..3 {
             let glp = self.gyro_lp[k] + w * (gyro[k] - self.gyro_lp[k]);
@@ -734,31 +803,26 @@ impl Pack {
     /// [`Ekf`]'s scalar update, per lane; lanes outside `on` are left as they were.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn scalar_update<const K: usize>(&mut self, ctx: &Ctx, h: &[(usize, V); K], nu: V, var: Var, gated: bool, on: Mask, flags: &mut [u16; LANES]) {
+    fn scalar_update<const K: usize, const UNIT: bool>(&mut self, ctx: &Ctx, h: &[(usize, V); K], nu: V, var: Var, gated: bool, on: Mask, flags: &mut [u16; LANES]) {
         let p = &self.p;
         let pend = &mut self.pend;
-        let mut c = [s(0.0); N];
-        for &(j, hj) in h {
-            let col = &p[j];
-            for i in 0..N {
-                c[i] = c[i] + hj * col[i];
-            }
-        }
-        for m in 0..pend.n {
-            let mut t = h[0].1 * pend.c[m][h[0].0];
-            for &(j, hj) in &h[1..] {
-                t = t + hj * pend.c[m][j];
-            }
-            let kc = &pend.kc[m];
-            for i in 0..N {
-                c[i] = c[i] - kc[i] * t;
-            }
-        }
-        let mut hph = h[0].1 * c[h[0].0];
+        let n = pend.n;
+        let c = match n {
+            0 => gain_vector::<K, UNIT, 0>(p, pend, h),
+            1 => gain_vector::<K, UNIT, 1>(p, pend, h),
+            2 => gain_vector::<K, UNIT, 2>(p, pend, h),
+            3 => gain_vector::<K, UNIT, 3>(p, pend, h),
+            4 => gain_vector::<K, UNIT, 4>(p, pend, h),
+            5 => gain_vector::<K, UNIT, 5>(p, pend, h),
+            6 => gain_vector::<K, UNIT, 6>(p, pend, h),
+            7 => gain_vector::<K, UNIT, 7>(p, pend, h),
+            _ => gain_vector::<K, UNIT, 8>(p, pend, h),
+        };
+        let mut hph = coef::<UNIT>(h[0].1, c[h[0].0]);
         for &(j, hj) in &h[1..] {
-            hph = hph + hj * c[j];
+            hph = hph + coef::<UNIT>(hj, c[j]);
         }
-        let nu_ok: Mask = std::array::from_fn(|l| nu.0[l].is_finite());
+        let nu_ok: Mask = build(#[inline(always)] |l| nu.0[l].is_finite());
         let var = match var {
             Var::Fixed(v) => s(v),
             Var::Accel(k) => {
@@ -766,7 +830,7 @@ impl Pack {
                 if ctx.adapt_s <= 0.0 {
                     r0
                 } else {
-                    let w = (self.last_dt / s(ctx.adapt_s)).map(|v| v.clamp(0.0, 1.0));
+                    let w = (self.last_dt / s(ctx.adapt_s)).map(#[inline(always)] |v| v.clamp(0.0, 1.0));
                     let ms = self.innov_ms[k];
                     let m = ms + w * (nu * nu - ms);
                     let upd = and(on, nu_ok);
@@ -776,7 +840,7 @@ impl Pack {
             }
         };
         let sv = hph + var;
-        let mut apply: Mask = std::array::from_fn(|l| on[l] && nu_ok[l] && sv.0[l].is_finite() && sv.0[l] > 0.0);
+        let mut apply: Mask = build(#[inline(always)] |l| on[l] && nu_ok[l] && sv.0[l].is_finite() && sv.0[l] > 0.0);
         let mut s_eff = sv;
         if gated {
             let m2 = nu * nu / sv;
@@ -797,13 +861,18 @@ impl Pack {
             }
         }
         let gain = nu / s_eff;
-        for i in 0..N {
-            self.x[i] = sel(apply, self.x[i] + c[i] * gain, self.x[i]);
+        if apply.iter().all(|&a| a) {
+            for i in 0..N {
+                self.x[i] = self.x[i] + c[i] * gain;
+            }
+        } else {
+            for i in 0..N {
+                self.x[i] = sel(apply, self.x[i] + c[i] * gain, self.x[i]);
+            }
         }
         let kappa = sel(apply, (s(2.0) * s_eff - sv) / (s_eff * s_eff), s(0.0));
-        let n = pend.n;
         pend.c[n] = c;
-        pend.kc[n] = c.map(|v| v * kappa);
+        pend.kc[n] = build(#[inline(always)] |i| c[i] * kappa);
         pend.kappa[n] = kappa;
         pend.n = n + 1;
     }
@@ -812,26 +881,39 @@ impl Pack {
     /// the products of the filter's fold in the same order).
     #[inline(always)]
     fn fold(&mut self) {
-        let pend = &mut self.pend;
-        let n = pend.n;
-        for m in 0..n {
-            let sq = pend.kappa[m].map(f64::sqrt);
-            for i in 0..N {
-                pend.kc[m][i] = pend.c[m][i] * sq;
+        match self.pend.n {
+            6 => self.fold_n::<6>(),
+            9 => self.fold_n::<9>(),
+            n => {
+                for m in n..MAX_UPDATES {
+                    // Updates no lane took: κ = 0 leaves every element as it is.
+                    self.pend.c[m] = [s(0.0); N];
+                    self.pend.kappa[m] = s(0.0);
+                }
+                self.fold_n::<MAX_UPDATES>()
             }
         }
+        self.pend.n = 0;
+    }
+
+    #[inline(always)]
+    fn fold_n<const M: usize>(&mut self) {
+        let pend = &mut self.pend;
+        let sq: [V; M] = build(#[inline(always)] |m| pend.kappa[m].map(f64::sqrt));
+        let d: [[V; M]; N] = build(#[inline(always)] |i| build(#[inline(always)] |m| pend.c[m][i] * sq[m]));
         let p = &mut self.p;
         for j in 0..N {
+            let dj = d[j];
             for i in j..N {
+                let di = &d[i];
                 let mut acc = p[j][i];
-                for dm in pend.kc.iter().take(n) {
-                    acc = acc - dm[i] * dm[j];
+                for m in 0..M {
+                    acc = acc - di[m] * dj[m];
                 }
                 p[j][i] = acc;
                 p[i][j] = acc;
             }
         }
-        pend.n = 0;
     }
 
     /// Which lanes need the filter's own end of step: a sequence switch, a non-finite state, a
@@ -887,7 +969,7 @@ pub struct Recording<'a> {
 /// with [`Error::InRecording`] naming it (before any output). With parameters other than the
 /// default `angle_integration = "latest"`, the recordings are run one after the other.
 pub fn incline_many(recordings: &[Recording<'_>], params: &Params) -> Result<Vec<Vec<Output>>> {
-    let mut out: Vec<Vec<Output>> = recordings.iter().map(|r| Vec::with_capacity(r.t_s.len())).collect();
+    let mut out: Vec<Vec<Output>> = recordings.iter().map(#[inline(always)] |r| Vec::with_capacity(r.t_s.len())).collect();
     incline_many_into(recordings, params, |k, o| out[k].push(o))?;
     Ok(out)
 }
@@ -942,7 +1024,7 @@ struct Slot {
 fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Params, template: &Ekf, sink: &mut impl FnMut(usize, Output)) {
     let ctx = Ctx::new(template);
     let mut pack = Pack::new();
-    let mut engines: Vec<Ekf> = (0..LANES).map(|_| template.clone()).collect();
+    let mut engines: Vec<Ekf> = (0..LANES).map(#[inline(always)] |_| template.clone()).collect();
     let mut queue = (0..recs.len()).filter(|&k| starts[k].is_some());
     let mut slots: [Option<Slot>; LANES] = [None; LANES];
     // A lane with nothing to do steps a still sensor, whose outputs nobody reads.
@@ -977,7 +1059,7 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
                 if sl.next < recs[sl.rec].t_s.len() {
                     break;
                 }
-                slots[l] = queue.next().map(|k| start(l, k, &mut pack, &mut engines[l], sink));
+                slots[l] = queue.next().map(#[inline(always)] |k| start(l, k, &mut pack, &mut engines[l], sink));
             }
         }
         let busy = slots.iter().filter(|s| s.is_some()).count();
