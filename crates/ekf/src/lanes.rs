@@ -898,9 +898,15 @@ impl Pack {
 
     #[inline(always)]
     fn fold_n<const M: usize>(&mut self) {
-        let pend = &mut self.pend;
-        let sq: [V; M] = build(#[inline(always)] |m| pend.kappa[m].map(f64::sqrt));
-        let d: [[V; M]; N] = build(#[inline(always)] |i| build(#[inline(always)] |m| pend.c[m][i] * sq[m]));
+        let pend = &self.pend;
+        // dₘ by state, so that element (i, j) reads two short rows.
+        let mut d = [[s(0.0); M]; N];
+        for m in 0..M {
+            let sq = pend.kappa[m].map(f64::sqrt);
+            for i in 0..N {
+                d[i][m] = pend.c[m][i] * sq;
+            }
+        }
         let p = &mut self.p;
         for j in 0..N {
             let dj = d[j];

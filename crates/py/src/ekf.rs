@@ -115,6 +115,50 @@ pub fn incline<'py>(
     cols.map_err(errors::ekf)?.into_dict(py, Some(t_s))
 }
 
+/// The causal filter over several recordings at once (kneel_ekf::incline_many): each item of
+/// `recordings` is `(gyr, acc, t)`, `t` None for `k / fs`. The outputs of each equal `incline`'s.
+#[pyfunction]
+#[pyo3(signature = (recordings, fs=None, *, params=None, **overrides))]
+pub fn incline_many<'py>(
+    py: Python<'py>,
+    recordings: &Bound<'py, PyAny>,
+    fs: Option<f64>,
+    params: Option<&Bound<'py, PyAny>>,
+    overrides: Option<&Bound<'py, PyDict>>,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let p = self::params(params, overrides)?;
+    let mut inputs = Vec::new();
+    for (k, item) in recordings.try_iter()?.enumerate() {
+        let item = item?;
+        let at = |e: PyErr| {
+            let msg = format!("recording {k}: {}", e.value(py));
+            if e.is_instance_of::<pyo3::exceptions::PyTypeError>(py) {
+                pyo3::exceptions::PyTypeError::new_err(msg)
+            } else {
+                PyValueError::new_err(msg)
+            }
+        };
+        let (gyr, acc, t): (Bound<'py, PyAny>, Bound<'py, PyAny>, Option<Bound<'py, PyAny>>) =
+            item.extract().map_err(|_| at(pyo3::exceptions::PyTypeError::new_err("expected a tuple (gyr, acc, t)")))?;
+        let g = rows3(&gyr, "gyr").map_err(at)?;
+        let a = rows3(&acc, "acc").map_err(at)?;
+        check_same_len(g.len(), a.len()).map_err(at)?;
+        let t_s = time_axis(t.as_ref(), if t.is_some() { None } else { fs }, g.len(), "gyr").map_err(at)?;
+        inputs.push((g, a, t_s));
+    }
+    let recs: Vec<kneel_ekf::Recording<'_>> = inputs
+        .iter()
+        .map(|(g, a, t)| kneel_ekf::Recording { t_s: t, gyro_rad_s: g.rows(), accel_m_s2: a.rows() })
+        .collect();
+    let cols = py.detach(|| {
+        let mut cols: Vec<Columns> = recs.iter().map(|r| Columns::with_capacity(r.t_s.len())).collect();
+        kneel_ekf::incline_many_into(&recs, &p, |k, o| cols[k].push(&o)).map(|()| cols)
+    });
+    let cols = cols.map_err(errors::ekf)?;
+    drop(recs);
+    cols.into_iter().zip(inputs).map(|(c, (_, _, t))| c.into_dict(py, Some(t))).collect()
+}
+
 /// Check a parameter mapping: raises `ParameterError` naming the bad entry.
 #[pyfunction]
 #[pyo3(signature = (params=None, **overrides))]

@@ -70,7 +70,11 @@ pub fn ekf(e: kneel_ekf::Error) -> PyErr {
 pub fn ekf_in(prefix: &str, e: kneel_ekf::Error) -> PyErr {
     use kneel_ekf::Error as E;
     let msg = format!("{prefix}{e}");
-    match e {
+    let kind = match &e {
+        E::InRecording { source, .. } => &**source,
+        other => other,
+    };
+    match kind {
         E::InvalidParameter { .. } | E::ParseParams(_) => ParameterError::new_err(msg),
         E::LengthMismatch { .. } | E::BadTime { .. } => PyValueError::new_err(msg),
         _ => FilterError::new_err(msg),

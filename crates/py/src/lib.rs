@@ -28,7 +28,8 @@ mod _core {
 
     #[pymodule_export]
     use crate::ekf::{
-        PyEkf, PySample, check_params, default_params, incline, params_from_toml, params_to_toml,
+        PyEkf, PySample, check_params, default_params, incline, incline_many, params_from_toml,
+        params_to_toml,
     };
 
     #[pymodule_export]

@@ -12,6 +12,51 @@ import kneel
 from kneel import _core
 
 
+def test_incline_many_equals_incline_on_each(short_sim: kneel.Simulation) -> None:
+    th, sh = short_sim.thigh, short_sim.shank
+    n = len(th)
+    # Different lengths, input forms and a missing reading, so that the lanes refill and hand
+    # samples to the scalar filter.
+    acc = sh.accel_m_s2.copy()
+    acc[n // 3] = np.nan
+    recs = [th, (sh.gyro_rad_s, acc, sh.t_s), (th.gyro_rad_s[: n // 2], th.accel_m_s2[: n // 2]), sh, (sh.gyro_rad_s[:5], sh.accel_m_s2[:5])]
+    many = kneel.incline_many(recs, fs=100.0)
+    assert len(many) == len(recs)
+    alone = [
+        th.incline(),
+        kneel.incline(sh.gyro_rad_s, acc, t=sh.t_s),
+        kneel.incline(th.gyro_rad_s[: n // 2], th.accel_m_s2[: n // 2], fs=100.0),
+        sh.incline(),
+        kneel.incline(sh.gyro_rad_s[:5], sh.accel_m_s2[:5], fs=100.0),
+    ]
+    for k, (a, b) in enumerate(zip(many, alone)):
+        for f in dataclasses.fields(kneel.Inclination):
+            np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f"recording {k}: {f.name}")
+    assert many[1].flags[n // 3] & kneel.EkfFlags.ACCEL_MISSING
+    # Parameters apply to all of them.
+    p = kneel.incline_many([th, sh], accel_meas_std_m_s2=3.0)
+    np.testing.assert_array_equal(p[1].up, sh.incline(accel_meas_std_m_s2=3.0).up)
+    assert kneel.incline_many([]) == []
+
+
+def test_incline_many_names_the_bad_recording(short_sim: kneel.Simulation) -> None:
+    th = short_sim.thigh
+    t = th.t_s.copy()
+    t[7] = t[6]
+    with pytest.raises(ValueError, match=r"^recording 1: sample 7: time must be finite and strictly increasing"):
+        kneel.incline_many([th, (th.gyro_rad_s, th.accel_m_s2, t)])
+    with pytest.raises(ValueError, match=r"^recording 0: acc: expected"):
+        kneel.incline_many([(th.gyro_rad_s, th.accel_m_s2[:-1])], fs=100.0)
+    with pytest.raises(TypeError, match=r"^recording 2: expected an ImuData or a tuple"):
+        kneel.incline_many([th, th, "thigh.csv"])
+    with pytest.raises(TypeError, match=r"^recording 0: give the sample rate fs"):
+        kneel.incline_many([(th.gyro_rad_s, th.accel_m_s2)])
+    with pytest.raises(kneel.FilterError, match=r"^recording 1: no sample with a finite"):
+        kneel.incline_many([th, (th.gyro_rad_s, np.full_like(th.accel_m_s2, np.nan))], fs=100.0)
+    with pytest.raises(kneel.ParameterError):
+        kneel.incline_many([th], accel_meas_std_m_s2=-1.0)
+
+
 def test_incline_shapes_and_dtypes(short_sim: kneel.Simulation) -> None:
     th = short_sim.thigh
     n = len(th)

@@ -74,6 +74,7 @@ __all__ = [
     "default_config_toml",
     "hinge_angle",
     "incline",
+    "incline_many",
     "knee_angle",
     "read_log",
     "read_logs",
@@ -665,6 +666,48 @@ def incline(
     _warn_units("gyr/acc", gyr, acc)
     d = _core.incline(gyr, acc, _real("fs", fs, "a sample rate in Hz", optional=True), t=t, params=p, smooth=_bool("smooth", smooth))
     return _inclination(d)
+
+
+RecordingLike = Union[ImuData, Tuple[npt.ArrayLike, npt.ArrayLike], Tuple[npt.ArrayLike, npt.ArrayLike, Optional[npt.ArrayLike]]]
+
+
+def incline_many(
+    recordings: Sequence[RecordingLike],
+    fs: Optional[float] = None,
+    *,
+    params: Union[Params, Config, Mapping[str, Any], None] = None,
+    **overrides: Any,
+) -> List[Inclination]:
+    """Run the causal inclination filter over several recordings at once: a cohort's worth.
+
+    The recordings are stepped together, four at a time in the lanes of the CPU's vector
+    unit, on one core; the result for each is exactly what :func:`incline` gives for it
+    (every value, bit for bit), only sooner. It releases the GIL, so several threads can each
+    run a share of a cohort.
+
+    Args:
+        recordings: each an :class:`ImuData`, a tuple ``(gyr, acc)`` (sample k at k/fs s), or
+            ``(gyr, acc, t)`` as the arguments of :func:`incline`.
+        fs: sample rate, Hz, for the recordings given without times.
+        params: a :class:`Params` or a mapping of parameter names to values, for all of them.
+        **overrides: parameter values by name.
+
+    Returns one :class:`Inclination` per recording, in order. A recording that :func:`incline`
+    would refuse makes the call raise the same error, its message starting with
+    ``recording k:`` (k from 0); nothing is returned then.
+    """
+    p = _params_dict(params, overrides)
+    items = []
+    for k, r in enumerate(recordings):
+        if isinstance(r, ImuData):
+            gyr, acc, t = r.gyro_rad_s, r.accel_m_s2, r.t_s
+        elif isinstance(r, tuple) and len(r) in (2, 3):
+            gyr, acc, t = r[0], r[1], (r[2] if len(r) == 3 else None)
+        else:
+            raise TypeError(f"recording {k}: expected an ImuData or a tuple (gyr, acc[, t]), found {type(r).__name__}")
+        _warn_units(f"recording {k}: gyr/acc", gyr, acc)
+        items.append((gyr, acc, t))
+    return [_inclination(d) for d in _core.incline_many(items, _real("fs", fs, "a sample rate in Hz", optional=True), params=p)]
 
 
 @dataclass(frozen=True, eq=False)

@@ -19,6 +19,7 @@ __all__ = [
     "check_params",
     "default_params",
     "incline",
+    "incline_many",
     "params_from_toml",
     "params_to_toml",
     "check_config",
@@ -114,6 +115,13 @@ def incline(
     smooth: bool = False,
     **overrides: Any,
 ) -> Dict[str, Any]: ...
+def incline_many(
+    recordings: Sequence[Tuple[npt.ArrayLike, npt.ArrayLike, Optional[npt.ArrayLike]]],
+    fs: Optional[float] = None,
+    *,
+    params: Optional[Mapping[str, Any]] = None,
+    **overrides: Any,
+) -> List[Dict[str, Any]]: ...
 def check_params(params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> None: ...
 def default_params() -> Dict[str, Any]: ...
 def params_to_toml(params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> str: ...
