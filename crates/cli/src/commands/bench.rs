@@ -100,7 +100,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         },
     ];
 
-    let bar = ctx.ui.bar(6, "bench");
+    let bar = ctx.ui.bar(7, "bench");
     let mut stages = Vec::new();
     let mut add = |stage: &str, unit: &str, samples: usize, (runs, el): (usize, f64)| {
         let sps = samples as f64 * runs as f64 / el;
@@ -121,6 +121,24 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         n,
         time_it(t, || {
             crate::pipeline::incline(&rec.thigh, cfg, false, &hidden).map(drop)
+        })?,
+    );
+    let four: Vec<kneel_ekf::Recording<'_>> = [&rec.thigh, &rec.shank, &rec.thigh, &rec.shank]
+        .iter()
+        .map(|s| kneel_ekf::Recording {
+            t_s: &s.t_s,
+            gyro_rad_s: &s.gyro_rad_s,
+            accel_m_s2: &s.accel_m_s2,
+        })
+        .collect();
+    add(
+        "inclination EKF, 4 recordings at once",
+        "samples of one IMU",
+        4 * n,
+        time_it(t, || {
+            kneel_ekf::incline_many(&four, &cfg.ekf)
+                .map(drop)
+                .context("inclination filter over four recordings")
         })?,
     );
     add(
@@ -186,13 +204,14 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
             "Throughput on one core, simulated walking at {} Hz ({:.0} s, {n} samples per IMU); {} cores for `kneel batch`\n",
             b.rate_hz, b.duration_s, b.cores
         );
+        let w = b.stages.iter().map(|st| st.stage.chars().count()).max().unwrap_or(0).max(5);
         s.push_str(&format!(
-            "{:<32} {:>14} {:>12}  {}\n",
+            "{:<w$} {:>14} {:>12}  {}\n",
             "stage", "samples/s", "x real time", "per"
         ));
         for st in &b.stages {
             s.push_str(&format!(
-                "{:<32} {:>14.0} {:>12.0}  {}\n",
+                "{:<w$} {:>14.0} {:>12.0}  {}\n",
                 st.stage, st.samples_per_s, st.realtime_factor, st.unit
             ));
         }
