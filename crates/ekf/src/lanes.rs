@@ -981,7 +981,8 @@ pub fn incline_many(recordings: &[Recording<'_>], params: &Params) -> Result<Vec
 }
 
 /// [`incline_many`], handing each output to `sink` with its recording's index instead of
-/// collecting them. Each recording's outputs arrive in order; recordings interleave.
+/// collecting them. Each recording's outputs arrive in order; recordings interleave (the
+/// longest are started first).
 pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
     let mut starts: Vec<Option<InitialConditions>> = Vec::with_capacity(recordings.len());
     for (k, r) in recordings.iter().enumerate() {
@@ -1031,7 +1032,10 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
     let ctx = Ctx::new(template);
     let mut pack = Pack::new();
     let mut engines: Vec<Ekf> = (0..LANES).map(#[inline(always)] |_| template.clone()).collect();
-    let mut queue = (0..recs.len()).filter(|&k| starts[k].is_some());
+    // Longest first, so that the lanes run out of work as late and as evenly as they can.
+    let mut order: Vec<usize> = (0..recs.len()).filter(|&k| starts[k].is_some()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(recs[k].t_s.len()));
+    let mut queue = order.into_iter();
     let mut slots: [Option<Slot>; LANES] = [None; LANES];
     // A lane with nothing to do steps a still sensor, whose outputs nobody reads.
     let idle_gyro = [0.0; 3];
@@ -1072,15 +1076,17 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
         if busy == 0 {
             return;
         }
-        if busy == 1 {
-            // The last recording alone: its own filter is faster than a pack of one.
-            let l = slots.iter().position(|s| s.is_some()).expect("one is busy");
-            let sl = slots[l].expect("busy");
-            let e = &mut engines[l];
-            pack.store(l, e);
-            let r = &recs[sl.rec];
-            for i in sl.next..r.t_s.len() {
-                sink(sl.rec, e.step(r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i]));
+        if busy <= 2 {
+            // Nothing left to start (the lanes were refilled above): the last one or two
+            // recordings each through their own filter, which is faster than a pack half empty.
+            for l in 0..LANES {
+                let Some(sl) = slots[l] else { continue };
+                let e = &mut engines[l];
+                pack.store(l, e);
+                let r = &recs[sl.rec];
+                for i in sl.next..r.t_s.len() {
+                    sink(sl.rec, e.step(r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i]));
+                }
             }
             return;
         }
