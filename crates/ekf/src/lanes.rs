@@ -10,6 +10,10 @@
 //!
 //! [`incline_many`] is the entry point: the outputs of each recording equal [`crate::incline`]'s.
 
+// Index loops say which element meets which, as the scalar filter's do; `!(a < b)` is true for
+// NaN, as the scalar filter's tests are.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::batch::{check_inputs, initial_conditions, start_filter, InitialConditions};
 use crate::error::{Error, Result};
 use crate::euler::{Sequence, Trig};

@@ -89,6 +89,7 @@ const TOINT: f64 = 6_755_399_441_055_744.0;
 /// is exactly the unreduced kernel, and a lane beyond the reduction's range takes the standard
 /// library as [`sin_cos`] does.
 #[inline(always)]
+#[allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 pub(crate) fn sin_cos_lanes(x: crate::lanes::V) -> (crate::lanes::V, crate::lanes::V) {
     use crate::lanes::{V, LANES};
     let mut n = V::splat(0.0);
