@@ -988,13 +988,13 @@ pub fn incline_many(recordings: &[Recording<'_>], params: &Params) -> Result<Vec
 /// collecting them. Each recording's outputs arrive in order; recordings interleave (the
 /// longest are started first).
 pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
+    let template = Ekf::new(params.clone())?;
     let mut starts: Vec<Option<InitialConditions>> = Vec::with_capacity(recordings.len());
     for (k, r) in recordings.iter().enumerate() {
         let wrap = |e: Error| Error::InRecording { index: k, source: Box::new(e) };
         check_inputs(r.t_s, r.gyro_rad_s, r.accel_m_s2).map_err(wrap)?;
         starts.push(if r.t_s.is_empty() { None } else { Some(initial_conditions(r.t_s, r.gyro_rad_s, r.accel_m_s2, params).map_err(wrap)?) });
     }
-    let template = Ekf::new(params.clone())?;
     if params.angle_integration != AngleIntegration::Latest {
         for (k, r) in recordings.iter().enumerate() {
             crate::incline_into(r.t_s, r.gyro_rad_s, r.accel_m_s2, params, |o| sink(k, o))?;

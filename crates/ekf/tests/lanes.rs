@@ -173,4 +173,7 @@ fn a_bad_recording_is_named() {
     }
     let e = incline_many(&refs(&recs), &Params::default()).unwrap_err().to_string();
     assert!(e.starts_with("recording 2: sample 10:"), "{e}");
+    // Bad parameters are reported as such, before any recording.
+    let bad = Params { accel_meas_std_m_s2: -1.0, ..Params::default() };
+    assert!(matches!(incline_many(&refs(&recs), &bad), Err(Error::InvalidParameter { name: "accel_meas_std_m_s2", .. })));
 }
