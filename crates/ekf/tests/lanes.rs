@@ -59,7 +59,10 @@ fn recordings() -> Vec<synth::Synth> {
         *t += 0.05;
     }
     for t in &mut a.t_s[9000..] {
-        *t += 3.0;
+        *t += 3.0; // longer than max_step_s: sub-steps
+    }
+    for t in &mut a.t_s[15000..] {
+        *t += 6.0; // longer than max_gap_s: the filter starts again
     }
     v.push(a);
     // Still pauses (rest), at another rate.
@@ -143,6 +146,9 @@ fn lanes_equal_each_recording_alone_bit_for_bit() {
     ] {
         assert!(any(mask), "the recordings should include {what}");
     }
+    let a = &recs[0];
+    let out = incline(&a.t_s, &a.gyro_rad_s, &a.accel_m_s2, &Params::default()).unwrap();
+    assert!(out[1..].iter().any(|o| o.flags.contains(Flags::INIT | Flags::GAP)), "the gap past max_gap_s should re-initialise the filter");
 }
 
 #[test]
