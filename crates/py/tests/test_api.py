@@ -19,7 +19,7 @@ def test_incline_many_equals_incline_on_each(short_sim: kneel.Simulation) -> Non
     # samples to the scalar filter.
     acc = sh.accel_m_s2.copy()
     acc[n // 3] = np.nan
-    recs = [th, (sh.gyro_rad_s, acc, sh.t_s), (th.gyro_rad_s[: n // 2], th.accel_m_s2[: n // 2]), sh, (sh.gyro_rad_s[:5], sh.accel_m_s2[:5])]
+    recs: list[kneel.RecordingLike] = [th, (sh.gyro_rad_s, acc, sh.t_s), (th.gyro_rad_s[: n // 2], th.accel_m_s2[: n // 2]), sh, (sh.gyro_rad_s[:5], sh.accel_m_s2[:5])]
     many = kneel.incline_many(recs, fs=100.0)
     assert len(many) == len(recs)
     alone = [
@@ -48,7 +48,7 @@ def test_incline_many_names_the_bad_recording(short_sim: kneel.Simulation) -> No
     with pytest.raises(ValueError, match=r"^recording 0: acc: expected"):
         kneel.incline_many([(th.gyro_rad_s, th.accel_m_s2[:-1])], fs=100.0)
     with pytest.raises(TypeError, match=r"^recording 2: expected an ImuData or a tuple"):
-        kneel.incline_many([th, th, "thigh.csv"])
+        kneel.incline_many([th, th, "thigh.csv"])  # type: ignore[list-item]
     with pytest.raises(TypeError, match=r"^recording 0: give the sample rate fs"):
         kneel.incline_many([(th.gyro_rad_s, th.accel_m_s2)])
     with pytest.raises(kneel.FilterError, match=r"^recording 1: no sample with a finite"):

@@ -668,6 +668,7 @@ def incline(
     return _inclination(d)
 
 
+# What `incline_many` takes per recording.
 RecordingLike = Union[ImuData, Tuple[npt.ArrayLike, npt.ArrayLike], Tuple[npt.ArrayLike, npt.ArrayLike, Optional[npt.ArrayLike]]]
 
 
@@ -699,6 +700,9 @@ def incline_many(
     p = _params_dict(params, overrides)
     items = []
     for k, r in enumerate(recordings):
+        gyr: npt.ArrayLike
+        acc: npt.ArrayLike
+        t: Optional[npt.ArrayLike]
         if isinstance(r, ImuData):
             gyr, acc, t = r.gyro_rad_s, r.accel_m_s2, r.t_s
         elif isinstance(r, tuple) and len(r) in (2, 3):
