@@ -54,38 +54,108 @@ pub fn smooth_into(
     gyro_rad_s: &[[f64; 3]],
     accel_m_s2: &[[f64; 3]],
     params: &Params,
-    mut sink: impl FnMut(Output),
+    sink: impl FnMut(Output),
 ) -> Result<()> {
     check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
-    let n = t_s.len();
-    if n == 0 {
+    if t_s.is_empty() {
         return Ok(());
     }
-    let converge = |still: bool| if still { 0.0 } else { params.smooth_converge_s };
-    let staged = params.smooth_gyro_tau_s > 0.0;
-    let start = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
-    let still_start = start.still_samples >= 10;
-    let mut backward: Vec<Backward> = Vec::with_capacity(n);
-    // The backward filter's bias estimates, for a gyro stage without a still start to take its
-    // bias from (12 bytes per sample).
-    let keep_bias = staged && !still_start;
-    let mut backward_bias: Vec<[f32; 3]> = Vec::with_capacity(if keep_bias { n } else { 0 });
-    let t_conv_b;
-    {
+    let mut prep = Prepared::new(t_s, gyro_rad_s, accel_m_s2, params)?;
+    let mut back = prep.collector();
+    incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o))?;
+    let back = back.done(prep.t_conv_b);
+    drop(prep.reversed());
+    finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| incline_into(t_s, gyro_rad_s, accel_m_s2, params, f), sink)
+}
+
+/// A non-empty, checked recording made ready for the two filters: its start and the
+/// time-reversed copy the backward filter runs on.
+struct Prepared {
+    start: crate::batch::InitialConditions,
+    keep_bias: bool,
+    t_rev: Vec<f64>,
+    g_rev: Vec<[f64; 3]>,
+    a_rev: Vec<[f64; 3]>,
+    t_conv_b: f64,
+}
+
+impl Prepared {
+    fn new(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params) -> Result<Prepared> {
+        let start = initial_conditions(t_s, gyro_rad_s, accel_m_s2, params)?;
+        let staged = params.smooth_gyro_tau_s > 0.0;
+        // The backward filter's bias estimates, for a gyro stage without a still start to take
+        // its bias from (12 bytes per sample).
+        let keep_bias = staged && start.still_samples < 10;
         let t_rev: Vec<f64> = t_s.iter().rev().map(|t| -t).collect();
         let g_rev = reversed(gyro_rad_s, params.angle_integration, |g| [-g[0], -g[1], -g[2]]);
         let a_rev = reversed(accel_m_s2, params.angle_integration, |a| *a);
-        t_conv_b = converge(initial_conditions(&t_rev, &g_rev, &a_rev, params)?.still_samples >= 10);
-        incline_into(&t_rev, &g_rev, &a_rev, params, |o| {
-            backward.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 });
-            // Time reversal negates the gyro, and with it the bias the backward filter sees.
-            if keep_bias && o.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
-                backward_bias.push(o.gyro_bias_rad_s.map(|v| -v as f32));
-            }
-        })?;
+        let t_conv_b = converge(params, initial_conditions(&t_rev, &g_rev, &a_rev, params)?.still_samples >= 10);
+        Ok(Prepared { start, keep_bias, t_rev, g_rev, a_rev, t_conv_b })
     }
-    backward.reverse();
-    let t_conv_f = converge(still_start);
+
+    /// Collects the backward filter's outputs.
+    fn collector(&self) -> BackwardRun {
+        let n = self.t_rev.len();
+        BackwardRun { samples: Vec::with_capacity(n), bias: Vec::with_capacity(if self.keep_bias { n } else { 0 }), keep_bias: self.keep_bias, t_conv: 0.0 }
+    }
+
+    /// Free the reversed copy.
+    fn reversed(&mut self) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        (std::mem::take(&mut self.t_rev), std::mem::take(&mut self.g_rev), std::mem::take(&mut self.a_rev))
+    }
+}
+
+/// The convergence time of a filter's weight: 0 when it started from a still window.
+fn converge(params: &Params, still: bool) -> f64 {
+    if still {
+        0.0
+    } else {
+        params.smooth_converge_s
+    }
+}
+
+/// What the backward filter left, in reversed time order until [`BackwardRun::done`].
+struct BackwardRun {
+    samples: Vec<Backward>,
+    bias: Vec<[f32; 3]>,
+    keep_bias: bool,
+    t_conv: f64,
+}
+
+impl BackwardRun {
+    fn push(&mut self, o: Output) {
+        self.samples.push(Backward { up: o.up, sigma_rad: o.sigma_deg.to_radians(), flags: o.flags.0 });
+        // Time reversal negates the gyro, and with it the bias the backward filter sees.
+        if self.keep_bias && o.gyro_bias_rad_s.iter().all(|v| v.is_finite()) {
+            self.bias.push(o.gyro_bias_rad_s.map(|v| -v as f32));
+        }
+    }
+
+    fn done(mut self, t_conv: f64) -> BackwardRun {
+        self.samples.reverse();
+        self.t_conv = t_conv;
+        self
+    }
+}
+
+/// Combine the forward filter's outputs, which `forward` hands to its sink in time order,
+/// with the backward filter's, and add the gyro stage.
+#[allow(clippy::too_many_arguments)]
+fn finish(
+    t_s: &[f64],
+    gyro_rad_s: &[[f64; 3]],
+    accel_m_s2: &[[f64; 3]],
+    params: &Params,
+    start: &crate::batch::InitialConditions,
+    back: BackwardRun,
+    forward: impl FnOnce(&mut dyn FnMut(Output)) -> Result<()>,
+    mut sink: impl FnMut(Output),
+) -> Result<()> {
+    let n = t_s.len();
+    let staged = params.smooth_gyro_tau_s > 0.0;
+    let still_start = start.still_samples >= 10;
+    let BackwardRun { samples: backward, bias: mut backward_bias, t_conv: t_conv_b, .. } = back;
+    let t_conv_f = converge(params, still_start);
     let (t_first, t_last) = (t_s[0], t_s[n - 1]);
     let ramp = |tau: f64, t_conv: f64| if t_conv <= 0.0 { 1.0 } else { (tau / t_conv).clamp(0.0, 1.0).powi(2) };
     let mut i = 0usize;
@@ -96,7 +166,7 @@ pub fn smooth_into(
         combine(&f, &b, ramp(t - t_first, t_conv_f), ramp(t_last - t, t_conv_b))
     };
     if !staged {
-        return incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| sink(two_filter(f)));
+        return forward(&mut |f| sink(two_filter(f)));
     }
     // The stage's gyro bias: the mean over the still start when there is one (the forward
     // filter's own initial estimate), else the median of the backward filter's estimates.
@@ -105,12 +175,69 @@ pub fn smooth_into(
     let stage = GyroStage::new(t_s, gyro_rad_s, accel_m_s2, params, bias, start.first_valid);
     let accel = stage.filtered_accel();
     let mut attitude = stage.attitudes().zip(&accel);
-    incline_into(t_s, gyro_rad_s, accel_m_s2, params, |f| {
+    forward(&mut |f| {
         let mut o = two_filter(f);
         let (q, filtered) = attitude.next().expect("one attitude per sample");
         stage.blend(&mut o, &q, filtered);
         sink(o)
     })
+}
+
+/// [`smooth`] over several recordings, the forward and backward filters of two recordings at a
+/// time stepped together in the vector lanes ([`crate::incline_many`]): the outputs of each
+/// recording equal [`smooth`]'s, value for value. A recording that [`smooth`] would refuse makes
+/// the call fail with [`crate::Error::InRecording`] naming it, before any output.
+pub fn smooth_many(recordings: &[crate::Recording<'_>], params: &Params) -> Result<Vec<Vec<Output>>> {
+    let mut out: Vec<Vec<Output>> = recordings.iter().map(|r| Vec::with_capacity(r.t_s.len())).collect();
+    smooth_many_into(recordings, params, |k, o| out[k].push(o))?;
+    Ok(out)
+}
+
+/// [`smooth_many`], handing each output to `sink` with its recording's index: each
+/// recording's outputs in time order, the recordings in order.
+pub fn smooth_many_into(recordings: &[crate::Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
+    crate::Ekf::new(params.clone())?;
+    let wrap = |k: usize| move |e: crate::Error| crate::Error::InRecording { index: k, source: Box::new(e) };
+    for (k, r) in recordings.iter().enumerate() {
+        check_inputs(r.t_s, r.gyro_rad_s, r.accel_m_s2).map_err(wrap(k))?;
+        if !r.t_s.is_empty() {
+            initial_conditions(r.t_s, r.gyro_rad_s, r.accel_m_s2, params).map_err(wrap(k))?;
+        }
+    }
+    // Two recordings at a time: their forward and backward filters fill the four lanes, and only
+    // two recordings' reversed copies and forward outputs are held at once.
+    let todo: Vec<usize> = (0..recordings.len()).filter(|&k| !recordings[k].t_s.is_empty()).collect();
+    for pair in todo.chunks(2) {
+        let mut preps = Vec::with_capacity(2);
+        for &k in pair {
+            let r = &recordings[k];
+            preps.push(Prepared::new(r.t_s, r.gyro_rad_s, r.accel_m_s2, params).map_err(wrap(k))?);
+        }
+        let mut runs = Vec::with_capacity(4);
+        for (&k, prep) in pair.iter().zip(&preps) {
+            let r = &recordings[k];
+            runs.push(*r);
+            runs.push(crate::Recording { t_s: &prep.t_rev, gyro_rad_s: &prep.g_rev, accel_m_s2: &prep.a_rev });
+        }
+        let mut fwd: Vec<Vec<Output>> = pair.iter().map(|&k| Vec::with_capacity(recordings[k].t_s.len())).collect();
+        let mut back: Vec<BackwardRun> = preps.iter().map(Prepared::collector).collect();
+        crate::incline_many_into(&runs, params, |j, o| if j % 2 == 0 { fwd[j / 2].push(o) } else { back[j / 2].push(o) })
+            .map_err(|e| match e {
+                crate::Error::InRecording { index, source } => crate::Error::InRecording { index: pair[index / 2], source },
+                e => e,
+            })?;
+        drop(runs);
+        for (((&k, mut prep), back), fwd) in pair.iter().zip(preps).zip(back).zip(fwd) {
+            drop(prep.reversed());
+            let r = &recordings[k];
+            let back = back.done(prep.t_conv_b);
+            finish(r.t_s, r.gyro_rad_s, r.accel_m_s2, params, &prep.start, back, |f| {
+                fwd.into_iter().for_each(f);
+                Ok(())
+            }, |o| sink(k, o))?;
+        }
+    }
+    Ok(())
 }
 
 /// The per-axis median of bias estimates (zero where there are none).

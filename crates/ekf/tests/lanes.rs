@@ -7,7 +7,7 @@
 mod common;
 
 use common::synth;
-use kneel_ekf::{incline, incline_many, Error, Flags, Output, Params, Recording};
+use kneel_ekf::{incline, incline_many, smooth, smooth_many, Error, Flags, Output, Params, Recording};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 fn bits(o: &Output) -> Vec<u64> {
@@ -182,4 +182,26 @@ fn a_bad_recording_is_named() {
     // Bad parameters are reported as such, before any recording.
     let bad = Params { accel_meas_std_m_s2: -1.0, ..Params::default() };
     assert!(matches!(incline_many(&refs(&recs), &bad), Err(Error::InvalidParameter { name: "accel_meas_std_m_s2", .. })));
+}
+
+#[test]
+fn smoothing_in_lanes_equals_each_recording_smoothed_alone() {
+    let recs = recordings();
+    for p in [Params::default(), Params { smooth_gyro_tau_s: 0.0, ..Params::default() }] {
+        // An odd count, so that the last recording's filters run as a pair of their own.
+        let many = smooth_many(&refs(&recs[..7]), &p).unwrap();
+        for (k, s) in recs[..7].iter().enumerate() {
+            let one = smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p).unwrap();
+            assert_eq!(many[k].len(), one.len(), "recording {k}: output count");
+            for (i, (a, b)) in many[k].iter().zip(&one).enumerate() {
+                assert_eq!(bits(a), bits(b), "recording {k}, sample {i}: lanes {a:?}\nalone {b:?}");
+            }
+            assert!(one.iter().all(|o| o.flags.contains(Flags::SMOOTHED)), "recording {k}: smoothed");
+        }
+    }
+    let mut bad = recordings();
+    bad.truncate(3);
+    bad[1].t_s[5] = f64::NAN;
+    let e = smooth_many(&refs(&bad), &Params::default()).unwrap_err().to_string();
+    assert!(e.starts_with("recording 1: sample 5:"), "{e}");
 }

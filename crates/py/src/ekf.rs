@@ -115,15 +115,17 @@ pub fn incline<'py>(
     cols.map_err(errors::ekf)?.into_dict(py, Some(t_s))
 }
 
-/// The causal filter over several recordings at once (kneel_ekf::incline_many): each item of
-/// `recordings` is `(gyr, acc, t)`, `t` None for `k / fs`. The outputs of each equal `incline`'s.
+/// The filter over several recordings at once (kneel_ekf::incline_many, smooth_many): each item
+/// of `recordings` is `(gyr, acc, t)`, `t` None for `k / fs`. The outputs of each equal
+/// `incline`'s.
 #[pyfunction]
-#[pyo3(signature = (recordings, fs=None, *, params=None, **overrides))]
+#[pyo3(signature = (recordings, fs=None, *, params=None, smooth=false, **overrides))]
 pub fn incline_many<'py>(
     py: Python<'py>,
     recordings: &Bound<'py, PyAny>,
     fs: Option<f64>,
     params: Option<&Bound<'py, PyAny>>,
+    smooth: bool,
     overrides: Option<&Bound<'py, PyDict>>,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     let p = self::params(params, overrides)?;
@@ -152,7 +154,12 @@ pub fn incline_many<'py>(
         .collect();
     let cols = py.detach(|| {
         let mut cols: Vec<Columns> = recs.iter().map(|r| Columns::with_capacity(r.t_s.len())).collect();
-        kneel_ekf::incline_many_into(&recs, &p, |k, o| cols[k].push(&o)).map(|()| cols)
+        let r = if smooth {
+            kneel_ekf::smooth_many_into(&recs, &p, |k, o| cols[k].push(&o))
+        } else {
+            kneel_ekf::incline_many_into(&recs, &p, |k, o| cols[k].push(&o))
+        };
+        r.map(|()| cols)
     });
     let cols = cols.map_err(errors::ekf)?;
     drop(recs);

@@ -33,6 +33,13 @@ def test_incline_many_equals_incline_on_each(short_sim: kneel.Simulation) -> Non
         for f in dataclasses.fields(kneel.Inclination):
             np.testing.assert_array_equal(getattr(a, f.name), getattr(b, f.name), err_msg=f"recording {k}: {f.name}")
     assert many[1].flags[n // 3] & kneel.EkfFlags.ACCEL_MISSING
+    # The smoother too.
+    smoothed = kneel.incline_many(recs, fs=100.0, smooth=True)
+    for k, (a, r) in enumerate(zip(smoothed, recs)):
+        g, acc_k, t = (r.gyro_rad_s, r.accel_m_s2, r.t_s) if isinstance(r, kneel.ImuData) else (r[0], r[1], r[2] if len(r) == 3 else None)
+        b = kneel.incline(g, acc_k, t=t, smooth=True) if t is not None else kneel.incline(g, acc_k, fs=100.0, smooth=True)
+        np.testing.assert_array_equal(a.up, b.up, err_msg=f"recording {k}: smoothed up")
+        np.testing.assert_array_equal(a.flags, b.flags, err_msg=f"recording {k}: smoothed flags")
     # Parameters apply to all of them.
     p = kneel.incline_many([th, sh], accel_meas_std_m_s2=3.0)
     np.testing.assert_array_equal(p[1].up, sh.incline(accel_meas_std_m_s2=3.0).up)

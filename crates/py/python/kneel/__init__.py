@@ -677,12 +677,14 @@ def incline_many(
     fs: Optional[float] = None,
     *,
     params: Union[Params, Config, Mapping[str, Any], None] = None,
+    smooth: bool = False,
     **overrides: Any,
 ) -> List[Inclination]:
-    """Run the causal inclination filter over several recordings at once: a cohort's worth.
+    """Run the inclination filter over several recordings at once: a cohort's worth.
 
-    The recordings are stepped together, four at a time in the lanes of the CPU's vector
-    unit, on one core; the result for each is exactly what :func:`incline` gives for it
+    The recordings are stepped together, four filters at a time in the lanes of the CPU's
+    vector unit, on one core (with ``smooth``, the forward and backward filters of two
+    recordings at a time); the result for each is exactly what :func:`incline` gives for it
     (every value, bit for bit), only sooner. It releases the GIL, so several threads can each
     run a share of a cohort.
 
@@ -691,6 +693,7 @@ def incline_many(
             ``(gyr, acc, t)`` as the arguments of :func:`incline`.
         fs: sample rate, Hz, for the recordings given without times.
         params: a :class:`Params` or a mapping of parameter names to values, for all of them.
+        smooth: the offline smoother, as ``incline(..., smooth=True)``.
         **overrides: parameter values by name.
 
     Returns one :class:`Inclination` per recording, in order. A recording that :func:`incline`
@@ -711,7 +714,8 @@ def incline_many(
             raise TypeError(f"recording {k}: expected an ImuData or a tuple (gyr, acc[, t]), found {type(r).__name__}")
         _warn_units(f"recording {k}: gyr/acc", gyr, acc)
         items.append((gyr, acc, t))
-    return [_inclination(d) for d in _core.incline_many(items, _real("fs", fs, "a sample rate in Hz", optional=True), params=p)]
+    fs_hz = _real("fs", fs, "a sample rate in Hz", optional=True)
+    return [_inclination(d) for d in _core.incline_many(items, fs_hz, params=p, smooth=_bool("smooth", smooth))]
 
 
 @dataclass(frozen=True, eq=False)

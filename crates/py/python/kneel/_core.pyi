@@ -120,6 +120,7 @@ def incline_many(
     fs: Optional[float] = None,
     *,
     params: Optional[Mapping[str, Any]] = None,
+    smooth: bool = False,
     **overrides: Any,
 ) -> List[Dict[str, Any]]: ...
 def check_params(params: Optional[Mapping[str, Any]] = None, **overrides: Any) -> None: ...
