@@ -20,7 +20,9 @@
 //!
 //! Memory: the backward pass keeps 40 bytes per sample (and, for a recording that does not
 //! start still, its bias estimates, 12), the stage 32 (an hour at 100 Hz: 26–30 MB), besides
-//! the reversed copy of the input while the backward pass runs.
+//! the reversed copy of the input while the backward pass runs. [`smooth_many`] runs the two
+//! filters of two recordings together and so also holds their forward outputs (about 120 bytes
+//! per sample) until it combines them.
 
 use crate::batch::{check_inputs, incline_into, initial_conditions};
 use crate::error::Result;
