@@ -46,26 +46,6 @@ pub fn incline(
     Ok(out)
 }
 
-/// Both units' smoothers on one core, the forward and backward filters of the two stepped
-/// together in the vector lanes (`kneel_ekf::smooth_many`; the same outputs as [`incline`] with
-/// `smooth`): for `kneel batch`, whose workers already keep every core busy.
-pub fn smooth_pair(thigh: &ImuStream, shank: &ImuStream, cfg: &Config) -> Result<(Vec<Output>, Vec<Output>)> {
-    let streams = [thigh, shank];
-    let recs: Vec<kneel_ekf::Recording<'_>> = streams
-        .iter()
-        .map(|s| kneel_ekf::Recording { t_s: &s.t_s, gyro_rad_s: &s.gyro_rad_s, accel_m_s2: &s.accel_m_s2 })
-        .collect();
-    let mut out = kneel_ekf::smooth_many(&recs, &cfg.ekf).map_err(|e| match e {
-        kneel_ekf::Error::InRecording { index, source } => {
-            anyhow::Error::new(*source).context(format!("inclination smoother on `{}`", streams[index].label))
-        }
-        e => anyhow::Error::new(e).context("inclination smoother"),
-    })?;
-    let s = out.pop().unwrap_or_default();
-    let t = out.pop().unwrap_or_default();
-    Ok((t, s))
-}
-
 /// Write the inclination CSV of DESIGN §4: `t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags`.
 pub fn write_inclination_csv(
     w: &mut dyn Write,

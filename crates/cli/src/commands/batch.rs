@@ -8,7 +8,6 @@ use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use super::calibrate::Filters;
 use super::{Ctx, write_calibration};
 use crate::cli::{BatchArgs, Method, TimeRange};
 use crate::eval::{self, Table};
@@ -218,7 +217,7 @@ fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
 type Processed = (usize, f64, Method, Option<f64>, Vec<String>);
 
 /// Process one recording into `out_dir`.
-fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: Filters) -> Result<Processed> {
+fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<Processed> {
     if let Some(p) = &rec.problem {
         bail!("{p}");
     }
@@ -259,7 +258,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         ..ctx.clone()
     };
     let (t, s, inc_t, inc_s, report) =
-        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, filters)?;
+        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (&calib_file, static_s) {
         // The library's error names the file.
@@ -345,14 +344,6 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
         .num_threads(threads)
         .build()
         .context("starting the worker threads")?;
-    // With more recordings than one, the workers keep the cores busy, and each worker's two
-    // smoothers run faster together in the vector lanes than one after the other; a single
-    // recording takes one core per unit.
-    let filters = match (a.causal, recs.len() > 1) {
-        (true, _) => Filters::Causal,
-        (false, true) => Filters::SmoothedInLanes,
-        (false, false) => Filters::Smoothed,
-    };
     let bar = ctx.ui.bar(recs.len() as u64, "batch");
     let started = Instant::now();
     let outcomes: Vec<Outcome> = pool.install(|| {
@@ -364,7 +355,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 } else {
                     a.out.join(&rec.name)
                 };
-                let r = process(ctx, a, rec, &out_dir, filters);
+                let r = process(ctx, a, rec, &out_dir);
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {

@@ -17,24 +17,13 @@ pub type LoadedPair = (
     Option<kneel_sdlog::DecodeReport>,
 );
 
-/// How [`load_pair`] runs the two units' filters.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Filters {
-    /// The causal filter, one core per unit.
-    Causal,
-    /// The smoother, one core per unit.
-    Smoothed,
-    /// The smoother, both units on one core in the vector lanes (for `kneel batch`).
-    SmoothedInLanes,
-}
-
 /// Read the thigh and shank inputs (decoded together when raw) and run both filters.
 pub fn load_pair(
     ctx: &Ctx,
     thigh: &std::path::Path,
     shank: &std::path::Path,
     input: &InputArgs,
-    filters: Filters,
+    smooth: bool,
 ) -> Result<LoadedPair> {
     let loaded =
         crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
@@ -46,11 +35,6 @@ pub fn load_pair(
             shank.display()
         );
     };
-    if filters == Filters::SmoothedInLanes {
-        let (inc_t, inc_s) = pipeline::smooth_pair(&t, &s, &ctx.cfg)?;
-        return Ok((t, s, inc_t, inc_s, loaded.report));
-    }
-    let smooth = filters == Filters::Smoothed;
     let bar = ctx.ui.bar((t.len() + s.len()) as u64, "incline");
     // The two filters are independent: one core each.
     let (inc_t, inc_s) = rayon::join(
@@ -64,7 +48,7 @@ pub fn load_pair(
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     out::check_new(&a.output, ctx.force)?;
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, Filters::Causal)?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
