@@ -396,6 +396,29 @@ fn batch_processes_every_recording_and_reports_failures() {
         d.join("out/subject1/report.json").is_file(),
         "decode report of the raw logs"
     );
+    // A recording through `kneel batch` and through `kneel angle`: the same knee angle, byte
+    // for byte.
+    let (code, _, stderr) = run(
+        &[
+            "angle",
+            "--thigh",
+            "in/subject2/walk/thigh.csv",
+            "--shank",
+            "in/subject2/walk/shank.csv",
+            "--static",
+            "1:9.5",
+            "-o",
+            "alone.csv",
+            "-q",
+        ],
+        d,
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(
+        std::fs::read(d.join("alone.csv")).unwrap(),
+        std::fs::read(d.join("out/subject2/walk/knee.csv")).unwrap(),
+        "kneel batch and kneel angle disagree"
+    );
 }
 
 #[test]
