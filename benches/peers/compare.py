@@ -117,29 +117,33 @@ def run_ahrs_ekf(t, gyr, acc):
 
 
 def many_line(kneel, inputs, totals, repeat: int) -> str:
-    """All inputs through `kneel.incline_many` in one call (one thread, four recordings in the
-    vector lanes), checked equal to `kneel.incline` on each, against the peers' totals."""
+    """All inputs through `kneel.incline_many` in one call (one thread, four filters in the
+    vector lanes), causal and smoothed, checked equal to `kneel.incline` on each, against the
+    peers' totals."""
     recs = [(g, a, t) for _, t, g, a, _, _ in inputs]
-    best = math.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        many = kneel.incline_many(recs)
-        best = min(best, time.perf_counter() - t0)
-    for (label, t, g, a, _, _), m in zip(inputs, many):
-        one = kneel.incline(g, a, t=t)
-        if not (np.array_equal(m.up, one.up) and np.array_equal(m.flags, one.flags)):
-            raise SystemExit(f"{label}: incline_many differs from incline")
     n = sum(len(t) for _, t, *_ in inputs)
-    thr = n / best
-    line = (
-        f"All {len(inputs)} inputs in one call of `kneel.incline_many` (one thread; the same outputs as "
-        f"kneel (causal), checked): **{thr / 1e6:.3f} M samples/s**"
-    )
-    for name in ("kneel (causal)", "VQF"):
-        m, el = totals[name]
-        line += f"; {name} one input after the other: {m / el / 1e6:.3f} M samples/s ({thr / (m / el):.2f}×)"
-    print(line, file=sys.stderr)
-    return line + ".\n"
+    lines = []
+    for smooth, mine, peer in ((False, "kneel (causal)", "VQF"), (True, "kneel (smoothed)", "VQF offline")):
+        best = math.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            many = kneel.incline_many(recs, smooth=smooth)
+            best = min(best, time.perf_counter() - t0)
+        for (label, t, g, a, _, _), m in zip(inputs, many):
+            one = kneel.incline(g, a, t=t, smooth=smooth)
+            if not (np.array_equal(m.up, one.up) and np.array_equal(m.flags, one.flags)):
+                raise SystemExit(f"{label}: incline_many(smooth={smooth}) differs from incline")
+        thr = n / best
+        line = (
+            f"All {len(inputs)} inputs in one call of `kneel.incline_many(smooth={smooth})` (one thread; "
+            f"the same outputs as {mine}, checked): **{thr / 1e6:.3f} M samples/s**"
+        )
+        for name in (mine, peer):
+            m, el = totals[name]
+            line += f"; {name} one input after the other: {m / el / 1e6:.3f} M samples/s ({thr / (m / el):.2f}×)"
+        print(line, file=sys.stderr)
+        lines.append(line + ".")
+    return "\n\n".join(lines) + "\n"
 
 
 def machine() -> str:
