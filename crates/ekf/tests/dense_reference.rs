@@ -51,22 +51,7 @@ fn compare(s: &synth::Synth, params: &Params, what: &str) -> (usize, usize) {
 fn fast_kernels_equal_the_dense_ekf_over_a_long_tumbling_run() {
     // Still, then 20 minutes of tumbling through both Euler singularities with linear
     // acceleration, impacts, missing and saturated samples and a gap.
-    let rate = |t: f64| {
-        if t < 2.0 {
-            Vector3::zeros()
-        } else {
-            Vector3::new(1.3 * (0.9 * t).sin(), 2.1 * (0.37 * t).cos(), 0.8 * (1.7 * t).sin())
-        }
-    };
-    let acc = |t: f64| {
-        let knock = if (t % 7.0) < 0.03 { 60.0 } else { 0.0 };
-        if t < 2.0 {
-            Vector3::zeros()
-        } else {
-            Vector3::new(3.0 * (5.0 * t).sin() + knock, 2.0 * (3.1 * t).cos(), 4.0 * (7.0 * t).sin())
-        }
-    };
-    let mut s = synth::make(Matrix3::identity(), 1200.0, 100.0, rate, acc, 0.003, 0.05, [0.01, -0.02, 0.015], 5);
+    let mut s = synth::make(Matrix3::identity(), 1200.0, 100.0, |t| synth::tumbling_rate(t, 0.0), synth::tumbling_acc, 0.003, 0.05, [0.01, -0.02, 0.015], 5);
     s.accel_m_s2[3000] = [f64::NAN; 3];
     s.gyro_rad_s[4000][1] = f64::NAN;
     s.gyro_rad_s[5000] = [100.0, 0.0, 0.0];

@@ -19,22 +19,8 @@ fn bits(o: &Output) -> Vec<u64> {
 }
 
 fn tumbling(seconds: f64, fs: f64, seed: u64, r0: Matrix3<f64>) -> synth::Synth {
-    let rate = move |t: f64| {
-        if t < 2.0 {
-            Vector3::zeros()
-        } else {
-            Vector3::new(1.3 * (0.9 * t + seed as f64).sin(), 2.1 * (0.37 * t).cos(), 0.8 * (1.7 * t).sin())
-        }
-    };
-    let acc = |t: f64| {
-        let knock = if (t % 7.0) < 0.03 { 60.0 } else { 0.0 };
-        if t < 2.0 {
-            Vector3::zeros()
-        } else {
-            Vector3::new(3.0 * (5.0 * t).sin() + knock, 2.0 * (3.1 * t).cos(), 4.0 * (7.0 * t).sin())
-        }
-    };
-    synth::make_sampled(r0, seconds, fs, rate, acc, 0.003, 0.05, [0.01, -0.02, 0.015], seed, true)
+    let rate = move |t: f64| synth::tumbling_rate(t, seed as f64);
+    synth::make_sampled(r0, seconds, fs, rate, synth::tumbling_acc, 0.003, 0.05, [0.01, -0.02, 0.015], seed, true)
 }
 
 fn pausing(seconds: f64, fs: f64, seed: u64) -> synth::Synth {

@@ -87,6 +87,26 @@ pub fn make_sampled(
     s
 }
 
+/// The body rate of the tumbling runs: still for 2 s, then rates about all three axes that take
+/// the sensor through both Euler singularities (`phase` shifts the first axis).
+pub fn tumbling_rate(t: f64, phase: f64) -> Vector3<f64> {
+    if t < 2.0 {
+        Vector3::zeros()
+    } else {
+        Vector3::new(1.3 * (0.9 * t + phase).sin(), 2.1 * (0.37 * t).cos(), 0.8 * (1.7 * t).sin())
+    }
+}
+
+/// The linear acceleration of the tumbling runs, with a 60 m/s² knock every 7 s.
+pub fn tumbling_acc(t: f64) -> Vector3<f64> {
+    let knock = if (t % 7.0) < 0.03 { 60.0 } else { 0.0 };
+    if t < 2.0 {
+        Vector3::zeros()
+    } else {
+        Vector3::new(3.0 * (5.0 * t).sin() + knock, 2.0 * (3.1 * t).cos(), 4.0 * (7.0 * t).sin())
+    }
+}
+
 pub fn err_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     kneel_ekf::inclination_error_deg(a, b)
 }
