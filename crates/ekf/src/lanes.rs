@@ -92,36 +92,25 @@ impl Arith for V {
 /// `c = P hᵀ − Σₘ κₘcₘ (cₘ·h)` over the `NP` pending updates, each element summed in the
 /// filter's order (the h terms, then the corrections) and kept in a register meanwhile.
 #[inline(always)]
-fn gain_vector<const K: usize, const UNIT: bool, const NP: usize>(p: &[[V; N]; N], pend: &PendV, h: &[(usize, V); K]) -> [V; N] {
+fn gain_vector<const K: usize, const NP: usize>(p: &[[V; N]; N], pend: &PendV, h: &[(usize, V); K]) -> [V; N] {
     let t: [V; NP] = build(#[inline(always)] |m| {
         let cm = &pend.c[m];
-        let mut acc = coef::<UNIT>(h[0].1, cm[h[0].0]);
+        let mut acc = h[0].1 * cm[h[0].0];
         for &(j, hj) in &h[1..] {
-            acc = acc + coef::<UNIT>(hj, cm[j]);
+            acc = acc + hj * cm[j];
         }
         acc
     });
     build(#[inline(always)] |i| {
         let mut acc = s(0.0);
         for &(j, hj) in h {
-            acc = acc + coef::<UNIT>(hj, p[j][i]);
+            acc = acc + hj * p[j][i];
         }
         for m in 0..NP {
             acc = acc - pend.kc[m][i] * t[m];
         }
         acc
     })
-}
-
-/// `h·x` for a measurement coefficient `h`; with `UNIT` every coefficient is exactly 1 and the
-/// product, which would be `x` bit for bit, is not formed.
-#[inline(always)]
-fn coef<const UNIT: bool>(h: V, x: V) -> V {
-    if UNIT {
-        x
-    } else {
-        h * x
-    }
 }
 
 /// A value to fill arrays with before they are written.
@@ -416,6 +405,26 @@ struct CacheV {
     q_bias: V,
 }
 
+impl CacheV {
+    fn set_lane(&mut self, l: usize, c: &StepCache) {
+        (self.dt.0[l], self.ea.0[l], self.ew.0[l], self.eg.0[l]) = (c.dt_s, c.ea, c.ew, c.eg);
+        (self.gamma.0[l], self.q_acc.0[l], self.q_rate.0[l], self.q_bias.0[l]) = (c.gamma, c.q_acc, c.q_rate, c.q_bias);
+    }
+
+    fn lane(&self, l: usize) -> StepCache {
+        StepCache {
+            dt_s: self.dt.0[l],
+            ea: self.ea.0[l],
+            ew: self.ew.0[l],
+            eg: self.eg.0[l],
+            gamma: self.gamma.0[l],
+            q_acc: self.q_acc.0[l],
+            q_rate: self.q_rate.0[l],
+            q_bias: self.q_bias.0[l],
+        }
+    }
+}
+
 /// The deferred scalar updates, per lane (an update a lane does not take has κ = 0 there).
 struct PendV {
     c: [[V; N]; MAX_UPDATES],
@@ -497,10 +506,7 @@ impl Pack {
         self.last_dt.0[l] = e.last_dt_s;
         self.still_for.0[l] = e.rest.still_for_s;
         self.primed[l] = e.rest.primed;
-        let c = &e.step_cache;
-        let cv = &mut self.cache;
-        (cv.dt.0[l], cv.ea.0[l], cv.ew.0[l], cv.eg.0[l]) = (c.dt_s, c.ea, c.ew, c.eg);
-        (cv.gamma.0[l], cv.q_acc.0[l], cv.q_rate.0[l], cv.q_bias.0[l]) = (c.gamma, c.q_acc, c.q_rate, c.q_bias);
+        self.cache.set_lane(l, &e.step_cache);
         let (roll, pitch) = (e.x[idx::ROLL], e.x[idx::PITCH]);
         let (r0, p0, t0) = e.trig_cache;
         let t = if r0 == roll && p0 == pitch { t0 } else { Trig::new(roll, pitch) };
@@ -529,17 +535,7 @@ impl Pack {
         e.last_dt_s = self.last_dt.0[l];
         e.rest.still_for_s = self.still_for.0[l];
         e.rest.primed = self.primed[l];
-        let cv = &self.cache;
-        e.step_cache = StepCache {
-            dt_s: cv.dt.0[l],
-            ea: cv.ea.0[l],
-            ew: cv.ew.0[l],
-            eg: cv.eg.0[l],
-            gamma: cv.gamma.0[l],
-            q_acc: cv.q_acc.0[l],
-            q_rate: cv.q_rate.0[l],
-            q_bias: cv.q_bias.0[l],
-        };
+        e.step_cache = self.cache.lane(l);
         e.trig_cache = (self.x[idx::ROLL].0[l], self.x[idx::PITCH].0[l], self.trig.lane(l));
     }
 
@@ -561,10 +557,7 @@ impl Pack {
         // Per-step constants.
         for l in 0..LANES {
             if dt.0[l] != self.cache.dt.0[l] {
-                let c = StepCache::new(params, dt.0[l]);
-                let cv = &mut self.cache;
-                (cv.dt.0[l], cv.ea.0[l], cv.ew.0[l], cv.eg.0[l]) = (c.dt_s, c.ea, c.ew, c.eg);
-                (cv.gamma.0[l], cv.q_acc.0[l], cv.q_rate.0[l], cv.q_bias.0[l]) = (c.gamma, c.q_acc, c.q_rate, c.q_bias);
+                self.cache.set_lane(l, &StepCache::new(params, dt.0[l]));
             }
         }
         self.last_dt = dt;
@@ -695,8 +688,8 @@ impl Pack {
         for k in 0..3 {
             let h = [(idx::RATE + k, s(1.0)), (idx::BIAS + k, s(1.0))];
             let pred = x0[idx::RATE + k] + x0[idx::BIAS + k];
-            let nu = gyro[k] - pred - self.lin_delta::<2, true>(&h, &x0);
-            self.scalar_update::<2, true>(ctx, &h, nu, Var::Fixed(ctx.gyro_var), false, all, &mut flags);
+            let nu = gyro[k] - pred - self.lin_delta(&h, &x0);
+            self.scalar_update(ctx, &h, nu, Var::Fixed(ctx.gyro_var), false, all, &mut flags);
         }
 
         // Rest: ω = 0.
@@ -709,8 +702,8 @@ impl Pack {
             }
             for k in 0..3 {
                 let h = [(idx::RATE + k, s(1.0))];
-                let nu = -x0[idx::RATE + k] - self.lin_delta::<1, true>(&h, &x0);
-                self.scalar_update::<1, true>(ctx, &h, nu, Var::Fixed(ctx.rest_var), false, rest, &mut flags);
+                let nu = -x0[idx::RATE + k] - self.lin_delta(&h, &x0);
+                self.scalar_update(ctx, &h, nu, Var::Fixed(ctx.rest_var), false, rest, &mut flags);
             }
         }
 
@@ -744,8 +737,8 @@ impl Pack {
                 (idx::BIAS + 1, jb[k][1]),
                 (idx::BIAS + 2, jb[k][2]),
             ];
-            let nu = accel[k] - f[k] - self.lin_delta::<8, false>(&h, &x0);
-            self.scalar_update::<8, false>(ctx, &h, nu, Var::Accel(k), true, all, &mut flags);
+            let nu = accel[k] - f[k] - self.lin_delta(&h, &x0);
+            self.scalar_update(ctx, &h, nu, Var::Accel(k), true, all, &mut flags);
         }
         self.fold();
         self.x[idx::ROLL] = wrap_lanes(self.x[idx::ROLL]);
@@ -755,10 +748,10 @@ impl Pack {
 
     /// `Σ h_j (x_j − x0_j)`.
     #[inline(always)]
-    fn lin_delta<const K: usize, const UNIT: bool>(&self, h: &[(usize, V); K], x0: &[V; N]) -> V {
-        let mut acc = coef::<UNIT>(h[0].1, self.x[h[0].0] - x0[h[0].0]);
+    fn lin_delta<const K: usize>(&self, h: &[(usize, V); K], x0: &[V; N]) -> V {
+        let mut acc = h[0].1 * (self.x[h[0].0] - x0[h[0].0]);
         for &(j, hj) in &h[1..] {
-            acc = acc + coef::<UNIT>(hj, self.x[j] - x0[j]);
+            acc = acc + hj * (self.x[j] - x0[j]);
         }
         acc
     }
@@ -807,24 +800,24 @@ impl Pack {
     /// [`Ekf`]'s scalar update, per lane; lanes outside `on` are left as they were.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn scalar_update<const K: usize, const UNIT: bool>(&mut self, ctx: &Ctx, h: &[(usize, V); K], nu: V, var: Var, gated: bool, on: Mask, flags: &mut [u16; LANES]) {
+    fn scalar_update<const K: usize>(&mut self, ctx: &Ctx, h: &[(usize, V); K], nu: V, var: Var, gated: bool, on: Mask, flags: &mut [u16; LANES]) {
         let p = &self.p;
         let pend = &mut self.pend;
         let n = pend.n;
         let c = match n {
-            0 => gain_vector::<K, UNIT, 0>(p, pend, h),
-            1 => gain_vector::<K, UNIT, 1>(p, pend, h),
-            2 => gain_vector::<K, UNIT, 2>(p, pend, h),
-            3 => gain_vector::<K, UNIT, 3>(p, pend, h),
-            4 => gain_vector::<K, UNIT, 4>(p, pend, h),
-            5 => gain_vector::<K, UNIT, 5>(p, pend, h),
-            6 => gain_vector::<K, UNIT, 6>(p, pend, h),
-            7 => gain_vector::<K, UNIT, 7>(p, pend, h),
-            _ => gain_vector::<K, UNIT, 8>(p, pend, h),
+            0 => gain_vector::<K, 0>(p, pend, h),
+            1 => gain_vector::<K, 1>(p, pend, h),
+            2 => gain_vector::<K, 2>(p, pend, h),
+            3 => gain_vector::<K, 3>(p, pend, h),
+            4 => gain_vector::<K, 4>(p, pend, h),
+            5 => gain_vector::<K, 5>(p, pend, h),
+            6 => gain_vector::<K, 6>(p, pend, h),
+            7 => gain_vector::<K, 7>(p, pend, h),
+            _ => gain_vector::<K, 8>(p, pend, h),
         };
-        let mut hph = coef::<UNIT>(h[0].1, c[h[0].0]);
+        let mut hph = h[0].1 * c[h[0].0];
         for &(j, hj) in &h[1..] {
-            hph = hph + coef::<UNIT>(hj, c[j]);
+            hph = hph + hj * c[j];
         }
         let nu_ok: Mask = build(#[inline(always)] |l| nu.0[l].is_finite());
         let var = match var {
@@ -932,10 +925,7 @@ impl Pack {
     fn needs_finish(&self, ctx: &Ctx) -> Mask {
         let mut m = [false; LANES];
         for l in 0..LANES {
-            let singular = match self.seq[l] {
-                Sequence::E321 => self.x[idx::PITCH].0[l],
-                Sequence::E312 => self.x[idx::ROLL].0[l],
-            };
+            let singular = self.seq[l].singular_angle(self.x[idx::ROLL].0[l], self.x[idx::PITCH].0[l]);
             let mut ok = singular.abs() <= ctx.switch_rad && self.yaw.0[l].is_finite() && self.checks[l] + 1 < 256;
             for i in 0..N {
                 let d = self.p[i][i].0[l];
