@@ -64,26 +64,33 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if ax <= std::f64::consts::FRAC_PI_4 {
         return (k_sin(x, 0.0), k_cos(x, 0.0));
     }
-    if !(ax < 1.647e6) {
+    if !(ax < REDUCTION_LIMIT) {
         return x.sin_cos();
     }
-    // Round to nearest by the 1.5·2⁵² trick (no libm call on baseline x86-64).
     let n = (x * INV_PIO2 + TOINT) - TOINT;
     let r = x - n * PIO2_1;
     let w = n * PIO2_1T;
     let y0 = r - w;
     let y1 = (r - y0) - w;
-    let (s, c) = (k_sin(y0, y1), k_cos(y0, y1));
-    match (n as i64) & 3 {
+    quadrant((n as i64 & 3) as u64, k_sin(y0, y1), k_cos(y0, y1))
+}
+
+/// Round to nearest by the 1.5·2⁵² trick (no libm call on baseline x86-64).
+const TOINT: f64 = 6_755_399_441_055_744.0;
+
+/// Beyond this |x| the one-step reduction by π/2 is not exact: the standard library takes over.
+const REDUCTION_LIMIT: f64 = 1.647e6;
+
+/// `(sin, cos)` of `x` from those of its reduced argument `x − qπ/2`, `q` (mod 4).
+#[inline(always)]
+fn quadrant(q: u64, s: f64, c: f64) -> (f64, f64) {
+    match q {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
         _ => (-c, s),
     }
 }
-
-/// Round to nearest by the 1.5·2⁵² trick (no libm call on baseline x86-64).
-const TOINT: f64 = 6_755_399_441_055_744.0;
 
 /// [`sin_cos`] of each lane, bit for bit: the short lanes take the reduction with n = 0, which
 /// is exactly the unreduced kernel, and a lane beyond the reduction's range takes the standard
@@ -98,7 +105,7 @@ pub(crate) fn sin_cos_lanes(x: crate::lanes::V) -> (crate::lanes::V, crate::lane
     for i in 0..LANES {
         let xi = x.0[i];
         let ax = xi.abs();
-        far |= !(ax < 1.647e6);
+        far |= !(ax < REDUCTION_LIMIT);
         let t = xi * INV_PIO2 + TOINT;
         let short = ax <= std::f64::consts::FRAC_PI_4;
         n.0[i] = if short { 0.0 } else { t - TOINT };
@@ -112,19 +119,11 @@ pub(crate) fn sin_cos_lanes(x: crate::lanes::V) -> (crate::lanes::V, crate::lane
     let (s, c) = (k_sin(y0, y1), k_cos(y0, y1));
     let (mut so, mut co) = (s, c);
     for i in 0..LANES {
-        let (si, ci) = (s.0[i], c.0[i]);
-        let (a, b) = match quad[i] {
-            0 => (si, ci),
-            1 => (ci, -si),
-            2 => (-si, -ci),
-            _ => (-ci, si),
-        };
-        so.0[i] = a;
-        co.0[i] = b;
+        (so.0[i], co.0[i]) = quadrant(quad[i], s.0[i], c.0[i]);
     }
     if far {
         for i in 0..LANES {
-            if !(x.0[i].abs() < 1.647e6) {
+            if !(x.0[i].abs() < REDUCTION_LIMIT) {
                 (so.0[i], co.0[i]) = x.0[i].sin_cos();
             }
         }
@@ -168,5 +167,27 @@ mod tests {
             assert!((s - s0).abs() <= 2.3e-16 && (c - c0).abs() <= 2.3e-16, "{x}: ({s}, {c}) vs ({s0}, {c0})");
         }
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
+    }
+
+    #[test]
+    fn the_lanes_equal_the_scalar_bit_for_bit() {
+        use crate::lanes::{V, LANES};
+        use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI};
+        let below = |x: f64| f64::from_bits(x.to_bits() - 1);
+        let above = |x: f64| f64::from_bits(x.to_bits() + 1);
+        // The boundaries of the short path and of the reduction, both signs, and a sweep.
+        let mut xs = vec![0.0, -0.0, 1e-300, FRAC_PI_4, below(FRAC_PI_4), above(FRAC_PI_4), FRAC_PI_2, PI, 3.0 * FRAC_PI_4, REDUCTION_LIMIT];
+        xs.extend([below(REDUCTION_LIMIT), 3.0e6, 1e300]);
+        xs.extend((0..4000).map(|i| -20.0 + 40.0 * i as f64 / 3999.0));
+        let xs: Vec<f64> = xs.iter().flat_map(|&x| [x, -x]).collect();
+        for chunk in xs.chunks(LANES) {
+            let mut v = V::splat(0.5);
+            v.0[..chunk.len()].copy_from_slice(chunk);
+            let (s, c) = sin_cos_lanes(v);
+            for (i, &x) in chunk.iter().enumerate() {
+                let (s1, c1) = sin_cos(x);
+                assert_eq!((s.0[i].to_bits(), c.0[i].to_bits()), (s1.to_bits(), c1.to_bits()), "x = {x:e}");
+            }
+        }
     }
 }
