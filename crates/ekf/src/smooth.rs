@@ -66,7 +66,7 @@ pub fn smooth_into(
     let mut back = prep.collector();
     incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o))?;
     let back = back.done(prep.t_conv_b);
-    drop(prep.reversed());
+    prep.free_reversed();
     finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| incline_into(t_s, gyro_rad_s, accel_m_s2, params, f), sink)
 }
 
@@ -101,9 +101,9 @@ impl Prepared {
         BackwardRun { samples: Vec::with_capacity(n), bias: Vec::with_capacity(if self.keep_bias { n } else { 0 }), keep_bias: self.keep_bias, t_conv: 0.0 }
     }
 
-    /// Free the reversed copy.
-    fn reversed(&mut self) -> (Vec<f64>, Vec<[f64; 3]>, Vec<[f64; 3]>) {
-        (std::mem::take(&mut self.t_rev), std::mem::take(&mut self.g_rev), std::mem::take(&mut self.a_rev))
+    /// Free the reversed copy once the backward filter has run.
+    fn free_reversed(&mut self) {
+        (self.t_rev, self.g_rev, self.a_rev) = (Vec::new(), Vec::new(), Vec::new());
     }
 }
 
@@ -188,7 +188,10 @@ fn finish(
 /// [`smooth`] over several recordings, the forward and backward filters of two recordings at a
 /// time stepped together in the vector lanes ([`crate::incline_many`]): the outputs of each
 /// recording equal [`smooth`]'s, value for value. A recording that [`smooth`] would refuse makes
-/// the call fail with [`crate::Error::InRecording`] naming it, before any output.
+/// the call fail with [`crate::Error::InRecording`] naming it. The input checks (lengths, times,
+/// a usable accelerometer sample) are made for every recording before any output; only a
+/// recording whose one usable accelerometer sample is its first, which the backward filter does
+/// not see under the default latest-sample rule, is refused when its turn comes.
 pub fn smooth_many(recordings: &[crate::Recording<'_>], params: &Params) -> Result<Vec<Vec<Output>>> {
     let mut out: Vec<Vec<Output>> = recordings.iter().map(|r| Vec::with_capacity(r.t_s.len())).collect();
     smooth_many_into(recordings, params, |k, o| out[k].push(o))?;
@@ -198,7 +201,7 @@ pub fn smooth_many(recordings: &[crate::Recording<'_>], params: &Params) -> Resu
 /// [`smooth_many`], handing each output to `sink` with its recording's index: each
 /// recording's outputs in time order, the recordings in order.
 pub fn smooth_many_into(recordings: &[crate::Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
-    crate::Ekf::new(params.clone())?;
+    params.validate()?;
     let wrap = |k: usize| move |e: crate::Error| crate::Error::InRecording { index: k, source: Box::new(e) };
     for (k, r) in recordings.iter().enumerate() {
         check_inputs(r.t_s, r.gyro_rad_s, r.accel_m_s2).map_err(wrap(k))?;
@@ -230,7 +233,7 @@ pub fn smooth_many_into(recordings: &[crate::Recording<'_>], params: &Params, mu
             })?;
         drop(runs);
         for (((&k, mut prep), back), fwd) in pair.iter().zip(preps).zip(back).zip(fwd) {
-            drop(prep.reversed());
+            prep.free_reversed();
             let r = &recordings[k];
             let back = back.done(prep.t_conv_b);
             finish(r.t_s, r.gyro_rad_s, r.accel_m_s2, params, &prep.start, back, |f| {
