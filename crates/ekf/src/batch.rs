@@ -139,22 +139,26 @@ pub(crate) fn start_filter(ic: &InitialConditions, params: &Params) -> Result<Ek
 
 /// Run `ekf` over checked, non-empty inputs; `prev_t_s` is the time of the sample before
 /// `t_s[0]` (None at the start of a recording).
-fn run_from(ekf: &mut Ekf, prev_t_s: Option<f64>, t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], sink: &mut impl FnMut(Output)) {
+pub(crate) fn run_from(ekf: &mut Ekf, prev_t_s: Option<f64>, t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], sink: &mut impl FnMut(Output)) {
     for i in 0..t_s.len() {
         let prev = if i == 0 { prev_t_s } else { Some(t_s[i - 1]) };
         let o = match prev {
             Some(p) => ekf.step(t_s[i] - p, gyro_rad_s[i], accel_m_s2[i]),
-            None => {
-                let mut f = ekf.update(gyro_rad_s[0], accel_m_s2[0]);
-                if ekf.maybe_switch_sequence() {
-                    f.0 |= Flags::SEQ_SWITCH;
-                }
-                f.0 |= Flags::INIT;
-                ekf.output(f)
-            }
+            None => first_sample(ekf, gyro_rad_s[0], accel_m_s2[0]),
         };
         sink(o);
     }
+}
+
+/// A recording's first sample through a filter started from its initial conditions: an update
+/// with no prediction before it, flagged `INIT`.
+pub(crate) fn first_sample(ekf: &mut Ekf, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
+    let mut f = ekf.update(gyro_rad_s, accel_m_s2);
+    if ekf.maybe_switch_sequence() {
+        f.0 |= Flags::SEQ_SWITCH;
+    }
+    f.0 |= Flags::INIT;
+    ekf.output(f)
 }
 
 /// The batch filter over a recording that arrives in consecutive chunks (a very long

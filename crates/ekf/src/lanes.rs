@@ -14,7 +14,7 @@
 // NaN, as the scalar filter's tests are.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
-use crate::batch::{check_inputs, initial_conditions, start_filter, InitialConditions};
+use crate::batch::{check_inputs, first_sample, initial_conditions, run_from, start_filter, InitialConditions};
 use crate::error::{Error, Result};
 use crate::euler::{Sequence, Trig};
 use crate::filter::{idx, make_output, wrap_pi, Ekf, Flags, Output, StepCache, N_STATES};
@@ -1014,6 +1014,12 @@ unsafe fn run_avx2(recs: &[Recording<'_>], starts: &[Option<InitialConditions>],
     run(recs, starts, params, template, sink)
 }
 
+/// Sample `i` (after the first) of a recording as [`Ekf::step`] takes it.
+#[inline(always)]
+fn sample(r: &Recording<'_>, i: usize) -> (f64, [f64; 3], [f64; 3]) {
+    (r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i])
+}
+
 /// What a lane is doing.
 #[derive(Clone, Copy)]
 struct Slot {
@@ -1039,14 +1045,9 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
     // Start a recording in lane `l`: its first sample through the filter, as `incline` does.
     let start = |l: usize, k: usize, pack: &mut Pack, engine: &mut Ekf, sink: &mut dyn FnMut(usize, Output)| -> Slot {
         let r = &recs[k];
-        // `starts[k]` was checked by `Ekf::new` with the same parameters in `incline`'s way.
+        // Cannot fail: the parameters were validated and the initial conditions found above.
         *engine = start_filter(starts[k].as_ref().expect("only started with initial conditions"), params).expect("parameters already validated");
-        let mut f = engine.update(r.gyro_rad_s[0], r.accel_m_s2[0]);
-        if engine.maybe_switch_sequence() {
-            f.0 |= Flags::SEQ_SWITCH;
-        }
-        f.0 |= Flags::INIT;
-        sink(k, engine.output(f));
+        sink(k, first_sample(engine, r.gyro_rad_s[0], r.accel_m_s2[0]));
         pack.load(l, engine);
         Slot { rec: k, next: 1 }
     };
@@ -1077,10 +1078,8 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
                 let Some(sl) = slots[l] else { continue };
                 let e = &mut engines[l];
                 pack.store(l, e);
-                let r = &recs[sl.rec];
-                for i in sl.next..r.t_s.len() {
-                    sink(sl.rec, e.step(r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i]));
-                }
+                let (r, i) = (&recs[sl.rec], sl.next);
+                run_from(e, Some(r.t_s[i - 1]), &r.t_s[i..], &r.gyro_rad_s[i..], &r.accel_m_s2[i..], &mut |o| sink(sl.rec, o));
             }
             return;
         }
@@ -1092,11 +1091,7 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
         let mut own = [false; LANES];
         for l in 0..LANES {
             let (d, g, a) = match slots[l] {
-                Some(sl) => {
-                    let r = &recs[sl.rec];
-                    let i = sl.next;
-                    (r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i])
-                }
+                Some(sl) => sample(&recs[sl.rec], sl.next),
                 None => (idle_dt, idle_gyro, idle_accel),
             };
             let common = ctx.common(d, &g, &a);
@@ -1125,7 +1120,8 @@ fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Pa
             sl.next += 1;
             let o = if own[l] {
                 let e = &mut engines[l];
-                let o = e.step(r.t_s[i] - r.t_s[i - 1], r.gyro_rad_s[i], r.accel_m_s2[i]);
+                let (d, g, a) = sample(r, i);
+                let o = e.step(d, g, a);
                 pack.load(l, e);
                 o
             } else if finish[l] {
