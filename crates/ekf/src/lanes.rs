@@ -3,8 +3,8 @@
 //! One 14-state filter step is a chain of short dependent operations on small matrices, which
 //! leaves most of a vector unit idle. Four independent recordings stepped together fill it:
 //! every scalar operation of [`Ekf::step`] becomes one operation on four lanes, in the same
-//! order, so each lane's results are those of [`Ekf::step`] on its own recording, value for
-//! value. What the common path does not cover (the first sample, missing, saturated or invalid
+//! order (only products by an exact zero are left out), so each lane's results are those of
+//! [`Ekf::step`] on its own recording, value for value. What the common path does not cover (the first sample, missing, saturated or invalid
 //! readings, bad time steps and gaps, sequence switches, covariance checks and repairs) a lane
 //! hands to its own scalar [`Ekf`] for that sample and takes the state back afterwards.
 //!
