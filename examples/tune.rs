@@ -35,9 +35,9 @@ fn score_knee(c: &KneeCase, sim: &[Case], p: &Params, smoothed: bool) -> Vec<f64
     let Ok(k) = kneel::knee::knee_paper(&up(&o1), &up(&o2), &c.calib) else { return vec![f64::INFINITY; thigh.groups] };
     let mut s = vec![0.0; thigh.groups];
     let mut n = vec![0usize; thigh.groups];
-    for i in 0..k.len() {
+    for (i, ki) in k.iter().enumerate() {
         if let Some(g) = thigh.group[i] {
-            s[g] += (k[i].knee_deg - c.knee_deg[i]).powi(2);
+            s[g] += (ki.knee_deg - c.knee_deg[i]).powi(2);
             n[g] += 1;
         }
     }
@@ -59,9 +59,9 @@ fn score_case(c: &Case, p: &Params, smoothed: bool) -> Vec<f64> {
     let Ok(out) = out else { return vec![f64::INFINITY; c.groups] };
     let mut s = vec![0.0; c.groups];
     let mut n = vec![0usize; c.groups];
-    for i in 0..out.len() {
+    for (i, o) in out.iter().enumerate() {
         if let (Some(g), Some(u)) = (c.group[i], c.up[i]) {
-            let e = inclination_error_deg(&u, &out[i].up);
+            let e = inclination_error_deg(&u, &o.up);
             s[g] += e * e;
             n[g] += 1;
         }

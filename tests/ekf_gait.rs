@@ -1,6 +1,7 @@
 //! The inclination filter on simulated treadmill gait (the paper's protocol), against the
 //! simulator's truth: at or below the paper's Table 2 inclination errors at every speed, and
 //! the offline smoother no worse than the causal filter overall.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 use kneel::ekf::{incline, inclination_error_deg, smooth, Output, Params};
 use kneel::sim::{simulate, SimConfig};

@@ -573,7 +573,7 @@ impl Ekf {
 
     #[inline(always)]
     fn predict_inner(&mut self, dt_s: f64, gyro_next: Option<[f64; 3]>) {
-        if !(dt_s.is_finite() && dt_s > 0.0) || !self.initialized {
+        if !(dt_s.is_finite() && dt_s > 0.0 && self.initialized) {
             return;
         }
         self.last_dt_s = dt_s;
@@ -883,8 +883,8 @@ impl Ekf {
             }
         }
         let gain = nu / s_eff;
-        for i in 0..N_STATES {
-            self.x[i] += c[i] * gain;
+        for (xi, ci) in self.x.iter_mut().zip(c.iter()) {
+            *xi += ci * gain;
         }
         // κ = 2/S_eff − S/S_eff² = (2 S_eff − S)/S_eff² > 0.
         let kappa = (2.0 * s_eff - s) / (s_eff * s_eff);
@@ -1019,9 +1019,9 @@ impl Ekf {
                 self.init_state(&a, &Vector3::zeros(), true);
                 flags.0 |= Flags::INIT;
                 // Seed the angular-rate state with the first gyro reading.
-                for k in 0..3 {
-                    if gyro_rad_s[k].is_finite() && gyro_rad_s[k].abs() < self.derived.gyro_range_rad_s {
-                        self.x[idx::RATE + k] = gyro_rad_s[k];
+                for (k, &w) in gyro_rad_s.iter().enumerate() {
+                    if w.is_finite() && w.abs() < self.derived.gyro_range_rad_s {
+                        self.x[idx::RATE + k] = w;
                     }
                 }
                 flags.0 |= self.update(gyro_rad_s, accel_m_s2).0;
@@ -1254,6 +1254,7 @@ impl TransitionCoeffs {
     /// vector operations); row r of `F P Fᵀ = X Fᵀ` is F applied to row r of X. Only the lower
     /// triangle is kept and mirrored, so the result is exactly symmetric.
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // the mirror reads p[c][r] and writes p[r][c]
     fn propagate(&self, p: &mut [[f64; N_STATES]; N_STATES], x: &mut [[f64; N_STATES]; N_STATES]) {
         self.rows(p, x);
         for (r, xr) in x.iter().enumerate() {

@@ -24,6 +24,8 @@
 //! assert!((out.up[2] - 1.0).abs() < 1e-12);
 //! ```
 
+#![cfg_attr(test, allow(clippy::unwrap_used))]
+
 pub mod batch;
 pub mod error;
 pub mod euler;

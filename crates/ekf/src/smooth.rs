@@ -287,6 +287,7 @@ struct GyroStage<'a> {
 
 impl<'a> GyroStage<'a> {
     /// `first_valid`: the forward filter's first sample (where it initialises).
+    #[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(Δt ≤ max_gap)` is also true for a NaN step
     fn new(t_s: &'a [f64], gyro_rad_s: &'a [[f64; 3]], accel_m_s2: &'a [[f64; 3]], params: &Params, bias: Vector3<f64>, first_valid: usize) -> GyroStage<'a> {
         let gyro_range = params.gyro_range_rad_s();
         let usable = |k: usize| gyro_rad_s[k].iter().all(|x| x.is_finite() && x.abs() < gyro_range);

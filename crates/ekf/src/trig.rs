@@ -3,24 +3,24 @@
 //! angles are wrapped to (−π, π], so the reduction is always the short one; arguments beyond
 //! 2²⁰·π/2 (never seen here) fall back to the standard library.
 
-const S1: f64 = -1.666_666_666_666_663_243_48e-1;
-const S2: f64 = 8.333_333_333_322_489_461_24e-3;
-const S3: f64 = -1.984_126_982_985_794_931_34e-4;
-const S4: f64 = 2.755_731_370_707_006_767_89e-6;
-const S5: f64 = -2.505_076_025_340_686_341_95e-8;
-const S6: f64 = 1.589_690_995_211_550_102_21e-10;
-const C1: f64 = 4.166_666_666_666_660_190_37e-2;
-const C2: f64 = -1.388_888_888_887_410_957_49e-3;
-const C3: f64 = 2.480_158_728_947_672_941_78e-5;
-const C4: f64 = -2.755_731_435_139_066_330_35e-7;
-const C5: f64 = 2.087_572_321_298_174_827_90e-9;
-const C6: f64 = -1.135_964_755_778_819_482_65e-11;
-/// 2/π.
-const INV_PIO2: f64 = 6.366_197_723_675_813_824_33e-1;
+const S1: f64 = -1.666_666_666_666_663_2e-1;
+const S2: f64 = 8.333_333_333_322_49e-3;
+const S3: f64 = -1.984_126_982_985_795e-4;
+const S4: f64 = 2.755_731_370_707_006_8e-6;
+const S5: f64 = -2.505_076_025_340_686_3e-8;
+const S6: f64 = 1.589_690_995_211_55e-10;
+const C1: f64 = 4.166_666_666_666_66e-2;
+const C2: f64 = -1.388_888_888_887_411e-3;
+const C3: f64 = 2.480_158_728_947_673e-5;
+const C4: f64 = -2.755_731_435_139_066_3e-7;
+const C5: f64 = 2.087_572_321_298_175e-9;
+const C6: f64 = -1.135_964_755_778_819_5e-11;
+/// 2/π (fdlibm's `invpio2`, the same double).
+const INV_PIO2: f64 = std::f64::consts::FRAC_2_PI;
 /// The first 33 bits of π/2 (so that n·PIO2_1 is exact for |n| < 2²⁰).
-const PIO2_1: f64 = 1.570_796_326_734_125_614_17;
+const PIO2_1: f64 = 1.570_796_326_734_125_6;
 /// π/2 − PIO2_1.
-const PIO2_1T: f64 = 6.077_100_506_506_192_249_32e-11;
+const PIO2_1T: f64 = 6.077_100_506_506_192e-11;
 
 /// The arithmetic the kernels need, so that one definition serves `f64` and the lanes of
 /// [`crate::lanes`] with the same operations in the same order.
@@ -59,6 +59,7 @@ fn k_cos<T: Arith>(x: T, y: T) -> T {
 
 /// `(sin x, cos x)`.
 #[inline(always)]
+#[allow(clippy::neg_cmp_op_on_partial_ord)] // `!(a < b)` also sends NaN to the standard library
 pub fn sin_cos(x: f64) -> (f64, f64) {
     let ax = x.abs();
     if ax <= std::f64::consts::FRAC_PI_4 {

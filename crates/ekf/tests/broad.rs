@@ -1,5 +1,6 @@
 //! The inclination filter on real recordings: the BROAD benchmark trials in
 //! `../shared/data/broad` (optical motion capture truth). Skipped when the data is absent.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 mod common;
 

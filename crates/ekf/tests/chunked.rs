@@ -1,5 +1,6 @@
 //! A recording run in chunks, with the filter carried between them as JSON, equals the
 //! unchunked run bit for bit.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 mod common;
 

@@ -3,6 +3,7 @@
 //! `F P Fᵀ` multiplied out, each scalar update a dense Joseph step
 //! `(I − K h) P (I − K h)ᵀ + K r Kᵀ`. Same model, same decisions; the two must agree to
 //! float rounding over long runs that cross sequence switches and reject samples.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 mod common;
 

@@ -3,6 +3,7 @@
 //! own paths (rest, gating, mixed Euler sequences) and the samples they hand to the scalar
 //! filter (first samples, missing and saturated readings, gaps, sequence switches, covariance
 //! checks), with recordings of different lengths and rates refilling the lanes.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 mod common;
 

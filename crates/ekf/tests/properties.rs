@@ -1,6 +1,7 @@
 //! Property tests: whatever finite input arrives, the covariance stays symmetric and positive
 //! definite and the output stays finite; the smoother's output is finite and of unit length
 //! wherever the causal filter's is, whatever gaps and missing components the input has.
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 use kneel_ekf::{Ekf, Params};
 use proptest::prelude::*;

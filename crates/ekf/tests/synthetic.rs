@@ -1,6 +1,7 @@
 //! The inclination filter against synthetic motions whose truth is exact (orientation
 //! integrated from the body rate with the exponential map, independent of the filter's Euler
 //! code).
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 mod common;
 
@@ -41,8 +42,8 @@ fn gyro_bias_is_estimated_during_a_still_start() {
     // Batch: initialised from the still start.
     let out = kneel_ekf::incline(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &Params::default()).unwrap();
     let last = out.last().unwrap();
-    for k in 0..3 {
-        assert!((last.gyro_bias_rad_s[k] - bias[k]).abs().to_degrees() < 0.1, "batch axis {k}: {:?}", last.gyro_bias_rad_s);
+    for (k, b) in bias.iter().enumerate() {
+        assert!((last.gyro_bias_rad_s[k] - b).abs().to_degrees() < 0.1, "batch axis {k}: {:?}", last.gyro_bias_rad_s);
     }
     // Streaming from zero bias: the filter must find it itself.
     let mut ekf = Ekf::new(Params::default()).unwrap();
@@ -50,8 +51,8 @@ fn gyro_bias_is_estimated_during_a_still_start() {
     for i in 1..s.t_s.len() {
         o = ekf.step(s.t_s[i] - s.t_s[i - 1], s.gyro_rad_s[i], s.accel_m_s2[i]);
     }
-    for k in 0..3 {
-        assert!((o.gyro_bias_rad_s[k] - bias[k]).abs().to_degrees() < 0.1, "streaming axis {k}: {:?}", o.gyro_bias_rad_s);
+    for (k, b) in bias.iter().enumerate() {
+        assert!((o.gyro_bias_rad_s[k] - b).abs().to_degrees() < 0.1, "streaming axis {k}: {:?}", o.gyro_bias_rad_s);
     }
     assert!(inclination_error_deg(s.up_true.last().unwrap(), &o.up) < 0.1);
 }
@@ -173,10 +174,8 @@ fn bad_samples_never_panic_or_produce_nan() {
     for dt in [0.0, -0.01, f64::NAN, f64::INFINITY, 1e-9, 0.3, 100.0, 1e300] {
         let o = ekf.step(dt, [0.01, 0.0, 0.0], [0.0, 0.1, G]);
         assert!(o.up.iter().all(|v| v.is_finite()), "dt {dt}: {o:?}");
-        if !(dt > 0.0) || !dt.is_finite() {
-            if dt.is_finite() || dt.is_nan() {
-                assert!(o.flags.contains(Flags::BAD_DT), "dt {dt}: {:?}", o.flags);
-            }
+        if dt.is_nan() || (dt.is_finite() && dt <= 0.0) {
+            assert!(o.flags.contains(Flags::BAD_DT), "dt {dt}: {:?}", o.flags);
         }
         if dt > 0.05 && dt.is_finite() {
             assert!(o.flags.contains(Flags::GAP), "dt {dt}");

@@ -57,6 +57,7 @@ struct PairState {
 }
 
 /// The knee estimator being run.
+#[allow(clippy::large_enum_variant)] // one per chunk run: boxing would save nothing
 enum Estimator {
     Fused(KneeFusion),
     Paper(KneeEstimator),

@@ -816,7 +816,7 @@ mod tests {
         assert_eq!(rep.samples, 60);
         for (k, &g) in grid.iter().enumerate() {
             let f = r.flags[k];
-            if g < 0.0 || g > 2.9 + 1e-12 || (g > 1.9 + 1e-9 && g < 2.4 - 1e-9) {
+            if !(0.0..=2.9 + 1e-12).contains(&g) || (g > 1.9 + 1e-9 && g < 2.4 - 1e-9) {
                 assert!(
                     f.contains(SampleFlags::GAP) && r.gyro_rad_s[k][0].is_nan(),
                     "t = {g}: {f:?}"

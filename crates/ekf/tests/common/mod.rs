@@ -1,5 +1,7 @@
 //! Shared helpers for the EKF's integration tests: BROAD trials and synthetic motions.
-#![allow(dead_code)]
+
+#![allow(dead_code)] // each test binary uses part of it
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 pub mod synth;
 
@@ -58,9 +60,10 @@ pub fn broad_trials() -> Option<Vec<PathBuf>> {
 pub fn broad_rms_deg(tr: &Trial, up_est: &[[f64; 3]]) -> f64 {
     let mut s = 0.0;
     let mut n = 0usize;
-    for i in 0..tr.t_s.len() {
+    assert_eq!(up_est.len(), tr.t_s.len(), "one estimate per sample");
+    for (i, est) in up_est.iter().enumerate() {
         if let (true, Some(u)) = (tr.movement[i], tr.up_true[i]) {
-            let e = kneel_ekf::inclination_error_deg(&u, &up_est[i]);
+            let e = kneel_ekf::inclination_error_deg(&u, est);
             s += e * e;
             n += 1;
         }

@@ -1,6 +1,8 @@
 //! Synthetic IMU signals with exact truth, independent of the filter's Euler code: the
 //! orientation is integrated from a body rate with the exact exponential map.
-#![allow(dead_code)]
+
+#![allow(dead_code)] // each test binary uses part of it
+#![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use rand::SeedableRng;
@@ -19,6 +21,7 @@ pub struct Synth {
 /// Sample a motion: `rate(t)` is the body angular rate (rad/s), `lin_acc(t)` the inertial
 /// linear acceleration (m/s²). Integrated on a 10× finer step; noise std in SI units; a constant
 /// gyro bias added.
+#[allow(clippy::too_many_arguments)] // one argument per property of the motion
 pub fn make(
     r0: Matrix3<f64>,
     duration_s: f64,
@@ -68,7 +71,7 @@ pub fn make_sampled(
             w_sum += w;
             f_sum += half.inverse() * (lin_acc(t + 0.5 * h) + Vector3::z() * G);
             m += 1;
-            r = r * Rotation3::from_scaled_axis(w * h);
+            r *= Rotation3::from_scaled_axis(w * h);
             t += h;
         }
         let (w, f) = if average && m > 0 {
