@@ -988,9 +988,9 @@ impl Ekf {
     /// from this sample's accelerometer (keeping the bias estimate); a non-finite or
     /// non-positive step skips the prediction. All of these are flagged.
     pub fn step(&mut self, dt_s: f64, gyro_rad_s: [f64; 3], accel_m_s2: [f64; 3]) -> Output {
-        #[cfg(all(target_arch = "x86_64", not(kneel_no_simd_dispatch)))]
+        #[cfg(target_arch = "x86_64")]
         {
-            if std::is_x86_feature_detected!("avx2") {
+            if crate::simd::uses_avx2() {
                 // SAFETY: `step_avx2` only requires AVX2, which the CPU was just seen to have.
                 #[allow(unsafe_code)]
                 return unsafe { self.step_avx2(dt_s, gyro_rad_s, accel_m_s2) };

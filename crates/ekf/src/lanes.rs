@@ -991,9 +991,9 @@ pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink
         }
         return Ok(());
     }
-    #[cfg(all(target_arch = "x86_64", not(kneel_no_simd_dispatch)))]
+    #[cfg(target_arch = "x86_64")]
     {
-        if std::is_x86_feature_detected!("avx2") {
+        if crate::simd::uses_avx2() {
             // SAFETY: `run_avx2` only requires AVX2, which the CPU was just seen to have.
             #[allow(unsafe_code)]
             unsafe {

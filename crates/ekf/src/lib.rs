@@ -32,6 +32,7 @@ pub mod euler;
 pub mod filter;
 pub mod lanes;
 pub mod params;
+pub mod simd;
 pub mod smooth;
 mod trig;
 
@@ -41,6 +42,7 @@ pub use euler::Sequence;
 pub use lanes::{incline_many, incline_many_into, Recording};
 pub use filter::{idx, Covariance, Ekf, EkfState, Flags, Output, StateVector, N_STATES};
 pub use params::{AngleIntegration, Params};
+pub use simd::{uses_avx2, with_baseline_build};
 pub use smooth::{smooth, smooth_into, smooth_many, smooth_many_into};
 
 /// Inclination error between two `up` vectors: the angle between them, degrees.

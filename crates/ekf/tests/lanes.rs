@@ -192,3 +192,40 @@ fn smoothing_in_lanes_equals_each_recording_smoothed_alone() {
     let e = smooth_many(&refs(&bad), &Params::default()).unwrap_err().to_string();
     assert!(e.starts_with("recording 1: sample 5:"), "{e}");
 }
+
+/// Every output of `outs` against `reference`, bit for bit.
+fn assert_same(what: &str, outs: &[Vec<Output>], reference: &[Vec<Output>]) {
+    assert_eq!(outs.len(), reference.len(), "{what}: recording count");
+    for (k, (a, b)) in outs.iter().zip(reference).enumerate() {
+        assert_eq!(a.len(), b.len(), "{what}, recording {k}: output count");
+        for (i, (x, y)) in a.iter().zip(b).enumerate() {
+            assert_eq!(bits(x), bits(y), "{what}, recording {k}, sample {i}: AVX2 build {x:?}\nbaseline build {y:?}");
+        }
+    }
+}
+
+/// The AVX2 builds of the filter's step and of the lanes, chosen at run time, against the
+/// baseline build: the same operations in the same order, so the same bits. (On a CPU without
+/// AVX2 both runs take the baseline build.)
+#[test]
+fn the_avx2_builds_equal_the_baseline_build_bit_for_bit() {
+    if !kneel_ekf::uses_avx2() {
+        eprintln!("this CPU (or build) takes the baseline build only: both runs below use it");
+    }
+    let recs = recordings();
+    let p = Params::default();
+    let alone = |f: &dyn Fn(&synth::Synth) -> Vec<Output>| recs.iter().map(f).collect::<Vec<_>>();
+    let incline_each = |s: &synth::Synth| incline(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p).unwrap();
+    let smooth_each = |s: &synth::Synth| smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p).unwrap();
+    let fast = alone(&incline_each);
+    let base = kneel_ekf::with_baseline_build(|| alone(&incline_each));
+    assert_same("incline", &fast, &base);
+    assert_same("incline_many", &incline_many(&refs(&recs), &p).unwrap(), &base);
+    let many_base = kneel_ekf::with_baseline_build(|| incline_many(&refs(&recs), &p).unwrap());
+    assert_same("incline_many on the baseline build", &many_base, &base);
+    let fast = alone(&smooth_each);
+    let base = kneel_ekf::with_baseline_build(|| alone(&smooth_each));
+    assert_same("smooth", &fast, &base);
+    let many_base = kneel_ekf::with_baseline_build(|| smooth_many(&refs(&recs[..5]), &p).unwrap());
+    assert_same("smooth_many on the baseline build", &many_base, &base[..5]);
+}
