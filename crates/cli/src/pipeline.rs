@@ -53,11 +53,20 @@ pub fn write_inclination_csv(
     out: &[Output],
 ) -> std::io::Result<()> {
     writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
+    let f = kneel_knee::Fixed;
     for (t, o) in t_s.iter().zip(out) {
         writeln!(
             w,
-            "{t:.6},{:.5},{:.5},{},{:.8},{:.8},{:.8},{:.5},{}",
-            o.roll_deg, o.pitch_deg, o.seq, o.up[0], o.up[1], o.up[2], o.sigma_deg, o.flags.0
+            "{},{},{},{},{},{},{},{},{}",
+            f(*t, 6),
+            f(o.roll_deg, 5),
+            f(o.pitch_deg, 5),
+            o.seq,
+            f(o.up[0], 8),
+            f(o.up[1], 8),
+            f(o.up[2], 8),
+            f(o.sigma_deg, 5),
+            o.flags.0
         )?;
     }
     Ok(())

@@ -34,6 +34,7 @@
 
 mod calib;
 mod error;
+mod fixed;
 mod fusion;
 pub mod hinge;
 mod imu_calib;
@@ -44,6 +45,7 @@ mod synth;
 
 pub use calib::Calibration;
 pub use error::{Error, Result, Segment};
+pub use fixed::Fixed;
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
 pub use imu_calib::{AxisFit, CalibrationQuality, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, fit_hinge_axes, m12_from_gravity_and_hinge};

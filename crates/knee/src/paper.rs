@@ -249,7 +249,8 @@ pub fn write_knee_rows<W: std::io::Write>(mut out: W, t_s: &[f64], samples: &[Kn
     check_len("knee samples", t_s.len(), samples.len())?;
     let io = |source| Error::Io { path: "knee CSV".into(), source };
     for (t, s) in t_s.iter().zip(samples) {
-        writeln!(out, "{t:.6},{:.4},{:.4},{:.4},{}", s.knee_deg, s.sigma_deg, s.observability, s.flags.0).map_err(io)?;
+        let f = crate::Fixed;
+        writeln!(out, "{},{},{},{},{}", f(*t, 6), f(s.knee_deg, 4), f(s.sigma_deg, 4), f(s.observability, 4), s.flags.0).map_err(io)?;
     }
     Ok(())
 }

@@ -521,12 +521,13 @@ pub fn write_inclination_csv(
         if header {
             writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
         }
+        let f = kneel_knee::Fixed;
         for i in 0..n {
             let u = up[i];
             writeln!(
                 w,
-                "{:.6},{:.5},{:.5},{},{:.8},{:.8},{:.8},{:.5},{}",
-                t[i], roll[i], pitch[i], seq[i], u[0], u[1], u[2], sigma[i], flags[i]
+                "{},{},{},{},{},{},{},{},{}",
+                f(t[i], 6), f(roll[i], 5), f(pitch[i], 5), seq[i], f(u[0], 8), f(u[1], 8), f(u[2], 8), f(sigma[i], 5), flags[i]
             )?;
         }
         Ok(())
