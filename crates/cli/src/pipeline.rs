@@ -53,10 +53,13 @@ pub fn write_inclination_csv(
     out: &[Output],
 ) -> std::io::Result<()> {
     writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
+    // Rows are formatted into a block of our own and handed on 64 KiB at a time: each formatted
+    // piece would otherwise be a call through `w`.
     let f = kneel_knee::Fixed;
+    let mut block = Vec::with_capacity((1 << 16) + 256);
     for (t, o) in t_s.iter().zip(out) {
         writeln!(
-            w,
+            block,
             "{},{},{},{},{},{},{},{},{}",
             f(*t, 6),
             f(o.roll_deg, 5),
@@ -68,8 +71,12 @@ pub fn write_inclination_csv(
             f(o.sigma_deg, 5),
             o.flags.0
         )?;
+        if block.len() >= 1 << 16 {
+            w.write_all(&block)?;
+            block.clear();
+        }
     }
-    Ok(())
+    w.write_all(&block)
 }
 
 /// The `up` vectors and their 1-σ of a filter run.

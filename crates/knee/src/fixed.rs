@@ -8,7 +8,7 @@
 //! the same decision wherever that product's rounding error cannot cross a half, and hands
 //! everything else (near-halves, |x|·10ᴺ ≥ 4·10¹⁵, N > 9, NaN, ±∞) to the standard library.
 
-use std::fmt::{self, Display, Write as _};
+use std::fmt::{self, Display};
 
 /// `x` with `digits` decimals, as `{:.digits}` prints it (see the module documentation).
 ///
@@ -21,7 +21,6 @@ use std::fmt::{self, Display, Write as _};
 pub struct Fixed(pub f64, pub usize);
 
 const POW10: [f64; 10] = [1.0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9];
-const IPOW10: [u64; 10] = [1, 10, 100, 1_000, 10_000, 100_000, 1_000_000, 10_000_000, 100_000_000, 1_000_000_000];
 
 impl Display for Fixed {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -33,12 +32,7 @@ impl Display for Fixed {
             if y < 4.0e15 {
                 let off_half = (y - y.floor()) - 0.5;
                 if off_half.abs() > y * 4.0e-16 {
-                    let r = y.round() as u64;
-                    if x.is_sign_negative() {
-                        f.write_char('-')?;
-                    }
-                    let (int, frac) = (r / IPOW10[digits], r % IPOW10[digits]);
-                    return if digits == 0 { write!(f, "{int}") } else { write!(f, "{int}.{frac:0digits$}") };
+                    return f.write_str(decimal(&mut [0u8; 32], y.round() as u64, digits, x.is_sign_negative()));
                 }
             }
         }
@@ -46,10 +40,41 @@ impl Display for Fixed {
     }
 }
 
+/// `r / 10^digits` written with `digits` decimals (r < 4·10¹⁵, so at most 16 digits, a sign and
+/// a point, and digits ≤ 9), right-aligned in `buf`.
+#[inline]
+fn decimal(buf: &mut [u8; 32], mut r: u64, digits: usize, negative: bool) -> &str {
+    let mut at = buf.len();
+    let mut put = |b: u8| {
+        at -= 1;
+        buf[at] = b;
+    };
+    for _ in 0..digits {
+        put(b'0' + (r % 10) as u8);
+        r /= 10;
+    }
+    if digits > 0 {
+        put(b'.');
+    }
+    loop {
+        put(b'0' + (r % 10) as u8);
+        r /= 10;
+        if r == 0 {
+            break;
+        }
+    }
+    if negative {
+        put(b'-');
+    }
+    // Only ASCII digits, '.' and '-' were written.
+    std::str::from_utf8(&buf[at..]).unwrap_or("")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+    use std::fmt::Write as _;
 
     fn check(x: f64, mismatches: &mut Vec<String>) {
         let (mut a, mut b) = (String::new(), String::new());

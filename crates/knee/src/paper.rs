@@ -243,16 +243,27 @@ pub fn write_knee_csv<W: std::io::Write>(mut out: W, t_s: &[f64], samples: &[Kne
 /// The knee CSV's header line (without its newline).
 pub const KNEE_CSV_HEADER: &str = "t,knee_deg,sigma_deg,observability,flags";
 
+/// Bytes of formatted rows handed to the writer at a time.
+const ROW_BLOCK_BYTES: usize = 1 << 16;
+
 /// The rows of [`write_knee_csv`] without the header: a continuation of a file written in
 /// chunks.
 pub fn write_knee_rows<W: std::io::Write>(mut out: W, t_s: &[f64], samples: &[KneeSample]) -> Result<()> {
     check_len("knee samples", t_s.len(), samples.len())?;
     let io = |source| Error::Io { path: "knee CSV".into(), source };
+    // Rows are formatted into a buffer of our own and handed on in blocks: each formatted piece
+    // would otherwise be a call on `out`.
+    use std::io::Write as _;
+    let f = crate::Fixed;
+    let mut block = Vec::with_capacity(ROW_BLOCK_BYTES + 256);
     for (t, s) in t_s.iter().zip(samples) {
-        let f = crate::Fixed;
-        writeln!(out, "{},{},{},{},{}", f(*t, 6), f(s.knee_deg, 4), f(s.sigma_deg, 4), f(s.observability, 4), s.flags.0).map_err(io)?;
+        writeln!(block, "{},{},{},{},{}", f(*t, 6), f(s.knee_deg, 4), f(s.sigma_deg, 4), f(s.observability, 4), s.flags.0).map_err(io)?;
+        if block.len() >= ROW_BLOCK_BYTES {
+            out.write_all(&block).map_err(io)?;
+            block.clear();
+        }
     }
-    Ok(())
+    out.write_all(&block).map_err(io)
 }
 
 impl KneeEstimator {

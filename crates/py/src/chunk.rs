@@ -521,16 +521,22 @@ pub fn write_inclination_csv(
         if header {
             writeln!(w, "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags")?;
         }
+        // Rows formatted into a block of our own, handed on 64 KiB at a time (as `kneel incline`).
         let f = kneel_knee::Fixed;
+        let mut block = Vec::with_capacity((1 << 16) + 256);
         for i in 0..n {
             let u = up[i];
             writeln!(
-                w,
+                block,
                 "{},{},{},{},{},{},{},{},{}",
                 f(t[i], 6), f(roll[i], 5), f(pitch[i], 5), seq[i], f(u[0], 8), f(u[1], 8), f(u[2], 8), f(sigma[i], 5), flags[i]
             )?;
+            if block.len() >= 1 << 16 {
+                w.write_all(&block)?;
+                block.clear();
+            }
         }
-        Ok(())
+        w.write_all(&block)
     })
 }
 

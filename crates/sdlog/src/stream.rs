@@ -405,7 +405,9 @@ impl ImuStream {
         }
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
-            .trim(csv::Trim::All)
+            // Fields are trimmed where they are read: the csv crate's own trimming copies each
+            // record into a new allocation.
+            .trim(csv::Trim::Headers)
             .from_reader(LineWatch::new(reader));
         let headers = rdr.headers().map_err(|e| err(1, e.to_string()))?.clone();
         if headers.iter().all(str::is_empty) {
@@ -478,8 +480,10 @@ impl ImuStream {
             if let Some(e) = blank(&rdr, line) {
                 return Err(e);
             }
+            // Cell `i` of the record, without surrounding whitespace ("" past its end).
+            let cell = |i: usize| record.get(i).map(str::trim).unwrap_or("");
             let field = |k: usize| -> Result<f64> {
-                let text = record.get(idx[k]).unwrap_or("");
+                let text = cell(idx[k]);
                 if text.is_empty() {
                     return Ok(f64::NAN);
                 }
@@ -490,7 +494,7 @@ impl ImuStream {
                     )
                 })
             };
-            let flags = match flags_idx.and_then(|i| record.get(i)) {
+            let flags = match flags_idx.map(cell) {
                 None | Some("") => SampleFlags::default(),
                 Some(text) => SampleFlags(text.parse::<u8>().map_err(|_| {
                     err(
@@ -505,7 +509,7 @@ impl ImuStream {
                     line,
                     format!(
                         "column `t`: expected a finite time in seconds, found `{}`",
-                        record.get(idx[0]).unwrap_or("")
+                        cell(idx[0])
                     ),
                 ));
             }
@@ -526,13 +530,13 @@ impl ImuStream {
                         format!(
                             "column `{}`: expected a finite accelerometer value, found `{}`",
                             COLUMNS[4 + k],
-                            record.get(idx[4 + k]).unwrap_or("")
+                            cell(idx[4 + k])
                         ),
                     ));
                 }
                 // Gyro cells are finite numbers, or all three empty (an accelerometer-only
                 // device); a written NaN or infinity is an error, as in the accelerometer.
-                let text = |k: usize| record.get(idx[k]).unwrap_or("");
+                let text = |k: usize| cell(idx[k]);
                 if let Some(k) = (1..4).find(|&k| !text(k).is_empty() && !gyro[k - 1].is_finite()) {
                     return Err(err(
                         line,
@@ -543,11 +547,9 @@ impl ImuStream {
                         ),
                     ));
                 }
-                let empty: Vec<&str> = (1..4)
-                    .filter(|&k| text(k).is_empty())
-                    .map(|k| COLUMNS[k])
-                    .collect();
-                if !empty.is_empty() && empty.len() < 3 {
+                let n_empty = (1..4).filter(|&k| text(k).is_empty()).count();
+                if n_empty > 0 && n_empty < 3 {
+                    let empty: Vec<&str> = (1..4).filter(|&k| text(k).is_empty()).map(|k| COLUMNS[k]).collect();
                     let k = (1..4).find(|&k| !text(k).is_empty()).unwrap_or(1);
                     return Err(err(
                         line,
@@ -617,6 +619,22 @@ mod tests {
         assert_eq!(r.gyro_rad_s[0], s.gyro_rad_s[0]);
         assert!(r.gyro_rad_s[1].iter().all(|v| v.is_nan()));
         assert_eq!(r.flags, s.flags);
+    }
+
+    #[test]
+    fn csv_cells_and_header_names_may_have_surrounding_whitespace() {
+        let plain = "t,gx,gy,gz,ax,ay,az,flags\n0,0.1,-0.2,0.3,0,0,9.8,0\n0.01,,,,1,2,3,16\n";
+        let spaced = " t , gx,gy\t,gz,ax,ay,az , flags\n 0 ,\t0.1, -0.2 ,0.3,0,0, 9.8,0 \n0.01, , ,\t, 1,2,3 , 16\n";
+        let read = |text: &str| ImuStream::read_csv_from(text.as_bytes(), Path::new("w.csv"), "w", CsvUnits::default()).unwrap();
+        let (a, b) = (read(plain), read(spaced));
+        assert_eq!(a.t_s, b.t_s);
+        assert_eq!(a.accel_m_s2, b.accel_m_s2);
+        assert_eq!(a.gyro_rad_s[0], b.gyro_rad_s[0]);
+        assert!(b.gyro_rad_s[1].iter().all(|v| v.is_nan()), "blank gyro cells are an accelerometer-only sample");
+        assert_eq!(a.flags, b.flags);
+        // A cell of blanks between numbers is empty, and named as such.
+        let e = csv_error("t,gx,gy,gz,ax,ay,az\n0,0.1, ,0.3,0,0,9.8\n", "w.csv");
+        assert!(e.contains("line 2") && e.contains("`gy`") && e.contains("empty"), "{e}");
     }
 
     #[test]
