@@ -27,8 +27,10 @@ impl Table {
     pub fn read(path: &Path) -> Result<Table> {
         let file = std::fs::File::open(path)
             .with_context(|| format!("{}: cannot read", path.display()))?;
+        // Cells are trimmed where they are read: the csv crate's own trimming copies each
+        // record into a new allocation.
         let mut rdr = csv::ReaderBuilder::new()
-            .trim(csv::Trim::All)
+            .trim(csv::Trim::Headers)
             .from_reader(std::io::BufReader::new(file));
         let headers: Vec<String> = rdr
             .headers()
@@ -48,7 +50,7 @@ impl Table {
             }
             let line = record.position().map(|p| p.line()).unwrap_or(0);
             for (k, col) in columns.iter_mut().enumerate() {
-                let text = record.get(k).unwrap_or("");
+                let text = record.get(k).map(str::trim).unwrap_or("");
                 let v = if text.is_empty() {
                     f64::NAN
                 } else {
@@ -391,5 +393,17 @@ mod tests {
         assert!(e.contains("line 3"), "{e}");
         let e = t.col("speed_mph").unwrap_err().to_string();
         assert!(e.contains("missing column `speed_mph`"), "{e}");
+    }
+
+    #[test]
+    fn table_cells_and_header_names_may_have_surrounding_whitespace() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("k.csv");
+        std::fs::write(&p, " t , knee_deg \n 0 ,  1.5\n0.01\t, -2 \n0.02,  \n").unwrap();
+        let t = Table::read(&p).unwrap();
+        assert_eq!(t.time().unwrap(), &[0.0, 0.01, 0.02]);
+        let k = t.col("knee_deg").unwrap();
+        assert_eq!(&k[..2], &[1.5, -2.0]);
+        assert!(k[2].is_nan(), "a blank cell is a gap, not a zero");
     }
 }
