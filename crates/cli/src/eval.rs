@@ -43,7 +43,11 @@ impl Table {
         loop {
             let more = rdr.read_record(&mut record).map_err(|e| {
                 let line = e.position().map(|p| p.line()).unwrap_or(0);
-                anyhow::anyhow!("{}: line {line}: {e}", path.display())
+                anyhow::anyhow!(
+                    "{}: line {line}: {}",
+                    path.display(),
+                    kneel_sdlog::stream::describe_csv_error(&e)
+                )
             })?;
             if !more {
                 break;
@@ -393,6 +397,9 @@ mod tests {
         assert!(e.contains("line 3"), "{e}");
         let e = t.col("speed_mph").unwrap_err().to_string();
         assert!(e.contains("missing column `speed_mph`"), "{e}");
+        std::fs::write(&p, "t,knee_deg\n0,1\n0.01\n").unwrap();
+        let e = Table::read(&p).unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("1 cell where the header has 2"), "{e}");
     }
 
     #[test]

@@ -467,7 +467,7 @@ impl ImuStream {
         loop {
             let more = rdr.read_record(&mut record).map_err(|e| {
                 let line = e.position().map(|p| p.line()).unwrap_or(0);
-                err(line, e.to_string())
+                err(line, describe_csv_error(&e))
             })?;
             if !more {
                 // Empty lines at the very end are accepted.
@@ -591,6 +591,25 @@ impl ImuStream {
     }
 }
 
+/// What a CSV reader's error means for the person who wrote the file, without the reader's
+/// internal record numbering (the caller names the file and the line).
+pub fn describe_csv_error(e: &csv::Error) -> String {
+    match e.kind() {
+        csv::ErrorKind::UnequalLengths {
+            expected_len, len, ..
+        } => format!(
+            "the row has {len} cell{} where the header has {expected_len} (a truncated file, \
+             or a row with a missing or extra comma)",
+            if *len == 1 { "" } else { "s" }
+        ),
+        csv::ErrorKind::Utf8 { err, .. } => format!(
+            "cell {} is not UTF-8 text (a binary file, or one in another encoding)",
+            err.field() + 1
+        ),
+        _ => e.to_string(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -635,6 +654,33 @@ mod tests {
         // A cell of blanks between numbers is empty, and named as such.
         let e = csv_error("t,gx,gy,gz,ax,ay,az\n0,0.1, ,0.3,0,0,9.8\n", "w.csv");
         assert!(e.contains("line 2") && e.contains("`gy`") && e.contains("empty"), "{e}");
+    }
+
+    #[test]
+    fn csv_broken_rows_say_what_is_wrong_with_them() {
+        let head = "t,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n";
+        let e = csv_error(&format!("{head}0.01,0,0.1\n"), "cut.csv");
+        assert!(
+            e.contains("cut.csv") && e.contains("line 3") && e.contains("3 cells where the header has 7"),
+            "{e}"
+        );
+        assert!(!e.contains("record 2"), "no reader-internal numbering: {e}");
+        // Bytes that are not text past the first block (which is checked on its own before
+        // parsing): the cell is named.
+        let mut bytes = head.as_bytes().to_vec();
+        let rows = SNIFF_BYTES / 10;
+        for i in 1..=rows {
+            bytes.extend_from_slice(format!("{:.2},0,0,0,0,0,9.8\n", i as f64 * 0.01).as_bytes());
+        }
+        bytes.extend_from_slice(b"9999,0,0,");
+        bytes.extend_from_slice(&[0xff, 0xfe]);
+        bytes.extend_from_slice(b",0,0,9.8\n");
+        assert!(bytes.len() > SNIFF_BYTES + 1000);
+        let e = ImuStream::read_csv_from(&bytes[..], Path::new("bin.csv"), "x", CsvUnits::default())
+            .unwrap_err()
+            .to_string();
+        let line = format!("line {}", rows + 3);
+        assert!(e.contains("bin.csv") && e.contains(&line) && e.contains("cell 4 is not UTF-8"), "{e}");
     }
 
     #[test]
