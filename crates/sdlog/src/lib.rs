@@ -24,6 +24,7 @@ pub mod cwa;
 pub mod error;
 pub mod imul;
 pub mod report;
+pub mod shortest;
 pub mod stream;
 pub mod sync;
 pub mod units;

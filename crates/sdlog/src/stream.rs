@@ -572,21 +572,42 @@ impl ImuStream {
 
     /// Write the stream as an IMU CSV (SI units, with a `flags` column) to any writer.
     pub fn write_csv_to<W: Write>(&self, writer: W) -> std::io::Result<()> {
-        let mut w = std::io::BufWriter::new(writer);
-        writeln!(w, "t,gx,gy,gz,ax,ay,az,flags")?;
+        let mut w = writer;
+        // Rows are formatted into a block of our own and handed on 64 KiB at a time; the
+        // numbers are `{}`'s text (shortest round-trip digits) through `shortest`, which is
+        // several times faster than the formatter.
+        let mut block = Vec::with_capacity((1 << 16) + 256);
+        block.extend_from_slice(b"t,gx,gy,gz,ax,ay,az,flags\n");
         for i in 0..self.len() {
             let gy = self.gyro_rad_s[i];
             let ac = self.accel_m_s2[i];
-            write!(w, "{}", self.t_s[i])?;
+            let t = self.t_s[i];
+            if t.is_finite() {
+                crate::shortest::push_shortest(&mut block, t);
+            } else {
+                write!(block, "{t}")?;
+            }
             for v in gy.iter().chain(ac.iter()) {
+                block.push(b',');
                 if v.is_finite() {
-                    write!(w, ",{v}")?;
-                } else {
-                    write!(w, ",")?;
+                    crate::shortest::push_shortest(&mut block, *v);
                 }
             }
-            writeln!(w, ",{}", self.flags.get(i).map(|f| f.0).unwrap_or(0))?;
+            let f = self.flags.get(i).map(|f| f.0).unwrap_or(0);
+            block.push(b',');
+            if f >= 100 {
+                block.push(b'0' + f / 100);
+            }
+            if f >= 10 {
+                block.push(b'0' + f / 10 % 10);
+            }
+            block.extend_from_slice(&[b'0' + f % 10, b'\n']);
+            if block.len() >= 1 << 16 {
+                w.write_all(&block)?;
+                block.clear();
+            }
         }
+        w.write_all(&block)?;
         w.flush()
     }
 }
@@ -638,6 +659,28 @@ mod tests {
         assert_eq!(r.gyro_rad_s[0], s.gyro_rad_s[0]);
         assert!(r.gyro_rad_s[1].iter().all(|v| v.is_nan()));
         assert_eq!(r.flags, s.flags);
+    }
+
+    #[test]
+    fn csv_text_is_the_display_text_of_each_value() {
+        let mut s = ImuStream::new("x");
+        for k in 0..=255u8 {
+            let t = f64::from(k) * 0.01;
+            let g = if k % 7 == 3 { [f64::NAN; 3] } else { [t.sin() * 3.0, -1e-7 * t, 1e17 + t] };
+            s.push(t, g, [9.80665 * t.cos(), f64::from(k), -0.0], SampleFlags(k));
+        }
+        let mut text = Vec::new();
+        s.write_csv_to(&mut text).unwrap();
+        let mut expected = String::from("t,gx,gy,gz,ax,ay,az,flags\n");
+        for i in 0..s.len() {
+            let cell = |v: f64| if v.is_finite() { format!("{v}") } else { String::new() };
+            let (g, a) = (s.gyro_rad_s[i], s.accel_m_s2[i]);
+            expected += &format!(
+                "{},{},{},{},{},{},{},{}\n",
+                s.t_s[i], cell(g[0]), cell(g[1]), cell(g[2]), a[0], a[1], a[2], s.flags[i].0
+            );
+        }
+        assert_eq!(String::from_utf8(text).unwrap(), expected);
     }
 
     #[test]
