@@ -114,21 +114,10 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
     }
     let strikes = heel_strikes(model.schedule(), end_s, &cfg.bursts, cfg.seed);
     let mounts = mounts(&model);
-    let mut streams_out = Vec::with_capacity(2);
-    for (seg, unit, param_stream, noise_stream) in [
-        (
-            THIGH,
-            &cfg.thigh,
-            streams::ERRORS_THIGH,
-            streams::NOISE_THIGH,
-        ),
-        (
-            SHANK,
-            &cfg.shank,
-            streams::ERRORS_SHANK,
-            streams::NOISE_SHANK,
-        ),
-    ] {
+    // One unit's stream: its own error draws and noise, the model evaluated at its own sample
+    // instants. The two units share nothing that changes, so they run on two threads; each
+    // stream is the same, bit for bit, as when they ran one after the other.
+    let unit_stream = |seg: usize, unit: &crate::config::UnitConfig, param_stream: u64, noise_stream: u64| {
         let mut errors = UnitErrors::draw(
             &unit.errors,
             &mut rng_for(cfg.seed, param_stream),
@@ -157,6 +146,8 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
         let mut filter: Option<AntiAlias> = None;
         let mut out = ImuStream::new(unit.label.clone());
         let mut prev_t: Option<f64> = None;
+        // What the transducers saw at the previous sample instant: the start of this period.
+        let mut carry: Option<Sensed> = None;
         let mut k = 0usize;
         loop {
             let t_s = unit.start_offset_s + k as f64 / rate_hz;
@@ -169,7 +160,7 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
                     // Run the filter over the internal steps since the last sample.
                     let steps = ((t_s - p) * unit.errors.internal_rate_hz).ceil().max(1.0) as usize;
                     let h_s = (t_s - p) / steps as f64;
-                    let mut u0 = sensed_at(p, None);
+                    let mut u0 = carry.take().unwrap_or_else(|| sensed_at(p, None));
                     // Trapezoid mean of the filter output over the period (interval_average).
                     let mut mean = Sensed::scaled(&f.output(), 0.5 / steps as f64);
                     for j in 0..steps {
@@ -181,17 +172,19 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
                         mean.add_scaled(&f.output(), w);
                         u0 = u1;
                     }
+                    carry = Some(u0);
                     if averaging { mean } else { f.output() }
                 } else {
                     let u = sensed_at(t_s, None);
                     filter = Some(AntiAlias::at_rest(unit.errors.anti_alias_hz, &u));
+                    carry = Some(u);
                     u
                 }
             } else if let (true, Some(p)) = (averaging, prev_t) {
                 // Simpson's rule on the internal steps since the last sample.
                 let steps = ((t_s - p) * unit.errors.internal_rate_hz).ceil().max(1.0) as usize;
                 let h_s = (t_s - p) / steps as f64;
-                let mut u0 = sensed_at(p, None);
+                let mut u0 = carry.take().unwrap_or_else(|| sensed_at(p, None));
                 let mut mean = Sensed::scaled(&u0, 0.0);
                 for j in 0..steps {
                     let ta = p + j as f64 * h_s;
@@ -207,9 +200,12 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
                     mean.add_scaled(&u1, w);
                     u0 = u1;
                 }
+                carry = Some(u0);
                 mean
             } else {
-                sensed_at(t_s, if on_truth_grid { states.get(k) } else { None })
+                let u = sensed_at(t_s, if on_truth_grid { states.get(k) } else { None });
+                carry = Some(u);
+                u
             };
             let dt_s = prev_t.map_or(0.0, |p| t_s - p);
             let (g, a, flags) = errors.measure(dt_s, &sensed);
@@ -217,10 +213,15 @@ pub fn simulate(cfg: &SimConfig) -> Result<Recording> {
             prev_t = Some(t_s);
             k += 1;
         }
-        streams_out.push(out);
-    }
-    let shank = streams_out.pop().unwrap_or_default();
-    let thigh = streams_out.pop().unwrap_or_default();
+        out
+    };
+    let (thigh, shank) = std::thread::scope(|scope| {
+        let thigh = scope.spawn(|| unit_stream(THIGH, &cfg.thigh, streams::ERRORS_THIGH, streams::NOISE_THIGH));
+        let shank = unit_stream(SHANK, &cfg.shank, streams::ERRORS_SHANK, streams::NOISE_SHANK);
+        // A panic on the thigh's thread is a bug: carry it on here.
+        let thigh = thigh.join().unwrap_or_else(|e| std::panic::resume_unwind(e));
+        (thigh, shank)
+    });
     Ok(Recording {
         thigh,
         shank,
