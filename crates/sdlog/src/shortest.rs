@@ -37,7 +37,11 @@ pub fn push_shortest(out: &mut Vec<u8>, v: f64) {
         Some((b'-', rest)) => (true, rest),
         _ => (false, mantissa),
     };
-    let exp = parse_exponent(exp);
+    let Some(exp) = std::str::from_utf8(exp).ok().and_then(|x| x.parse::<i32>().ok()) else {
+        // Not reached: ryu's exponent is a decimal integer.
+        let _ = std::io::Write::write_fmt(out, format_args!("{v}"));
+        return;
+    };
     let mut digits = [0u8; 24];
     let mut n = 0;
     for &c in mantissa {
@@ -88,15 +92,6 @@ fn short_expansion(v: f64) -> bool {
         return false;
     }
     u128::from(odd) * 5u128.pow((-k) as u32) < 1_000_000_000_000_000_000
-}
-
-fn parse_exponent(s: &[u8]) -> i32 {
-    let (negative, s) = match s.split_first() {
-        Some((b'-', rest)) => (true, rest),
-        _ => (false, s),
-    };
-    let e = s.iter().fold(0i32, |acc, &c| acc * 10 + i32::from(c - b'0'));
-    if negative { -e } else { e }
 }
 
 #[cfg(test)]

@@ -593,15 +593,7 @@ impl ImuStream {
                     crate::shortest::push_shortest(&mut block, *v);
                 }
             }
-            let f = self.flags.get(i).map(|f| f.0).unwrap_or(0);
-            block.push(b',');
-            if f >= 100 {
-                block.push(b'0' + f / 100);
-            }
-            if f >= 10 {
-                block.push(b'0' + f / 10 % 10);
-            }
-            block.extend_from_slice(&[b'0' + f % 10, b'\n']);
+            writeln!(block, ",{}", self.flags.get(i).map(|f| f.0).unwrap_or(0))?;
             if block.len() >= 1 << 16 {
                 w.write_all(&block)?;
                 block.clear();
