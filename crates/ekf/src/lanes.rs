@@ -978,6 +978,12 @@ pub fn incline_many(recordings: &[Recording<'_>], params: &Params) -> Result<Vec
 /// collecting them. Each recording's outputs arrive in order; recordings interleave (the
 /// longest are started first).
 pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
+    many_into(recordings, params, &mut sink)
+}
+
+/// [`incline_many_into`] with the sink behind a pointer, so that the lanes are compiled once,
+/// here, and not again for every sink of every crate that calls them.
+pub(crate) fn many_into(recordings: &[Recording<'_>], params: &Params, sink: &mut dyn FnMut(usize, Output)) -> Result<()> {
     let template = Ekf::new(params.clone())?;
     let mut starts: Vec<Option<InitialConditions>> = Vec::with_capacity(recordings.len());
     for (k, r) in recordings.iter().enumerate() {
@@ -997,12 +1003,12 @@ pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink
             // SAFETY: `run_avx2` only requires AVX2, which the CPU was just seen to have.
             #[allow(unsafe_code)]
             unsafe {
-                run_avx2(recordings, &starts, params, &template, &mut sink)
+                run_avx2(recordings, &starts, params, &template, sink)
             };
             return Ok(());
         }
     }
-    run(recordings, &starts, params, &template, &mut sink);
+    run(recordings, &starts, params, &template, sink);
     Ok(())
 }
 
@@ -1010,7 +1016,7 @@ pub fn incline_many_into(recordings: &[Recording<'_>], params: &Params, mut sink
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(unsafe_code)]
-unsafe fn run_avx2(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Params, template: &Ekf, sink: &mut impl FnMut(usize, Output)) {
+unsafe fn run_avx2(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Params, template: &Ekf, sink: &mut dyn FnMut(usize, Output)) {
     run(recs, starts, params, template, sink)
 }
 
@@ -1028,7 +1034,7 @@ struct Slot {
 }
 
 #[inline(always)]
-fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Params, template: &Ekf, sink: &mut impl FnMut(usize, Output)) {
+fn run(recs: &[Recording<'_>], starts: &[Option<InitialConditions>], params: &Params, template: &Ekf, sink: &mut dyn FnMut(usize, Output)) {
     let ctx = Ctx::new(template);
     let mut pack = Pack::new();
     let mut engines: Vec<Ekf> = (0..LANES).map(#[inline(always)] |_| template.clone()).collect();

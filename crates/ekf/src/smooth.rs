@@ -56,8 +56,13 @@ pub fn smooth_into(
     gyro_rad_s: &[[f64; 3]],
     accel_m_s2: &[[f64; 3]],
     params: &Params,
-    sink: impl FnMut(Output),
+    mut sink: impl FnMut(Output),
 ) -> Result<()> {
+    smooth_dyn(t_s, gyro_rad_s, accel_m_s2, params, &mut sink)
+}
+
+/// [`smooth_into`] with the sink behind a pointer: the smoother is compiled once, here.
+fn smooth_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params, sink: &mut dyn FnMut(Output)) -> Result<()> {
     check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
     if t_s.is_empty() {
         return Ok(());
@@ -201,6 +206,11 @@ pub fn smooth_many(recordings: &[crate::Recording<'_>], params: &Params) -> Resu
 /// [`smooth_many`], handing each output to `sink` with its recording's index: each
 /// recording's outputs in time order, the recordings in order.
 pub fn smooth_many_into(recordings: &[crate::Recording<'_>], params: &Params, mut sink: impl FnMut(usize, Output)) -> Result<()> {
+    smooth_many_dyn(recordings, params, &mut sink)
+}
+
+/// [`smooth_many_into`] with the sink behind a pointer: the lanes are compiled once, here.
+fn smooth_many_dyn(recordings: &[crate::Recording<'_>], params: &Params, sink: &mut dyn FnMut(usize, Output)) -> Result<()> {
     params.validate()?;
     let wrap = |k: usize| move |e: crate::Error| crate::Error::InRecording { index: k, source: Box::new(e) };
     for (k, r) in recordings.iter().enumerate() {
@@ -226,7 +236,7 @@ pub fn smooth_many_into(recordings: &[crate::Recording<'_>], params: &Params, mu
         }
         let mut fwd: Vec<Vec<Output>> = pair.iter().map(|&k| Vec::with_capacity(recordings[k].t_s.len())).collect();
         let mut back: Vec<BackwardRun> = preps.iter().map(Prepared::collector).collect();
-        crate::incline_many_into(&runs, params, |j, o| if j % 2 == 0 { fwd[j / 2].push(o) } else { back[j / 2].push(o) })
+        crate::lanes::many_into(&runs, params, &mut |j, o| if j % 2 == 0 { fwd[j / 2].push(o) } else { back[j / 2].push(o) })
             .map_err(|e| match e {
                 crate::Error::InRecording { index, source } => crate::Error::InRecording { index: pair[index / 2], source },
                 e => e,
