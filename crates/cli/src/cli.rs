@@ -301,7 +301,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = SimFormat::Csv)]
     pub format: SimFormat,
     /// Treadmill speeds after standing, mph (comma separated; running from about 4.5 mph).
-    #[arg(long, value_delimiter = ',', default_values_t = [1.0, 2.0, 3.0, 4.0, 5.0], value_name = "MPH")]
+    #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5", value_name = "MPH")]
     pub speeds: Vec<f64>,
     /// Duration of each speed, s.
     #[arg(long, default_value_t = 60.0, value_name = "S")]
@@ -637,5 +637,19 @@ mod tests {
         assert_eq!(s.speeds, vec![2.0, 4.5]);
         assert_eq!(s.format, SimFormat::Imul);
         assert!(parse(&["decode", "--out", "d"]).is_err());
+    }
+
+    #[test]
+    fn the_speeds_default_is_shown_as_the_option_takes_it() {
+        let Command::Simulate(s) = parse(&["simulate", "--out", "d"]).unwrap().command else {
+            panic!("not simulate")
+        };
+        assert_eq!(s.speeds, vec![1.0, 2.0, 3.0, 4.0, 5.0]);
+        let help = Cli::command()
+            .find_subcommand_mut("simulate")
+            .unwrap()
+            .render_long_help()
+            .to_string();
+        assert!(help.contains("[default: 1,2,3,4,5]"), "{help}");
     }
 }
