@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    fusion_input, recording, run_calibration, window,
+    fusion_input, pair_on_threads, recording, run_calibration, window,
 };
 use crate::{errors, json};
 
@@ -304,6 +304,7 @@ pub fn knee_chunk<'py>(
             None => {
                 let (run1, run2) = if whole {
                     // The batch filter (or smoother) over the whole recording, as `knee_angle`.
+                    // The two units on a thread each, as there.
                     let filter = |seg: &'static str,
                                   t: &[f64],
                                   g: &[[f64; 3]],
@@ -316,8 +317,10 @@ pub fn knee_chunk<'py>(
                         };
                         r.map_err(|e| Failure::Ekf(seg, e))
                     };
-                    filter("thigh", t1, g1, a1, &mut c1)?;
-                    filter("shank", t2, g2, a2, &mut c2)?;
+                    pair_on_threads(
+                        || filter("thigh", t1, g1, a1, &mut c1),
+                        || filter("shank", t2, g2, a2, &mut c2),
+                    )?;
                     (None, None)
                 } else {
                     let run1 = ChunkedRun::first(t1, g1, a1, &p, |o| c1.push(&o))

@@ -63,14 +63,30 @@ pub(crate) struct Incl {
     pub(crate) sigma_deg: Vec<f64>,
 }
 
-fn incl(
-    seg: &'static str,
-    t_s: &[f64],
-    g: &[[f64; 3]],
-    a: &[[f64; 3]],
-    p: &Params,
-) -> Result<Incl, Failure> {
-    incl_with(seg, t_s, g, a, p, false)
+/// One unit's samples: time, gyro, accelerometer.
+pub(crate) type Unit<'a> = (&'a [f64], &'a [[f64; 3]], &'a [[f64; 3]]);
+
+/// [`incl_with`] on the thigh and the shank, one thread each (the two filters are independent,
+/// as in the CLI). With both refused, the thigh's error is the one reported, as when they ran
+/// one after the other.
+pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(Incl, Incl), Failure> {
+    pair_on_threads(
+        || incl_with("thigh", thigh.0, thigh.1, thigh.2, p, smooth),
+        || incl_with("shank", shank.0, shank.1, shank.2, p, smooth),
+    )
+}
+
+/// `first` on this thread and `second` on another, both to completion; `first`'s error wins.
+pub(crate) fn pair_on_threads<A: Send, B: Send>(
+    first: impl FnOnce() -> Result<A, Failure>,
+    second: impl FnOnce() -> Result<B, Failure> + Send,
+) -> Result<(A, B), Failure> {
+    std::thread::scope(|s| {
+        let other = s.spawn(second);
+        let a = first();
+        let b = other.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        Ok((a?, b?))
+    })
 }
 
 /// The inclination filter, or with `smooth` the offline smoother, reduced to `up` and σ.
@@ -261,8 +277,7 @@ pub fn calibrate<'py>(
         sh.accel.rows(),
     );
     let r = py.detach(|| {
-        let i1 = incl("thigh", t1, g1, a1, &p)?;
-        let i2 = incl("shank", t2, g2, a2, &p)?;
+        let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, false)?;
         run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)
     });
     let (c, q) = r.map_err(Failure::into_py)?;
@@ -326,8 +341,7 @@ pub fn knee_angle<'py>(
     );
     let r = py.detach(
         || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
-            let i1 = incl_with("thigh", t1, g1, a1, &p, smooth)?;
-            let i2 = incl_with("shank", t2, g2, a2, &p, smooth)?;
+            let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
             let (c, q) = match (&given, st) {
                 (Some(c), _) => (c.clone(), None),
                 (None, Some(st)) => {

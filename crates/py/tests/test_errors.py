@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -136,6 +137,22 @@ def test_calibration_errors(short_sim: kneel.Simulation) -> None:
         kneel.knee_angle(42, s.shank, s.calibration)  # type: ignore[arg-type]
     with pytest.raises(kneel.ParameterError, match="gate_sigma"):
         kneel.knee_angle(s.thigh, s.shank, s.calibration, fusion_params={"gate_sigma": -1.0})
+
+
+def test_a_filter_refusal_names_its_unit(short_sim: kneel.Simulation) -> None:
+    # The thigh's and the shank's filters run on a thread each: the error still names the
+    # unit, and with both refused it is the thigh's, as when they ran one after the other.
+    s = short_sim
+    dead = kneel.ImuData.from_arrays(s.shank.gyro_rad_s, np.zeros_like(s.shank.accel_m_s2), t=s.shank.t_s)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", kneel.UnitWarning)
+        for smooth in (True, False):
+            with pytest.raises(kneel.FilterError, match="^shank: no sample with a finite, non-zero accelerometer"):
+                kneel.knee_angle(s.thigh, dead, s.calibration, smooth=smooth)
+            with pytest.raises(kneel.FilterError, match="^thigh: no sample"):
+                kneel.knee_angle(dead, dead, s.calibration, smooth=smooth)
+        with pytest.raises(kneel.FilterError, match="^shank: no sample"):
+            kneel.calibrate(s.thigh, dead, static_s=(1.0, 9.0))
 
 
 def test_imu_data_checks_its_arrays() -> None:
