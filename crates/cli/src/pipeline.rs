@@ -46,6 +46,54 @@ pub fn incline(
     Ok(out)
 }
 
+/// [`incline`] on the thigh and the shank, both on this thread: with `smooth`, their four
+/// filters (each unit's forward and backward) step side by side in the vector lanes
+/// (`kneel_ekf::smooth_many`), for less work than one after the other; the two causal filters
+/// run one after the other (`kneel_ekf::incline_many` does so for two recordings, which would
+/// leave half the lanes empty). The same outputs, bit for bit. For a thread whose neighbours are
+/// busy with other recordings; on idle cores a thread per unit is faster.
+pub fn incline_pair_in_lanes(
+    thigh: &ImuStream,
+    shank: &ImuStream,
+    cfg: &Config,
+    smooth: bool,
+    bar: &ProgressBar,
+) -> Result<(Vec<Output>, Vec<Output>)> {
+    let streams = [thigh, shank];
+    let recs = streams.map(|s| kneel_ekf::Recording {
+        t_s: &s.t_s,
+        gyro_rad_s: &s.gyro_rad_s,
+        accel_m_s2: &s.accel_m_s2,
+    });
+    let mut out = streams.map(|s| Vec::with_capacity(s.len()));
+    const TICK: usize = 4096;
+    let mut n = 0usize;
+    let sink = |k: usize, o| {
+        out[k].push(o);
+        n += 1;
+        if n % TICK == 0 {
+            bar.inc(TICK as u64);
+        }
+    };
+    let r = if smooth {
+        kneel_ekf::smooth_many_into(&recs, &cfg.ekf, sink)
+    } else {
+        kneel_ekf::incline_many_into(&recs, &cfg.ekf, sink)
+    };
+    let what = if smooth { "smoother" } else { "filter" };
+    match r {
+        Ok(()) => {}
+        Err(kneel_ekf::Error::InRecording { index, source }) => {
+            return Err(anyhow::Error::new(*source)
+                .context(format!("inclination {what} on `{}`", streams[index].label)));
+        }
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("inclination {what}"))),
+    }
+    bar.inc((n % TICK) as u64);
+    let [t, s] = out;
+    Ok((t, s))
+}
+
 /// Write the inclination CSV of DESIGN §4: `t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags`.
 pub fn write_inclination_csv(
     w: &mut dyn Write,
@@ -226,4 +274,56 @@ pub fn quality_line(q: &CalibrationQuality) -> String {
         "hinge residual {:.3} rad/s over {} samples, conditioning {:.3}, gravity–hinge angle {:.1}°",
         q.hinge_residual_rms_rad_s, q.fit_samples, q.conditioning, q.gravity_hinge_angle_deg
     )
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    /// A sensor swinging about two axes at 100 Hz, still for its first two seconds.
+    fn swinging(label: &str, n: usize, phase: f64) -> ImuStream {
+        let mut s = ImuStream::new(label);
+        for i in 0..n {
+            let t = i as f64 / 100.0;
+            let m = if t < 2.0 { 0.0 } else { 1.0 };
+            let (a, b) = ((1.3 * t + phase).sin(), (0.7 * t).cos());
+            s.t_s.push(t);
+            s.gyro_rad_s.push([0.8 * m * a, 0.5 * m * b, 0.01]);
+            s.accel_m_s2.push([9.81 * (0.2 * m * a).sin(), 0.3 * m * b, 9.81 * (0.2 * m * a).cos()]);
+        }
+        s.flags = vec![Default::default(); n];
+        s
+    }
+
+    #[test]
+    fn the_pair_in_lanes_equals_each_unit_on_its_own() {
+        let cfg = Config::default();
+        let bar = ProgressBar::hidden();
+        let (t, s) = (swinging("THIGH", 3000, 0.0), swinging("SHANK", 2500, 1.0));
+        for smooth in [false, true] {
+            let (lt, ls) = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap();
+            for (lanes, stream) in [(&lt, &t), (&ls, &s)] {
+                let alone = incline(stream, &cfg, smooth, &bar).unwrap();
+                assert_eq!(lanes.len(), stream.len());
+                // Debug text: the same numbers to the last bit, NaN fields included.
+                assert_eq!(format!("{lanes:?}"), format!("{alone:?}"), "{} smooth={smooth}", stream.label);
+            }
+        }
+    }
+
+    #[test]
+    fn a_refusal_in_the_lanes_names_its_unit() {
+        let cfg = Config::default();
+        let bar = ProgressBar::hidden();
+        let t = swinging("THIGH", 500, 0.0);
+        let mut s = swinging("SHANK", 500, 1.0);
+        s.t_s[300] = s.t_s[299];
+        for smooth in [false, true] {
+            let e = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap_err();
+            let text = format!("{e:#}");
+            assert!(text.contains("`SHANK`") && text.contains("sample 300"), "{text}");
+            assert!(!text.contains("recording 1"), "{text}");
+        }
+    }
 }

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use super::calibrate::load_pair;
+use super::calibrate::{Filters, load_pair};
 use super::{Ctx, data_loss_exit, write_calibration};
 use crate::cli::AngleArgs;
 use crate::exit::{Exit, usage};
@@ -29,7 +29,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         ),
         None => None,
     };
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing())?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), Filters::Threads)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (file_calib, a.static_s) {
         (Some(c), _) => c,

@@ -8,6 +8,7 @@ use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use serde::Deserialize;
 
+use super::calibrate::Filters;
 use super::{Ctx, write_calibration};
 use crate::cli::{BatchArgs, Method, TimeRange};
 use crate::eval::{self, Table};
@@ -217,7 +218,7 @@ fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
 type Processed = (usize, f64, Method, Option<f64>, Vec<String>);
 
 /// Process one recording into `out_dir`.
-fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<Processed> {
+fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: Filters) -> Result<Processed> {
     if let Some(p) = &rec.problem {
         bail!("{p}");
     }
@@ -258,7 +259,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path) -> Result<
         ..ctx.clone()
     };
     let (t, s, inc_t, inc_s, report) =
-        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal)?;
+        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (&calib_file, static_s) {
         // The library's error names the file.
@@ -344,6 +345,14 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
         .num_threads(threads)
         .build()
         .context("starting the worker threads")?;
+    // With a recording for every thread, each thread's two filters share its vector lanes
+    // (faster than taking turns with the other recordings for the cores); with fewer, the
+    // spare threads take a unit each.
+    let filters = if recs.len() >= pool.current_num_threads() {
+        Filters::Lanes
+    } else {
+        Filters::Threads
+    };
     let bar = ctx.ui.bar(recs.len() as u64, "batch");
     let started = Instant::now();
     let outcomes: Vec<Outcome> = pool.install(|| {
@@ -355,7 +364,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 } else {
                     a.out.join(&rec.name)
                 };
-                let r = process(ctx, a, rec, &out_dir);
+                let r = process(ctx, a, rec, &out_dir, filters);
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {

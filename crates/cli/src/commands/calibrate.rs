@@ -17,6 +17,17 @@ pub type LoadedPair = (
     Option<kneel_sdlog::DecodeReport>,
 );
 
+/// How the two units' filters share the machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Filters {
+    /// One thread each (a single recording: the other core would be idle).
+    Threads,
+    /// Both on this thread, the smoothers' four filters side by side in its vector lanes
+    /// (`kneel batch` with at least as many recordings as threads, where every core has a
+    /// recording of its own).
+    Lanes,
+}
+
 /// Read the thigh and shank inputs (decoded together when raw) and run both filters.
 pub fn load_pair(
     ctx: &Ctx,
@@ -24,6 +35,7 @@ pub fn load_pair(
     shank: &std::path::Path,
     input: &InputArgs,
     smooth: bool,
+    filters: Filters,
 ) -> Result<LoadedPair> {
     let loaded =
         crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
@@ -36,19 +48,24 @@ pub fn load_pair(
         );
     };
     let bar = ctx.ui.bar((t.len() + s.len()) as u64, "incline");
-    // The two filters are independent: one core each.
-    let (inc_t, inc_s) = rayon::join(
-        || pipeline::incline(&t, &ctx.cfg, smooth, &bar),
-        || pipeline::incline(&s, &ctx.cfg, smooth, &bar),
-    );
-    let (inc_t, inc_s) = (inc_t?, inc_s?);
+    let (inc_t, inc_s) = match filters {
+        Filters::Threads => {
+            // The two filters are independent: one core each.
+            let (inc_t, inc_s) = rayon::join(
+                || pipeline::incline(&t, &ctx.cfg, smooth, &bar),
+                || pipeline::incline(&s, &ctx.cfg, smooth, &bar),
+            );
+            (inc_t?, inc_s?)
+        }
+        Filters::Lanes => pipeline::incline_pair_in_lanes(&t, &s, &ctx.cfg, smooth, &bar)?,
+    };
     bar.finish_and_clear();
     Ok((t, s, inc_t, inc_s, loaded.report))
 }
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     out::check_new(&a.output, ctx.force)?;
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false)?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
