@@ -5,6 +5,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
+use rayon::prelude::*;
 use kneel_sdlog::{
     AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
     LogInput, Mode,
@@ -97,14 +98,17 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
     let bytes: Vec<FileBytes> = paths.iter().map(|p| open(p)).collect::<Result<_>>()?;
     let all_csv = bytes.iter().all(|b| Format::detect(b) == Format::Csv);
     let loaded = if all_csv {
-        let mut streams = Vec::with_capacity(paths.len());
-        for (p, b) in paths.iter().zip(&bytes) {
-            let s = ImuStream::read_csv_from(&b[..], p, &stem(p), args.csv_units())
-                .map_err(anyhow::Error::new)?;
-            streams.push(s);
-        }
+        // One file per core; the first file's error (in the order given) is the one reported.
+        let parsed: Vec<Result<ImuStream>> = paths
+            .par_iter()
+            .zip(&bytes)
+            .map(|(p, b)| {
+                ImuStream::read_csv_from(&b[..], p, &stem(p), args.csv_units())
+                    .map_err(anyhow::Error::new)
+            })
+            .collect();
         Loaded {
-            streams,
+            streams: parsed.into_iter().collect::<Result<_>>()?,
             report: None,
         }
     } else {

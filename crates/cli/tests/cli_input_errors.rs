@@ -231,6 +231,15 @@ fn csv_empty_lines_and_non_finite_gyro_values_name_file_line_and_column() {
         );
         assert!(!stderr.contains("some axes are empty"), "{stderr}");
     }
+
+    // Two bad CSVs, read side by side: the error is the first file's, as given.
+    std::fs::write(d.join("blank2.csv"), with_line(700, "")).unwrap();
+    for (first, second, line) in [("blank.csv", "blank2.csv", "line 500"), ("blank2.csv", "blank.csv", "line 700")] {
+        let (code, _, stderr) = run(&["angle", "--thigh", first, "--shank", second, "--static", "1:9", "-o", "k.csv"], d);
+        assert_eq!(code, 1, "{stderr}");
+        assert!(stderr.contains(first) && stderr.contains(line) && !stderr.contains(second), "{stderr}");
+        assert!(!d.join("k.csv").exists());
+    }
 }
 
 #[test]
