@@ -427,22 +427,26 @@ pub struct LogInput<'a> {
 /// when a start time is unknown, with a warning). Then resample every unit onto one grid over
 /// the time they all cover ([`resample`]); a single log keeps its samples unless a rate is set.
 pub fn decode_logs(inputs: &[LogInput<'_>], opts: &DecodeOptions) -> Result<Aligned> {
-    let units: Vec<UnitLog> = inputs
-        .iter()
-        .map(|i| read_unit(i.file, i.bytes, opts))
-        .collect::<Result<_>>()?;
+    let units = read_units(inputs.len(), |k| read_unit(inputs[k].file, inputs[k].bytes, opts))?;
     align_units(units, opts)
 }
 
 /// [`decode_logs`] on files (memory-mapped when large).
-pub fn decode_files<P: AsRef<Path>>(paths: &[P], opts: &DecodeOptions) -> Result<Aligned> {
-    let mut units = Vec::with_capacity(paths.len());
-    for p in paths {
-        let p = p.as_ref();
+pub fn decode_files<P: AsRef<Path> + Sync>(paths: &[P], opts: &DecodeOptions) -> Result<Aligned> {
+    let units = read_units(paths.len(), |k| {
+        let p = paths[k].as_ref();
         let bytes = FileBytes::open(p)?;
-        units.push(read_unit(&p.to_string_lossy(), &bytes, opts)?);
-    }
+        read_unit(&p.to_string_lossy(), &bytes, opts)
+    })?;
     align_units(units, opts)
+}
+
+/// `read(k)` for the logs `0..n`, each on a core of its own (rayon); the error, if any, is the
+/// first log's in input order, as when they are read one after the other.
+fn read_units(n: usize, read: impl Fn(usize) -> Result<UnitLog> + Sync + Send) -> Result<Vec<UnitLog>> {
+    use rayon::prelude::*;
+    let units: Vec<Result<UnitLog>> = (0..n).into_par_iter().map(read).collect();
+    units.into_iter().collect()
 }
 
 /// Align decoded units (see [`decode_logs`]).

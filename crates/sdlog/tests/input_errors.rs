@@ -153,6 +153,25 @@ fn empty_and_binary_files_are_named_as_not_a_log() {
 }
 
 #[test]
+fn with_several_bad_logs_the_error_is_the_first_ones() {
+    // The logs are decoded side by side; the error reported is still the first in input order.
+    let good = log("G", 5.0, true);
+    let (empty, gz): (&[u8], &[u8]) = (b"", &[0x1f, 0x8b, 0x08, 0x00]);
+    for (list, first) in [
+        (vec![("a.imul", empty), ("b.gz", gz)], "a.imul"),
+        (vec![("b.gz", gz), ("a.imul", empty)], "b.gz"),
+        (vec![("g.imul", &good[..]), ("b.gz", gz), ("a.imul", empty)], "b.gz"),
+    ] {
+        let inputs: Vec<LogInput<'_>> = list.iter().map(|&(file, bytes)| LogInput { file, bytes }).collect();
+        let msg = decode_logs(&inputs, &DecodeOptions::default()).unwrap_err().to_string();
+        assert!(msg.contains(first), "{msg}");
+        for (f, _) in list.iter().filter(|(f, _)| *f != first && *f != "g.imul") {
+            assert!(!msg.contains(f), "{msg}");
+        }
+    }
+}
+
+#[test]
 fn a_log_without_samples_is_an_error_in_every_format() {
     let h = Header {
         unit_label: "EMPTY".into(),

@@ -4,6 +4,7 @@ use std::collections::HashSet;
 use std::path::PathBuf;
 
 use anyhow::{Result, bail};
+use rayon::prelude::*;
 
 use super::{Ctx, data_loss_exit};
 use crate::cli::DecodeArgs;
@@ -72,9 +73,13 @@ fn write_all(
     out::check_new(&report_path, ctx.force)?;
     let files: Vec<PathBuf> = paths.iter().chain([&report_path]).cloned().collect();
     out::write_set(&a.out, &files, || {
-        for (s, p) in streams.iter().zip(&paths) {
-            out::write_with(p, ctx.force, |w| s.write_csv_to(w).map_err(Into::into))?;
-        }
+        // One CSV per core; the first file's failure (in order) is the one reported.
+        let written: Vec<Result<()>> = streams
+            .par_iter()
+            .zip(&paths)
+            .map(|(s, p)| out::write_with(p, ctx.force, |w| s.write_csv_to(w).map_err(Into::into)))
+            .collect();
+        written.into_iter().collect::<Result<()>>()?;
         let mut json = report.to_json();
         json.push('\n');
         out::write_bytes(&report_path, ctx.force, json.as_bytes())
