@@ -211,6 +211,19 @@ pub enum AccUnitArg {
     G,
 }
 
+/// Time column unit of CSV inputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TimeUnitArg {
+    /// Seconds.
+    S,
+    /// Milliseconds.
+    Ms,
+    /// Microseconds.
+    Us,
+    /// Nanoseconds.
+    Ns,
+}
+
 /// How raw inputs are read.
 #[derive(Debug, Clone, Copy, Args)]
 pub struct InputArgs {
@@ -220,6 +233,10 @@ pub struct InputArgs {
     /// Unit of the accelerometer columns of CSV inputs.
     #[arg(long, value_enum, default_value_t = AccUnitArg::Ms2)]
     pub acc_unit: AccUnitArg,
+    /// Unit of the time column `t` of CSV inputs (exported logs often count milliseconds,
+    /// phones nanoseconds).
+    #[arg(long, value_enum, default_value_t = TimeUnitArg::S)]
+    pub time_unit: TimeUnitArg,
     /// Raw logs: stop at the first bad record instead of recovering (and counting) the rest.
     #[arg(long)]
     pub strict: bool,

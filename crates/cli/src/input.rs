@@ -8,10 +8,10 @@ use anyhow::{Context, Result};
 use rayon::prelude::*;
 use kneel_sdlog::{
     AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
-    LogInput, Mode,
+    LogInput, Mode, TimeUnit,
 };
 
-use crate::cli::{AccUnitArg, GyroUnitArg, InputArgs};
+use crate::cli::{AccUnitArg, GyroUnitArg, InputArgs, TimeUnitArg};
 use crate::ui::Ui;
 
 impl InputArgs {
@@ -25,6 +25,12 @@ impl InputArgs {
             accel: match self.acc_unit {
                 AccUnitArg::Ms2 => AccelUnit::Ms2,
                 AccUnitArg::G => AccelUnit::G,
+            },
+            time: match self.time_unit {
+                TimeUnitArg::S => TimeUnit::S,
+                TimeUnitArg::Ms => TimeUnit::Ms,
+                TimeUnitArg::Us => TimeUnit::Us,
+                TimeUnitArg::Ns => TimeUnit::Ns,
             },
         }
     }
@@ -131,8 +137,12 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
             report: Some(aligned.report),
         }
     };
-    for (p, s) in paths.iter().zip(&loaded.streams) {
-        for w in unit_warnings(s, args) {
+    let csv: Vec<bool> = match &loaded.report {
+        None => vec![true; loaded.streams.len()],
+        Some(r) => r.units.iter().map(|u| u.format == "csv").collect(),
+    };
+    for ((p, s), csv) in paths.iter().zip(&loaded.streams).zip(csv) {
+        for w in unit_warnings(s, args, csv) {
             ui.warn(format!("{}: {w}", p.display()));
         }
     }
@@ -158,9 +168,16 @@ pub fn decode_warnings(report: &DecodeReport) -> Vec<String> {
 
 /// Look at the magnitudes for inputs given in the wrong unit ([`kneel_sdlog::unit_findings`],
 /// the check the Python package makes too), as messages that say which option to change.
-pub fn unit_warnings(s: &ImuStream, args: &InputArgs) -> Vec<String> {
+/// `csv`: the stream was read from an IMU CSV, whose time column's unit is the `--time-unit`
+/// option's (raw logs carry their own time base).
+pub fn unit_warnings(s: &ImuStream, args: &InputArgs, csv: bool) -> Vec<String> {
     let units = args.csv_units();
-    kneel_sdlog::unit_findings(&s.gyro_rad_s, &s.accel_m_s2, units.gyro, units.accel)
+    let time = csv
+        .then(|| kneel_sdlog::time_finding(&s.t_s, units.time))
+        .flatten()
+        .map(|f| time_warning(f, units.time));
+    time.into_iter()
+        .chain(kneel_sdlog::unit_findings(&s.gyro_rad_s, &s.accel_m_s2, units.gyro, units.accel)
         .into_iter()
         .map(|f| match f {
             UnitFinding::GyroLooksDps { p99_rad_s } => format!(
@@ -180,8 +197,43 @@ pub fn unit_warnings(s: &ImuStream, args: &InputArgs) -> Vec<String> {
                 "the median accelerometer norm is {median_m_s2:.2} m/s², far from gravity ({} m/s²): check the units and the data",
                 kneel_sdlog::cwa::STANDARD_GRAVITY_M_S2
             ),
-        })
+        }))
         .collect()
+}
+
+/// The message of a [`kneel_sdlog::TimeFinding`] for times read in `unit`.
+fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
+    let dt = f.median_interval_s;
+    let read = match unit {
+        TimeUnit::S => String::new(),
+        u => format!("with --time-unit {} ", u.symbol()),
+    };
+    let advice = match f.looks_like {
+        TimeUnit::S => format!("drop --time-unit {}", unit.symbol()),
+        u => format!("pass --time-unit {}", u.symbol()),
+    };
+    let name = match f.looks_like {
+        TimeUnit::S => "seconds",
+        TimeUnit::Ms => "milliseconds",
+        TimeUnit::Us => "microseconds",
+        TimeUnit::Ns => "nanoseconds",
+    };
+    format!(
+        "column `t`: {read}the median sample interval is {} s ({} Hz), outside what body-worn IMUs sample at (2 Hz to 10 kHz): the times look like {name}; {advice}",
+        short(dt),
+        short(1.0 / dt)
+    )
+}
+
+/// A number for a message: up to four decimals without trailing zeros in 0.001–10⁶, else in
+/// exponent form.
+fn short(x: f64) -> String {
+    if (1e-3..1e6).contains(&x.abs()) {
+        let s = format!("{x:.4}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.2e}")
+    }
 }
 
 /// The human summary of what a decode lost or repaired (empty when nothing).

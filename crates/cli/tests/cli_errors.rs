@@ -179,6 +179,66 @@ fn wrong_units_are_detected_from_the_magnitudes() {
     assert_eq!(b.lines().count(), a.lines().count());
 }
 
+#[test]
+fn times_in_milliseconds_or_nanoseconds_are_detected_and_read_with_time_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = simulate(d, "sim", "csv", 12);
+    let text = std::fs::read_to_string(sim.join("thigh.csv")).unwrap();
+    // The same file with `t` in ms (decimal) and in ns (integers, as phones write them).
+    let rewrite = |scale: f64, int: bool| -> String {
+        let mut out = String::new();
+        for (i, line) in text.lines().enumerate() {
+            let (t, rest) = line.split_once(',').unwrap();
+            if i == 0 {
+                out.push_str(&format!("{line}\n"));
+            } else {
+                let t = t.parse::<f64>().unwrap() * scale;
+                let t = if int { format!("{}", t.round() as i64) } else { format!("{t}") };
+                out.push_str(&format!("{t},{rest}\n"));
+            }
+        }
+        out
+    };
+    std::fs::write(d.join("ms.csv"), rewrite(1e3, false)).unwrap();
+    std::fs::write(d.join("ns.csv"), rewrite(1e9, true)).unwrap();
+    ok(&["incline", sim.join("thigh.csv").to_str().unwrap(), "-o", "s_inc.csv", "-q"], d);
+    for (file, unit) in [("ms.csv", "ms"), ("ns.csv", "ns")] {
+        let (code, _, stderr) = run(&["incline", file, "-o", "x.csv", "-q", "-f"], d);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(
+            stderr.contains(&format!("warning: {file}: column `t`"))
+                && stderr.contains(&format!("pass --time-unit {unit}")),
+            "{stderr}"
+        );
+        let out = format!("{unit}_inc.csv");
+        let (code, _, stderr) = run(&["incline", file, "--time-unit", unit, "-o", &out, "-q"], d);
+        assert_eq!(code, 0, "{stderr}");
+        assert!(!stderr.contains("warning"), "{stderr}");
+        // Read in its unit, the file gives the inclination of the file in seconds.
+        assert_eq!(
+            std::fs::read_to_string(d.join(&out)).unwrap(),
+            std::fs::read_to_string(d.join("s_inc.csv")).unwrap(),
+            "{file}"
+        );
+    }
+    // A file in seconds declared as milliseconds.
+    let (_, _, stderr) = run(&["incline", sim.join("thigh.csv").to_str().unwrap(), "--time-unit", "ms", "-o", "y.csv", "-q"], d);
+    assert!(stderr.contains("look like seconds") && stderr.contains("drop --time-unit ms"), "{stderr}");
+    // Raw logs carry their own clock: the option does not apply to them, and nothing warns.
+    let imul = simulate(d, "raw", "imul", 13);
+    let (code, _, stderr) = run(&["decode", imul.join("thigh.imul").to_str().unwrap(), "--time-unit", "ms", "--out", "dec", "-q"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("column `t`"), "{stderr}");
+    // The knee commands take the option too.
+    let (code, _, stderr) = run(
+        &["calibrate", "--thigh", "ms.csv", "--shank", sim.join("shank.csv").to_str().unwrap(), "--static", "1:9.5", "-o", "c.json", "-q"],
+        d,
+    );
+    assert_ne!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning: ms.csv: column `t`"), "{stderr}");
+}
+
 fn decode(d: &Path, logs: &[&str], out: &str) -> (i32, String) {
     let mut args = vec!["decode"];
     args.extend(logs);

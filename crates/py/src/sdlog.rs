@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use kneel_sdlog::{AccelUnit, CsvUnits, DecodeOptions, GyroUnit, ImuStream, Mode};
+use kneel_sdlog::{AccelUnit, CsvUnits, DecodeOptions, GyroUnit, ImuStream, Mode, TimeUnit};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -26,7 +26,15 @@ pub fn stream_dict<'py>(py: Python<'py>, s: ImuStream) -> PyResult<Bound<'py, Py
     Ok(d)
 }
 
-fn units(gyro_unit: &str, acc_unit: &str) -> PyResult<CsvUnits> {
+fn time_unit(unit: &str) -> PyResult<TimeUnit> {
+    TimeUnit::ALL.into_iter().find(|u| u.symbol() == unit).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "time_unit: expected \"s\", \"ms\", \"us\" or \"ns\", found {unit:?}"
+        ))
+    })
+}
+
+fn units(gyro_unit: &str, acc_unit: &str, time_unit_: &str) -> PyResult<CsvUnits> {
     let gyro = match gyro_unit {
         "rad" | "rad/s" => GyroUnit::Rad,
         "dps" | "deg/s" => GyroUnit::Dps,
@@ -45,7 +53,7 @@ fn units(gyro_unit: &str, acc_unit: &str) -> PyResult<CsvUnits> {
             )));
         }
     };
-    Ok(CsvUnits { gyro, accel })
+    Ok(CsvUnits { gyro, accel, time: time_unit(time_unit_)? })
 }
 
 fn options(
@@ -54,8 +62,9 @@ fn options(
     align_by_start_time: bool,
     gyro_unit: &str,
     acc_unit: &str,
+    time_unit: &str,
 ) -> PyResult<DecodeOptions> {
-    let csv_units = units(gyro_unit, acc_unit)?;
+    let csv_units = units(gyro_unit, acc_unit, time_unit)?;
     Ok(DecodeOptions {
         mode: if strict { Mode::Strict } else { Mode::Lossy },
         rate_hz,
@@ -66,7 +75,8 @@ fn options(
 
 /// Decode logs (any mix of IMUL, CWA and CSV) and align them on the first one's clock.
 #[pyfunction]
-#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2"))]
+#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2", time_unit="s"))]
+#[allow(clippy::too_many_arguments)]
 pub fn read_logs<'py>(
     py: Python<'py>,
     paths: Vec<PathBuf>,
@@ -75,13 +85,14 @@ pub fn read_logs<'py>(
     strict: bool,
     gyro_unit: &str,
     acc_unit: &str,
+    time_unit: &str,
 ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyAny>)> {
     if paths.is_empty() {
         return Err(PyValueError::new_err(
             "paths: expected at least one log file, found none",
         ));
     }
-    let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit)?;
+    let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit, time_unit)?;
     let aligned = py
         .detach(|| kneel_sdlog::decode_files(&paths, &opts))
         .map_err(errors::sdlog)?;
@@ -165,7 +176,7 @@ pub fn unit_findings(
     gyro_unit: &str,
     acc_unit: &str,
 ) -> PyResult<Vec<(&'static str, f64, f64)>> {
-    let u = units(gyro_unit, acc_unit)?;
+    let u = units(gyro_unit, acc_unit, "s")?;
     let (g, a) = (rows3(gyro_rad_s, "gyro_rad_s")?, rows3(accel_m_s2, "accel_m_s2")?);
     use kneel_sdlog::UnitFinding as F;
     Ok(kneel_sdlog::unit_findings(g.rows(), a.rows(), u.gyro, u.accel)
@@ -178,4 +189,16 @@ pub fn unit_findings(
             F::AccelFarFromGravity { median_m_s2 } => ("acc_far_from_gravity", median_m_s2, f64::NAN),
         })
         .collect())
+}
+
+/// What sample times (s, converted from `time_unit`) say about their unit, by
+/// `kneel_sdlog::time_finding` (the CLI's check): None when the median interval is plausible
+/// for a body-worn IMU (0.1 ms – 0.5 s), else `(median_interval_s, looks_like)` with
+/// `looks_like` one of `"s"`, `"ms"`, `"us"`, `"ns"`.
+#[pyfunction]
+#[pyo3(signature = (t_s, *, time_unit="s"))]
+pub fn time_finding(t_s: &Bound<'_, PyAny>, time_unit: &str) -> PyResult<Option<(f64, &'static str)>> {
+    let unit = self::time_unit(time_unit)?;
+    let t = vec1(t_s, "t_s")?;
+    Ok(kneel_sdlog::time_finding(&t, unit).map(|f| (f.median_interval_s, f.looks_like.symbol())))
 }

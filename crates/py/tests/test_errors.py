@@ -40,8 +40,8 @@ def test_length_mismatch_and_time_axis() -> None:
     with pytest.raises(ValueError, match="acc: expected 100 samples"):
         kneel.incline(g, a[:99], fs=100.0)
     with pytest.raises(ValueError, match="t: expected 100 samples"):
-        kneel.incline(g, a, t=np.arange(99.0))
-    t = np.arange(100.0)
+        kneel.incline(g, a, t=np.arange(99.0) * 0.01)
+    t = np.arange(100.0) * 0.01
     t[50] = t[49]
     with pytest.raises(ValueError, match="sample 50"):
         kneel.incline(g, a, t=t)
@@ -354,6 +354,40 @@ def test_wrong_units_warn(tmp_path: Path, short_sim: kneel.Simulation) -> None:
     # accelerometer does).
     with pytest.warns(kneel.UnitWarning, match=r"rad\.csv: with gyro_unit=\"dps\" the gyro norms stay below .*looks like rad/s already; drop gyro_unit=\"dps\""):
         kneel.read_log(_rewritten(tmp_path, s, "rad.csv", 1.0, 1.0), gyro_unit="dps")
+
+
+def test_times_in_another_unit_warn_and_time_unit_reads_them(tmp_path: Path, short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    src = tmp_path / "s.csv"
+    s.thigh.to_csv(src)
+    lines = src.read_text().splitlines()
+    # The same file with `t` in milliseconds, and in integer nanoseconds (as phones write them).
+    cases: list[tuple[str, float, kneel.TimeUnit]] = [("ms.csv", 1e3, "ms"), ("ns.csv", 1e9, "ns")]
+    for name, scale, unit in cases:
+        rows = [lines[0]]
+        for line in lines[1:]:
+            t, rest = line.split(",", 1)
+            v = float(t) * scale
+            rows.append(f"{round(v) if unit == 'ns' else v!r},{rest}")
+        path = tmp_path / name
+        path.write_text("\n".join(rows) + "\n")
+        with pytest.warns(kneel.UnitWarning, match=rf"{name}: t: the median sample interval is .* look like {kneel._TIME_NAMES[unit]}; pass time_unit=\"{unit}\""):
+            wrong = kneel.read_log(path)
+        # A computation on such times says so too, naming the stream.
+        with pytest.warns(kneel.UnitWarning, match=rf"gyr/acc: t: .*divide it by {kneel._PER_SECOND[unit]}"):
+            kneel.incline(wrong.gyro_rad_s, wrong.accel_m_s2, t=wrong.t_s)
+        # (It warns before the computation, whose error it explains.)
+        with pytest.warns(kneel.UnitWarning, match=r"thigh: t: "), pytest.raises(ValueError, match="sample rates differ"):
+            kneel.knee_angle(wrong, s.shank, s.calibration)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            right = kneel.read_log(path, time_unit=unit)
+        # Read in its unit, the file has the times of the file in seconds, to the bit.
+        assert np.array_equal(right.t_s, kneel.read_log(src).t_s)
+    with pytest.warns(kneel.UnitWarning, match=r"s\.csv: t: with time_unit=\"ms\" .*look like seconds; drop time_unit=\"ms\""):
+        kneel.read_log(src, time_unit="ms")
+    with pytest.raises(ValueError, match=r"time_unit: expected \"s\", \"ms\", \"us\" or \"ns\", found \"min\""):
+        kneel.read_log(src, time_unit="min")  # type: ignore[arg-type]
 
 
 def test_distributed_windows_are_checked(short_sim: kneel.Simulation) -> None:

@@ -197,6 +197,48 @@ impl AccelUnit {
     }
 }
 
+/// Unit of the time column of an IMU CSV.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TimeUnit {
+    /// Seconds (the default).
+    #[default]
+    S,
+    /// Milliseconds.
+    Ms,
+    /// Microseconds.
+    Us,
+    /// Nanoseconds (phones' sensor timestamps).
+    Ns,
+}
+
+impl TimeUnit {
+    /// Every unit, coarsest first.
+    pub const ALL: [TimeUnit; 4] = [TimeUnit::S, TimeUnit::Ms, TimeUnit::Us, TimeUnit::Ns];
+
+    /// How many of this unit make a second; a time in this unit divided by it is in seconds
+    /// (a division, so that a time in seconds is kept bit for bit and 1500 ms is exactly 1.5 s).
+    pub fn per_second(self) -> f64 {
+        match self {
+            TimeUnit::S => 1.0,
+            TimeUnit::Ms => 1e3,
+            TimeUnit::Us => 1e6,
+            TimeUnit::Ns => 1e9,
+        }
+    }
+
+    /// The unit's symbol: `s`, `ms`, `us` or `ns` (as the CLI option and the Python argument
+    /// spell it).
+    pub fn symbol(self) -> &'static str {
+        match self {
+            TimeUnit::S => "s",
+            TimeUnit::Ms => "ms",
+            TimeUnit::Us => "us",
+            TimeUnit::Ns => "ns",
+        }
+    }
+}
+
 /// Units of an IMU CSV's columns.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct CsvUnits {
@@ -204,6 +246,9 @@ pub struct CsvUnits {
     pub gyro: GyroUnit,
     /// Accelerometer unit.
     pub accel: AccelUnit,
+    /// Time unit (absent in files written before it existed: seconds).
+    #[serde(default)]
+    pub time: TimeUnit,
 }
 
 const COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
@@ -448,6 +493,7 @@ impl ImuStream {
         let flags_idx = headers.iter().position(|h| h == "flags");
         let g = units.gyro.to_rad_s();
         let a = units.accel.to_m_s2();
+        let per_s = units.time.per_second();
         let mut s = ImuStream::new(label);
         let mut record = csv::StringRecord::new();
         // The csv crate skips empty lines; between samples one means something was lost, so
@@ -503,12 +549,18 @@ impl ImuStream {
                     )
                 })?),
             };
-            let t = field(0)?;
+            let t = field(0)? / per_s;
             if !t.is_finite() {
                 return Err(err(
                     line,
                     format!(
-                        "column `t`: expected a finite time in seconds, found `{}`",
+                        "column `t`: expected a finite time in {}, found `{}`",
+                        match units.time {
+                            TimeUnit::S => "seconds",
+                            TimeUnit::Ms => "milliseconds",
+                            TimeUnit::Us => "microseconds",
+                            TimeUnit::Ns => "nanoseconds",
+                        },
                         cell(idx[0])
                     ),
                 ));
@@ -724,10 +776,30 @@ mod tests {
         let units = CsvUnits {
             gyro: GyroUnit::Dps,
             accel: AccelUnit::G,
+            time: TimeUnit::S,
         };
         let r = ImuStream::read_csv_from(text.as_bytes(), Path::new("u.csv"), "u", units).unwrap();
         assert!((r.gyro_rad_s[0][0] - std::f64::consts::PI).abs() < 1e-12);
         assert!((r.accel_m_s2[0][2] - 9.80665).abs() < 1e-12);
+    }
+
+    #[test]
+    fn csv_times_convert_from_their_unit() {
+        let text = "t,gx,gy,gz,ax,ay,az\n1500,0,0,0,0,0,9.8\n1510,0,0,0,0,0,9.8\n";
+        for (unit, t0, t1) in [(TimeUnit::Ms, 1.5, 1.51), (TimeUnit::Us, 1.5e-3, 1.51e-3), (TimeUnit::Ns, 1.5e-6, 1.51e-6), (TimeUnit::S, 1500.0, 1510.0)] {
+            let units = CsvUnits { time: unit, ..CsvUnits::default() };
+            let r = ImuStream::read_csv_from(text.as_bytes(), Path::new("t.csv"), "t", units).unwrap();
+            // Divided, not multiplied: 1510 ms is the double nearest 1.51 s.
+            assert_eq!(r.t_s, vec![t0, t1], "{unit:?}");
+        }
+        let units = CsvUnits { time: TimeUnit::Ms, ..CsvUnits::default() };
+        let e = ImuStream::read_csv_from("t,gx,gy,gz,ax,ay,az\ninf,0,0,0,0,0,9.8\n".as_bytes(), Path::new("t.csv"), "t", units)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("t.csv") && e.contains("finite time in milliseconds"), "{e}");
+        // A file's units written before the time unit existed read as seconds.
+        let old: CsvUnits = serde_json::from_str(r#"{"gyro": "dps", "accel": "g"}"#).unwrap();
+        assert_eq!(old.time, TimeUnit::S);
     }
 
     /// The message of reading `text` as the IMU CSV `file`, which must fail.

@@ -8,9 +8,42 @@
 //! - Accelerometer: the median norm should be near 1 g. Near 1 (read as m/s²) means the data is
 //!   in g, near 96 (converted from g) that it was in m/s², anything else far from gravity is
 //!   suspect whatever the unit.
+//! - Time: body-worn IMUs sample at 2 Hz to 10 kHz, so the median sample interval lies in
+//!   0.1 ms – 0.5 s. Outside that range, the unit that would put the interval nearest 10 ms
+//!   (100 Hz) is named: a CSV with `t` in milliseconds read as seconds has a median interval of
+//!   about 10 "s".
 
 use crate::cwa::STANDARD_GRAVITY_M_S2;
-use crate::stream::{AccelUnit, GyroUnit};
+use crate::stream::{AccelUnit, GyroUnit, TimeUnit};
+
+/// The plausible median sample interval of a body-worn IMU, s (10 kHz to 2 Hz).
+pub const PLAUSIBLE_INTERVAL_S: (f64, f64) = (1e-4, 0.5);
+
+/// What the sample times say about their unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeFinding {
+    /// The median interval between consecutive samples, s (as read, in the stated unit).
+    pub median_interval_s: f64,
+    /// The unit the times look like they are in.
+    pub looks_like: TimeUnit,
+}
+
+/// Look at the sample times (in s, converted from `unit`) for times given in another unit: a
+/// median interval outside [`PLAUSIBLE_INTERVAL_S`] names the unit that would bring it nearest
+/// 10 ms. None when the interval is plausible, or with fewer than two increasing times.
+pub fn time_finding(t_s: &[f64], unit: TimeUnit) -> Option<TimeFinding> {
+    let mut dt: Vec<f64> = t_s.windows(2).map(|w| w[1] - w[0]).filter(|d| d.is_finite() && *d > 0.0).collect();
+    let median = percentile(&mut dt, 0.5)?;
+    let (lo, hi) = PLAUSIBLE_INTERVAL_S;
+    if (lo..=hi).contains(&median) {
+        return None;
+    }
+    // The interval in the units of the file, then in each candidate unit.
+    let raw = median * unit.per_second();
+    let off = |u: TimeUnit| (raw / u.per_second() / 0.01).log10().abs();
+    let looks_like = TimeUnit::ALL.into_iter().min_by(|a, b| off(*a).total_cmp(&off(*b)))?;
+    (looks_like != unit).then_some(TimeFinding { median_interval_s: median, looks_like })
+}
 
 /// Gyro norm (rad/s) no body-worn gyro reaches: 2000 °/s, the widest common MEMS range, is
 /// 35 rad/s. A stream in °/s read as rad/s exceeds it as soon as the limb moves.
@@ -149,6 +182,35 @@ mod tests {
             })
             .collect();
         (g, a)
+    }
+
+    #[test]
+    fn times_in_another_unit_are_named() {
+        let times = |n: usize, dt: f64| -> Vec<f64> { (0..n).map(|i| i as f64 * dt).collect() };
+        // 100 Hz in seconds, 1 kHz and 2 Hz: plausible.
+        for dt in [0.01, 0.001, 0.5, 1e-4] {
+            assert_eq!(time_finding(&times(100, dt), TimeUnit::S), None, "{dt}");
+        }
+        // 100 Hz in ms, µs and ns read as seconds; 1 kHz in µs; 50 Hz in ms.
+        for (dt, unit) in [(10.0, TimeUnit::Ms), (1e4, TimeUnit::Us), (1e7, TimeUnit::Ns), (1000.0, TimeUnit::Us), (20.0, TimeUnit::Ms)] {
+            let f = time_finding(&times(100, dt), TimeUnit::S).unwrap();
+            assert_eq!(f.looks_like, unit, "{dt}");
+            assert_eq!(f.median_interval_s, dt);
+        }
+        // Seconds declared as milliseconds: 100 Hz becomes 100 kHz.
+        let f = time_finding(&times(100, 0.01 / 1e3), TimeUnit::Ms).unwrap();
+        assert_eq!(f.looks_like, TimeUnit::S);
+        // Milliseconds declared as such: plausible.
+        assert_eq!(time_finding(&times(100, 0.01), TimeUnit::Ms), None);
+        // The median, not the mean: a few long gaps do not count.
+        let mut t = times(100, 0.01);
+        for x in t.iter_mut().skip(90) {
+            *x += 1000.0;
+        }
+        assert_eq!(time_finding(&t, TimeUnit::S), None);
+        // Too few times to say anything.
+        assert_eq!(time_finding(&[0.0], TimeUnit::S), None);
+        assert_eq!(time_finding(&[], TimeUnit::S), None);
     }
 
     #[test]

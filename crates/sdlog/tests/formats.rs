@@ -243,6 +243,7 @@ fn large_imul_files_are_memory_mapped_and_csv_files_are_read() {
         csv_units: kneel_sdlog::CsvUnits {
             gyro: kneel_sdlog::GyroUnit::Dps,
             accel: kneel_sdlog::AccelUnit::G,
+            time: kneel_sdlog::TimeUnit::S,
         },
         ..DecodeOptions::default()
     };

@@ -46,8 +46,8 @@ pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
     for w in crate::input::decode_warnings(&aligned.report) {
         ctx.ui.warn(w);
     }
-    for (p, s) in a.logs.iter().zip(&aligned.streams) {
-        for w in crate::input::unit_warnings(s, &a.input) {
+    for ((p, s), u) in a.logs.iter().zip(&aligned.streams).zip(&aligned.report.units) {
+        for w in crate::input::unit_warnings(s, &a.input, u.format == "csv") {
             ctx.ui.warn(format!("{}: {w}", p.display()));
         }
     }

@@ -8,7 +8,7 @@ use kneel_knee::Calibration;
 use serde::Serialize;
 
 use super::{Ctx, data_loss_exit, write_calibration};
-use crate::cli::{AccUnitArg, DemoArgs, GyroUnitArg, InputArgs, Method, TimeRange};
+use crate::cli::{AccUnitArg, DemoArgs, GyroUnitArg, InputArgs, Method, TimeRange, TimeUnitArg};
 use crate::eval::{self, Score};
 use crate::exit::Exit;
 use crate::plot::{KneeSeries, plot_knee};
@@ -236,6 +236,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let input = InputArgs {
         gyro_unit: GyroUnitArg::Rad,
         acc_unit: AccUnitArg::Ms2,
+        time_unit: TimeUnitArg::S,
         strict: false,
         rate: None,
         align_by_start_time: false,

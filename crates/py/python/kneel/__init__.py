@@ -197,12 +197,49 @@ def _unit_problems(gyr: Any, acc: Any, gyro_unit: str = "rad", acc_unit: str = "
     return out
 
 
-def _warn_units(name: str, gyr: Any, acc: Any) -> None:
-    """Warn (:class:`UnitWarning`) when the arrays given to a computation look like °/s or g."""
+_TIME_NAMES = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
+_PER_SECOND = {"s": 1, "ms": 1000, "us": 10**6, "ns": 10**9}
+
+
+def _time_problem(t: Any, time_unit: str = "s") -> Optional[Tuple[str, str]]:
+    """What the sample times say about their unit, by the CLI's own check
+    (``kneel_sdlog::time_finding``): None, or (the unit they look like, the message). Body-worn
+    IMUs sample at 2 Hz to 10 kHz; a median interval outside 0.1 ms – 0.5 s names the unit that
+    would bring it nearest 10 ms."""
+    if t is None:
+        return None
+    try:
+        arr = np.asarray(t, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None  # the computation reports what is wrong with the array
+    if arr.ndim != 1:
+        return None
+    found = _core.time_finding(arr, time_unit=time_unit)
+    if found is None:
+        return None
+    dt, unit = found
+    read = f"with time_unit=\"{time_unit}\" " if time_unit != "s" else ""
+    return unit, (
+        f"{read}the median sample interval is {dt:.4g} s ({1.0 / dt:.4g} Hz), outside what body-worn IMUs "
+        f"sample at (2 Hz to 10 kHz): the times look like {_TIME_NAMES[unit]}"
+    )
+
+
+def _warn_units(name: str, gyr: Any, acc: Any, t: Any = None) -> None:
+    """Warn (:class:`UnitWarning`) when the arrays given to a computation look like °/s or g,
+    or their sample times like ms, µs or ns."""
     hints = {
         "gyro": "convert it to rad/s (np.deg2rad, or read_log(..., gyro_unit=\"dps\"))",
         "acc": "convert it to m/s² (× 9.80665, or read_log(..., acc_unit=\"g\"))",
     }
+    arr = _as3(gyr)
+    time = _time_problem(t) if t is not None and arr is not None and np.shape(t) == (len(arr),) else None
+    if time is not None:
+        unit, msg = time
+        warnings.warn(
+            f"{name}: t: {msg}; divide it by {_PER_SECOND[unit]} (or read_log(..., time_unit=\"{unit}\"))",
+            UnitWarning, stacklevel=3,
+        )
     for kind, msg in _unit_problems(gyr, acc):
         hint = hints.get(kind)
         warnings.warn(f"{name}: {msg}; {hint}" if hint else f"{name}: {msg}", UnitWarning, stacklevel=3)
@@ -663,7 +700,7 @@ def incline(
     sample has a usable accelerometer vector.
     """
     p = _params_dict(params, overrides)
-    _warn_units("gyr/acc", gyr, acc)
+    _warn_units("gyr/acc", gyr, acc, t)
     d = _core.incline(gyr, acc, _real("fs", fs, "a sample rate in Hz", optional=True), t=t, params=p, smooth=_bool("smooth", smooth))
     return _inclination(d)
 
@@ -712,7 +749,7 @@ def incline_many(
             gyr, acc, t = r[0], r[1], (r[2] if len(r) == 3 else None)
         else:
             raise TypeError(f"recording {k}: expected an ImuData or a tuple (gyr, acc[, t]), found {type(r).__name__}")
-        _warn_units(f"recording {k}: gyr/acc", gyr, acc)
+        _warn_units(f"recording {k}: gyr/acc", gyr, acc, t)
         items.append((gyr, acc, t))
     fs_hz = _real("fs", fs, "a sample rate in Hz", optional=True)
     return [_inclination(d) for d in _core.incline_many(items, fs_hz, params=p, smooth=_bool("smooth", smooth))]
@@ -861,8 +898,8 @@ def calibrate(
     assert static is not None
     functional = _window("functional_s", functional_s)
     p = _params_dict(params, {})
-    _warn_units("thigh", g1, a1)
-    _warn_units("shank", g2, a2)
+    _warn_units("thigh", g1, a1, t1)
+    _warn_units("shank", g2, a2, t2)
     c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, static, functional, p, _section(params, "calibrate", calib_params))
     return Calibration.from_dict(c, q)
 
@@ -938,8 +975,8 @@ def knee_angle(
     given = _calibration("calib", calib, optional=True)
     static, functional = _window("static_s", static_s), _window("functional_s", functional_s)
     p = _params_dict(params, {})
-    _warn_units("thigh", g1, a1)
-    _warn_units("shank", g2, a2)
+    _warn_units("thigh", g1, a1, t1)
+    _warn_units("shank", g2, a2, t2)
     d = _core.knee_angle(
         t1, g1, a1, t2, g2, a2, None if given is None else given.to_dict(), static, functional, _method(method),
         p, _section(params, "fusion", fusion_params), _section(params, "knee", paper_params),
@@ -1011,6 +1048,7 @@ class Decoded:
 
 
 GyroUnit = Literal["rad", "dps"]
+TimeUnit = Literal["s", "ms", "us", "ns"]
 AccelUnit = Literal["ms2", "g"]
 
 
@@ -1022,21 +1060,23 @@ def read_logs(
     strict: bool = False,
     gyro_unit: GyroUnit = "rad",
     acc_unit: AccelUnit = "ms2",
+    time_unit: TimeUnit = "s",
 ) -> Decoded:
     """Decode logs (IMUL v1, Axivity CWA or IMU CSV, detected by content) and align them on
     the first one's clock by their sync pulses (``kneel decode``).
 
     Several logs are resampled onto one grid (``rate_hz``, default the first log's nominal
     rate); a single log keeps its own samples unless ``rate_hz`` is given. ``strict`` fails on
-    the first damaged record instead of recovering. ``gyro_unit``/``acc_unit`` are the units
-    of CSV inputs. Raises :class:`DecodeError` (with the file and byte offset or line) or
+    the first damaged record instead of recovering. ``gyro_unit``/``acc_unit``/``time_unit``
+    are the units of CSV inputs (``time_unit``: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``). Raises :class:`DecodeError` (with the file and byte offset or line) or
     OSError; ``paths`` is a list (a single path is a TypeError: :func:`read_log` reads one).
-    Warns (:class:`UnitWarning`) when a stream's magnitudes look like the wrong unit.
+    Warns (:class:`UnitWarning`) when a stream's magnitudes look like the wrong unit, or a
+    CSV's sample times like another time unit.
     """
-    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, stacklevel=3)
+    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, time_unit, stacklevel=3)
 
 
-def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, stacklevel: int) -> Decoded:
+def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, time_unit: Any, stacklevel: int) -> Decoded:
     """read_logs; ``stacklevel`` points the unit warnings at the caller of the public function."""
     if isinstance(paths, (str, bytes, os.PathLike)):
         raise TypeError(f"paths: expected a list of paths, found a single path {_found(paths)}: pass [path], or use read_log for one log")
@@ -1046,16 +1086,22 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
     units, report = _core.read_logs(
         names, rate_hz=_real("rate_hz", rate_hz, "a sample rate in Hz", optional=True),
         align_by_start_time=_bool("align_by_start_time", align_by_start_time), strict=_bool("strict", strict),
-        gyro_unit=gyro_unit, acc_unit=acc_unit,
+        gyro_unit=gyro_unit, acc_unit=acc_unit, time_unit=time_unit,
     )
     # As the CLI after decoding (the units of an IMU CSV are the caller's to say).
     hints = {"gyro": '; pass gyro_unit="dps" (the unit of IMU CSV inputs)', "gyro_rad": '; drop gyro_unit="dps"', "acc": '; pass acc_unit="g" (the unit of IMU CSV inputs)', "far": ""}
     if acc_unit == "g":
         hints["acc"] = '; drop acc_unit="g"'
-    for name, u in zip(names, units):
+    per_unit = report.get("units", [])
+    for i, (name, u) in enumerate(zip(names, units)):
+        # The time unit is the caller's to say for CSVs only (raw logs carry their own clock).
+        time = _time_problem(u["t_s"], time_unit) if i < len(per_unit) and per_unit[i].get("format") == "csv" else None
+        if time is not None:
+            unit, msg = time
+            hint = f'drop time_unit="{time_unit}"' if unit == "s" else f'pass time_unit="{unit}" (the unit of IMU CSV inputs)'
+            warnings.warn(f"{name}: t: {msg}; {hint}", UnitWarning, stacklevel=stacklevel)
         for kind, msg in _unit_problems(u["gyro_rad_s"], u["accel_m_s2"], gyro_unit, acc_unit, far=True):
             warnings.warn(f"{name}: {msg}{hints[kind]}", UnitWarning, stacklevel=stacklevel)
-    per_unit = report.get("units", [])
     return Decoded([_imu_from(u, per_unit[i] if i < len(per_unit) else None) for i, u in enumerate(units)], report)
 
 
@@ -1066,10 +1112,11 @@ def read_log(
     strict: bool = False,
     gyro_unit: GyroUnit = "rad",
     acc_unit: AccelUnit = "ms2",
+    time_unit: TimeUnit = "s",
 ) -> ImuData:
     """Decode one log (IMUL v1, CWA or IMU CSV) with its reconstructed sample times; the
     unit's decode report is ``.report``. See :func:`read_logs` for several units."""
-    return _read_logs([_path("path", path)], rate_hz, False, strict, gyro_unit, acc_unit, stacklevel=3)[0]
+    return _read_logs([_path("path", path)], rate_hz, False, strict, gyro_unit, acc_unit, time_unit, stacklevel=3)[0]
 
 
 @dataclass(frozen=True, eq=False)

@@ -34,6 +34,7 @@ __all__ = [
     "hinge_angle",
     "knee_angle",
     "read_logs",
+    "time_finding",
     "unit_findings",
     "write_imu_csv",
     "default_sim_config",
@@ -180,7 +181,9 @@ def read_logs(
     strict: bool = False,
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
+    time_unit: str = "s",
 ) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]: ...
+def time_finding(t_s: npt.ArrayLike, *, time_unit: str = "s") -> Optional[Tuple[float, str]]: ...
 def unit_findings(
     gyro_rad_s: npt.ArrayLike,
     accel_m_s2: npt.ArrayLike,
