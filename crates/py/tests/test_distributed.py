@@ -11,6 +11,7 @@ import os
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 from typing import Dict, Iterator, List, Literal
 
@@ -311,6 +312,46 @@ def test_manifest_files(tmp_path: Path) -> None:
     (tmp_path / "cohort.json").write_text(json.dumps([{"name": "j", "thigh": "data/a/thigh.csv", "shank": "data/a/shank.csv", "static": [1.0, 9.5]}]), encoding="utf-8")
     assert kd.read_manifest(tmp_path / "cohort.json", tmp_path / "out")[0].static_s == STATIC
     assert len(s) == 3 and s.to_pandas().shape == (3, len(kd.COLUMNS))
+
+
+def test_csv_units_are_settings(tmp_path: Path) -> None:
+    # The same recording as SI CSVs and as CSVs in ms, °/s and g: with the units given, the
+    # same outputs; the units are refused by name when unknown.
+    si = tmp_path / "si"
+    long_recording(si, "csv")
+    other = tmp_path / "other"
+    other.mkdir()
+    for name in ("thigh.csv", "shank.csv"):
+        lines = (si / name).read_text(encoding="utf-8").splitlines()
+        rows = [lines[0]]
+        for line in lines[1:]:
+            v = line.split(",")
+            t = float(v[0]) * 1e3
+            g = [float(x) * 180.0 / np.pi for x in v[1:4]]
+            a = [float(x) / 9.80665 for x in v[4:7]]
+            rows.append(",".join([repr(t), *map(repr, g), *map(repr, a), *v[7:]]))
+        (other / name).write_text("\n".join(rows) + "\n", encoding="utf-8")
+    rec = {d: kd.Recording(d.name, str(d / "thigh.csv"), str(d / "shank.csv"), str(tmp_path / "out" / d.name)) for d in (si, other)}
+    assert kd.process(rec[si], static_s=STATIC)["status"] == "ok"
+    row = kd.process(rec[other], static_s=STATIC, gyro_unit="dps", acc_unit="g", time_unit="ms")
+    assert row["status"] == "ok", row
+    # The unit conversions round, so the angles agree to the CSV's printed precision.
+    knee = {d: np.loadtxt(tmp_path / "out" / d.name / "knee.csv", delimiter=",", skiprows=1) for d in (si, other)}
+    assert knee[si].shape == knee[other].shape
+    assert np.array_equal(knee[si][:, 0], knee[other][:, 0])  # ms divided into s: the same times
+    assert np.max(np.abs(knee[si][:, 1] - knee[other][:, 1])) < 1e-3
+    # Again with the same units: complete, reused. Without them the settings' fingerprint
+    # differs, so it runs again (and, read as seconds, its standing window holds no sample).
+    assert kd.process(rec[other], static_s=STATIC, gyro_unit="dps", acc_unit="g", time_unit="ms")["reused"]
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        again = kd.process(rec[other], static_s=STATIC)
+    said = [str(w.message) for w in seen]
+    for what in ("look like milliseconds", "looks like °/s", "looks like g"):
+        assert any(what in m for m in said), said
+    assert not again["reused"] and again["status"] == "error" and "static window" in again["message"], again
+    with pytest.raises(ValueError, match=r"time_unit: expected one of \"s\", \"ms\", \"us\", \"ns\", found 'min'"):
+        kd.run([rec[si]], tmp_path / "out", time_unit="min")
 
 
 def test_without_dask_the_module_says_how_to_get_it() -> None:

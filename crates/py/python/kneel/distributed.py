@@ -308,9 +308,24 @@ def recordings(source: Union[PathLike, Sequence[Recording]], out: PathLike) -> L
 # ---------------------------------------------------------------- settings and outputs
 
 
+_DEFAULT_UNITS = {"gyro_unit": "rad", "acc_unit": "ms2", "time_unit": "s"}
+_UNIT_CHOICES = {"gyro_unit": ("rad", "dps"), "acc_unit": ("ms2", "g"), "time_unit": ("s", "ms", "us", "ns")}
+
+
+def _units(gyro_unit: str, acc_unit: str, time_unit: str) -> Dict[str, str]:
+    """The units of IMU CSV inputs, checked (as ``kneel batch --gyro-unit/--acc-unit/--time-unit``)."""
+    units = {"gyro_unit": gyro_unit, "acc_unit": acc_unit, "time_unit": time_unit}
+    for name, value in units.items():
+        if value not in _UNIT_CHOICES[name]:
+            choices = ", ".join(f'"{c}"' for c in _UNIT_CHOICES[name])
+            raise ValueError(f"{name}: expected one of {choices}, found {value!r}")
+    return units
+
+
 def _settings(
     static_s: Optional[Window], functional_s: Optional[Window], method: str,
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None], smooth: Optional[bool], chunk_s: Optional[float],
+    units: Optional[Dict[str, str]] = None,
 ) -> Dict[str, Any]:
     if method not in ("fused", "paper"):
         raise ValueError(f"method: expected \"fused\" or \"paper\", found {method!r}")
@@ -329,6 +344,7 @@ def _settings(
     return {
         "static_s": _window(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
         "method": method, "config": cfg.to_dict(), "smooth": bool(smooth), "chunk_s": chunk_s,
+        "units": dict(_DEFAULT_UNITS) if units is None else units,
     }
 
 
@@ -341,12 +357,17 @@ def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
     if truth is None and rec.thigh:
         beside = Path(rec.thigh).parent / "truth.csv"
         truth = str(beside) if beside.is_file() else None
-    return {
+    e = {
         "static_s": static, "functional_s": functional, "calib": calib, "method": rec.method or s["method"],
         "truth": truth, "config": s["config"], "smooth": s["smooth"], "chunk_s": s["chunk_s"],
         # As kneel batch: the standing window calibrated on is the fusion's reference pose.
         "reference_s": static if calib is None else None,
     }
+    # The CSV units are part of the settings (and so of the outputs' fingerprint) only when
+    # they are not the defaults, so that outputs made before they existed stay current.
+    if s["units"] != _DEFAULT_UNITS:
+        e["units"] = s["units"]
+    return e
 
 
 def _inputs_of(e: Mapping[str, Any], rec: Recording) -> Dict[str, Any]:
@@ -412,12 +433,13 @@ def _is_csv(path: str) -> bool:
     return Path(path).suffix.lower() == ".csv"
 
 
-def _load(rec: Recording) -> Tuple[kneel.ImuData, kneel.ImuData, Optional[Dict[str, Any]]]:
+def _load(rec: Recording, e: Mapping[str, Any]) -> Tuple[kneel.ImuData, kneel.ImuData, Optional[Dict[str, Any]]]:
     """Both streams: two IMU CSVs as they are, otherwise the logs decoded together and aligned
-    by their sync pulses (as ``kneel batch``)."""
+    by their sync pulses (as ``kneel batch``); CSVs in the units of the settings."""
+    units = e.get("units", _DEFAULT_UNITS)
     if _is_csv(rec.thigh) and _is_csv(rec.shank):
-        return kneel.read_log(rec.thigh), kneel.read_log(rec.shank), None
-    dec = kneel.read_logs([rec.thigh, rec.shank])
+        return kneel.read_log(rec.thigh, **units), kneel.read_log(rec.shank, **units), None
+    dec = kneel.read_logs([rec.thigh, rec.shank], **units)
     if len(dec) != 2:
         raise kneel.DecodeError(f"expected two IMU streams from {rec.thigh} and {rec.shank}, found {len(dec)}")
     return dec[0], dec[1], dec.report
@@ -583,7 +605,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         reused, out = _begin(rec, e, force)
         if reused is not None:
             return reused
-        thigh, shank, report = _load(rec)
+        thigh, shank, report = _load(rec, e)
         calib = _calib_arg(e)
         r = _core.knee_chunk(
             thigh.t_s, thigh.gyro_rad_s, thigh.accel_m_s2, shank.t_s, shank.gyro_rad_s, shank.accel_m_s2,
@@ -610,10 +632,14 @@ def process(
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,
     smooth: bool = True,
     force: bool = False,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+    time_unit: str = "s",
 ) -> Dict[str, Any]:
     """Process one recording in this process, without Dask, as one task of :func:`run` does:
     the summary row (errors are rows too, never raised)."""
-    return _process(recording, _settings(static_s, functional_s, method, params, smooth, None), force)
+    units = _units(gyro_unit, acc_unit, time_unit)
+    return _process(recording, _settings(static_s, functional_s, method, params, smooth, None, units), force)
 
 
 # ---------------------------------------------------------------- one recording in chunks
@@ -642,7 +668,7 @@ def _stage(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any]:
         except (OSError, ValueError):
             pass
         shutil.rmtree(work, ignore_errors=True)
-        thigh, shank, report = _load(rec)
+        thigh, shank, report = _load(rec, e)
         t = np.asarray(thigh.t_s)
         if len(t) == 0:
             raise kneel.DecodeError(f"{rec.thigh}: no samples")
@@ -863,6 +889,9 @@ def run(
     chunk_s: Optional[float] = None,
     force: bool = False,
     progress: bool = False,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+    time_unit: str = "s",
 ) -> Summary:
     """Process every recording of `source` on the Dask cluster of `client` and write
     ``out/summary.csv``.
@@ -887,11 +916,13 @@ def run(
             run's (``smooth=False``).
         force: recompute recordings whose outputs are complete.
         progress: show Dask's progress bar (``distributed.progress``) while waiting.
+        gyro_unit, acc_unit, time_unit: the units of IMU CSV inputs, as for
+            :func:`kneel.read_log` (``kneel batch --gyro-unit/--acc-unit/--time-unit``).
 
     Every task catches its recording's failure: the row has status ``error`` and the message;
     nothing is left that looks complete. Rows of reused outputs have ``reused`` True.
     """
-    s = _settings(static_s, functional_s, method, params, smooth, chunk_s)
+    s = _settings(static_s, functional_s, method, params, smooth, chunk_s, _units(gyro_unit, acc_unit, time_unit))
     recs = recordings(source, out)
     out_p = Path(out)
     out_p.mkdir(parents=True, exist_ok=True)

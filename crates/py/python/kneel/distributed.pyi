@@ -64,6 +64,9 @@ def process(
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,
     smooth: bool = True,
     force: bool = False,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+    time_unit: str = "s",
 ) -> Dict[str, Any]: ...
 def knee_angle_chunked(
     thigh: kneel.ImuData,
@@ -90,4 +93,7 @@ def run(
     chunk_s: Optional[float] = None,
     force: bool = False,
     progress: bool = False,
+    gyro_unit: str = "rad",
+    acc_unit: str = "ms2",
+    time_unit: str = "s",
 ) -> Summary: ...
