@@ -403,8 +403,28 @@ pub(crate) fn not_text_reason(head: &[u8]) -> Option<String> {
     None
 }
 
+/// The field separator of an IMU CSV, from its header line (the first line that is not
+/// empty): a comma, else a tab or a semicolon when the header has one and no comma (the
+/// separators spreadsheets write in locales whose decimal separator is the comma).
+fn sniff_delimiter(head: &[u8]) -> u8 {
+    let header = head
+        .split(|&b| b == b'\n')
+        .find(|l| l.iter().any(|b| !b.is_ascii_whitespace()))
+        .unwrap_or(&[]);
+    if header.contains(&b',') {
+        b','
+    } else if header.contains(&b'\t') {
+        b'\t'
+    } else if header.contains(&b';') {
+        b';'
+    } else {
+        b','
+    }
+}
+
 impl ImuStream {
-    /// Read an IMU CSV file. The label is the file stem.
+    /// Read an IMU CSV file (comma-separated; a header separated by tabs or semicolons and no
+    /// comma makes the whole file so). The label is the file stem.
     pub fn read_csv(path: &Path, units: CsvUnits) -> Result<ImuStream> {
         let file = std::fs::File::open(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
@@ -448,8 +468,10 @@ impl ImuStream {
         if let Some(why) = not_text_reason(head) {
             return Err(input(why));
         }
+        let delimiter = sniff_delimiter(head);
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
+            .delimiter(delimiter)
             // Fields are trimmed where they are read: the csv crate's own trimming copies each
             // record into a new allocation.
             .trim(csv::Trim::Headers)
@@ -534,9 +556,15 @@ impl ImuStream {
                     return Ok(f64::NAN);
                 }
                 text.parse::<f64>().map_err(|_| {
+                    // `0,01` in a file separated by `;` or tabs: a spreadsheet's decimal comma.
+                    let hint = if delimiter != b',' && text.contains(',') {
+                        " (a decimal comma? numbers take a decimal point: 0.01)"
+                    } else {
+                        ""
+                    };
                     err(
                         line,
-                        format!("column `{}`: expected a number, found `{text}`", COLUMNS[k]),
+                        format!("column `{}`: expected a number, found `{text}`{hint}", COLUMNS[k]),
                     )
                 })
             };
@@ -781,6 +809,24 @@ mod tests {
         let r = ImuStream::read_csv_from(text.as_bytes(), Path::new("u.csv"), "u", units).unwrap();
         assert!((r.gyro_rad_s[0][0] - std::f64::consts::PI).abs() < 1e-12);
         assert!((r.accel_m_s2[0][2] - 9.80665).abs() < 1e-12);
+    }
+
+    #[test]
+    fn tab_and_semicolon_separated_files_are_read_and_decimal_commas_explained() {
+        let comma = "t,gx,gy,gz,ax,ay,az,flags\n0,0.1,0,0,0,0,9.8,0\n0.01,0.2,0,0,0,0,9.8,0\n";
+        let want = ImuStream::read_csv_from(comma.as_bytes(), Path::new("c.csv"), "c", CsvUnits::default()).unwrap();
+        for sep in ["\t", ";"] {
+            let text = comma.replace(',', sep);
+            let got = ImuStream::read_csv_from(text.as_bytes(), Path::new("s.csv"), "c", CsvUnits::default()).unwrap();
+            assert_eq!(format!("{got:?}"), format!("{want:?}"), "{sep:?}");
+            // A spreadsheet's decimal comma is named as such.
+            let text = text.replace("0.01", "0,01");
+            let e = ImuStream::read_csv_from(text.as_bytes(), Path::new("s.csv"), "c", CsvUnits::default()).unwrap_err().to_string();
+            assert!(e.contains("s.csv") && e.contains("line 3") && e.contains("`0,01`") && e.contains("decimal comma"), "{e}");
+        }
+        // A comma in the header decides: semicolons inside a comma-separated file are data.
+        let e = csv_error("t,gx,gy,gz,ax,ay,az\n0;1,0,0,0,0,0,9.8\n", "m.csv");
+        assert!(e.contains("`0;1`") && !e.contains("decimal comma"), "{e}");
     }
 
     #[test]
