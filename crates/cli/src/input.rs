@@ -203,7 +203,6 @@ pub fn unit_warnings(s: &ImuStream, args: &InputArgs, csv: bool) -> Vec<String> 
 
 /// The message of a [`kneel_sdlog::TimeFinding`] for times read in `unit`.
 fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
-    let dt = f.median_interval_s;
     let read = match unit {
         TimeUnit::S => String::new(),
         u => format!("with --time-unit {} ", u.symbol()),
@@ -212,6 +211,13 @@ fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
         TimeUnit::S => format!("drop --time-unit {}", unit.symbol()),
         u => format!("pass --time-unit {}", u.symbol()),
     };
+    format!("{}; {advice}", time_evidence(f, &read))
+}
+
+/// What a [`kneel_sdlog::TimeFinding`] found, without the advice: `read` says how the times
+/// were read (empty for seconds).
+pub(crate) fn time_evidence(f: kneel_sdlog::TimeFinding, read: &str) -> String {
+    let dt = f.median_interval_s;
     let name = match f.looks_like {
         TimeUnit::S => "seconds",
         TimeUnit::Ms => "milliseconds",
@@ -219,7 +225,7 @@ fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
         TimeUnit::Ns => "nanoseconds",
     };
     format!(
-        "column `t`: {read}the median sample interval is {} s ({} Hz), outside what body-worn IMUs sample at (2 Hz to 10 kHz): the times look like {name}; {advice}",
+        "column `t`: {read}the median sample interval is {} s ({} Hz), outside what body-worn IMUs sample at (2 Hz to 10 kHz): the times look like {name}",
         short(dt),
         short(1.0 / dt)
     )
@@ -227,7 +233,7 @@ fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
 
 /// A number for a message: up to four decimals without trailing zeros in 0.001–10⁶, else in
 /// exponent form.
-fn short(x: f64) -> String {
+pub(crate) fn short(x: f64) -> String {
     if (1e-3..1e6).contains(&x.abs()) {
         let s = format!("{x:.4}");
         s.trim_end_matches('0').trim_end_matches('.').to_string()

@@ -230,6 +230,25 @@ fn times_in_milliseconds_or_nanoseconds_are_detected_and_read_with_time_unit() {
     let (code, _, stderr) = run(&["decode", imul.join("thigh.imul").to_str().unwrap(), "--time-unit", "ms", "--out", "dec", "-q"], d);
     assert_eq!(code, 0, "{stderr}");
     assert!(!stderr.contains("column `t`"), "{stderr}");
+    // eval reads both files in seconds and says when one looks otherwise.
+    let knee: String = (0..200).map(|i| format!("{},{},1,1,0\n", i as f64 * 0.01, (i as f64 * 0.1).sin())).collect();
+    std::fs::write(d.join("est.csv"), format!("t,knee_deg,sigma_deg,observability,flags\n{knee}")).unwrap();
+    for (name, scale) in [("ref_s.csv", 1.0), ("ref_ms.csv", 1e3)] {
+        let rows: String = (0..200).map(|i| format!("{},{}\n", i as f64 * 0.01 * scale, (i as f64 * 0.1).sin())).collect();
+        std::fs::write(d.join(name), format!("t,knee_deg\n{rows}")).unwrap();
+    }
+    let (code, stdout, stderr) = run(&["eval", "--estimate", "est.csv", "--reference", "ref_s.csv"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning") && stdout.contains("0.000"), "{stdout}{stderr}");
+    let (code, _, stderr) = run(&["eval", "--estimate", "est.csv", "--reference", "ref_ms.csv"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(
+        stderr.contains("warning: ref_ms.csv: column `t`")
+            && stderr.contains("look like milliseconds")
+            && stderr.contains("divide it by 1000")
+            && !stderr.contains("est.csv"),
+        "{stderr}"
+    );
     // The knee commands take the option too.
     let (code, _, stderr) = run(
         &["calibrate", "--thigh", "ms.csv", "--shank", sim.join("shank.csv").to_str().unwrap(), "--static", "1:9.5", "-o", "c.json", "-q"],

@@ -8,12 +8,24 @@ use crate::eval::{self, Score, Table};
 use crate::exit::{Exit, usage};
 use crate::out;
 
-/// Score an estimate file against a reference file.
-pub fn score_files(a: &EvalArgs) -> Result<Score> {
+/// Score an estimate file against a reference file; warnings go to `ui`.
+pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
     let est = Table::read(&a.estimate)?;
     let reference = Table::read(&a.reference)?;
     let t_est = est.time()?;
     let t_ref = reference.time()?;
+    // Both time axes are seconds: one in ms (a reference exported by another system, say)
+    // would be interpolated against the other as if it were seconds.
+    for (path, t) in [(&a.estimate, t_est), (&a.reference, t_ref)] {
+        if let Some(f) = kneel_sdlog::time_finding(t, kneel_sdlog::TimeUnit::S) {
+            ui.warn(format!(
+                "{}: {}; both files are read in seconds: convert the column (divide it by {})",
+                path.display(),
+                crate::input::time_evidence(f, ""),
+                f.looks_like.per_second()
+            ));
+        }
+    }
     let (quantity, errors) = if est.has("knee_deg") {
         let r = eval::interp(t_ref, reference.col("knee_deg")?, t_est);
         let ref0 = match a.zero {
@@ -99,7 +111,7 @@ pub fn run(ctx: &Ctx, a: &EvalArgs) -> Result<Exit> {
     for p in a.json.iter().chain(&a.csv) {
         out::check_new(p, ctx.force)?;
     }
-    let score = score_files(a)?;
+    let score = score_files(a, &ctx.ui)?;
     let to_stdout = a.json.as_deref().is_some_and(out::is_stdout)
         || a.csv.as_deref().is_some_and(out::is_stdout);
     if let Some(p) = &a.json {
