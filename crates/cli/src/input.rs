@@ -218,12 +218,7 @@ fn time_warning(f: kneel_sdlog::TimeFinding, unit: TimeUnit) -> String {
 /// were read (empty for seconds).
 pub(crate) fn time_evidence(f: kneel_sdlog::TimeFinding, read: &str) -> String {
     let dt = f.median_interval_s;
-    let name = match f.looks_like {
-        TimeUnit::S => "seconds",
-        TimeUnit::Ms => "milliseconds",
-        TimeUnit::Us => "microseconds",
-        TimeUnit::Ns => "nanoseconds",
-    };
+    let name = f.looks_like.name();
     format!(
         "column `t`: {read}the median sample interval is {} s ({} Hz), outside what body-worn IMUs sample at (2 Hz to 10 kHz): the times look like {name}",
         short(dt),

@@ -227,6 +227,16 @@ impl TimeUnit {
         }
     }
 
+    /// The unit's name in words: `seconds`, `milliseconds`, `microseconds`, `nanoseconds`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TimeUnit::S => "seconds",
+            TimeUnit::Ms => "milliseconds",
+            TimeUnit::Us => "microseconds",
+            TimeUnit::Ns => "nanoseconds",
+        }
+    }
+
     /// The unit's symbol: `s`, `ms`, `us` or `ns` (as the CLI option and the Python argument
     /// spell it).
     pub fn symbol(self) -> &'static str {
@@ -583,12 +593,7 @@ impl ImuStream {
                     line,
                     format!(
                         "column `t`: expected a finite time in {}, found `{}`",
-                        match units.time {
-                            TimeUnit::S => "seconds",
-                            TimeUnit::Ms => "milliseconds",
-                            TimeUnit::Us => "microseconds",
-                            TimeUnit::Ns => "nanoseconds",
-                        },
+                        units.time.name(),
                         cell(idx[0])
                     ),
                 ));
