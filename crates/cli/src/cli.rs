@@ -15,8 +15,8 @@ use clap::{ArgGroup, Args, Parser, Subcommand, ValueEnum};
     max_term_width = 100
 )]
 #[command(
-    after_help = "Units: time in s, gyro in rad/s, accelerometer in m/s² unless --gyro-unit/--acc-unit say \
-otherwise; angles in degrees. Messages and progress go to stderr, data to files (or stdout with `-o -`).\n\
+    after_help = "Units: time in s, gyro in rad/s, accelerometer in m/s² unless --time-unit/--gyro-unit/--acc-unit \
+say otherwise (CSV inputs); angles in degrees. Messages and progress go to stderr, data to files (or stdout with `-o -`).\n\
 Exit codes: 0 success, 1 error, 2 usage error, 3 finished but with data loss (listed on stderr)."
 )]
 pub struct Cli {
