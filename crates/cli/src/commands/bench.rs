@@ -163,21 +163,26 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         n,
         time_it(t, || pair.calibrate(static_s, None, cfg).map(drop))?,
     );
+    // The decoder reads several logs on a core each: one thread here, as every stage.
+    let one_core = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .context("starting a worker thread")?;
     add(
         "IMUL decode + align (2 units)",
         "sample pairs",
         n,
-        time_it(t, || {
+        one_core.install(|| time_it(t, || {
             kneel_sdlog::decode_logs(&inputs, &decode_opts)
                 .map(drop)
                 .map_err(Into::into)
-        })?,
+        }))?,
     );
     add(
         "whole pipeline",
         "sample pairs",
         n,
-        time_it(t, || {
+        one_core.install(|| time_it(t, || {
             let al = kneel_sdlog::decode_logs(&inputs, &decode_opts)?;
             let [th, sh] = al.streams.as_slice() else {
                 anyhow::bail!("expected two decoded units")
@@ -187,7 +192,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
             let p = Pair::new(th, sh, &it, &is)?;
             let (c, _) = p.calibrate(static_s, None, cfg)?;
             p.knee(Method::Fused, &c, cfg, false, None).map(drop)
-        })?,
+        }))?,
     );
     bar.finish_and_clear();
     let b = Bench {
