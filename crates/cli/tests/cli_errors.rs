@@ -249,6 +249,9 @@ fn times_in_milliseconds_or_nanoseconds_are_detected_and_read_with_time_unit() {
             && !stderr.contains("est.csv"),
         "{stderr}"
     );
+    let (code, _, stderr) = run(&["plot", "est.csv", "--reference", "ref_ms.csv", "-o", "p.svg"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning: ref_ms.csv: column `t`") && stderr.contains("divide it by 1000"), "{stderr}");
     // The knee commands take the option too.
     let (code, _, stderr) = run(
         &["calibrate", "--thigh", "ms.csv", "--shank", sim.join("shank.csv").to_str().unwrap(), "--static", "1:9.5", "-o", "c.json", "-q"],

@@ -8,15 +8,11 @@ use crate::eval::{self, Score, Table};
 use crate::exit::{Exit, usage};
 use crate::out;
 
-/// Score an estimate file against a reference file; warnings go to `ui`.
-pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
-    let est = Table::read(&a.estimate)?;
-    let reference = Table::read(&a.reference)?;
-    let t_est = est.time()?;
-    let t_ref = reference.time()?;
-    // Both time axes are seconds: one in ms (a reference exported by another system, say)
-    // would be interpolated against the other as if it were seconds.
-    for (path, t) in [(&a.estimate, t_est), (&a.reference, t_ref)] {
+/// Warn about each file whose time column looks like ms, µs or ns: the estimate and the
+/// reference are both read in seconds, and one in ms (a reference exported by another system,
+/// say) would be interpolated against the other as if it were seconds.
+pub fn warn_time_columns(ui: &crate::ui::Ui, files: &[(&std::path::Path, &[f64])]) {
+    for (path, t) in files {
         if let Some(f) = kneel_sdlog::time_finding(t, kneel_sdlog::TimeUnit::S) {
             ui.warn(format!(
                 "{}: {}; both files are read in seconds: convert the column (divide it by {})",
@@ -26,6 +22,15 @@ pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
             ));
         }
     }
+}
+
+/// Score an estimate file against a reference file; warnings go to `ui`.
+pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
+    let est = Table::read(&a.estimate)?;
+    let reference = Table::read(&a.reference)?;
+    let t_est = est.time()?;
+    let t_ref = reference.time()?;
+    warn_time_columns(ui, &[(&a.estimate, t_est), (&a.reference, t_ref)]);
     let (quantity, errors) = if est.has("knee_deg") {
         let r = eval::interp(t_ref, reference.col("knee_deg")?, t_est);
         let ref0 = match a.zero {

@@ -17,6 +17,7 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
     let reference = match &a.reference {
         Some(p) => {
             let r = Table::read(p)?;
+            super::evaluate::warn_time_columns(&ctx.ui, &[(&a.input, t), (p, r.time()?)]);
             Some(eval::interp(r.time()?, r.col("knee_deg")?, t))
         }
         None => None,
