@@ -23,6 +23,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
 G = 9.80665
+# One thread for kneel too, as for every peer: its smoother would otherwise run its backward
+# and forward filters on two threads at once (read when kneel is imported, in main).
+os.environ["RAYON_NUM_THREADS"] = "1"
 
 
 def up_from_quat_z_up(q: np.ndarray) -> np.ndarray:

@@ -21,6 +21,24 @@ pub fn incline(
     smooth: bool,
     bar: &ProgressBar,
 ) -> Result<Vec<Output>> {
+    incline_on(stream, cfg, smooth, 1, bar)
+}
+
+/// The threads a smoother may use when `share` callers run smoothers side by side: two (its
+/// backward and forward filters at once, `kneel_ekf::smooth_into_two_threads`) when the rayon
+/// pool (`RAYON_NUM_THREADS`, else the machine's cores) has two for each, else one.
+pub fn smoother_threads(share: usize) -> usize {
+    if rayon::current_num_threads() >= 2 * share.max(1) { 2 } else { 1 }
+}
+
+/// [`incline`] with `threads` (1 or 2) for the smoother; the same outputs either way.
+pub fn incline_on(
+    stream: &ImuStream,
+    cfg: &Config,
+    smooth: bool,
+    threads: usize,
+    bar: &ProgressBar,
+) -> Result<Vec<Output>> {
     let mut out = Vec::with_capacity(stream.len());
     const TICK: usize = 4096;
     let sink = |o| {
@@ -30,10 +48,10 @@ pub fn incline(
         }
     };
     let (t, g, a) = (&stream.t_s, &stream.gyro_rad_s, &stream.accel_m_s2);
-    let r = if smooth {
-        kneel_ekf::smooth_into(t, g, a, &cfg.ekf, sink)
-    } else {
-        kneel_ekf::incline_into(t, g, a, &cfg.ekf, sink)
+    let r = match (smooth, threads) {
+        (true, 2..) => kneel_ekf::smooth_into_two_threads(t, g, a, &cfg.ekf, sink),
+        (true, _) => kneel_ekf::smooth_into(t, g, a, &cfg.ekf, sink),
+        (false, _) => kneel_ekf::incline_into(t, g, a, &cfg.ekf, sink),
     };
     r.with_context(|| {
         format!(
@@ -310,6 +328,20 @@ mod tests {
                 assert_eq!(format!("{lanes:?}"), format!("{alone:?}"), "{} smooth={smooth}", stream.label);
             }
         }
+    }
+
+    #[test]
+    fn the_smoother_on_two_threads_equals_it_on_one() {
+        let cfg = Config::default();
+        let bar = ProgressBar::hidden();
+        let s = swinging("THIGH", 3000, 0.0);
+        let one = incline_on(&s, &cfg, true, 1, &bar).unwrap();
+        let two = incline_on(&s, &cfg, true, 2, &bar).unwrap();
+        assert_eq!(format!("{one:?}"), format!("{two:?}"));
+        let mut bad = s.clone();
+        bad.t_s[300] = bad.t_s[299];
+        let e = incline_on(&bad, &cfg, true, 2, &bar).unwrap_err();
+        assert!(format!("{e:#}").contains("`THIGH`") && format!("{e:#}").contains("sample 300"), "{e:#}");
     }
 
     #[test]

@@ -75,6 +75,47 @@ fn smooth_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], par
     finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| incline_into(t_s, gyro_rad_s, accel_m_s2, params, f), sink)
 }
 
+/// [`smooth_into`] with the backward and the forward filter on two threads at once: the same
+/// outputs, value for value, in about the time of one filter and the combination, for the
+/// forward filter's outputs held until the backward one is done (about 110 bytes per sample).
+/// For a caller with a core to spare; the errors are those of [`smooth_into`] (the backward
+/// filter's first).
+pub fn smooth_into_two_threads(
+    t_s: &[f64],
+    gyro_rad_s: &[[f64; 3]],
+    accel_m_s2: &[[f64; 3]],
+    params: &Params,
+    mut sink: impl FnMut(Output),
+) -> Result<()> {
+    smooth_two_threads_dyn(t_s, gyro_rad_s, accel_m_s2, params, &mut sink)
+}
+
+/// [`smooth_into_two_threads`] with the sink behind a pointer.
+fn smooth_two_threads_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params, sink: &mut dyn FnMut(Output)) -> Result<()> {
+    check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
+    if t_s.is_empty() {
+        return Ok(());
+    }
+    let mut prep = Prepared::new(t_s, gyro_rad_s, accel_m_s2, params)?;
+    let mut back = prep.collector();
+    let (backward, forward) = std::thread::scope(|s| {
+        let forward = s.spawn(|| {
+            let mut out = Vec::with_capacity(t_s.len());
+            incline_into(t_s, gyro_rad_s, accel_m_s2, params, |o| out.push(o)).map(|()| out)
+        });
+        let backward = incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o));
+        (backward, forward.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
+    });
+    backward?;
+    let forward = forward?;
+    let back = back.done(prep.t_conv_b);
+    prep.free_reversed();
+    finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| {
+        forward.into_iter().for_each(f);
+        Ok(())
+    }, sink)
+}
+
 /// A non-empty, checked recording made ready for the two filters: its start and the
 /// time-reversed copy the backward filter runs on.
 struct Prepared {

@@ -193,6 +193,33 @@ fn smoothing_in_lanes_equals_each_recording_smoothed_alone() {
     assert!(e.starts_with("recording 1: sample 5:"), "{e}");
 }
 
+#[test]
+fn smoothing_on_two_threads_equals_smoothing_on_one() {
+    let recs = recordings();
+    for p in [Params::default(), Params { smooth_gyro_tau_s: 0.0, ..Params::default() }] {
+        for (k, s) in recs.iter().enumerate() {
+            let one = smooth(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p).unwrap();
+            let mut two = Vec::new();
+            kneel_ekf::smooth_into_two_threads(&s.t_s, &s.gyro_rad_s, &s.accel_m_s2, &p, |o| two.push(o)).unwrap();
+            assert_same(&format!("recording {k} on two threads"), &[two], &[one]);
+        }
+    }
+    // The same refusals: a bad time, and a recording whose one usable accelerometer sample is
+    // its first (the backward filter's refusal under the latest-sample rule).
+    let mut bad = recordings().swap_remove(1);
+    bad.t_s[5] = f64::NAN;
+    let nothing = |_| {};
+    let e = kneel_ekf::smooth_into_two_threads(&bad.t_s, &bad.gyro_rad_s, &bad.accel_m_s2, &Params::default(), nothing).unwrap_err();
+    let one = smooth(&bad.t_s, &bad.gyro_rad_s, &bad.accel_m_s2, &Params::default()).unwrap_err();
+    assert_eq!(e.to_string(), one.to_string());
+    let mut first_only = recordings().swap_remove(7);
+    first_only.accel_m_s2[1..].iter_mut().for_each(|a| *a = [f64::NAN; 3]);
+    let (g, a, t) = (&first_only.gyro_rad_s, &first_only.accel_m_s2, &first_only.t_s);
+    let one = smooth(t, g, a, &Params::default()).unwrap_err();
+    let e = kneel_ekf::smooth_into_two_threads(t, g, a, &Params::default(), nothing).unwrap_err();
+    assert_eq!(e.to_string(), one.to_string());
+}
+
 /// Every output of `outs` against `reference`, bit for bit.
 fn assert_same(what: &str, outs: &[Vec<Output>], reference: &[Vec<Output>]) {
     assert_eq!(outs.len(), reference.len(), "{what}: recording count");

@@ -106,7 +106,7 @@ pub fn incline<'py>(
     let cols = py.detach(|| {
         let mut c = Columns::with_capacity(t_s.len());
         let r = if smooth {
-            kneel_ekf::smooth_into(&t_s, gs, as_, &p, |o| c.push(&o))
+            crate::knee::smooth_into(&t_s, gs, as_, &p, 1, |o| c.push(&o))
         } else {
             kneel_ekf::incline_into(&t_s, gs, as_, &p, |o| c.push(&o))
         };

@@ -77,16 +77,45 @@ pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bo
 }
 
 /// `first` on this thread and `second` on another, both to completion; `first`'s error wins.
+/// With a thread budget of one (`RAYON_NUM_THREADS=1`, or one core), one after the other.
 pub(crate) fn pair_on_threads<A: Send, B: Send>(
     first: impl FnOnce() -> Result<A, Failure>,
     second: impl FnOnce() -> Result<B, Failure> + Send,
 ) -> Result<(A, B), Failure> {
+    if thread_budget() < 2 {
+        let a = first()?;
+        return Ok((a, second()?));
+    }
     std::thread::scope(|s| {
         let other = s.spawn(second);
         let a = first();
         let b = other.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
         Ok((a?, b?))
     })
+}
+
+/// The threads the package's calls may use: rayon's pool size (`RAYON_NUM_THREADS`, else the
+/// machine's cores), which the decoder uses too.
+pub(crate) fn thread_budget() -> usize {
+    rayon::current_num_threads()
+}
+
+/// The offline smoother, its backward and forward filters on two threads at once
+/// (`kneel_ekf::smooth_into_two_threads`, the same outputs) when the budget has two for each of
+/// the `share` smoothers that run side by side, else on this thread.
+pub(crate) fn smooth_into(
+    t_s: &[f64],
+    g: &[[f64; 3]],
+    a: &[[f64; 3]],
+    p: &Params,
+    share: usize,
+    sink: impl FnMut(kneel_ekf::Output),
+) -> Result<(), kneel_ekf::Error> {
+    if thread_budget() >= 2 * share.max(1) {
+        kneel_ekf::smooth_into_two_threads(t_s, g, a, p, sink)
+    } else {
+        kneel_ekf::smooth_into(t_s, g, a, p, sink)
+    }
 }
 
 /// The inclination filter, or with `smooth` the offline smoother, reduced to `up` and σ.
@@ -105,7 +134,8 @@ fn incl_with(
         sigma_deg.push(o.sigma_deg);
     };
     let r = if smooth {
-        kneel_ekf::smooth_into(t_s, g, a, p, sink)
+        // Thigh and shank side by side (`incl_pair`).
+        smooth_into(t_s, g, a, p, 2, sink)
     } else {
         kneel_ekf::incline_into(t_s, g, a, p, sink)
     };

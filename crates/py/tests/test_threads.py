@@ -3,8 +3,13 @@ threads gain on two cores is a benchmark figure, `docs/benchmarks.md`, not a tes
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
+
 import numpy as np
 
 import kneel
@@ -50,3 +55,26 @@ def test_thread_pool_over_recordings_gives_the_serial_results() -> None:
         parallel = list(pool.map(lambda r: kneel.knee_angle(r.thigh, r.shank, static_s=(1.0, 9.5)).knee_deg, recs))
     for a, b in zip(serial, parallel):
         np.testing.assert_array_equal(a, b)
+
+
+def test_one_thread_gives_the_results_of_several(tmp_path: Path) -> None:
+    # The thigh and shank filters (and each smoother's backward and forward filters) run on
+    # threads of their own when the budget allows; with RAYON_NUM_THREADS=1 they run one after
+    # the other, in a fresh process (the budget is read once per process). The same numbers.
+    code = (
+        "import sys, numpy as np, kneel\n"
+        "s = kneel.simulate(seed=4, segment_s=8.0, speeds_mph=(2.0, 5.0))\n"
+        "k = kneel.knee_angle(s.thigh, s.shank, static_s=(1.0, 9.0))\n"
+        "c = kneel.knee_angle(s.thigh, s.shank, static_s=(1.0, 9.0), smooth=False)\n"
+        "i = kneel.incline(s.shank.gyro_rad_s, s.shank.accel_m_s2, t=s.shank.t_s, smooth=True)\n"
+        "np.savez(sys.argv[1], k=k.knee_deg, c=c.knee_deg, i=i.up)\n"
+    )
+    out = {}
+    for threads in ("1", "2", "4"):
+        path = tmp_path / f"r{threads}.npz"
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        subprocess.run([sys.executable, "-c", code, str(path)], env=env, check=True)
+        out[threads] = np.load(path)
+    for key in ("k", "c", "i"):
+        assert np.array_equal(out["1"][key], out["2"][key]), key
+        assert np.array_equal(out["1"][key], out["4"][key]), key

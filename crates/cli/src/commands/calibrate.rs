@@ -50,10 +50,12 @@ pub fn load_pair(
     let bar = ctx.ui.bar((t.len() + s.len()) as u64, "incline");
     let (inc_t, inc_s) = match filters {
         Filters::Threads => {
-            // The two filters are independent: one core each.
+            // The two filters are independent: one core each (two each for the smoothers'
+            // backward and forward filters when there are four).
+            let threads = pipeline::smoother_threads(2);
             let (inc_t, inc_s) = rayon::join(
-                || pipeline::incline(&t, &ctx.cfg, smooth, &bar),
-                || pipeline::incline(&s, &ctx.cfg, smooth, &bar),
+                || pipeline::incline_on(&t, &ctx.cfg, smooth, threads, &bar),
+                || pipeline::incline_on(&s, &ctx.cfg, smooth, threads, &bar),
             );
             (inc_t?, inc_s?)
         }

@@ -320,8 +320,9 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     // 5b. Offline, as `kneel angle` does on whole files: smoothed inclinations and the
     //     fusion's smoother (same calibration).
     let bar = ctx.ui.bar((thigh.len() + shank.len()) as u64, "smooth");
-    let inc_t_sm = pipeline::incline(&thigh, &ctx.cfg, true, &bar)?;
-    let inc_s_sm = pipeline::incline(&shank, &ctx.cfg, true, &bar)?;
+    let threads = pipeline::smoother_threads(1);
+    let inc_t_sm = pipeline::incline_on(&thigh, &ctx.cfg, true, threads, &bar)?;
+    let inc_s_sm = pipeline::incline_on(&shank, &ctx.cfg, true, threads, &bar)?;
     bar.finish_and_clear();
     let pair_sm = pipeline::Pair::new(&thigh, &shank, &inc_t_sm, &inc_s_sm)?;
     let knee_smoothed = pair_sm.knee(Method::Fused, &calib, &ctx.cfg, true, Some(static_s))?;
