@@ -29,7 +29,9 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         ),
         None => None,
     };
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), Filters::Threads)?;
+    // Each smoother's two filters on two threads when there are two for each unit.
+    let filters = Filters::Threads { smoother: pipeline::smoother_threads(2) };
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (file_calib, a.static_s) {
         (Some(c), _) => c,

@@ -347,11 +347,11 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
         .context("starting the worker threads")?;
     // With a recording for every thread, each thread's two filters share its vector lanes
     // (faster than taking turns with the other recordings for the cores); with fewer, the
-    // spare threads take a unit each.
+    // spare threads take a unit each (and no more: other recordings run beside).
     let filters = if recs.len() >= pool.current_num_threads() {
         Filters::Lanes
     } else {
-        Filters::Threads
+        Filters::Threads { smoother: 1 }
     };
     let bar = ctx.ui.bar(recs.len() as u64, "batch");
     let started = Instant::now();

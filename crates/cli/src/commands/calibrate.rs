@@ -20,8 +20,9 @@ pub type LoadedPair = (
 /// How the two units' filters share the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Filters {
-    /// One thread each (a single recording: the other core would be idle).
-    Threads,
+    /// One thread each (a single recording: the other core would be idle), and `smoother`
+    /// threads for each unit's smoother (2: its backward and forward filters at once).
+    Threads { smoother: usize },
     /// Both on this thread, the smoothers' four filters side by side in its vector lanes
     /// (`kneel batch` with at least as many recordings as threads, where every core has a
     /// recording of its own).
@@ -49,13 +50,11 @@ pub fn load_pair(
     };
     let bar = ctx.ui.bar((t.len() + s.len()) as u64, "incline");
     let (inc_t, inc_s) = match filters {
-        Filters::Threads => {
-            // The two filters are independent: one core each (two each for the smoothers'
-            // backward and forward filters when there are four).
-            let threads = pipeline::smoother_threads(2);
+        Filters::Threads { smoother } => {
+            // The two filters are independent: one core each.
             let (inc_t, inc_s) = rayon::join(
-                || pipeline::incline_on(&t, &ctx.cfg, smooth, threads, &bar),
-                || pipeline::incline_on(&s, &ctx.cfg, smooth, threads, &bar),
+                || pipeline::incline_on(&t, &ctx.cfg, smooth, smoother, &bar),
+                || pipeline::incline_on(&s, &ctx.cfg, smooth, smoother, &bar),
             );
             (inc_t?, inc_s?)
         }
@@ -67,7 +66,7 @@ pub fn load_pair(
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     out::check_new(&a.output, ctx.force)?;
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads)?;
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
