@@ -515,3 +515,48 @@ fn config_bench_help_version_and_broken_pipe() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn outputs_do_not_depend_on_the_number_of_threads() {
+    // One to four threads: the units' files, decoders and filters side by side, a smoother's
+    // two filters at once. The same bytes out.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let csv = simulate(d, "csv", "csv", 31);
+    let imul = simulate(d, "imul", "imul", 32);
+    let (th, sh) = (csv.join("thigh.csv"), csv.join("shank.csv"));
+    let (ti, si) = (imul.join("thigh.imul"), imul.join("shank.imul"));
+    let p = |p: &std::path::Path| p.to_str().unwrap().to_string();
+    let jobs: Vec<(&str, Vec<String>)> = vec![
+        ("incline.csv", vec!["incline".into(), p(&th), "--smooth".into(), "-o".into()]),
+        ("knee.csv", vec!["angle".into(), "--thigh".into(), p(&th), "--shank".into(), p(&sh), "--static".into(), "1:9.5".into(), "-o".into()]),
+        ("knee_raw.csv", vec!["angle".into(), "--thigh".into(), p(&ti), "--shank".into(), p(&si), "--static".into(), "1:9.5".into(), "-o".into()]),
+    ];
+    let mut first: Vec<Vec<u8>> = Vec::new();
+    for threads in ["1", "2", "4"] {
+        let mut these = Vec::new();
+        for (name, args) in &jobs {
+            let out = d.join(format!("{threads}_{name}"));
+            let mut all = args.clone();
+            all.extend([p(&out), "-q".into()]);
+            let o = common::kneel().env("RAYON_NUM_THREADS", threads).args(&all).current_dir(d).output().unwrap();
+            assert!(o.status.success(), "{all:?}: {}", String::from_utf8_lossy(&o.stderr));
+            these.push(std::fs::read(&out).unwrap());
+        }
+        let dec = d.join(format!("dec{threads}"));
+        let o = common::kneel()
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["decode", &p(&ti), &p(&si), "--out", &p(&dec), "-q"])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for f in ["THIGH.csv", "SHANK.csv", "report.json"] {
+            these.push(std::fs::read(dec.join(f)).unwrap());
+        }
+        if first.is_empty() {
+            first = these;
+        } else {
+            assert!(first == these, "{threads} threads: outputs differ from one thread's");
+        }
+    }
+}
