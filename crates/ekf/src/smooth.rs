@@ -58,21 +58,7 @@ pub fn smooth_into(
     params: &Params,
     mut sink: impl FnMut(Output),
 ) -> Result<()> {
-    smooth_dyn(t_s, gyro_rad_s, accel_m_s2, params, &mut sink)
-}
-
-/// [`smooth_into`] with the sink behind a pointer: the smoother is compiled once, here.
-fn smooth_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params, sink: &mut dyn FnMut(Output)) -> Result<()> {
-    check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
-    if t_s.is_empty() {
-        return Ok(());
-    }
-    let mut prep = Prepared::new(t_s, gyro_rad_s, accel_m_s2, params)?;
-    let mut back = prep.collector();
-    incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o))?;
-    let back = back.done(prep.t_conv_b);
-    prep.free_reversed();
-    finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| incline_into(t_s, gyro_rad_s, accel_m_s2, params, f), sink)
+    smooth_dyn(t_s, gyro_rad_s, accel_m_s2, params, false, &mut sink)
 }
 
 /// [`smooth_into`] with the backward and the forward filter on two threads at once: the same
@@ -87,32 +73,43 @@ pub fn smooth_into_two_threads(
     params: &Params,
     mut sink: impl FnMut(Output),
 ) -> Result<()> {
-    smooth_two_threads_dyn(t_s, gyro_rad_s, accel_m_s2, params, &mut sink)
+    smooth_dyn(t_s, gyro_rad_s, accel_m_s2, params, true, &mut sink)
 }
 
-/// [`smooth_into_two_threads`] with the sink behind a pointer.
-fn smooth_two_threads_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params, sink: &mut dyn FnMut(Output)) -> Result<()> {
+/// [`smooth_into`] (or with `two_threads` [`smooth_into_two_threads`]) with the sink behind a
+/// pointer: the smoother is compiled once, here.
+fn smooth_dyn(t_s: &[f64], gyro_rad_s: &[[f64; 3]], accel_m_s2: &[[f64; 3]], params: &Params, two_threads: bool, sink: &mut dyn FnMut(Output)) -> Result<()> {
     check_inputs(t_s, gyro_rad_s, accel_m_s2)?;
     if t_s.is_empty() {
         return Ok(());
     }
     let mut prep = Prepared::new(t_s, gyro_rad_s, accel_m_s2, params)?;
     let mut back = prep.collector();
-    let (backward, forward) = std::thread::scope(|s| {
-        let forward = s.spawn(|| {
-            let mut out = Vec::with_capacity(t_s.len());
-            incline_into(t_s, gyro_rad_s, accel_m_s2, params, |o| out.push(o)).map(|()| out)
+    let forward = |sink: &mut dyn FnMut(Output)| incline_into(t_s, gyro_rad_s, accel_m_s2, params, sink);
+    // With two threads the forward filter runs beside the backward one and its outputs wait.
+    let held = if two_threads {
+        let (backward, held) = std::thread::scope(|s| {
+            let held = s.spawn(|| {
+                let mut out = Vec::with_capacity(t_s.len());
+                forward(&mut |o| out.push(o)).map(|()| out)
+            });
+            let backward = incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o));
+            (backward, held.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
         });
-        let backward = incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o));
-        (backward, forward.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)))
-    });
-    backward?;
-    let forward = forward?;
+        backward?;
+        Some(held?)
+    } else {
+        incline_into(&prep.t_rev, &prep.g_rev, &prep.a_rev, params, |o| back.push(o))?;
+        None
+    };
     let back = back.done(prep.t_conv_b);
     prep.free_reversed();
-    finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| {
-        forward.into_iter().for_each(f);
-        Ok(())
+    finish(t_s, gyro_rad_s, accel_m_s2, params, &prep.start, back, |f| match held {
+        Some(outputs) => {
+            outputs.into_iter().for_each(f);
+            Ok(())
+        }
+        None => forward(f),
     }, sink)
 }
 
