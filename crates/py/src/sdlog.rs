@@ -193,12 +193,16 @@ pub fn unit_findings(
 
 /// What sample times (s, converted from `time_unit`) say about their unit, by
 /// `kneel_sdlog::time_finding` (the CLI's check): None when the median interval is plausible
-/// for a body-worn IMU (0.1 ms – 0.5 s), else `(median_interval_s, looks_like)` with
-/// `looks_like` one of `"s"`, `"ms"`, `"us"`, `"ns"`.
+/// for a body-worn IMU (0.1 ms – 0.5 s), else `(median_interval_s, looks_like, name,
+/// per_second)`: the unit the times look like as its symbol (`"s"`, `"ms"`, `"us"`, `"ns"`), in
+/// words (`"milliseconds"`), and how many of it make a second (`kneel_sdlog::TimeUnit`).
 #[pyfunction]
 #[pyo3(signature = (t_s, *, time_unit="s"))]
-pub fn time_finding(t_s: &Bound<'_, PyAny>, time_unit: &str) -> PyResult<Option<(f64, &'static str)>> {
+pub fn time_finding(t_s: &Bound<'_, PyAny>, time_unit: &str) -> PyResult<Option<(f64, &'static str, &'static str, f64)>> {
     let unit = self::time_unit(time_unit)?;
     let t = vec1(t_s, "t_s")?;
-    Ok(kneel_sdlog::time_finding(&t, unit).map(|f| (f.median_interval_s, f.looks_like.symbol())))
+    Ok(kneel_sdlog::time_finding(&t, unit).map(|f| {
+        let u = f.looks_like;
+        (f.median_interval_s, u.symbol(), u.name(), u.per_second())
+    }))
 }

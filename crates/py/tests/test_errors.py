@@ -362,8 +362,8 @@ def test_times_in_another_unit_warn_and_time_unit_reads_them(tmp_path: Path, sho
     s.thigh.to_csv(src)
     lines = src.read_text().splitlines()
     # The same file with `t` in milliseconds, and in integer nanoseconds (as phones write them).
-    cases: list[tuple[str, float, kneel.TimeUnit]] = [("ms.csv", 1e3, "ms"), ("ns.csv", 1e9, "ns")]
-    for name, scale, unit in cases:
+    cases: list[tuple[str, float, kneel.TimeUnit, str, int]] = [("ms.csv", 1e3, "ms", "milliseconds", 1000), ("ns.csv", 1e9, "ns", "nanoseconds", 10**9)]
+    for name, scale, unit, unit_name, per_second in cases:
         rows = [lines[0]]
         for line in lines[1:]:
             t, rest = line.split(",", 1)
@@ -371,10 +371,10 @@ def test_times_in_another_unit_warn_and_time_unit_reads_them(tmp_path: Path, sho
             rows.append(f"{round(v) if unit == 'ns' else v!r},{rest}")
         path = tmp_path / name
         path.write_text("\n".join(rows) + "\n")
-        with pytest.warns(kneel.UnitWarning, match=rf"{name}: t: the median sample interval is .* look like {kneel._TIME_NAMES[unit]}; pass time_unit=\"{unit}\""):
+        with pytest.warns(kneel.UnitWarning, match=rf"{name}: t: the median sample interval is .* look like {unit_name}; pass time_unit=\"{unit}\""):
             wrong = kneel.read_log(path)
         # A computation on such times says so too, naming the stream.
-        with pytest.warns(kneel.UnitWarning, match=rf"gyr/acc: t: .*divide it by {kneel._PER_SECOND[unit]}"):
+        with pytest.warns(kneel.UnitWarning, match=rf"gyr/acc: t: .*divide it by {per_second}"):
             kneel.incline(wrong.gyro_rad_s, wrong.accel_m_s2, t=wrong.t_s)
         # (It warns before the computation, whose error it explains.)
         with pytest.warns(kneel.UnitWarning, match=r"thigh: t: "), pytest.raises(ValueError, match="sample rates differ"):

@@ -197,15 +197,11 @@ def _unit_problems(gyr: Any, acc: Any, gyro_unit: str = "rad", acc_unit: str = "
     return out
 
 
-_TIME_NAMES = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
-_PER_SECOND = {"s": 1, "ms": 1000, "us": 10**6, "ns": 10**9}
-
-
-def _time_problem(t: Any, time_unit: str = "s") -> Optional[Tuple[str, str]]:
+def _time_problem(t: Any, time_unit: str = "s") -> Optional[Tuple[str, int, str]]:
     """What the sample times say about their unit, by the CLI's own check
-    (``kneel_sdlog::time_finding``): None, or (the unit they look like, the message). Body-worn
-    IMUs sample at 2 Hz to 10 kHz; a median interval outside 0.1 ms – 0.5 s names the unit that
-    would bring it nearest 10 ms."""
+    (``kneel_sdlog::time_finding``): None, or (the unit they look like, how many of it make a
+    second, the message). Body-worn IMUs sample at 2 Hz to 10 kHz; a median interval outside
+    0.1 ms – 0.5 s names the unit that would bring it nearest 10 ms."""
     if t is None:
         return None
     try:
@@ -217,11 +213,11 @@ def _time_problem(t: Any, time_unit: str = "s") -> Optional[Tuple[str, str]]:
     found = _core.time_finding(arr, time_unit=time_unit)
     if found is None:
         return None
-    dt, unit = found
+    dt, unit, name, per_second = found
     read = f"with time_unit=\"{time_unit}\" " if time_unit != "s" else ""
-    return unit, (
+    return unit, int(per_second), (
         f"{read}the median sample interval is {dt:.4g} s ({1.0 / dt:.4g} Hz), outside what body-worn IMUs "
-        f"sample at (2 Hz to 10 kHz): the times look like {_TIME_NAMES[unit]}"
+        f"sample at (2 Hz to 10 kHz): the times look like {name}"
     )
 
 
@@ -235,9 +231,9 @@ def _warn_units(name: str, gyr: Any, acc: Any, t: Any = None) -> None:
     arr = _as3(gyr)
     time = _time_problem(t) if t is not None and arr is not None and np.shape(t) == (len(arr),) else None
     if time is not None:
-        unit, msg = time
+        unit, per_second, msg = time
         warnings.warn(
-            f"{name}: t: {msg}; divide it by {_PER_SECOND[unit]} (or read_log(..., time_unit=\"{unit}\"))",
+            f"{name}: t: {msg}; divide it by {per_second} (or read_log(..., time_unit=\"{unit}\"))",
             UnitWarning, stacklevel=3,
         )
     for kind, msg in _unit_problems(gyr, acc):
@@ -1097,7 +1093,7 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
         # The time unit is the caller's to say for CSVs only (raw logs carry their own clock).
         time = _time_problem(u["t_s"], time_unit) if i < len(per_unit) and per_unit[i].get("format") == "csv" else None
         if time is not None:
-            unit, msg = time
+            unit, _, msg = time
             hint = f'drop time_unit="{time_unit}"' if unit == "s" else f'pass time_unit="{unit}" (the unit of IMU CSV inputs)'
             warnings.warn(f"{name}: t: {msg}; {hint}", UnitWarning, stacklevel=stacklevel)
         for kind, msg in _unit_problems(u["gyro_rad_s"], u["accel_m_s2"], gyro_unit, acc_unit, far=True):
