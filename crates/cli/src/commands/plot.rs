@@ -17,8 +17,9 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
     let reference = match &a.reference {
         Some(p) => {
             let r = Table::read(p)?;
-            super::evaluate::warn_time_columns(&ctx.ui, &[(&a.input, t), (p, r.time()?)]);
-            Some(eval::interp(r.time()?, r.col("knee_deg")?, t))
+            let t_ref = r.time()?;
+            super::evaluate::warn_time_columns(&ctx.ui, &[(&a.input, t), (p, t_ref)]);
+            Some(eval::interp(t_ref, r.col("knee_deg")?, t))
         }
         None => None,
     };
