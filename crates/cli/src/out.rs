@@ -32,6 +32,27 @@ pub fn check_new(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
+/// [`check_new`] for a file whose folder must exist already (the commands that write one
+/// file do not create folders): checked before any work, so that a mistyped folder fails at
+/// once rather than after the computation.
+pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
+    check_new(path, force)?;
+    if is_stdout(path) {
+        return Ok(());
+    }
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        if !parent.is_dir() {
+            bail!(
+                "{}: the folder `{}` {}; create it first, or write elsewhere",
+                path.display(),
+                parent.display(),
+                if parent.exists() { "is not a folder" } else { "does not exist" }
+            );
+        }
+    }
+    Ok(())
+}
+
 /// [`check_new`] for several paths.
 pub fn check_all_new<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
     for p in paths {

@@ -94,7 +94,7 @@ pub fn plot_knee(
     windows: &[TimeRange],
     captions: &[String],
 ) -> Result<()> {
-    crate::out::check_new(path, force)?;
+    crate::out::check_new_file(path, force)?;
     let format = format_of(path)?;
     register_font()?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {

@@ -482,6 +482,31 @@ fn mismatched_recordings_are_refused() {
 }
 
 #[test]
+fn an_output_in_a_missing_folder_fails_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("imu.csv"), GOOD).unwrap();
+    std::fs::write(d.join("file"), "not a folder").unwrap();
+    let cases: [&[&str]; 6] = [
+        &["incline", "imu.csv", "-o", "missing/out.csv"],
+        &["angle", "--thigh", "imu.csv", "--shank", "imu.csv", "--static", "0:1", "-o", "missing/k.csv"],
+        &["angle", "--thigh", "imu.csv", "--shank", "imu.csv", "--static", "0:1", "-o", "k.csv", "--save-calib", "file/c.json"],
+        &["calibrate", "--thigh", "imu.csv", "--shank", "imu.csv", "--static", "0:1", "-o", "missing/c.json"],
+        &["eval", "--estimate", "imu.csv", "--reference", "imu.csv", "--json", "missing/e.json"],
+        &["plot", "imu.csv", "-o", "missing/k.png"],
+    ];
+    for args in cases {
+        let (code, _, stderr) = run(args, d);
+        assert_eq!(code, 1, "{args:?}: {stderr}");
+        let (folder, what) = if args.contains(&"file/c.json") { ("`file`", "is not a folder") } else { ("`missing`", "does not exist") };
+        assert!(stderr.contains(folder) && stderr.contains(what), "{args:?}: {stderr}");
+        // Checked first: no progress, no other message, nothing written.
+        assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
+        only_files(d, &["imu.csv", "file"]);
+    }
+}
+
+#[test]
 fn existing_outputs_need_force_and_usage_errors_exit_2() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -18,9 +18,9 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
             return Err(usage("--functional: only with --static A:B"));
         }
     }
-    out::check_new(&a.output, ctx.force)?;
+    out::check_new_file(&a.output, ctx.force)?;
     if let Some(p) = &a.save_calib {
-        out::check_new(p, ctx.force)?;
+        out::check_new_file(p, ctx.force)?;
     }
     let file_calib = match &a.calib {
         Some(p) => Some(

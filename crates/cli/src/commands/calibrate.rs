@@ -65,7 +65,7 @@ pub fn load_pair(
 }
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
-    out::check_new(&a.output, ctx.force)?;
+    out::check_new_file(&a.output, ctx.force)?;
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;

@@ -114,7 +114,7 @@ pub fn run(ctx: &Ctx, a: &EvalArgs) -> Result<Exit> {
         }
     }
     for p in a.json.iter().chain(&a.csv) {
-        out::check_new(p, ctx.force)?;
+        out::check_new_file(p, ctx.force)?;
     }
     let score = score_files(a, &ctx.ui)?;
     let to_stdout = a.json.as_deref().is_some_and(out::is_stdout)

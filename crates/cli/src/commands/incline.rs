@@ -8,7 +8,7 @@ use crate::exit::Exit;
 use crate::{out, pipeline};
 
 pub fn run(ctx: &Ctx, a: &InclineArgs) -> Result<Exit> {
-    out::check_new(&a.output, ctx.force)?;
+    out::check_new_file(&a.output, ctx.force)?;
     let loaded = crate::input::read_one(&a.input, &a.input_opts, &ctx.ui)?;
     let Some(stream) = loaded.streams.first() else {
         bail!("{}: no IMU stream found", a.input.display());

@@ -10,7 +10,7 @@ use crate::plot::{KneeSeries, parse_size, plot_knee};
 
 pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
     let size = parse_size(&a.size)?;
-    crate::out::check_new(&a.output, ctx.force)?;
+    crate::out::check_new_file(&a.output, ctx.force)?;
     let est = Table::read(&a.input)?;
     let t = est.time()?;
     let knee = est.col("knee_deg")?;
