@@ -24,11 +24,11 @@ pub fn incline(
     incline_on(stream, cfg, smooth, 1, bar)
 }
 
-/// The threads a smoother may use when `share` callers run smoothers side by side: two (its
-/// backward and forward filters at once, `kneel_ekf::smooth_into_two_threads`) when the rayon
-/// pool (`RAYON_NUM_THREADS`, else the machine's cores) has two for each, else one.
+/// The threads a smoother may use when `share` callers run smoothers side by side
+/// ([`kneel_ekf::smoother_threads`] of the rayon pool: `RAYON_NUM_THREADS`, else the machine's
+/// cores).
 pub fn smoother_threads(share: usize) -> usize {
-    if rayon::current_num_threads() >= 2 * share.max(1) { 2 } else { 1 }
+    kneel_ekf::smoother_threads(rayon::current_num_threads(), share)
 }
 
 /// [`incline`] with `threads` (1 or 2) for the smoother; the same outputs either way.

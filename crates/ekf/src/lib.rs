@@ -43,7 +43,7 @@ pub use lanes::{incline_many, incline_many_into, Recording};
 pub use filter::{idx, Covariance, Ekf, EkfState, Flags, Output, StateVector, N_STATES};
 pub use params::{AngleIntegration, Params};
 pub use simd::{uses_avx2, with_baseline_build};
-pub use smooth::{smooth, smooth_into, smooth_into_two_threads, smooth_many, smooth_many_into};
+pub use smooth::{smooth, smooth_into, smooth_into_two_threads, smooth_many, smooth_many_into, smoother_threads};
 
 /// Inclination error between two `up` vectors: the angle between them, degrees.
 pub fn inclination_error_deg(a: &[f64; 3], b: &[f64; 3]) -> f64 {

@@ -61,6 +61,20 @@ pub fn smooth_into(
     smooth_dyn(t_s, gyro_rad_s, accel_m_s2, params, false, &mut sink)
 }
 
+/// How many threads each of `smoothers_at_once` smoothers running side by side should take
+/// from a pool of `pool_threads`: two ([`smooth_into_two_threads`]) when the pool has two for
+/// each, else one ([`smooth_into`]). The outputs are the same either way; the second thread
+/// only pays where it would otherwise sit idle.
+///
+/// ```
+/// assert_eq!(kneel_ekf::smoother_threads(2, 1), 2); // one smoother on two cores
+/// assert_eq!(kneel_ekf::smoother_threads(2, 2), 1); // two smoothers share two cores
+/// assert_eq!(kneel_ekf::smoother_threads(4, 2), 2);
+/// ```
+pub fn smoother_threads(pool_threads: usize, smoothers_at_once: usize) -> usize {
+    if pool_threads >= 2 * smoothers_at_once.max(1) { 2 } else { 1 }
+}
+
 /// [`smooth_into`] with the backward and the forward filter on two threads at once: the same
 /// outputs, value for value, in about the time of one filter and the combination, for the
 /// forward filter's outputs held until the backward one is done (about 110 bytes per sample).

@@ -102,7 +102,8 @@ pub(crate) fn thread_budget() -> usize {
 
 /// The offline smoother, its backward and forward filters on two threads at once
 /// (`kneel_ekf::smooth_into_two_threads`, the same outputs) when the budget has two for each of
-/// the `share` smoothers that run side by side, else on this thread.
+/// the `share` smoothers that run side by side (`kneel_ekf::smoother_threads`), else on this
+/// thread.
 pub(crate) fn smooth_into(
     t_s: &[f64],
     g: &[[f64; 3]],
@@ -111,7 +112,7 @@ pub(crate) fn smooth_into(
     share: usize,
     sink: impl FnMut(kneel_ekf::Output),
 ) -> Result<(), kneel_ekf::Error> {
-    if thread_budget() >= 2 * share.max(1) {
+    if kneel_ekf::smoother_threads(thread_budget(), share) == 2 {
         kneel_ekf::smooth_into_two_threads(t_s, g, a, p, sink)
     } else {
         kneel_ekf::smooth_into(t_s, g, a, p, sink)
