@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    fusion_input, pair_on_threads, recording, run_calibration, window,
+    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, thread_budget, window,
 };
 use crate::{errors, json};
 
@@ -304,7 +304,8 @@ pub fn knee_chunk<'py>(
             None => {
                 let (run1, run2) = if whole {
                     // The batch filter (or smoother) over the whole recording, as `knee_angle`.
-                    // The two units on a thread each, as there.
+                    // The two units on a thread each, as there (with a budget of one thread,
+                    // the smoothers in its vector lanes).
                     let filter = |seg: &'static str,
                                   t: &[f64],
                                   g: &[[f64; 3]],
@@ -317,10 +318,15 @@ pub fn knee_chunk<'py>(
                         };
                         r.map_err(|e| Failure::Ekf(seg, e))
                     };
-                    pair_on_threads(
-                        || filter("thigh", t1, g1, a1, &mut c1),
-                        || filter("shank", t2, g2, a2, &mut c2),
-                    )?;
+                    if smooth && thread_budget() < 2 {
+                        let cols = [&mut c1, &mut c2];
+                        smooth_pair_in_lanes((t1, g1, a1), (t2, g2, a2), &p, |k, o| cols[k].push(&o))?;
+                    } else {
+                        pair_on_threads(
+                            || filter("thigh", t1, g1, a1, &mut c1),
+                            || filter("shank", t2, g2, a2, &mut c2),
+                        )?;
+                    }
                     (None, None)
                 } else {
                     let run1 = ChunkedRun::first(t1, g1, a1, &p, |o| c1.push(&o))

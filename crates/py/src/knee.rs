@@ -68,12 +68,40 @@ pub(crate) type Unit<'a> = (&'a [f64], &'a [[f64; 3]], &'a [[f64; 3]]);
 
 /// [`incl_with`] on the thigh and the shank, one thread each (the two filters are independent,
 /// as in the CLI). With both refused, the thigh's error is the one reported, as when they ran
-/// one after the other.
+/// one after the other. The smoothers with a thread budget of one run in one thread's vector
+/// lanes instead ([`smooth_pair_in_lanes`]).
 pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(Incl, Incl), Failure> {
+    if smooth && thread_budget() < 2 {
+        let mut incl = [thigh, shank].map(|u| Incl { up: Vec::with_capacity(u.0.len()), sigma_deg: Vec::with_capacity(u.0.len()) });
+        smooth_pair_in_lanes(thigh, shank, p, |k, o| {
+            incl[k].up.push(o.up);
+            incl[k].sigma_deg.push(o.sigma_deg);
+        })?;
+        let [i1, i2] = incl;
+        return Ok((i1, i2));
+    }
     pair_on_threads(
         || incl_with("thigh", thigh.0, thigh.1, thigh.2, p, smooth),
         || incl_with("shank", shank.0, shank.1, shank.2, p, smooth),
     )
+}
+
+/// The thigh's and the shank's smoothers on this thread, their four filters (each unit's
+/// forward and backward) stepped side by side in the vector lanes (`kneel_ekf::smooth_many_into`,
+/// the outputs of `smooth_into` bit for bit; `sink(0, …)` the thigh's, `sink(1, …)` the
+/// shank's): with one thread for both units, faster than one after the other. The thigh's
+/// error wins, as one after the other.
+pub(crate) fn smooth_pair_in_lanes(
+    thigh: Unit<'_>,
+    shank: Unit<'_>,
+    p: &Params,
+    sink: impl FnMut(usize, kneel_ekf::Output),
+) -> Result<(), Failure> {
+    let recs = [thigh, shank].map(|(t_s, gyro_rad_s, accel_m_s2)| kneel_ekf::Recording { t_s, gyro_rad_s, accel_m_s2 });
+    kneel_ekf::smooth_many_into(&recs, p, sink).map_err(|e| match e {
+        kneel_ekf::Error::InRecording { index, source } => Failure::Ekf(if index == 0 { "thigh" } else { "shank" }, *source),
+        e => Failure::Ekf("thigh", e),
+    })
 }
 
 /// `first` on this thread and `second` on another, both to completion; `first`'s error wins.

@@ -59,15 +59,18 @@ def test_thread_pool_over_recordings_gives_the_serial_results() -> None:
 
 def test_one_thread_gives_the_results_of_several(tmp_path: Path) -> None:
     # The thigh and shank filters (and each smoother's backward and forward filters) run on
-    # threads of their own when the budget allows; with RAYON_NUM_THREADS=1 they run one after
-    # the other, in a fresh process (the budget is read once per process). The same numbers.
+    # threads of their own when the budget allows; with RAYON_NUM_THREADS=1 the causal filters
+    # run one after the other and the two smoothers side by side in one thread's vector lanes,
+    # in a fresh process (the budget is read once per process). The same numbers.
     code = (
         "import sys, numpy as np, kneel\n"
         "s = kneel.simulate(seed=4, segment_s=8.0, speeds_mph=(2.0, 5.0))\n"
         "k = kneel.knee_angle(s.thigh, s.shank, static_s=(1.0, 9.0))\n"
         "c = kneel.knee_angle(s.thigh, s.shank, static_s=(1.0, 9.0), smooth=False)\n"
         "i = kneel.incline(s.shank.gyro_rad_s, s.shank.accel_m_s2, t=s.shank.t_s, smooth=True)\n"
-        "np.savez(sys.argv[1], k=k.knee_deg, c=c.knee_deg, i=i.up)\n"
+        "u = (s.thigh.t_s, s.thigh.gyro_rad_s, s.thigh.accel_m_s2, s.shank.t_s, s.shank.gyro_rad_s, s.shank.accel_m_s2)\n"
+        "w = kneel._core.knee_chunk(*u, None, None, (1.0, 9.0), whole=True, smooth=True)\n"
+        "np.savez(sys.argv[1], k=k.knee_deg, c=c.knee_deg, i=i.up, w=w['knee']['knee_deg'], wt=w['thigh']['up'], ws=w['shank']['up'])\n"
     )
     out = {}
     for threads in ("1", "2", "4"):
@@ -75,6 +78,6 @@ def test_one_thread_gives_the_results_of_several(tmp_path: Path) -> None:
         env = dict(os.environ, RAYON_NUM_THREADS=threads)
         subprocess.run([sys.executable, "-c", code, str(path)], env=env, check=True)
         out[threads] = np.load(path)
-    for key in ("k", "c", "i"):
+    for key in ("k", "c", "i", "w", "wt", "ws"):
         assert np.array_equal(out["1"][key], out["2"][key]), key
         assert np.array_equal(out["1"][key], out["4"][key]), key

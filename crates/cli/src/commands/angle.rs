@@ -29,8 +29,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         ),
         None => None,
     };
-    // Each smoother's two filters on two threads when there are two for each unit.
-    let filters = Filters::Threads { smoother: pipeline::smoother_threads(2) };
+    let filters = Filters::for_one_recording();
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let calib = match (file_calib, a.static_s) {

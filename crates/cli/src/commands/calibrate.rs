@@ -29,6 +29,20 @@ pub enum Filters {
     Lanes,
 }
 
+impl Filters {
+    /// For one recording with the whole pool (`RAYON_NUM_THREADS`, else the cores): a thread
+    /// per unit, and two per smoother when there are two for each
+    /// ([`pipeline::smoother_threads`]); with a pool of one thread, the lanes (both units'
+    /// smoothers side by side on it, faster than one after the other). The same outputs.
+    pub fn for_one_recording() -> Filters {
+        if rayon::current_num_threads() < 2 {
+            Filters::Lanes
+        } else {
+            Filters::Threads { smoother: pipeline::smoother_threads(2) }
+        }
+    }
+}
+
 /// Read the thigh and shank inputs (decoded together when raw) and run both filters.
 pub fn load_pair(
     ctx: &Ctx,
