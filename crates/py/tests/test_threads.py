@@ -3,6 +3,7 @@ threads gain on two cores is a benchmark figure, `docs/benchmarks.md`, not a tes
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -81,3 +82,38 @@ def test_one_thread_gives_the_results_of_several(tmp_path: Path) -> None:
     for key in ("k", "c", "i", "w", "wt", "ws"):
         assert np.array_equal(out["1"][key], out["2"][key]), key
         assert np.array_equal(out["1"][key], out["4"][key]), key
+
+
+def test_one_thread_refuses_as_several(tmp_path: Path) -> None:
+    # On one thread the two smoothers run side by side in the vector lanes: a refusal still
+    # names its unit, and with both refused it is the thigh's, as on several threads.
+    code = (
+        "import sys, json, warnings, numpy as np, kneel\n"
+        "warnings.simplefilter('ignore', kneel.UnitWarning)\n"
+        "s = kneel.simulate(seed=4, segment_s=4.0, speeds_mph=(2.0,))\n"
+        "dead = kneel.ImuData.from_arrays(s.shank.gyro_rad_s, np.zeros_like(s.shank.accel_m_s2), t=s.shank.t_s)\n"
+        "u = lambda a, b: (a.t_s, a.gyro_rad_s, a.accel_m_s2, b.t_s, b.gyro_rad_s, b.accel_m_s2)\n"
+        "calls = [lambda: kneel.knee_angle(s.thigh, dead, s.calibration),\n"
+        "         lambda: kneel.knee_angle(dead, dead, s.calibration),\n"
+        "         lambda: kneel._core.knee_chunk(*u(s.thigh, dead), None, None, (1.0, 9.0), whole=True, smooth=True),\n"
+        "         lambda: kneel._core.knee_chunk(*u(dead, dead), None, None, (1.0, 9.0), whole=True, smooth=True)]\n"
+        "out = []\n"
+        "for f in calls:\n"
+        "    try:\n"
+        "        f(); out.append('no error')\n"
+        "    except kneel.KneelError as e:\n"
+        "        out.append(f'{type(e).__name__}: {e}')\n"
+        "open(sys.argv[1], 'w').write(json.dumps(out))\n"
+    )
+    out = {}
+    for threads in ("1", "2"):
+        path = tmp_path / f"e{threads}.json"
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        subprocess.run([sys.executable, "-c", code, str(path)], env=env, check=True)
+        out[threads] = json.loads(path.read_text())
+    assert out["1"] == out["2"]
+    shank_dead, both_dead, chunk_shank_dead, chunk_both_dead = out["1"]
+    assert shank_dead.startswith("FilterError: shank: no sample"), shank_dead
+    assert both_dead.startswith("FilterError: thigh: no sample"), both_dead
+    assert chunk_shank_dead.startswith("FilterError: shank: no sample"), chunk_shank_dead
+    assert chunk_both_dead.startswith("FilterError: thigh: no sample"), chunk_both_dead
