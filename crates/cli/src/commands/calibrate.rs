@@ -25,7 +25,7 @@ pub enum Filters {
     Threads { smoother: usize },
     /// Both on this thread, the smoothers' four filters side by side in its vector lanes
     /// (`kneel batch` with at least as many recordings as threads, where every core has a
-    /// recording of its own).
+    /// recording of its own; one recording on a pool of one thread).
     Lanes,
 }
 
