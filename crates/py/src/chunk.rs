@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, thread_budget, window,
+    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, window,
 };
 use crate::{errors, json};
 
@@ -318,7 +318,7 @@ pub fn knee_chunk<'py>(
                         };
                         r.map_err(|e| Failure::Ekf(seg, e))
                     };
-                    if smooth && thread_budget() < 2 {
+                    if smoothers_in_lanes(smooth) {
                         let cols = [&mut c1, &mut c2];
                         smooth_pair_in_lanes((t1, g1, a1), (t2, g2, a2), &p, |k, o| cols[k].push(&o))?;
                     } else {

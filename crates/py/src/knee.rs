@@ -71,7 +71,7 @@ pub(crate) type Unit<'a> = (&'a [f64], &'a [[f64; 3]], &'a [[f64; 3]]);
 /// one after the other. The smoothers with a thread budget of one run in one thread's vector
 /// lanes instead ([`smooth_pair_in_lanes`]).
 pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(Incl, Incl), Failure> {
-    if smooth && thread_budget() < 2 {
+    if smoothers_in_lanes(smooth) {
         let mut incl = [thigh, shank].map(|u| Incl { up: Vec::with_capacity(u.0.len()), sigma_deg: Vec::with_capacity(u.0.len()) });
         smooth_pair_in_lanes(thigh, shank, p, |k, o| {
             incl[k].up.push(o.up);
@@ -84,6 +84,13 @@ pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bo
         || incl_with("thigh", thigh.0, thigh.1, thigh.2, p, smooth),
         || incl_with("shank", shank.0, shank.1, shank.2, p, smooth),
     )
+}
+
+/// Whether the two units' filters take [`smooth_pair_in_lanes`] instead of a thread each:
+/// smoothers with a budget of one thread, where the lanes beat one unit after the other (two
+/// causal filters gain nothing from them).
+pub(crate) fn smoothers_in_lanes(smooth: bool) -> bool {
+    smooth && thread_budget() < 2
 }
 
 /// The thigh's and the shank's smoothers on this thread, their four filters (each unit's
