@@ -112,10 +112,13 @@ pub enum Command {
     /// inclination error = angle between the up vectors. Prints the table to stdout; --json
     /// and --csv write it to files.
     Eval(EvalArgs),
-    /// Plot a knee CSV (and the reference and the error beneath) as PNG or SVG.
+    /// Plot a knee or inclination CSV (and the reference and the error beneath) as PNG or SVG.
     ///
-    /// The format follows the extension of -o (.png or .svg). Each --window adds one panel
-    /// pair (angle above, error below) for that time range; without one the whole recording.
+    /// A knee CSV (knee_deg) is drawn as the knee angle; an inclination CSV from `kneel
+    /// incline` as its roll and pitch (broken where the Euler sequence switches), with the
+    /// reference's in the same sequence and the angle between the up vectors as the error. The
+    /// format follows the extension of -o (.png or .svg). Each --window adds one panel pair
+    /// (angles above, error below) for that time range; without one the whole recording.
     Plot(PlotArgs),
     /// Print the parameters as TOML: the defaults, or the result of --config and --set.
     Config,
@@ -489,12 +492,21 @@ pub struct EvalArgs {
 /// `kneel plot`.
 #[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
-    /// The knee CSV to plot.
+    /// The knee CSV (t, knee_deg) or inclination CSV (t, roll_deg, pitch_deg, seq, up_x,
+    /// up_y, up_z) to plot.
     #[arg(value_name = "knee.csv")]
     pub input: PathBuf,
-    /// A truth CSV (t, knee_deg) to draw beside it, with the error beneath.
+    /// A reference to draw beside it, with the error beneath: a truth CSV (t, knee_deg, and
+    /// up1_*/up2_* for inclinations) or one IMU's t,up_x,up_y,up_z, as for `kneel eval`.
     #[arg(long, value_name = "truth.csv")]
     pub reference: Option<PathBuf>,
+    /// For an inclination against a two-IMU truth: which IMU it is (as for `kneel eval`).
+    #[arg(long, value_enum)]
+    pub segment: Option<SegmentArg>,
+    /// For a knee plot: the reference is drawn less its mean over this window A:B, s (as
+    /// `kneel eval --zero`; default as it is).
+    #[arg(long, value_name = "A:B")]
+    pub zero: Option<TimeRange>,
     /// Time range A:B, s, of one panel (repeatable: one panel per range).
     #[arg(long, value_name = "A:B")]
     pub window: Vec<TimeRange>,

@@ -1,5 +1,5 @@
-//! Knee-angle plots (plotters): per time window, the estimate and the reference above and
-//! the error beneath. PNG or SVG by the output's extension; written atomically.
+//! Knee-angle and inclination plots (plotters): per time window, the estimate and the reference
+//! above and the error beneath. PNG or SVG by the output's extension; written atomically.
 
 use std::path::Path;
 
@@ -21,6 +21,56 @@ pub struct KneeSeries<'a> {
     /// Legend name of the estimate.
     pub label: &'a str,
 }
+
+/// One curve of a figure's upper panel.
+#[derive(Debug, Clone, Copy)]
+pub struct Line<'a> {
+    /// Legend name (shown once, whatever the number of pieces the curve is drawn in; empty:
+    /// no legend entry).
+    pub label: &'a str,
+    /// Values on the figure's times (NaN where unknown: the curve breaks there).
+    pub values: &'a [f64],
+    /// Colour.
+    pub color: RGBColor,
+    /// An angle that wraps at ±180°: the curve breaks where it jumps by more than 180°
+    /// between samples, instead of drawing the jump.
+    pub wraps: bool,
+}
+
+/// The error panel beneath a figure's curves.
+#[derive(Debug, Clone, Copy)]
+pub struct ErrorPanel<'a> {
+    /// Errors on the figure's times, degrees (NaN where unknown).
+    pub values: &'a [f64],
+    /// Axis label.
+    pub label: &'a str,
+    /// Whether the errors take both signs (an axis about zero) or none (from zero up).
+    pub signed: bool,
+}
+
+/// What to draw: one time axis, curves above (drawn in order, so the last is on top), and
+/// optionally their error beneath.
+#[derive(Debug, Clone)]
+pub struct Figure<'a> {
+    /// Sample times, s.
+    pub t_s: &'a [f64],
+    /// The curves of the upper panel.
+    pub lines: Vec<Line<'a>>,
+    /// Label of the upper panel's value axis.
+    pub y_label: &'a str,
+    /// The error panel, if any.
+    pub error: Option<ErrorPanel<'a>>,
+    /// Curves break wherever this changes from one sample to the next (the Euler sequence of
+    /// an inclination, whose angles jump there).
+    pub breaks: Option<&'a [u16]>,
+}
+
+/// Black, for references.
+pub const REFERENCE_COLOR: RGBColor = RGBColor(0, 0, 0);
+/// Blue, for the (first) estimate.
+pub const ESTIMATE_COLOR: RGBColor = RGBColor(30, 100, 220);
+/// Orange, for a second estimated quantity.
+pub const SECOND_COLOR: RGBColor = RGBColor(230, 130, 20);
 
 /// A subset of DejaVu Sans (licence in `assets/LICENSE-DejaVu.txt`), so that text needs no
 /// system font in either format.
@@ -82,7 +132,8 @@ pub fn parse_size(s: &str) -> Result<(u32, u32)> {
     }
 }
 
-/// Draw the plot into `path` (.png or .svg). `windows` empty: the whole recording.
+/// Draw a knee plot into `path` (.png or .svg): the estimate and the reference above, the
+/// error (estimate − reference) beneath. `windows` empty: the whole recording.
 ///
 /// `captions` name the panels (one per window, or none).
 pub fn plot_knee(
@@ -94,14 +145,55 @@ pub fn plot_knee(
     windows: &[TimeRange],
     captions: &[String],
 ) -> Result<()> {
+    let err: Option<Vec<f64>> = series
+        .reference_deg
+        .map(|r| series.knee_deg.iter().zip(r).map(|(k, r)| k - r).collect());
+    let mut lines = Vec::new();
+    if let Some(r) = series.reference_deg {
+        lines.push(Line {
+            label: "reference",
+            values: r,
+            color: REFERENCE_COLOR,
+            wraps: false,
+        });
+    }
+    lines.push(Line {
+        label: series.label,
+        values: series.knee_deg,
+        color: ESTIMATE_COLOR,
+        wraps: false,
+    });
+    let figure = Figure {
+        t_s: series.t_s,
+        lines,
+        y_label: "knee (deg)",
+        error: err.as_deref().map(|values| ErrorPanel {
+            values,
+            label: "error (deg)",
+            signed: true,
+        }),
+        breaks: None,
+    };
+    plot_figure(path, force, size, title, &figure, windows, captions)
+}
+
+/// Draw `figure` into `path` (.png or .svg). `windows` empty: the whole recording.
+///
+/// `captions` name the panels (one per window, or none).
+pub fn plot_figure(
+    path: &Path,
+    force: bool,
+    size: (u32, u32),
+    title: &str,
+    series: &Figure<'_>,
+    windows: &[TimeRange],
+    captions: &[String],
+) -> Result<()> {
     crate::out::check_new_file(path, force)?;
     let format = format_of(path)?;
     register_font()?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
-        bail!(
-            "{}: nothing to plot: the knee series is empty",
-            path.display()
-        );
+        bail!("{}: nothing to plot: the series is empty", path.display());
     };
     let whole = [TimeRange {
         start_s: t0,
@@ -117,7 +209,7 @@ pub fn plot_knee(
         c.end_s.partial_cmp(&c.start_s) != Some(std::cmp::Ordering::Greater)
     }) {
         return Err(crate::exit::usage(format!(
-            "--window {w}: outside the knee series, which spans {t0}..{t1} s"
+            "--window {w}: outside the series, which spans {t0}..{t1} s"
         )));
     }
     let windows: Vec<TimeRange> = asked.iter().map(clamp).collect();
@@ -212,10 +304,64 @@ fn decimate(t: &[f64], v: &[f64], idx: &[usize], buckets: usize) -> Vec<(f64, f6
     out
 }
 
+/// `idx` (increasing sample indices) cut into runs over which a curve is drawn unbroken: a run
+/// ends where `breaks` changes.
+fn runs(idx: &[usize], breaks: Option<&[u16]>) -> Vec<std::ops::Range<usize>> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for k in 1..=idx.len() {
+        let cut = k == idx.len() || breaks.is_some_and(|b| b[idx[k]] != b[idx[k - 1]]);
+        if cut {
+            if k > start {
+                out.push(start..k);
+            }
+            start = k;
+        }
+    }
+    out
+}
+
+/// The pieces of a curve to draw: within each run, the stretches of finite values (cut where
+/// a wrapping angle jumps by more than 180°), each decimated to its share of the `columns` pixel
+/// columns of a window `span_s` long.
+fn pieces(
+    t: &[f64],
+    v: &[f64],
+    wraps: bool,
+    idx: &[usize],
+    runs: &[std::ops::Range<usize>],
+    columns: usize,
+    span_s: f64,
+) -> Vec<Vec<(f64, f64)>> {
+    let mut out = Vec::new();
+    let mut push = |stretch: &[usize]| {
+        if stretch.is_empty() {
+            return;
+        }
+        let share = (t[stretch[stretch.len() - 1]] - t[stretch[0]]) / span_s;
+        let buckets = ((columns as f64) * share).ceil().max(1.0) as usize;
+        out.push(decimate(t, v, stretch, buckets));
+    };
+    for r in runs {
+        let run = &idx[r.clone()];
+        for stretch in run.split(|&i| !v[i].is_finite()) {
+            let mut start = 0;
+            for k in 1..stretch.len() {
+                if wraps && (v[stretch[k]] - v[stretch[k - 1]]).abs() > 180.0 {
+                    push(&stretch[start..k]);
+                    start = k;
+                }
+            }
+            push(&stretch[start..]);
+        }
+    }
+    out
+}
+
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     title: &str,
-    s: &KneeSeries<'_>,
+    s: &Figure<'_>,
     windows: &[TimeRange],
     captions: &[String],
 ) -> Result<()>
@@ -228,25 +374,22 @@ where
     let rows = root.split_evenly((windows.len(), 1));
     for (k, (area, w)) in rows.iter().zip(windows).enumerate() {
         let idx: Vec<usize> = (0..s.t_s.len()).filter(|&i| w.contains(s.t_s[i])).collect();
-        let err: Option<Vec<f64>> = s
-            .reference_deg
-            .map(|r| s.knee_deg.iter().zip(r).map(|(k, r)| k - r).collect());
+        let runs = runs(&idx, s.breaks);
+        let span_s = (w.end_s - w.start_s).max(f64::MIN_POSITIVE);
         let columns = area.dim_in_pixel().0 as usize;
         // Wide strokes are drawn as polygons with mitred joins, which spike at the sharp turns
         // of a dense signal's envelope: thin lines there.
         let width = if idx.len() > 2 * columns { 1 } else { 2 };
         let (ylo, yhi) = range_of(
-            idx.iter().map(|&i| s.knee_deg[i]).chain(
-                s.reference_deg
-                    .into_iter()
-                    .flat_map(|r| idx.iter().map(move |&i| r[i])),
-            ),
+            s.lines
+                .iter()
+                .flat_map(|l| idx.iter().map(move |&i| l.values[i])),
         )
         .unwrap_or((-1.0, 1.0));
         // Headroom above for the legend.
         let pad = ((yhi - ylo) * 0.08).max(1.0);
         let pad_top = ((yhi - ylo) * 0.3).max(2.0);
-        let (top, bottom) = if err.is_some() {
+        let (top, bottom) = if s.error.is_some() {
             let h = area.dim_in_pixel().1;
             let (a, b) = area.split_vertically((f64::from(h) * 0.64) as u32);
             (a, Some(b))
@@ -259,42 +402,39 @@ where
             builder.caption(c, ("sans-serif", 20));
         }
         let mut chart = builder
-            .x_label_area_size(if err.is_some() { 8 } else { 36 })
+            .x_label_area_size(if s.error.is_some() { 8 } else { 36 })
             .y_label_area_size(64)
             .build_cartesian_2d(w.start_s..w.end_s, (ylo - pad)..(yhi + pad_top))
             .map_err(e)?;
         let mut mesh = chart.configure_mesh();
-        mesh.y_desc("knee (deg)")
+        mesh.y_desc(s.y_label)
             .y_labels(6)
             .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .light_line_style(WHITE.mix(0.0));
-        if err.is_some() {
+        if s.error.is_some() {
             mesh.x_labels(0);
         } else {
             mesh.x_desc("time (s)");
         }
         mesh.draw().map_err(e)?;
-        if let Some(r) = s.reference_deg {
-            chart
-                .draw_series(LineSeries::new(
-                    decimate(s.t_s, r, &idx, columns),
-                    BLACK.stroke_width(width),
-                ))
-                .map_err(e)?
-                .label("reference")
-                .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], BLACK.stroke_width(2)));
+        for line in &s.lines {
+            let color = line.color;
+            for (n, piece) in pieces(s.t_s, line.values, line.wraps, &idx, &runs, columns, span_s)
+                .into_iter()
+                .enumerate()
+            {
+                let drawn = chart
+                    .draw_series(LineSeries::new(piece, color.stroke_width(width)))
+                    .map_err(e)?;
+                if n == 0 && !line.label.is_empty() {
+                    drawn.label(line.label).legend(move |(x, y)| {
+                        PathElement::new([(x, y), (x + 24, y)], color.stroke_width(2))
+                    });
+                }
+            }
         }
-        let blue = RGBColor(30, 100, 220);
-        chart
-            .draw_series(LineSeries::new(
-                decimate(s.t_s, s.knee_deg, &idx, columns),
-                blue.stroke_width(width),
-            ))
-            .map_err(e)?
-            .label(s.label)
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], blue.stroke_width(2)));
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::UpperLeft)
@@ -304,20 +444,21 @@ where
             .draw()
             .map_err(e)?;
 
-        if let (Some(err), Some(bottom)) = (err, bottom) {
-            let m = range_of(idx.iter().map(|&i| err[i].abs()))
+        if let (Some(err), Some(bottom)) = (&s.error, bottom) {
+            let m = range_of(idx.iter().map(|&i| err.values[i].abs()))
                 .map_or(1.0, |(_, hi)| hi)
                 .max(1.0)
                 * 1.1;
+            let lo = if err.signed { -m } else { 0.0 };
             let mut ec = ChartBuilder::on(&bottom)
                 .margin(8)
                 .x_label_area_size(36)
                 .y_label_area_size(64)
-                .build_cartesian_2d(w.start_s..w.end_s, -m..m)
+                .build_cartesian_2d(w.start_s..w.end_s, lo..m)
                 .map_err(e)?;
             ec.configure_mesh()
                 .x_desc("time (s)")
-                .y_desc("error (deg)")
+                .y_desc(err.label)
                 .y_labels(5)
                 .y_label_formatter(&|v| format!("{v:.1}"))
                 .label_style(("sans-serif", 16))
@@ -325,17 +466,18 @@ where
                 .light_line_style(WHITE.mix(0.0))
                 .draw()
                 .map_err(e)?;
-            ec.draw_series(LineSeries::new(
-                [(w.start_s, 0.0), (w.end_s, 0.0)],
-                BLACK.mix(0.5),
-            ))
-            .map_err(e)?;
+            if err.signed {
+                ec.draw_series(LineSeries::new(
+                    [(w.start_s, 0.0), (w.end_s, 0.0)],
+                    BLACK.mix(0.5),
+                ))
+                .map_err(e)?;
+            }
             let red = RGBColor(210, 40, 40);
-            ec.draw_series(LineSeries::new(
-                decimate(s.t_s, &err, &idx, columns),
-                red.stroke_width(1),
-            ))
-            .map_err(e)?;
+            for piece in pieces(s.t_s, err.values, false, &idx, &runs, columns, span_s) {
+                ec.draw_series(LineSeries::new(piece, red.stroke_width(1)))
+                    .map_err(e)?;
+            }
         }
     }
     Ok(())
@@ -357,5 +499,27 @@ mod tests {
         let hi = d.iter().map(|p| p.1).fold(f64::MIN, f64::max);
         let lo = d.iter().map(|p| p.1).fold(f64::MAX, f64::min);
         assert!(hi > 0.999 && lo < -0.999, "{lo} {hi}");
+    }
+
+    #[test]
+    fn curves_break_at_sequence_switches_gaps_and_wraps_only() {
+        let t: Vec<f64> = (0..10).map(f64::from).collect();
+        let idx: Vec<usize> = (0..10).collect();
+        // No breaks: one run; a sequence switch after sample 3 and after 6: three runs.
+        assert_eq!(runs(&idx, None), vec![0..10]);
+        let seq = [321u16, 321, 321, 321, 312, 312, 312, 321, 321, 321];
+        let r = runs(&idx, Some(&seq));
+        assert_eq!(r, vec![0..4, 4..7, 7..10]);
+        // Within runs: NaN cuts, and (for a wrapping angle) jumps past 180°.
+        let v = [170.0, 175.0, 179.0, -179.0, 10.0, f64::NAN, 12.0, 1.0, 2.0, 3.0];
+        let lens = |p: Vec<Vec<(f64, f64)>>| p.iter().map(Vec::len).collect::<Vec<_>>();
+        assert_eq!(lens(pieces(&t, &v, true, &idx, &r, 100, 9.0)), vec![3, 1, 1, 1, 3]);
+        assert_eq!(lens(pieces(&t, &v, false, &idx, &r, 100, 9.0)), vec![4, 1, 1, 3]);
+        let whole = runs(&idx, None);
+        assert_eq!(lens(pieces(&t, &v, false, &idx, &whole, 100, 9.0)), vec![5, 4]);
+        // A window's subset keeps the samples' own times.
+        let sub = [6usize, 7, 8];
+        let p = pieces(&t, &v, true, &sub, &runs(&sub, Some(&seq)), 100, 2.0);
+        assert_eq!(p, vec![vec![(6.0, 12.0)], vec![(7.0, 1.0), (8.0, 2.0)]]);
     }
 }

@@ -694,6 +694,54 @@ fn plot_options_out_of_range_are_usage_errors_that_name_them() {
 }
 
 #[test]
+fn plot_options_that_do_not_fit_the_csv_are_refused_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("knee.csv"), "t,knee_deg\n0,1\n1,2\n").unwrap();
+    let inc = "t,roll_deg,pitch_deg,seq,up_x,up_y,up_z\n0,0,0,321,0,0,1\n1,0,0,321,0,0,1\n";
+    std::fs::write(d.join("inc.csv"), inc).unwrap();
+    std::fs::write(d.join("inc_seq.csv"), inc.replace("1,0,0,321", "1,0,0,123")).unwrap();
+    std::fs::write(d.join("imu.csv"), GOOD).unwrap();
+    std::fs::write(d.join("truth.csv"), "t,knee_deg,up1_x,up1_y,up1_z,up2_x,up2_y,up2_z\n0,0,0,0,1,0,0,1\n1,0,0,0,1,0,0,1\n").unwrap();
+    let cases: [(&[&str], i32, &[&str]); 7] = [
+        (&["plot", "knee.csv", "--segment", "thigh", "--reference", "truth.csv", "-o", "p.png"], 2, &["knee.csv", "--segment", "knee CSV"]),
+        (&["plot", "inc.csv", "--zero", "0:1", "--reference", "truth.csv", "-o", "p.png"], 2, &["inc.csv", "--zero", "inclination CSV"]),
+        (&["plot", "knee.csv", "--zero", "0:1", "-o", "p.png"], 2, &["knee.csv", "--reference"]),
+        (&["plot", "inc.csv", "--segment", "shank", "-o", "p.png"], 2, &["inc.csv", "--reference"]),
+        (&["plot", "inc.csv", "--reference", "truth.csv", "-o", "p.png"], 2, &["inc.csv", "--segment thigh|shank"]),
+        (&["plot", "inc_seq.csv", "-o", "p.png"], 1, &["inc_seq.csv", "line 3", "`seq`", "123"]),
+        (&["plot", "imu.csv", "-o", "p.png"], 1, &["imu.csv", "line 1", "knee_deg", "up_x"]),
+    ];
+    for (args, want, words) in cases {
+        let (code, _, stderr) = run(args, d);
+        assert_eq!(code, want, "{args:?}: {stderr}");
+        for w in words {
+            assert!(stderr.contains(w), "{args:?}: `{w}` missing from: {stderr}");
+        }
+    }
+    only_files(d, &["knee.csv", "inc.csv", "inc_seq.csv", "imu.csv", "truth.csv"]);
+}
+
+#[test]
+fn plot_zero_draws_the_reference_less_its_mean_over_the_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("knee.csv"), "t,knee_deg\n0,1\n1,2\n2,30\n3,40\n").unwrap();
+    std::fs::write(d.join("ref.csv"), "t,knee_deg\n0,0\n1,0\n2,25\n3,45\n").unwrap();
+    // The same reference standing at 10°: with --zero over its standing, the same plot.
+    std::fs::write(d.join("ref10.csv"), "t,knee_deg\n0,10\n1,10\n2,35\n3,55\n").unwrap();
+    ok(&["plot", "knee.csv", "--reference", "ref.csv", "-o", "a.svg", "--title", "t", "-q"], d);
+    ok(&["plot", "knee.csv", "--reference", "ref10.csv", "--zero", "0:1", "-o", "b.svg", "--title", "t", "-q"], d);
+    ok(&["plot", "knee.csv", "--reference", "ref10.csv", "-o", "c.svg", "--title", "t", "-q"], d);
+    let read = |n: &str| std::fs::read_to_string(d.join(n)).unwrap();
+    assert_eq!(read("a.svg"), read("b.svg"));
+    assert_ne!(read("a.svg"), read("c.svg"));
+    let (code, _, stderr) = run(&["plot", "knee.csv", "--reference", "ref10.csv", "--zero", "5:6", "-o", "d.svg"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("ref10.csv") && stderr.contains("--zero window 5:6"), "{stderr}");
+}
+
+#[test]
 fn batch_does_not_take_an_earlier_runs_output_for_a_recording() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

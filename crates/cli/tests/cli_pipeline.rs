@@ -49,6 +49,19 @@ fn csv_pipeline_is_accurate_against_the_truth() {
     }
     let header = std::fs::read_to_string(d.join("thigh_inc.csv")).unwrap();
     assert!(header.starts_with("t,roll_deg,pitch_deg,seq,up_x,up_y,up_z,sigma_deg,flags\n"));
+    // The inclination plotted against the truth: roll, pitch, the reference, the error.
+    ok(
+        &[
+            "plot", "thigh_inc.csv", "--reference", &s("truth.csv"), "--segment", "thigh",
+            "-o", "thigh_inc.svg", "--window", "12:16", "-q",
+        ],
+        d,
+    );
+    let svg = std::fs::read_to_string(d.join("thigh_inc.svg")).unwrap();
+    for text in ["inclination: thigh_inc.csv", "angle (deg)", "inclination error (deg)", "\nroll\n", "\npitch\n"] {
+        assert!(svg.contains(text), "{text} missing from the inclination plot");
+    }
+    assert_eq!(svg.matches("\nreference\n").count(), 1, "one legend entry for both reference curves");
 
     // IMU-only calibration close to the true one.
     ok(

@@ -1,9 +1,11 @@
 //! `kneel eval`: RMS error of a knee or inclination estimate against a reference.
 
+use std::path::Path;
+
 use anyhow::{Context, Result};
 
 use super::Ctx;
-use crate::cli::{EvalArgs, SegmentArg};
+use crate::cli::{EvalArgs, SegmentArg, TimeRange};
 use crate::eval::{self, Score, Table};
 use crate::exit::{Exit, usage};
 use crate::out;
@@ -24,18 +26,71 @@ pub fn warn_time_columns(ui: &crate::ui::Ui, files: &[(&std::path::Path, &[f64])
     }
 }
 
-/// Score an estimate file against a reference file; warnings go to `ui`.
-pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
-    let est = Table::read(&a.estimate)?;
-    let reference = Table::read(&a.reference)?;
+/// An estimate and its reference on the estimate's times.
+pub enum Compared {
+    /// Knee angles, degrees; the reference less its mean over `--zero` (or as it is).
+    Knee {
+        estimate: Vec<f64>,
+        reference: Vec<f64>,
+    },
+    /// Up vectors; the reference interpolated component-wise (not normalised).
+    Up {
+        estimate: Vec<[f64; 3]>,
+        reference: Vec<[f64; 3]>,
+    },
+}
+
+impl Compared {
+    /// The quantity's name in score tables.
+    pub fn quantity(&self) -> &'static str {
+        match self {
+            Compared::Knee { .. } => "knee_deg",
+            Compared::Up { .. } => "inclination_deg",
+        }
+    }
+
+    /// Per-sample errors, degrees: `est − ref` for the knee, the angle between the up vectors
+    /// for an inclination.
+    pub fn errors(&self) -> Vec<f64> {
+        match self {
+            Compared::Knee { estimate, reference } => eval::knee_errors(estimate, reference, 0.0),
+            Compared::Up { estimate, reference } => eval::up_errors(estimate, reference),
+        }
+    }
+}
+
+/// What an estimate file is: a knee CSV (`knee_deg`) or an inclination CSV (`up_x,up_y,up_z`).
+pub fn is_knee(est: &Table, path: &Path) -> Result<bool> {
+    if est.has("knee_deg") {
+        Ok(true)
+    } else if est.has("up_x") {
+        Ok(false)
+    } else {
+        anyhow::bail!(
+            "{}: line 1: expected a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z), found `{}`",
+            path.display(),
+            est.headers.join(",")
+        )
+    }
+}
+
+/// The estimate and the reference on the estimate's times, as `kneel eval` scores them and
+/// `kneel plot` draws them: the reference's `knee_deg` less its mean over `zero` (default 0),
+/// or its `up1_*`/`up2_*` (by `segment`) or plain `up_*`.
+pub fn compare(
+    est: &Table,
+    est_path: &Path,
+    reference: &Table,
+    ref_path: &Path,
+    segment: Option<SegmentArg>,
+    zero: Option<TimeRange>,
+) -> Result<Compared> {
     let t_est = est.time()?;
     let t_ref = reference.time()?;
-    warn_time_columns(ui, &[(&a.estimate, t_est), (&a.reference, t_ref)]);
-    let (quantity, errors) = if est.has("knee_deg") {
-        let r = eval::interp(t_ref, reference.col("knee_deg")?, t_est);
-        let ref0 = match a.zero {
+    if is_knee(est, est_path)? {
+        let k = reference.col("knee_deg")?;
+        let ref0 = match zero {
             Some(w) => {
-                let k = reference.col("knee_deg")?;
                 let v: Vec<f64> = (0..t_ref.len())
                     .filter(|&i| w.contains(t_ref[i]) && k[i].is_finite())
                     .map(|i| k[i])
@@ -43,19 +98,22 @@ pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
                 if v.is_empty() {
                     anyhow::bail!(
                         "{}: no reference samples in the --zero window {w}",
-                        a.reference.display()
+                        ref_path.display()
                     );
                 }
                 v.iter().sum::<f64>() / v.len() as f64
             }
             None => 0.0,
         };
-        (
-            "knee_deg",
-            eval::knee_errors(est.col("knee_deg")?, &r, ref0),
-        )
-    } else if est.has("up_x") {
-        let prefix = match a.segment {
+        Ok(Compared::Knee {
+            estimate: est.col("knee_deg")?.to_vec(),
+            reference: eval::interp(t_ref, k, t_est)
+                .into_iter()
+                .map(|r| r - ref0)
+                .collect(),
+        })
+    } else {
+        let prefix = match segment {
             Some(SegmentArg::Thigh) => "up1",
             Some(SegmentArg::Shank) => "up2",
             // A one-IMU reference (e.g. optical truth) has plain up_x,up_y,up_z.
@@ -63,19 +121,26 @@ pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
             None => {
                 return Err(usage(format!(
                     "{}: an inclination estimate needs --segment thigh|shank to pick the reference's up1 or up2",
-                    a.estimate.display()
+                    est_path.display()
                 )));
             }
         };
-        let r = eval::interp3(t_ref, &reference.vec3(prefix)?, t_est);
-        ("inclination_deg", eval::up_errors(&est.vec3("up")?, &r))
-    } else {
-        anyhow::bail!(
-            "{}: line 1: expected a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z), found `{}`",
-            a.estimate.display(),
-            est.headers.join(",")
-        );
-    };
+        Ok(Compared::Up {
+            estimate: est.vec3("up")?,
+            reference: eval::interp3(t_ref, &reference.vec3(prefix)?, t_est),
+        })
+    }
+}
+
+/// Score an estimate file against a reference file; warnings go to `ui`.
+pub fn score_files(a: &EvalArgs, ui: &crate::ui::Ui) -> Result<Score> {
+    let est = Table::read(&a.estimate)?;
+    let reference = Table::read(&a.reference)?;
+    let t_est = est.time()?;
+    let t_ref = reference.time()?;
+    warn_time_columns(ui, &[(&a.estimate, t_est), (&a.reference, t_ref)]);
+    let compared = compare(&est, &a.estimate, &reference, &a.reference, a.segment, a.zero)?;
+    let (quantity, errors) = (compared.quantity(), compared.errors());
     let groups = match &a.by {
         Some(col) => Some((
             col.as_str(),

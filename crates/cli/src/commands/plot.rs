@@ -1,43 +1,163 @@
-//! `kneel plot`: a knee CSV (with the reference and the error) as PNG or SVG.
+//! `kneel plot`: a knee or inclination CSV (with the reference and the error) as PNG or SVG.
 
 use anyhow::Result;
+use kneel_ekf::Sequence;
 
 use super::Ctx;
+use super::evaluate::{Compared, compare, is_knee, warn_time_columns};
 use crate::cli::PlotArgs;
-use crate::eval::{self, Table};
-use crate::exit::Exit;
-use crate::plot::{KneeSeries, parse_size, plot_knee};
+use crate::eval::Table;
+use crate::exit::{Exit, usage};
+use crate::plot::{
+    ESTIMATE_COLOR, ErrorPanel, Figure, KneeSeries, Line, REFERENCE_COLOR, SECOND_COLOR,
+    parse_size, plot_figure, plot_knee,
+};
 
 pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
     let size = parse_size(&a.size)?;
     crate::out::check_new_file(&a.output, ctx.force)?;
     let est = Table::read(&a.input)?;
     let t = est.time()?;
-    let knee = est.col("knee_deg")?;
-    let reference = match &a.reference {
+    let knee = is_knee(&est, &a.input)?;
+    if a.reference.is_none() && (a.segment.is_some() || a.zero.is_some()) {
+        return Err(usage(format!(
+            "{}: --segment and --zero apply to a --reference, and none is given",
+            a.input.display()
+        )));
+    }
+    if knee && a.segment.is_some() {
+        return Err(usage(format!(
+            "{}: --segment picks an inclination reference, but this is a knee CSV",
+            a.input.display()
+        )));
+    }
+    if !knee && a.zero.is_some() {
+        return Err(usage(format!(
+            "{}: --zero shifts a knee reference, but this is an inclination CSV",
+            a.input.display()
+        )));
+    }
+    let compared = match &a.reference {
         Some(p) => {
             let r = Table::read(p)?;
-            let t_ref = r.time()?;
-            super::evaluate::warn_time_columns(&ctx.ui, &[(&a.input, t), (p, t_ref)]);
-            Some(eval::interp(t_ref, r.col("knee_deg")?, t))
+            warn_time_columns(&ctx.ui, &[(&a.input, t), (p, r.time()?)]);
+            Some(compare(&est, &a.input, &r, p, a.segment, a.zero)?)
         }
         None => None,
     };
-    let title = a
-        .title
-        .clone()
-        .unwrap_or_else(|| format!("knee angle: {}", a.input.display()));
-    let series = KneeSeries {
-        t_s: t,
-        knee_deg: knee,
-        reference_deg: reference.as_deref(),
-        label: "estimate",
+    let drawn = if knee {
+        let title = a
+            .title
+            .clone()
+            .unwrap_or_else(|| format!("knee angle: {}", a.input.display()));
+        let reference = match &compared {
+            Some(Compared::Knee { reference, .. }) => Some(reference.as_slice()),
+            _ => None,
+        };
+        let series = KneeSeries {
+            t_s: t,
+            knee_deg: est.col("knee_deg")?,
+            reference_deg: reference,
+            label: "estimate",
+        };
+        plot_knee(&a.output, ctx.force, size, &title, &series, &a.window, &[])
+    } else {
+        let title = a
+            .title
+            .clone()
+            .unwrap_or_else(|| format!("inclination: {}", a.input.display()));
+        let roll = est.col("roll_deg")?;
+        let pitch = est.col("pitch_deg")?;
+        let seq = sequences(&est, &a.input)?;
+        let reference = match &compared {
+            Some(Compared::Up { reference, .. }) => Some(reference_angles(reference, &seq)),
+            _ => None,
+        };
+        let errors = compared.as_ref().map(Compared::errors);
+        let mut lines = Vec::new();
+        if let Some((r_roll, r_pitch)) = &reference {
+            // One legend entry for the two reference curves.
+            lines.push(Line { label: "reference", values: r_roll, color: REFERENCE_COLOR, wraps: true });
+            lines.push(Line { label: "", values: r_pitch, color: REFERENCE_COLOR, wraps: true });
+        }
+        lines.push(Line { label: "roll", values: roll, color: ESTIMATE_COLOR, wraps: true });
+        lines.push(Line { label: "pitch", values: pitch, color: SECOND_COLOR, wraps: true });
+        let figure = Figure {
+            t_s: t,
+            lines,
+            y_label: "angle (deg)",
+            error: errors.as_deref().map(|values| ErrorPanel {
+                values,
+                label: "inclination error (deg)",
+                signed: false,
+            }),
+            breaks: Some(&seq),
+        };
+        plot_figure(&a.output, ctx.force, size, &title, &figure, &a.window, &[])
     };
-    plot_knee(&a.output, ctx.force, size, &title, &series, &a.window, &[]).map_err(|e| {
+    drawn.map_err(|e| {
         let usage = e.downcast_ref::<crate::exit::UsageError>().is_some();
         let e = e.context(format!("{}", a.input.display()));
         if usage { crate::exit::usage(crate::exit::describe(&e)) } else { e }
     })?;
     ctx.ui.info(format!("wrote {}", a.output.display()));
     Ok(Exit::Success)
+}
+
+/// The Euler sequence of each row (321 or 312), naming the first row that has another.
+fn sequences(est: &Table, path: &std::path::Path) -> Result<Vec<u16>> {
+    est.col("seq")?
+        .iter()
+        .enumerate()
+        .map(|(i, &s)| match s {
+            321.0 => Ok(321),
+            312.0 => Ok(312),
+            x => anyhow::bail!(
+                "{}: line {}: column `seq`: expected 321 or 312, found {x}",
+                path.display(),
+                i + 2
+            ),
+        })
+        .collect()
+}
+
+/// The reference's roll and pitch, degrees, in each sample's sequence of the estimate (NaN
+/// where the reference is unknown or not a direction).
+fn reference_angles(up: &[[f64; 3]], seq: &[u16]) -> (Vec<f64>, Vec<f64>) {
+    up.iter()
+        .zip(seq)
+        .map(|(u, &s)| {
+            let v = nalgebra::Vector3::new(u[0], u[1], u[2]);
+            let n = v.norm();
+            if !(n.is_finite() && n > 0.0) {
+                return (f64::NAN, f64::NAN);
+            }
+            let s = if s == 312 { Sequence::E312 } else { Sequence::E321 };
+            let (roll, pitch) = kneel_ekf::euler::angles_from_up(s, &v);
+            (roll.to_degrees(), pitch.to_degrees())
+        })
+        .unzip()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reference_angles_are_the_estimates_sequence_and_any_length() {
+        // Each sequence's singular angle within ±90°, the other anywhere.
+        let cases = [
+            (Sequence::E321, 321u16, [(10.0f64, -20.0f64), (-170.0, 45.0), (5.0, 80.0)]),
+            (Sequence::E312, 312, [(10.0, -20.0), (45.0, -170.0), (80.0, 5.0)]),
+        ];
+        for (seq, code, angles) in cases {
+            for (roll, pitch) in angles {
+                let u = kneel_ekf::euler::up(seq, roll.to_radians(), pitch.to_radians()) * 3.0;
+                let (r, p) = reference_angles(&[[u.x, u.y, u.z]], &[code]);
+                assert!((r[0] - roll).abs() < 1e-9 && (p[0] - pitch).abs() < 1e-9, "{seq:?} {roll} {pitch}: {r:?} {p:?}");
+            }
+        }
+        let (r, p) = reference_angles(&[[0.0; 3], [f64::NAN, 0.0, 1.0]], &[321, 321]);
+        assert!(r.iter().chain(&p).all(|v| v.is_nan()));
+    }
 }
