@@ -228,7 +228,7 @@ pub enum TimeUnitArg {
 }
 
 /// How raw inputs are read.
-#[derive(Debug, Clone, Copy, Args)]
+#[derive(Debug, Clone, Args)]
 pub struct InputArgs {
     /// Unit of the gyro columns of CSV inputs.
     #[arg(long, value_enum, default_value_t = GyroUnitArg::Rad)]
@@ -240,6 +240,11 @@ pub struct InputArgs {
     /// phones nanoseconds).
     #[arg(long, value_enum, default_value_t = TimeUnitArg::S)]
     pub time_unit: TimeUnitArg,
+    /// Column map of CSV inputs whose header names differ from t,gx,gy,gz,ax,ay,az,flags:
+    /// KEY=NAME pairs, comma-separated, e.g. `t=SampleTimeFine,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z,
+    /// ax=Acc_X,ay=Acc_Y,az=Acc_Z` (columns not named keep their names).
+    #[arg(long, value_name = "KEY=NAME,…", value_parser = kneel_sdlog::CsvColumns::parse)]
+    pub columns: Option<kneel_sdlog::CsvColumns>,
     /// Raw logs: stop at the first bad record instead of recovering (and counting) the rest.
     #[arg(long)]
     pub strict: bool,

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use rayon::prelude::*;
 use kneel_sdlog::{
-    AccelUnit, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
+    AccelUnit, CsvColumns, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
     LogInput, Mode, TimeUnit,
 };
 
@@ -59,7 +59,13 @@ impl InputArgs {
             rate_hz: self.rate,
             align_by_start_time: self.align_by_start_time,
             csv_units: self.csv_units(),
+            csv_columns: self.csv_columns(),
         }
+    }
+
+    /// The CSV column names (`--columns`, else the standard ones).
+    pub fn csv_columns(&self) -> CsvColumns {
+        self.columns.clone().unwrap_or_default()
     }
 }
 
@@ -105,11 +111,12 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
     let all_csv = bytes.iter().all(|b| Format::detect(b) == Format::Csv);
     let loaded = if all_csv {
         // One file per core; the first file's error (in the order given) is the one reported.
+        let columns = args.csv_columns();
         let parsed: Vec<Result<ImuStream>> = paths
             .par_iter()
             .zip(&bytes)
             .map(|(p, b)| {
-                ImuStream::read_csv_from(&b[..], p, &stem(p), args.csv_units())
+                ImuStream::read_csv_with(&b[..], p, &stem(p), args.csv_units(), &columns)
                     .map_err(anyhow::Error::new)
             })
             .collect();

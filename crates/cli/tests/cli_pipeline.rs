@@ -573,3 +573,42 @@ fn outputs_do_not_depend_on_the_number_of_threads() {
         }
     }
 }
+
+#[test]
+fn csvs_with_their_own_column_names_read_with_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = simulate(d, "sim", "csv", 5);
+    // The simulated CSVs as a device's export: other names, the time column last.
+    let map = "t=Time,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z,ax=Acc_X,ay=Acc_Y,az=Acc_Z,flags=Status";
+    for unit in ["thigh", "shank"] {
+        let text = std::fs::read_to_string(sim.join(format!("{unit}.csv"))).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("t,gx,gy,gz,ax,ay,az,flags"));
+        let mut out = String::from("Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z,Status,Time\n");
+        for l in lines {
+            let (t, rest) = l.split_once(',').unwrap();
+            out.push_str(&format!("{rest},{t}\n"));
+        }
+        std::fs::write(d.join(format!("{unit}_export.csv")), out).unwrap();
+    }
+    let s = |n: &str| sim.join(n).to_str().unwrap().to_string();
+    let angle = |thigh: &str, shank: &str, out: &str, extra: &[&str]| {
+        let mut args = vec!["angle", "--thigh", thigh, "--shank", shank, "--static", "1:9.5", "-o", out, "-q"];
+        args.extend_from_slice(extra);
+        ok(&args, d);
+        std::fs::read(d.join(out)).unwrap()
+    };
+    let standard = angle(&s("thigh.csv"), &s("shank.csv"), "a.csv", &[]);
+    let mapped = angle("thigh_export.csv", "shank_export.csv", "b.csv", &["--columns", map]);
+    assert_eq!(standard, mapped, "the export read through --columns gives the same knee angle");
+    // Without the map, the error says which column is missing and how to name it.
+    let (code, _, stderr) = run(&["incline", "thigh_export.csv", "-o", "i.csv"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("thigh_export.csv") && stderr.contains("missing column `t`") && stderr.contains("column map"), "{stderr}");
+    // A map that cannot be meant is a usage error naming the option.
+    let (code, _, stderr) = run(&["incline", "thigh_export.csv", "-o", "i.csv", "--columns", "gx=Gyr_X,gq=Gyr_Y"], d);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("--columns") && stderr.contains("unknown column `gq`"), "{stderr}");
+    assert!(!d.join("i.csv").exists());
+}

@@ -45,7 +45,7 @@ mod _core {
     };
 
     #[pymodule_export]
-    use crate::sdlog::{read_logs, time_finding, unit_findings, write_imu_csv};
+    use crate::sdlog::{csv_columns, read_logs, time_finding, unit_findings, write_imu_csv};
 
     #[pymodule_export]
     use crate::sim::{default_sim_config, simulate};

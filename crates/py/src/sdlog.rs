@@ -1,9 +1,10 @@
 //! `read_log` / `read_logs` (kneel-sdlog): IMUL v1, Axivity CWA and IMU CSV, with multi-unit
 //! alignment onto the first log's clock.
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use kneel_sdlog::{AccelUnit, CsvUnits, DecodeOptions, GyroUnit, ImuStream, Mode, TimeUnit};
+use kneel_sdlog::{AccelUnit, CsvColumns, CsvUnits, DecodeOptions, GyroUnit, ImuStream, Mode, TimeUnit};
 use numpy::PyArray1;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -56,6 +57,21 @@ fn units(gyro_unit: &str, acc_unit: &str, time_unit_: &str) -> PyResult<CsvUnits
     Ok(CsvUnits { gyro, accel, time: time_unit(time_unit_)? })
 }
 
+/// A CSV column map checked: unknown keys, keys given twice, empty names and one name for two
+/// columns are ValueErrors naming `columns`.
+fn column_map(m: &BTreeMap<String, String>) -> PyResult<CsvColumns> {
+    CsvColumns::with(m.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+        .map_err(|e| PyValueError::new_err(format!("columns: {e}")))
+}
+
+/// Check a CSV column map (`{"gx": "Gyr_X", ...}`) and return its renamed columns (keys and
+/// names trimmed; those given their own names left out).
+#[pyfunction]
+pub fn csv_columns(columns: BTreeMap<String, String>) -> PyResult<BTreeMap<String, String>> {
+    Ok(column_map(&columns)?.into())
+}
+
+#[allow(clippy::too_many_arguments)]
 fn options(
     strict: bool,
     rate_hz: Option<f64>,
@@ -63,19 +79,25 @@ fn options(
     gyro_unit: &str,
     acc_unit: &str,
     time_unit: &str,
+    columns: Option<BTreeMap<String, String>>,
 ) -> PyResult<DecodeOptions> {
     let csv_units = units(gyro_unit, acc_unit, time_unit)?;
+    let csv_columns = match columns {
+        Some(m) => column_map(&m)?,
+        None => CsvColumns::default(),
+    };
     Ok(DecodeOptions {
         mode: if strict { Mode::Strict } else { Mode::Lossy },
         rate_hz,
         align_by_start_time,
         csv_units,
+        csv_columns,
     })
 }
 
 /// Decode logs (any mix of IMUL, CWA and CSV) and align them on the first one's clock.
 #[pyfunction]
-#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2", time_unit="s"))]
+#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2", time_unit="s", columns=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn read_logs<'py>(
     py: Python<'py>,
@@ -86,13 +108,14 @@ pub fn read_logs<'py>(
     gyro_unit: &str,
     acc_unit: &str,
     time_unit: &str,
+    columns: Option<BTreeMap<String, String>>,
 ) -> PyResult<(Bound<'py, PyList>, Bound<'py, PyAny>)> {
     if paths.is_empty() {
         return Err(PyValueError::new_err(
             "paths: expected at least one log file, found none",
         ));
     }
-    let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit, time_unit)?;
+    let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit, time_unit, columns)?;
     let aligned = py
         .detach(|| kneel_sdlog::decode_files(&paths, &opts))
         .map_err(errors::sdlog)?;

@@ -354,6 +354,31 @@ def test_csv_units_are_settings(tmp_path: Path) -> None:
         kd.run([rec[si]], tmp_path / "out", time_unit="min")
 
 
+def test_csv_column_names_are_settings(tmp_path: Path) -> None:
+    # The same recording with the CSVs' columns renamed: with the map given, the same outputs;
+    # the map is part of the settings, and a bad one is refused by name before any work.
+    si = tmp_path / "si"
+    long_recording(si, "csv")
+    other = tmp_path / "other"
+    other.mkdir()
+    names = {"t": "Time", "gx": "Gyr_X", "gy": "Gyr_Y", "gz": "Gyr_Z", "ax": "Acc_X", "ay": "Acc_Y", "az": "Acc_Z"}
+    for name in ("thigh.csv", "shank.csv"):
+        lines = (si / name).read_text(encoding="utf-8").splitlines()
+        header = ",".join(names.get(c, c) for c in lines[0].split(","))
+        (other / name).write_text("\n".join([header, *lines[1:]]) + "\n", encoding="utf-8")
+    rec = {d: kd.Recording(d.name, str(d / "thigh.csv"), str(d / "shank.csv"), str(tmp_path / "out" / d.name)) for d in (si, other)}
+    assert kd.process(rec[si], static_s=STATIC)["status"] == "ok"
+    row = kd.process(rec[other], static_s=STATIC, columns=names)
+    assert row["status"] == "ok", row
+    knee = {d: (tmp_path / "out" / d.name / "knee.csv").read_bytes() for d in (si, other)}
+    assert knee[si] == knee[other]
+    assert kd.process(rec[other], static_s=STATIC, columns=names)["reused"]
+    again = kd.process(rec[other], static_s=STATIC)
+    assert not again["reused"] and again["status"] == "error" and "missing column `t`" in again["message"], again
+    with pytest.raises(ValueError, match=r"columns: unknown column `time`"):
+        kd.run([rec[si]], tmp_path / "out", columns={"time": "Time"})
+
+
 def test_without_dask_the_module_says_how_to_get_it() -> None:
     code = "import sys; sys.modules['distributed'] = None\ntry:\n import kneel.distributed\nexcept ImportError as e:\n print(e)\n"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -429,3 +429,32 @@ def test_streaming_filter_arguments_name_themselves() -> None:
         e.initialize(None)  # type: ignore[arg-type]
     s = e.step(0.01, np.zeros(3), np.array([0.0, 0.0, G]))
     assert s.up[2] > 0.99
+
+
+def test_a_csv_with_its_own_column_names_reads_with_columns(tmp_path: Path, short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    src = tmp_path / "std.csv"
+    s.thigh.to_csv(src)
+    lines = src.read_text().splitlines()
+    assert lines[0] == "t,gx,gy,gz,ax,ay,az,flags"
+    # A device's export: other names, the time last.
+    rows = ["Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z,Status,Time"] + [",".join(l.split(",")[1:] + l.split(",")[:1]) for l in lines[1:]]
+    export = tmp_path / "export.csv"
+    export.write_text("\n".join(rows) + "\n")
+    names = {"t": "Time", "gx": "Gyr_X", "gy": "Gyr_Y", "gz": "Gyr_Z", "ax": "Acc_X", "ay": "Acc_Y", "az": "Acc_Z", "flags": "Status"}
+    a, b = kneel.read_log(src), kneel.read_log(export, columns=names)
+    for f in ("t_s", "gyro_rad_s", "accel_m_s2", "flags"):
+        assert np.array_equal(getattr(a, f), getattr(b, f)), f
+    assert np.array_equal(kneel.read_logs([export], columns=names)[0].t_s, a.t_s)
+    with pytest.raises(kneel.DecodeError, match=r"export\.csv: line 1: missing column `t`.*columns=\{\"t\": NAME"):
+        kneel.read_log(export)
+    with pytest.raises(kneel.DecodeError, match=r"missing column `Gyr_Q` \(gx\)"):
+        kneel.read_log(export, columns={**names, "gx": "Gyr_Q"})
+    with pytest.raises(ValueError, match=r"columns: unknown column `gq`"):
+        kneel.read_log(export, columns={"gq": "Gyr_X"})
+    with pytest.raises(ValueError, match=r"columns: columns `gx` and `gy` would both be read from `Gyr_X`"):
+        kneel.read_log(export, columns={"gx": "Gyr_X", "gy": "Gyr_X"})
+    with pytest.raises(TypeError, match=r"columns: expected a mapping"):
+        kneel.read_log(export, columns="gx=Gyr_X")  # type: ignore[arg-type]
+    with pytest.raises(TypeError, match=r"columns: expected str keys and header names"):
+        kneel.read_log(export, columns={"gx": 1})  # type: ignore[dict-item]

@@ -9,7 +9,7 @@ use crate::cwa;
 use crate::error::{Error, Result};
 use crate::imul::{self, Mode};
 use crate::report::{DecodeReport, GapReport, GridReport, ResampleReport, SyncReport, UnitReport};
-use crate::stream::{CsvUnits, ImuStream, SampleFlags};
+use crate::stream::{CsvColumns, CsvUnits, ImuStream, SampleFlags};
 use crate::sync::{self, ClockMap, ClockMethod, SyncDetection, SyncInput};
 
 /// Clock tolerance assumed for formats that declare none (CWA, CSV), ppm.
@@ -50,7 +50,7 @@ impl Format {
 }
 
 /// Options of a decode.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DecodeOptions {
     /// Strict (fail on the first bad record) or lossy (recover and count).
     pub mode: Mode,
@@ -61,6 +61,9 @@ pub struct DecodeOptions {
     pub align_by_start_time: bool,
     /// Units of CSV inputs.
     pub csv_units: CsvUnits,
+    /// Header names of CSV inputs' columns (absent: the standard `t,gx,gy,gz,ax,ay,az`).
+    #[serde(default, skip_serializing_if = "CsvColumns::is_standard")]
+    pub csv_columns: CsvColumns,
 }
 
 impl Default for DecodeOptions {
@@ -70,6 +73,7 @@ impl Default for DecodeOptions {
             rate_hz: None,
             align_by_start_time: false,
             csv_units: CsvUnits::default(),
+            csv_columns: CsvColumns::default(),
         }
     }
 }
@@ -322,7 +326,7 @@ pub fn read_unit(file: &str, bytes: &[u8], opts: &DecodeOptions) -> Result<UnitL
         }
         Format::Csv => {
             let label = file_stem(file);
-            let stream = ImuStream::read_csv_from(bytes, Path::new(file), &label, opts.csv_units)?;
+            let stream = ImuStream::read_csv_with(bytes, Path::new(file), &label, opts.csv_units, &opts.csv_columns)?;
             let seq = seq_from_times(&stream.t_s);
             let gaps = gaps_from_seq(&stream.t_s, &seq);
             let report = UnitReport {

@@ -36,5 +36,5 @@ pub use align::{
 pub use error::{Error, Result};
 pub use imul::Mode;
 pub use report::{DecodeReport, UnitReport};
-pub use stream::{AccelUnit, CsvUnits, GyroUnit, ImuStream, SampleFlags, TimeUnit};
+pub use stream::{AccelUnit, CsvColumns, CsvUnits, GyroUnit, ImuStream, SampleFlags, TimeUnit};
 pub use units::{TimeFinding, UnitFinding, time_finding, unit_findings};

@@ -261,7 +261,140 @@ pub struct CsvUnits {
     pub time: TimeUnit,
 }
 
-const COLUMNS: [&str; 7] = ["t", "gx", "gy", "gz", "ax", "ay", "az"];
+/// The header names an IMU CSV's columns go by: DESIGN §4's `t,gx,gy,gz,ax,ay,az,flags`, or a
+/// device's or program's own export names (`gx=Gyr_X` and so on), so that such a file is read
+/// as it is. The units are [`CsvUnits`]' business.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "std::collections::BTreeMap<String, String>", into = "std::collections::BTreeMap<String, String>")]
+pub struct CsvColumns {
+    /// The header name of `t, gx, gy, gz, ax, ay, az, flags`, in that order.
+    names: [String; 8],
+}
+
+impl Default for CsvColumns {
+    fn default() -> Self {
+        Self {
+            names: CsvColumns::KEYS.map(String::from),
+        }
+    }
+}
+
+impl CsvColumns {
+    /// The columns' own names, in order: `t, gx, gy, gz, ax, ay, az, flags`.
+    pub const KEYS: [&'static str; 8] = ["t", "gx", "gy", "gz", "ax", "ay", "az", "flags"];
+
+    /// The standard names with some replaced: `(key, header name)` pairs, e.g.
+    /// `[("gx", "Gyr_X")]`. An unknown key, a key given twice, an empty name, or one name for
+    /// two columns is an error that says which.
+    pub fn with<'a>(pairs: impl IntoIterator<Item = (&'a str, &'a str)>) -> std::result::Result<CsvColumns, String> {
+        let mut c = CsvColumns::default();
+        let mut given = [false; 8];
+        for (key, name) in pairs {
+            let key = key.trim();
+            let name = name.trim();
+            let Some(k) = Self::KEYS.iter().position(|&x| x == key) else {
+                return Err(format!(
+                    "unknown column `{key}`: the columns are {}",
+                    Self::KEYS.join(", ")
+                ));
+            };
+            if given[k] {
+                return Err(format!("column `{key}` is given twice"));
+            }
+            if name.is_empty() {
+                return Err(format!("column `{key}`: the header name is empty"));
+            }
+            given[k] = true;
+            c.names[k] = name.to_string();
+        }
+        for i in 0..8 {
+            for j in i + 1..8 {
+                if c.names[i] == c.names[j] {
+                    return Err(format!(
+                        "columns `{}` and `{}` would both be read from `{}`",
+                        Self::KEYS[i],
+                        Self::KEYS[j],
+                        c.names[i]
+                    ));
+                }
+            }
+        }
+        Ok(c)
+    }
+
+    /// Parse `KEY=NAME[,KEY=NAME…]`, e.g. `t=SampleTimeFine,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z`; the
+    /// columns not named keep their standard names.
+    pub fn parse(spec: &str) -> std::result::Result<CsvColumns, String> {
+        let mut pairs = Vec::new();
+        for item in spec.split(',').filter(|i| !i.trim().is_empty()) {
+            let Some((k, v)) = item.split_once('=') else {
+                return Err(format!("expected KEY=NAME, found `{}`", item.trim()));
+            };
+            pairs.push((k, v));
+        }
+        if pairs.is_empty() {
+            return Err(format!("expected KEY=NAME[,KEY=NAME…], found `{spec}`"));
+        }
+        Self::with(pairs)
+    }
+
+    /// The header name of column `key` (one of [`CsvColumns::KEYS`]; an unknown key is
+    /// its own name).
+    pub fn name<'a>(&'a self, key: &'a str) -> &'a str {
+        Self::KEYS
+            .iter()
+            .position(|&x| x == key)
+            .map_or(key, |k| self.names[k].as_str())
+    }
+
+    /// Whether these are the standard names.
+    pub fn is_standard(&self) -> bool {
+        *self == CsvColumns::default()
+    }
+
+    /// The header line these names ask for (without `flags`), e.g. `t,gx,gy,gz,ax,ay,az`.
+    pub fn header(&self) -> String {
+        self.names[..7].join(",")
+    }
+
+    /// The renamed columns as `KEY=NAME` pairs (empty for the standard names).
+    pub fn describe(&self) -> String {
+        Self::KEYS
+            .iter()
+            .zip(&self.names)
+            .filter(|(k, n)| **k != n.as_str())
+            .map(|(k, n)| format!("{k}={n}"))
+            .collect::<Vec<_>>()
+            .join(",")
+    }
+
+    /// A column's name in messages: `Gyr_X` (gx) when renamed, else `gx`.
+    fn label(&self, k: usize) -> String {
+        if self.names[k] == Self::KEYS[k] {
+            format!("`{}`", self.names[k])
+        } else {
+            format!("`{}` ({})", self.names[k], Self::KEYS[k])
+        }
+    }
+}
+
+impl TryFrom<std::collections::BTreeMap<String, String>> for CsvColumns {
+    type Error = String;
+    fn try_from(m: std::collections::BTreeMap<String, String>) -> std::result::Result<Self, String> {
+        CsvColumns::with(m.iter().map(|(k, v)| (k.as_str(), v.as_str())))
+    }
+}
+
+impl From<CsvColumns> for std::collections::BTreeMap<String, String> {
+    fn from(c: CsvColumns) -> Self {
+        CsvColumns::KEYS
+            .iter()
+            .zip(c.names)
+            .filter(|(k, n)| **k != n.as_str())
+            .map(|(k, n)| ((*k).to_string(), n))
+            .collect()
+    }
+}
 
 /// Bytes looked at to tell a CSV from binary data.
 const SNIFF_BYTES: usize = 8192;
@@ -454,6 +587,18 @@ impl ImuStream {
         label: &str,
         units: CsvUnits,
     ) -> Result<ImuStream> {
+        Self::read_csv_with(reader, path, label, units, &CsvColumns::default())
+    }
+
+    /// Read an IMU CSV whose columns go by the names `columns` gives; `path` is only used in
+    /// error messages, which name the columns as the file does.
+    pub fn read_csv_with<R: Read>(
+        reader: R,
+        path: &Path,
+        label: &str,
+        units: CsvUnits,
+        columns: &CsvColumns,
+    ) -> Result<ImuStream> {
         let err = |line: u64, message: String| Error::Csv {
             path: PathBuf::from(path),
             line,
@@ -490,22 +635,31 @@ impl ImuStream {
         if headers.iter().all(str::is_empty) {
             return Err(err(
                 1,
-                "no header line: the file holds only empty lines (expected t,gx,gy,gz,ax,ay,az)"
-                    .into(),
+                format!(
+                    "no header line: the file holds only empty lines (expected {})",
+                    columns.header()
+                ),
             ));
         }
         let mut idx = [0usize; 7];
-        for (k, name) in COLUMNS.iter().enumerate() {
-            idx[k] = headers.iter().position(|h| h == *name).ok_or_else(|| {
-                err(1, format!("missing column `{name}`: expected a header with t,gx,gy,gz,ax,ay,az, found `{}`", headers.iter().collect::<Vec<_>>().join(",")))
+        for (k, at) in idx.iter_mut().enumerate() {
+            let name = columns.name(CsvColumns::KEYS[k]);
+            *at = headers.iter().position(|h| h == name).ok_or_else(|| {
+                err(1, format!(
+                    "missing column {}: expected a header with {}, found `{}` (a file that names its columns otherwise is read with a column map: `--columns {key}=NAME,…` on the command line, `columns={{\"{key}\": NAME, …}}` in Python)",
+                    columns.label(k),
+                    columns.header(),
+                    headers.iter().collect::<Vec<_>>().join(","),
+                    key = CsvColumns::KEYS[k]
+                ))
             })?;
         }
         // A column named twice would be read from its first copy only: say so instead.
-        for name in COLUMNS.iter().chain(&["flags"]) {
+        for name in CsvColumns::KEYS.iter().map(|k| columns.name(k)) {
             let at: Vec<usize> = headers
                 .iter()
                 .enumerate()
-                .filter(|(_, h)| h == name)
+                .filter(|(_, h)| *h == name)
                 .map(|(i, _)| i + 1)
                 .collect();
             if at.len() > 1 {
@@ -522,7 +676,7 @@ impl ImuStream {
                 ));
             }
         }
-        let flags_idx = headers.iter().position(|h| h == "flags");
+        let flags_idx = headers.iter().position(|h| h == columns.name("flags"));
         let g = units.gyro.to_rad_s();
         let a = units.accel.to_m_s2();
         let per_s = units.time.per_second();
@@ -574,7 +728,7 @@ impl ImuStream {
                     };
                     err(
                         line,
-                        format!("column `{}`: expected a number, found `{text}`{hint}", COLUMNS[k]),
+                        format!("column {}: expected a number, found `{text}`{hint}", columns.label(k)),
                     )
                 })
             };
@@ -583,7 +737,7 @@ impl ImuStream {
                 Some(text) => SampleFlags(text.parse::<u8>().map_err(|_| {
                     err(
                         line,
-                        format!("column `flags`: expected an integer 0-255, found `{text}`"),
+                        format!("column {}: expected an integer 0-255, found `{text}`", columns.label(7)),
                     )
                 })?),
             };
@@ -592,7 +746,8 @@ impl ImuStream {
                 return Err(err(
                     line,
                     format!(
-                        "column `t`: expected a finite time in {}, found `{}`",
+                        "column {}: expected a finite time in {}, found `{}`",
+                        columns.label(0),
                         units.time.name(),
                         cell(idx[0])
                     ),
@@ -613,8 +768,8 @@ impl ImuStream {
                     return Err(err(
                         line,
                         format!(
-                            "column `{}`: expected a finite accelerometer value, found `{}`",
-                            COLUMNS[4 + k],
+                            "column {}: expected a finite accelerometer value, found `{}`",
+                            columns.label(4 + k),
                             cell(idx[4 + k])
                         ),
                     ));
@@ -626,22 +781,22 @@ impl ImuStream {
                     return Err(err(
                         line,
                         format!(
-                            "column `{}`: expected a finite gyro value (or all three gyro cells empty), found `{}`",
-                            COLUMNS[k],
+                            "column {}: expected a finite gyro value (or all three gyro cells empty), found `{}`",
+                            columns.label(k),
                             text(k)
                         ),
                     ));
                 }
                 let n_empty = (1..4).filter(|&k| text(k).is_empty()).count();
                 if n_empty > 0 && n_empty < 3 {
-                    let empty: Vec<&str> = (1..4).filter(|&k| text(k).is_empty()).map(|k| COLUMNS[k]).collect();
+                    let empty: Vec<String> = (1..4).filter(|&k| text(k).is_empty()).map(|k| columns.label(k)).collect();
                     let k = (1..4).find(|&k| !text(k).is_empty()).unwrap_or(1);
                     return Err(err(
                         line,
                         format!(
-                            "gyro column(s) `{}` empty but `{}` is `{}`: the three gyro cells are all numbers, or all empty for an accelerometer-only device",
-                            empty.join("`, `"),
-                            COLUMNS[k],
+                            "gyro column(s) {} empty but {} is `{}`: the three gyro cells are all numbers, or all empty for an accelerometer-only device",
+                            empty.join(", "),
+                            columns.label(k),
                             text(k)
                         ),
                     ));
@@ -903,5 +1058,63 @@ mod tests {
         let w = s.slice_time(0.1, 0.2);
         assert_eq!(w.len(), 11);
         s.validate().unwrap();
+    }
+
+    #[test]
+    fn column_maps_parse_and_refuse_what_cannot_be_meant() {
+        let c = CsvColumns::parse(" t=SampleTimeFine, gx=Gyr_X ,gy=Gyr_Y,gz=Gyr_Z,").unwrap();
+        assert_eq!(c.header(), "SampleTimeFine,Gyr_X,Gyr_Y,Gyr_Z,ax,ay,az");
+        assert_eq!(c.name("flags"), "flags");
+        assert_eq!(c.describe(), "t=SampleTimeFine,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z");
+        assert!(!c.is_standard());
+        // Naming a column by its own name changes nothing.
+        assert!(CsvColumns::parse("gx=gx").unwrap().is_standard());
+        for (spec, words) in [
+            ("gq=Gyr_X", &["unknown column `gq`", "t, gx, gy, gz, ax, ay, az, flags"][..]),
+            ("gx=A,gx=B", &["`gx` is given twice"]),
+            ("gx=", &["`gx`", "empty"]),
+            ("gx=A,gy=A", &["`gx` and `gy`", "`A`"]),
+            ("gx=gy", &["`gx` and `gy`", "`gy`"]),
+            ("gx:Gyr_X", &["expected KEY=NAME", "gx:Gyr_X"]),
+            (" , ", &["expected KEY=NAME"]),
+        ] {
+            let e = CsvColumns::parse(spec).unwrap_err();
+            for w in words {
+                assert!(e.contains(w), "{spec}: `{w}` not in {e}");
+            }
+        }
+        // serde: as the map of renamed columns, checked when read.
+        let json = serde_json::to_string(&c).unwrap();
+        assert_eq!(serde_json::from_str::<CsvColumns>(&json).unwrap(), c);
+        assert!(serde_json::from_str::<CsvColumns>(r#"{"gq":"x"}"#).unwrap_err().to_string().contains("gq"));
+    }
+
+    #[test]
+    fn a_csv_with_its_own_column_names_reads_as_the_standard_one() {
+        let standard = "t,gx,gy,gz,ax,ay,az,flags\n0,0.1,-0.2,0.3,0,0,9.8,0\n0.01,0.2,0,0,1,2,3,16\n";
+        // Other names, other order, extra columns.
+        let own = "PacketCounter,Acc_X,Acc_Y,Acc_Z,Gyr_X,Gyr_Y,Gyr_Z,Status,Time\n\
+                   1,0,0,9.8,0.1,-0.2,0.3,0,0\n2,1,2,3,0.2,0,0,16,0.01\n";
+        let map = CsvColumns::parse("t=Time,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z,ax=Acc_X,ay=Acc_Y,az=Acc_Z,flags=Status").unwrap();
+        let a = ImuStream::read_csv_from(standard.as_bytes(), Path::new("a.csv"), "a", CsvUnits::default()).unwrap();
+        let b = ImuStream::read_csv_with(own.as_bytes(), Path::new("a.csv"), "a", CsvUnits::default(), &map).unwrap();
+        assert_eq!(a, b);
+        // Errors name the column as the file does, with its key.
+        let err = |text: &str| {
+            ImuStream::read_csv_with(text.as_bytes(), Path::new("x.csv"), "x", CsvUnits::default(), &map)
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err("Time,Gyr_X,Gyr_Y,Acc_X,Acc_Y,Acc_Z\n0,0,0,0,0,9.8\n");
+        assert!(e.contains("line 1") && e.contains("missing column `Gyr_Z` (gz)") && e.contains("Time,Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z"), "{e}");
+        let e = err("Time,Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z\n0,0,0,0,x,0,9.8\n");
+        assert!(e.contains("line 2") && e.contains("column `Acc_X` (ax): expected a number, found `x`"), "{e}");
+        let e = err("Time,Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z,Status\n0,0,0,0,0,0,9.8,300\n");
+        assert!(e.contains("column `Status` (flags)"), "{e}");
+        let e = err("Time,Gyr_X,Gyr_Y,Gyr_Z,Acc_X,Acc_Y,Acc_Z,Gyr_X\n0,0,0,0,0,0,9.8,0\n");
+        assert!(e.contains("column `Gyr_X` appears 2 times"), "{e}");
+        // The standard header without the map names the map in its hint.
+        let e = csv_error(own, "own.csv");
+        assert!(e.contains("missing column `t`") && e.contains("column map"), "{e}");
     }
 }

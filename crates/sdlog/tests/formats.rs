@@ -263,7 +263,7 @@ fn large_imul_files_are_memory_mapped_and_csv_files_are_read() {
         &[&csv_path],
         &DecodeOptions {
             rate_hz: Some(100.0),
-            ..opts
+            ..opts.clone()
         },
     )
     .unwrap();

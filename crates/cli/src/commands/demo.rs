@@ -237,6 +237,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         gyro_unit: GyroUnitArg::Rad,
         acc_unit: AccUnitArg::Ms2,
         time_unit: TimeUnitArg::S,
+        columns: None,
         strict: false,
         rate: None,
         align_by_start_time: false,

@@ -124,6 +124,19 @@ def _bool(name: str, x: Any) -> bool:
     return bool(x)
 
 
+def _columns(columns: Any) -> Optional[Dict[str, str]]:
+    """The ``columns`` argument checked: None, or a mapping of column keys to header names
+    (TypeError for other types, ValueError for unknown keys or clashing names)."""
+    if columns is None:
+        return None
+    if not isinstance(columns, Mapping):
+        raise TypeError(f"columns: expected a mapping such as {{\"gx\": \"Gyr_X\"}} or None, found {_found(columns)}")
+    for k, v in columns.items():
+        if not isinstance(k, str) or not isinstance(v, str):
+            raise TypeError(f"columns: expected str keys and header names, found {_found(k)}: {_found(v)}")
+    return _core.csv_columns(dict(columns))
+
+
 def _path(name: str, p: Any) -> str:
     """A path argument as a str, or a TypeError naming the argument."""
     if not isinstance(p, (str, os.PathLike)):
@@ -1057,6 +1070,7 @@ def read_logs(
     gyro_unit: GyroUnit = "rad",
     acc_unit: AccelUnit = "ms2",
     time_unit: TimeUnit = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Decoded:
     """Decode logs (IMUL v1, Axivity CWA or IMU CSV, detected by content) and align them on
     the first one's clock by their sync pulses (``kneel decode``).
@@ -1064,15 +1078,18 @@ def read_logs(
     Several logs are resampled onto one grid (``rate_hz``, default the first log's nominal
     rate); a single log keeps its own samples unless ``rate_hz`` is given. ``strict`` fails on
     the first damaged record instead of recovering. ``gyro_unit``/``acc_unit``/``time_unit``
-    are the units of CSV inputs (``time_unit``: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``). Raises :class:`DecodeError` (with the file and byte offset or line) or
+    are the units of CSV inputs (``time_unit``: ``"s"``, ``"ms"``, ``"us"`` or ``"ns"``), and
+    ``columns`` maps their columns to other header names, for files exported with a device's
+    own (``{"t": "SampleTimeFine", "gx": "Gyr_X", ...}``; keys ``t``, ``gx`` … ``az``,
+    ``flags``; those not given keep their names). Raises :class:`DecodeError` (with the file and byte offset or line) or
     OSError; ``paths`` is a list (a single path is a TypeError: :func:`read_log` reads one).
     Warns (:class:`UnitWarning`) when a stream's magnitudes look like the wrong unit, or a
     CSV's sample times like another time unit.
     """
-    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, time_unit, stacklevel=3)
+    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, time_unit, columns, stacklevel=3)
 
 
-def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, time_unit: Any, stacklevel: int) -> Decoded:
+def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, time_unit: Any, columns: Any, stacklevel: int) -> Decoded:
     """read_logs; ``stacklevel`` points the unit warnings at the caller of the public function."""
     if isinstance(paths, (str, bytes, os.PathLike)):
         raise TypeError(f"paths: expected a list of paths, found a single path {_found(paths)}: pass [path], or use read_log for one log")
@@ -1082,7 +1099,7 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
     units, report = _core.read_logs(
         names, rate_hz=_real("rate_hz", rate_hz, "a sample rate in Hz", optional=True),
         align_by_start_time=_bool("align_by_start_time", align_by_start_time), strict=_bool("strict", strict),
-        gyro_unit=gyro_unit, acc_unit=acc_unit, time_unit=time_unit,
+        gyro_unit=gyro_unit, acc_unit=acc_unit, time_unit=time_unit, columns=_columns(columns),
     )
     # As the CLI after decoding (the units of an IMU CSV are the caller's to say).
     hints = {"gyro": '; pass gyro_unit="dps" (the unit of IMU CSV inputs)', "gyro_rad": '; drop gyro_unit="dps"', "acc": '; pass acc_unit="g" (the unit of IMU CSV inputs)', "far": ""}
@@ -1109,10 +1126,12 @@ def read_log(
     gyro_unit: GyroUnit = "rad",
     acc_unit: AccelUnit = "ms2",
     time_unit: TimeUnit = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> ImuData:
     """Decode one log (IMUL v1, CWA or IMU CSV) with its reconstructed sample times; the
-    unit's decode report is ``.report``. See :func:`read_logs` for several units."""
-    return _read_logs([_path("path", path)], rate_hz, False, strict, gyro_unit, acc_unit, time_unit, stacklevel=3)[0]
+    unit's decode report is ``.report``. See :func:`read_logs` for several units and for
+    ``columns`` (a CSV's own column names)."""
+    return _read_logs([_path("path", path)], rate_hz, False, strict, gyro_unit, acc_unit, time_unit, columns, stacklevel=3)[0]
 
 
 @dataclass(frozen=True, eq=False)

@@ -33,6 +33,7 @@ __all__ = [
     "default_knee_params",
     "hinge_angle",
     "knee_angle",
+    "csv_columns",
     "read_logs",
     "time_finding",
     "unit_findings",
@@ -173,6 +174,7 @@ def check_calibration(calib: Mapping[str, Any]) -> Dict[str, Any]: ...
 def calibration_from_json(text: str) -> Dict[str, Any]: ...
 def calibration_to_json(calib: Mapping[str, Any]) -> str: ...
 def default_knee_params() -> Dict[str, Dict[str, Any]]: ...
+def csv_columns(columns: Mapping[str, str]) -> Dict[str, str]: ...
 def read_logs(
     paths: Sequence[Union[str, PathLike[str]]],
     *,
@@ -182,6 +184,7 @@ def read_logs(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
     time_unit: str = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Tuple[List[Dict[str, Any]], Dict[str, Any]]: ...
 def time_finding(t_s: npt.ArrayLike, *, time_unit: str = "s") -> Optional[Tuple[float, str, str, float]]: ...
 def unit_findings(

@@ -312,20 +312,26 @@ _DEFAULT_UNITS = {"gyro_unit": "rad", "acc_unit": "ms2", "time_unit": "s"}
 _UNIT_CHOICES = {"gyro_unit": ("rad", "dps"), "acc_unit": ("ms2", "g"), "time_unit": ("s", "ms", "us", "ns")}
 
 
-def _units(gyro_unit: str, acc_unit: str, time_unit: str) -> Dict[str, str]:
-    """The units of IMU CSV inputs, checked (as ``kneel batch --gyro-unit/--acc-unit/--time-unit``)."""
-    units = {"gyro_unit": gyro_unit, "acc_unit": acc_unit, "time_unit": time_unit}
+def _units(gyro_unit: str, acc_unit: str, time_unit: str, columns: Optional[Mapping[str, str]] = None) -> Dict[str, Any]:
+    """The units of IMU CSV inputs, and their column names when given, checked (as ``kneel
+    batch --gyro-unit/--acc-unit/--time-unit/--columns``): the keyword arguments of
+    :func:`kneel.read_log`."""
+    units: Dict[str, Any] = {"gyro_unit": gyro_unit, "acc_unit": acc_unit, "time_unit": time_unit}
     for name, value in units.items():
         if value not in _UNIT_CHOICES[name]:
             choices = ", ".join(f'"{c}"' for c in _UNIT_CHOICES[name])
             raise ValueError(f"{name}: expected one of {choices}, found {value!r}")
+    renamed = kneel._columns(columns)
+    if renamed:
+        # Only a map that renames something: the standard names are the default settings.
+        units["columns"] = renamed
     return units
 
 
 def _settings(
     static_s: Optional[Window], functional_s: Optional[Window], method: str,
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None], smooth: Optional[bool], chunk_s: Optional[float],
-    units: Optional[Dict[str, str]] = None,
+    units: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
     if method not in ("fused", "paper"):
         raise ValueError(f"method: expected \"fused\" or \"paper\", found {method!r}")
@@ -635,10 +641,11 @@ def process(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
     time_unit: str = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Dict[str, Any]:
     """Process one recording in this process, without Dask, as one task of :func:`run` does:
     the summary row (errors are rows too, never raised)."""
-    units = _units(gyro_unit, acc_unit, time_unit)
+    units = _units(gyro_unit, acc_unit, time_unit, columns)
     return _process(recording, _settings(static_s, functional_s, method, params, smooth, None, units), force)
 
 
@@ -892,6 +899,7 @@ def run(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
     time_unit: str = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Summary:
     """Process every recording of `source` on the Dask cluster of `client` and write
     ``out/summary.csv``.
@@ -918,11 +926,13 @@ def run(
         progress: show Dask's progress bar (``distributed.progress``) while waiting.
         gyro_unit, acc_unit, time_unit: the units of IMU CSV inputs, as for
             :func:`kneel.read_log` (``kneel batch --gyro-unit/--acc-unit/--time-unit``).
+        columns: the header names of IMU CSV inputs' columns, as for :func:`kneel.read_log`
+            (``kneel batch --columns``).
 
     Every task catches its recording's failure: the row has status ``error`` and the message;
     nothing is left that looks complete. Rows of reused outputs have ``reused`` True.
     """
-    s = _settings(static_s, functional_s, method, params, smooth, chunk_s, _units(gyro_unit, acc_unit, time_unit))
+    s = _settings(static_s, functional_s, method, params, smooth, chunk_s, _units(gyro_unit, acc_unit, time_unit, columns))
     recs = recordings(source, out)
     out_p = Path(out)
     out_p.mkdir(parents=True, exist_ok=True)

@@ -67,6 +67,7 @@ def process(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
     time_unit: str = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Dict[str, Any]: ...
 def knee_angle_chunked(
     thigh: kneel.ImuData,
@@ -96,4 +97,5 @@ def run(
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
     time_unit: str = "s",
+    columns: Optional[Mapping[str, str]] = None,
 ) -> Summary: ...
