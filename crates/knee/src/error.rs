@@ -120,6 +120,12 @@ pub enum Error {
         /// Window end.
         end_s: f64,
     },
+    /// No static window could be found in the recording.
+    #[error("no standing window found: {message}; give the standing window's times")]
+    NoStandingWindow {
+        /// What was looked for and what was found.
+        message: String,
+    },
     /// The functional window does not move the knee enough to identify the hinge axis.
     #[error("the movement{} does not excite the hinge axis: {message}", window_s.map(|w| format!(" in {}..{} s", w[0], w[1])).unwrap_or_default())]
     NotExcited {

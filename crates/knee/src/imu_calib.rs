@@ -56,6 +56,21 @@ pub struct ImuCalibParams {
     pub max_iterations: usize,
     /// Smallest angle between gravity and the hinge axis at standing, degrees.
     pub min_gravity_hinge_angle_deg: f64,
+    /// A found static window ([`find_standing`], `--static auto`): the shortest still stretch
+    /// taken, s.
+    pub auto_static_min_s: f64,
+    /// The knee's 1st percentile over the movement, relative to the static window's pose, must
+    /// lie in `[standing_knee_min_deg, standing_knee_max_deg]` for that pose to pass as
+    /// standing: in gait (and knee bends from standing) the knee comes near full extension, so
+    /// a pose it never comes near (sitting, the units lying on a table) was not standing.
+    pub standing_knee_min_deg: f64,
+    /// Upper end of that range, degrees (running keeps the knee flexed by 10–20° at its most
+    /// extended).
+    pub standing_knee_max_deg: f64,
+    /// Largest `gravity_hinge_mismatch_deg` of a pose that passes as standing, degrees. Gravity
+    /// makes one angle with the hinge axis seen from either segment while the leg is whole;
+    /// units lying apart (on a table) disagree.
+    pub standing_max_mismatch_deg: f64,
 }
 
 impl Default for ImuCalibParams {
@@ -74,6 +89,10 @@ impl Default for ImuCalibParams {
             huber_k: 2.0,
             max_iterations: 60,
             min_gravity_hinge_angle_deg: 20.0,
+            auto_static_min_s: 2.0,
+            standing_knee_min_deg: -15.0,
+            standing_knee_max_deg: 30.0,
+            standing_max_mismatch_deg: 10.0,
         }
     }
 }
@@ -87,11 +106,15 @@ impl ImuCalibParams {
             ("max_static_accel_rms_m_s2", self.max_static_accel_rms_m_s2),
             ("max_residual_rms_rad_s", self.max_residual_rms_rad_s),
             ("huber_k", self.huber_k),
+            ("auto_static_min_s", self.auto_static_min_s),
+            ("standing_max_mismatch_deg", self.standing_max_mismatch_deg),
         ])?;
         check_non_negative(&[("min_gyro_rms_rad_s", self.min_gyro_rms_rad_s), ("min_knee_rate_rms_rad_s", self.min_knee_rate_rms_rad_s)])?;
         check_ranges(&[
             ("min_conditioning", self.min_conditioning, (0.0..1.0).contains(&self.min_conditioning), "0 ≤ min_conditioning < 1"),
             ("min_gravity_hinge_angle_deg", self.min_gravity_hinge_angle_deg, (0.0..90.0).contains(&self.min_gravity_hinge_angle_deg), "an angle in [0, 90)"),
+            ("standing_knee_min_deg", self.standing_knee_min_deg, self.standing_knee_min_deg.is_finite() && self.standing_knee_min_deg <= 0.0, "a finite angle ≤ 0"),
+            ("standing_knee_max_deg", self.standing_knee_max_deg, self.standing_knee_max_deg.is_finite() && self.standing_knee_max_deg >= 0.0, "a finite angle ≥ 0"),
         ])?;
         let counts = [
             ("min_static_samples", self.min_static_samples, 2),
@@ -138,6 +161,38 @@ pub struct CalibrationQuality {
     pub static_window_s: [f64; 2],
     /// Functional window used, s.
     pub functional_window_s: [f64; 2],
+    /// 1st percentile of the knee angle (the paper's, chosen signs) over the functional
+    /// window, degrees relative to the static window's pose: near 0 (or up to 10–20° for
+    /// running) when that pose was standing ([`CalibrationQuality::looks_standing`]).
+    #[serde(default)]
+    pub knee_p1_deg: f64,
+}
+
+impl CalibrationQuality {
+    /// Why the static window's pose does not pass as standing, or None when it does: gravity's
+    /// angle with the hinge axis must agree between the two frames (within
+    /// `standing_max_mismatch_deg`), and the knee's 1st percentile over the movement must lie
+    /// in `standing_knee_min_deg` … `standing_knee_max_deg` of `params`.
+    pub fn not_standing(&self, params: &ImuCalibParams) -> Option<String> {
+        if !(self.gravity_hinge_mismatch_deg <= params.standing_max_mismatch_deg) {
+            return Some(format!(
+                "gravity's angle with the hinge axis differs by {:.1}° between the thigh and the shank frame (a whole leg: ≤ {}°)",
+                self.gravity_hinge_mismatch_deg, params.standing_max_mismatch_deg
+            ));
+        }
+        if !(params.standing_knee_min_deg..=params.standing_knee_max_deg).contains(&self.knee_p1_deg) {
+            return Some(format!(
+                "over the movement the knee's 1st percentile is {:.1}° from that pose (standing: {}..{}°)",
+                self.knee_p1_deg, params.standing_knee_min_deg, params.standing_knee_max_deg
+            ));
+        }
+        None
+    }
+
+    /// Whether the static window's pose passes as standing ([`CalibrationQuality::not_standing`]).
+    pub fn looks_standing(&self, params: &ImuCalibParams) -> bool {
+        self.not_standing(params).is_none()
+    }
 }
 
 /// Result of the joint-axis fit: the hinge axis in each frame, each up to sign.
@@ -509,6 +564,7 @@ pub fn calibrate_imu_only(
     for (s1, s2) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
         let (m, h1, h2) = m12_from_gravity_and_hinge(g1.into(), (j1 * s1).into(), g2.into(), (j2 * s2).into())?;
         let (mut sum, mut sum_abs, mut prev) = (0.0, 0.0, 0.0);
+        let mut knees = Vec::new();
         for i in fr.clone().step_by(step) {
             let (Ok(u), Ok(w)) = (unit(thigh.up[i], "up"), unit(shank.up[i], "up")) else { continue };
             let sol = solve_hinge(&h2, &(m * u), &w);
@@ -516,13 +572,15 @@ pub fn calibrate_imu_only(
             prev = knee;
             sum += knee;
             sum_abs += knee.abs();
+            knees.push(knee);
         }
         let asym = if sum_abs > 0.0 { sum / sum_abs } else { 0.0 };
-        candidates.push((asym, m, h1, h2, s1 * s2));
+        candidates.push((asym, m, h1, h2, s1 * s2, knees));
     }
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (flexion_asymmetry, m, h1, h2, relative) = candidates[0];
+    let (flexion_asymmetry, m, h1, h2, relative) = (candidates[0].0, candidates[0].1, candidates[0].2, candidates[0].3, candidates[0].4);
     let alternative_asymmetry = candidates.iter().filter(|c| c.4 != relative).map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
+    let knee_p1_deg = percentile(&mut candidates[0].5, 0.01).to_degrees();
 
     let mut rate_sq = 0.0;
     let mut count = 0usize;
@@ -555,14 +613,148 @@ pub fn calibrate_imu_only(
         static_accel_rms_m_s2: static_acc,
         static_window_s: [t[st.start], t[st.end - 1]],
         functional_window_s,
+        knee_p1_deg,
     };
     Ok((calib, quality))
+}
+
+/// The `q` quantile (0–1) of `v` by the nearest rank (NaN for none); reorders `v`.
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let k = ((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1);
+    *v.select_nth_unstable_by(k, f64::total_cmp).1
+}
+
+/// Running sums of one channel (a unit's gyro or accelerometer) over a stretch, for its mean
+/// and RMS deviation.
+#[derive(Clone, Copy, Default)]
+struct Sums {
+    n: f64,
+    s1: Vec3,
+    s2: f64,
+}
+
+impl Sums {
+    fn of(v: &[[f64; 3]]) -> Sums {
+        let mut s = Sums::default();
+        for x in v {
+            let x = Vec3::from(*x);
+            s.n += 1.0;
+            s.s1 += x;
+            s.s2 += x.norm_squared();
+        }
+        s
+    }
+    fn add(self, o: Sums) -> Sums {
+        Sums { n: self.n + o.n, s1: self.s1 + o.s1, s2: self.s2 + o.s2 }
+    }
+    fn mean(&self) -> Vec3 {
+        self.s1 / self.n.max(1.0)
+    }
+    fn rms_dev(&self) -> f64 {
+        (self.s2 / self.n.max(1.0) - self.mean().norm_squared()).max(0.0).sqrt()
+    }
+}
+
+/// The stretches, in time order, where both IMUs are still for at least
+/// `params.auto_static_min_s`, each `[first, last]` sample time, s. A stretch grows by 0.5-s
+/// blocks while, over all of it, both units pass the static window's tests of
+/// [`calibrate_imu_only`] (gyro RMS deviation, mean gyro rate, accelerometer RMS deviation):
+/// a block that moves ends it, and so does one in another still pose (the units put down
+/// differently), which starts the next.
+pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params: &ImuCalibParams) -> Result<Vec<[f64; 2]>> {
+    params.validate()?;
+    check_pair(thigh, shank)?;
+    let t = thigh.t_s;
+    if t.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let mut dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+    let dt = percentile(&mut dts, 0.5);
+    let block = ((0.5 / dt).round() as usize).max(2);
+    let units = [thigh, shank];
+    // Per block and unit: the gyro's and the accelerometer's sums.
+    let sums = |r: std::ops::Range<usize>| units.map(|u| (Sums::of(&u.gyro_rad_s[r.clone()]), Sums::of(&u.accel_m_s2[r.clone()])));
+    let still = |s: &[(Sums, Sums); 2]| {
+        s.iter().all(|(g, a)| {
+            g.rms_dev() <= params.max_static_gyro_rms_rad_s && g.mean().norm() <= params.max_static_gyro_mean_rad_s && a.rms_dev() <= params.max_static_accel_rms_m_s2
+        })
+    };
+    let mut out = Vec::new();
+    let mut close = |start: usize, end: usize| {
+        if end > start && end - start >= params.min_static_samples && t[end - 1] - t[start] >= params.auto_static_min_s {
+            out.push([t[start], t[end - 1]]);
+        }
+    };
+    // The current stretch: its first sample and its sums.
+    let mut run: Option<(usize, [(Sums, Sums); 2])> = None;
+    let blocks = t.len() / block;
+    for b in 0..blocks {
+        let r = b * block..(b + 1) * block;
+        let s = sums(r.clone());
+        if !still(&s) {
+            if let Some((start, _)) = run.take() {
+                close(start, r.start);
+            }
+            continue;
+        }
+        run = match run {
+            None => Some((r.start, s)),
+            Some((start, acc)) => {
+                let grown = [0, 1].map(|k| (acc[k].0.add(s[k].0), acc[k].1.add(s[k].1)));
+                if still(&grown) {
+                    Some((start, grown))
+                } else {
+                    close(start, r.start);
+                    Some((r.start, s))
+                }
+            }
+        };
+    }
+    if let Some((start, _)) = run {
+        close(start, blocks * block);
+    }
+    Ok(out)
+}
+
+/// [`calibrate_imu_only`] on a static window found in the recording: the first still stretch
+/// ([`still_windows`]) whose pose passes as standing ([`CalibrationQuality::looks_standing`])
+/// with a calibration that succeeds. The error lists the stretches tried and why each was not
+/// taken, or says that there is none.
+pub fn find_standing(
+    thigh: &ImuRecording<'_>,
+    shank: &ImuRecording<'_>,
+    functional_s: Option<[f64; 2]>,
+    params: &ImuCalibParams,
+) -> Result<(Calibration, CalibrationQuality)> {
+    let windows = still_windows(thigh, shank, params)?;
+    let mut tried = Vec::new();
+    for w in &windows {
+        match calibrate_imu_only(thigh, shank, *w, functional_s, params) {
+            Ok((c, q)) => match q.not_standing(params) {
+                None => return Ok((c, q)),
+                Some(why) => tried.push(format!("{:.2}..{:.2} s: not standing: {why}", w[0], w[1])),
+            },
+            Err(e) => tried.push(format!("{:.2}..{:.2} s: {e}", w[0], w[1])),
+        }
+    }
+    let message = if tried.is_empty() {
+        format!(
+            "no stretch of at least {} s in which both units are still (gyro RMS deviation ≤ {} rad/s, mean rate ≤ {} rad/s, accelerometer RMS deviation ≤ {} m/s²)",
+            params.auto_static_min_s, params.max_static_gyro_rms_rad_s, params.max_static_gyro_mean_rad_s, params.max_static_accel_rms_m_s2
+        )
+    } else {
+        format!("no still stretch passes as standing: {}", tried.join("; "))
+    };
+    Err(Error::NoStandingWindow { message })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::{Synth, SynthOptions, angle_deg, synth};
+    use crate::synth::{Synth, SynthOptions, angle_deg, rot, synth};
 
     fn rec(s: &Synth, thigh: bool) -> ImuRecording<'_> {
         if thigh {
@@ -659,5 +851,103 @@ mod tests {
         assert!(matches!(calibrate_imu_only(&rec(&s, true), &back, [0.2, 2.8], None, &p), Err(Error::NonMonotonicTime { index: 7, .. })));
         let e = calibrate_imu_only(&rec(&s, true), &rec(&s, false), [0.2, 0.25], None, &p).unwrap_err();
         assert!(matches!(e, Error::WindowTooShort { .. }), "{e}");
+    }
+
+    /// `s` with `lead_s` of the units lying still in other poses (their standing samples
+    /// turned by `r1`, `r2`) before it, the rest shifted by `lead_s`.
+    fn with_table_pose(s: &Synth, lead_s: f64, r1: Mat3, r2: Mat3) -> Synth {
+        let n = (lead_s * 100.0).round() as usize;
+        let turn = |r: &Mat3, v: &[f64; 3]| -> [f64; 3] { (r * Vec3::from(*v)).into() };
+        let mut o = Synth {
+            t_s: Vec::new(),
+            gyro1: Vec::new(),
+            gyro2: Vec::new(),
+            acc1: Vec::new(),
+            acc2: Vec::new(),
+            up1: Vec::new(),
+            up2: Vec::new(),
+            knee_deg: Vec::new(),
+            truth: s.truth.clone(),
+        };
+        for i in 0..n {
+            let k = i % 100; // standing samples
+            o.t_s.push(i as f64 / 100.0);
+            o.gyro1.push(turn(&r1, &s.gyro1[k]));
+            o.gyro2.push(turn(&r2, &s.gyro2[k]));
+            o.acc1.push(turn(&r1, &s.acc1[k]));
+            o.acc2.push(turn(&r2, &s.acc2[k]));
+            o.up1.push(turn(&r1, &s.up1[k]));
+            o.up2.push(turn(&r2, &s.up2[k]));
+            o.knee_deg.push(f64::NAN);
+        }
+        for i in 0..s.t_s.len() {
+            o.t_s.push(s.t_s[i] + n as f64 / 100.0);
+            o.gyro1.push(s.gyro1[i]);
+            o.gyro2.push(s.gyro2[i]);
+            o.acc1.push(s.acc1[i]);
+            o.acc2.push(s.acc2[i]);
+            o.up1.push(s.up1[i]);
+            o.up2.push(s.up2[i]);
+            o.knee_deg.push(s.knee_deg[i]);
+        }
+        o
+    }
+
+    #[test]
+    fn the_standing_window_is_found_and_a_table_pose_before_it_is_passed_over() {
+        let p = ImuCalibParams::default();
+        for seed in 1..=4 {
+            let s = synth(&SynthOptions { seed, ..Default::default() });
+            let (c, q) = find_standing(&rec(&s, true), &rec(&s, false), None, &p).unwrap();
+            let w = q.static_window_s;
+            assert!(w[0] >= 0.0 && w[1] <= 3.0 && w[1] - w[0] >= 2.0, "seed {seed}: {w:?}");
+            assert!(q.looks_standing(&p) && q.knee_p1_deg.abs() < 5.0, "seed {seed}: {q:?}");
+            // The same as calibrating on that window by hand.
+            let (c2, q2) = calibrate_imu_only(&rec(&s, true), &rec(&s, false), w, None, &p).unwrap();
+            assert_eq!((&c, q), (&c2, q2));
+            check_against_truth(&s, &c, 1.0);
+
+            // The units lay still on a table, then were strapped on: the table pose is a
+            // still stretch of its own, before the standing one, and is not taken.
+            let r1 = rot(Vec3::new(1.0, 0.3, 0.0), 1.9);
+            let r2 = rot(Vec3::new(0.2, -1.0, 0.4), -1.2);
+            let t = with_table_pose(&s, 4.0, r1, r2);
+            let found = still_windows(&rec(&t, true), &rec(&t, false), &p).unwrap();
+            assert!(found.len() >= 2 && found[0][1] < 4.0 && found[1][0] >= 4.0, "seed {seed}: {found:?}");
+            let (c, q) = find_standing(&rec(&t, true), &rec(&t, false), None, &p).unwrap();
+            assert!(q.static_window_s[0] >= 4.0 && q.static_window_s[1] <= 7.0, "seed {seed}: {q:?}");
+            check_against_truth(&t, &c, 1.0);
+            // On the table pose by hand: a calibration, but not of standing.
+            let (_, q) = calibrate_imu_only(&rec(&t, true), &rec(&t, false), found[0], Some([7.0, 23.0]), &p).unwrap();
+            assert!(!q.looks_standing(&p), "seed {seed}: {q:?}");
+        }
+    }
+
+    #[test]
+    fn no_still_stretch_is_an_error_that_says_what_was_looked_for() {
+        let s = synth(&SynthOptions { seed: 5, standing_s: 1.0, ..Default::default() });
+        let e = find_standing(&rec(&s, true), &rec(&s, false), None, &ImuCalibParams::default()).unwrap_err();
+        assert!(matches!(e, Error::NoStandingWindow { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(msg.contains("no stretch of at least 2 s") && msg.contains("both units are still"), "{msg}");
+        // With a shorter minimum, the second of standing is found.
+        let p = ImuCalibParams { auto_static_min_s: 0.5, ..Default::default() };
+        let (_, q) = find_standing(&rec(&s, true), &rec(&s, false), None, &p).unwrap();
+        assert!(q.static_window_s[1] <= 1.0, "{q:?}");
+    }
+
+    #[test]
+    fn a_pose_the_knee_never_comes_near_or_units_apart_do_not_pass_as_standing() {
+        let s = synth(&SynthOptions { seed: 7, ..Default::default() });
+        let p = ImuCalibParams::default();
+        let (_, q) = calibrate(&s).unwrap();
+        assert_eq!(q.not_standing(&p), None, "{q:?}");
+        // Seated (the knee 80° from that pose at its most extended) and lying apart.
+        let seated = CalibrationQuality { knee_p1_deg: -80.0, ..q };
+        assert!(seated.not_standing(&p).unwrap().contains("1st percentile is -80.0°"));
+        let running = CalibrationQuality { knee_p1_deg: 18.0, ..q };
+        assert!(running.looks_standing(&p));
+        let apart = CalibrationQuality { gravity_hinge_mismatch_deg: 35.0, ..q };
+        assert!(apart.not_standing(&p).unwrap().contains("differs by 35.0°"));
     }
 }

@@ -63,7 +63,7 @@ impl Default for SynthOptions {
     }
 }
 
-fn rot(axis: Vec3, a: f64) -> Mat3 {
+pub(crate) fn rot(axis: Vec3, a: f64) -> Mat3 {
     Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), a).into_inner()
 }
 
