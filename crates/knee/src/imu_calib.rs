@@ -174,7 +174,7 @@ impl CalibrationQuality {
     /// `standing_max_mismatch_deg`), and the knee's 1st percentile over the movement must lie
     /// in `standing_knee_min_deg` … `standing_knee_max_deg` of `params`.
     pub fn not_standing(&self, params: &ImuCalibParams) -> Option<String> {
-        if !(self.gravity_hinge_mismatch_deg <= params.standing_max_mismatch_deg) {
+        if self.gravity_hinge_mismatch_deg.is_nan() || self.gravity_hinge_mismatch_deg > params.standing_max_mismatch_deg {
             return Some(format!(
                 "gravity's angle with the hinge axis differs by {:.1}° between the thigh and the shank frame (a whole leg: ≤ {}°)",
                 self.gravity_hinge_mismatch_deg, params.standing_max_mismatch_deg
