@@ -196,6 +196,37 @@ impl FromStr for TimeRange {
     }
 }
 
+/// The still standing window: a time range, or `auto` to find it in the recording
+/// (`kneel_knee::find_standing`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StaticWindow {
+    /// `A:B`, s.
+    Range(TimeRange),
+    /// `auto`.
+    Auto,
+}
+
+impl std::fmt::Display for StaticWindow {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StaticWindow::Range(r) => r.fmt(f),
+            StaticWindow::Auto => f.write_str("auto"),
+        }
+    }
+}
+
+impl FromStr for StaticWindow {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s.trim().eq_ignore_ascii_case("auto") {
+            return Ok(StaticWindow::Auto);
+        }
+        s.parse::<TimeRange>()
+            .map(StaticWindow::Range)
+            .map_err(|e| format!("{e} (or `auto` to find the standing window)"))
+    }
+}
+
 /// Gyro column unit of CSV inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum GyroUnitArg {
@@ -392,9 +423,10 @@ pub struct CalibrateArgs {
     /// Shank IMU CSV or raw log.
     #[arg(long, value_name = "S")]
     pub shank: PathBuf,
-    /// Still standing window A:B, s (knee angle 0 by definition).
-    #[arg(long = "static", value_name = "A:B")]
-    pub static_s: TimeRange,
+    /// Still standing window A:B, s (knee angle 0 by definition), or `auto`: the first
+    /// stretch of at least 2 s in which both units are still and whose pose passes as standing.
+    #[arg(long = "static", value_name = "A:B|auto")]
+    pub static_s: StaticWindow,
     /// Movement window C:D, s, for the hinge axis (default: after the static window).
     #[arg(long, value_name = "C:D")]
     pub functional: Option<TimeRange>,
@@ -418,9 +450,10 @@ pub struct AngleArgs {
     /// Calibration file (as written by `kneel calibrate` or `kneel simulate`).
     #[arg(long, value_name = "calib.json")]
     pub calib: Option<PathBuf>,
-    /// Calibrate from this still standing window A:B, s, instead of a file.
-    #[arg(long = "static", value_name = "A:B", conflicts_with = "calib")]
-    pub static_s: Option<TimeRange>,
+    /// Calibrate from this still standing window A:B, s, instead of a file; `auto` finds it
+    /// (as `kneel calibrate --static auto`).
+    #[arg(long = "static", value_name = "A:B|auto", conflicts_with = "calib")]
+    pub static_s: Option<StaticWindow>,
     /// Movement window C:D, s, for the hinge axis with --static (default: after it).
     #[arg(long, value_name = "C:D", requires = "static_s")]
     pub functional: Option<TimeRange>,
@@ -535,9 +568,10 @@ pub struct BatchArgs {
     /// Output folder: one result folder per recording (same relative path) and summary.csv.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// Still standing window A:B, s, for recordings whose manifest names none.
-    #[arg(long = "static", value_name = "A:B")]
-    pub static_s: Option<TimeRange>,
+    /// Still standing window A:B, s, or `auto` (found per recording), for recordings whose
+    /// manifest names none.
+    #[arg(long = "static", value_name = "A:B|auto")]
+    pub static_s: Option<StaticWindow>,
     /// Movement window C:D, s, for the hinge axis (default: after the static window).
     #[arg(long, value_name = "C:D")]
     pub functional: Option<TimeRange>,
@@ -623,13 +657,19 @@ mod tests {
         };
         assert_eq!(
             a.static_s,
-            Some(TimeRange {
+            Some(StaticWindow::Range(TimeRange {
                 start_s: 1.0,
                 end_s: 9.0
-            })
+            }))
         );
         assert_eq!(a.method, Method::Paper);
         assert_eq!(a.input.gyro_unit, GyroUnitArg::Dps);
+        let mut auto = base.to_vec();
+        auto.extend(["--static", "Auto"]);
+        let Command::Angle(a) = parse(&auto).unwrap().command else {
+            panic!("not angle")
+        };
+        assert_eq!(a.static_s, Some(StaticWindow::Auto));
     }
 
     #[test]

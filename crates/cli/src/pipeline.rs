@@ -9,7 +9,7 @@ use kneel_ekf::Output;
 use kneel_knee::{Calibration, CalibrationQuality, FusionInput, ImuRecording, KneeSample};
 use kneel_sdlog::ImuStream;
 
-use crate::cli::{Method, TimeRange};
+use crate::cli::{Method, StaticWindow, TimeRange};
 use crate::config::Config;
 
 /// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes. `smooth`:
@@ -218,22 +218,21 @@ impl<'a> Pair<'a> {
         }
     }
 
-    /// IMU-only calibration (hinge axes from the movement, `M12_0` from the standing window).
+    /// IMU-only calibration (hinge axes from the movement, `M12_0` from the standing window,
+    /// given or found: `quality.static_window_s` says which samples it took).
     pub fn calibrate(
         &self,
-        static_s: TimeRange,
+        static_s: StaticWindow,
         functional: Option<TimeRange>,
         cfg: &Config,
     ) -> Result<(Calibration, CalibrationQuality)> {
         let fw = functional.map(|r| [r.start_s, r.end_s]);
-        kneel_knee::calibrate_imu_only(
-            &self.recording_thigh(),
-            &self.recording_shank(),
-            [static_s.start_s, static_s.end_s],
-            fw,
-            &cfg.calibrate,
-        )
-        .with_context(|| {
+        let (thigh, shank) = (self.recording_thigh(), self.recording_shank());
+        let found = match static_s {
+            StaticWindow::Range(w) => kneel_knee::calibrate_imu_only(&thigh, &shank, [w.start_s, w.end_s], fw, &cfg.calibrate),
+            StaticWindow::Auto => kneel_knee::find_standing(&thigh, &shank, fw, &cfg.calibrate),
+        };
+        found.with_context(|| {
             format!(
                 "IMU-only calibration (static window {static_s}{})",
                 functional
@@ -287,6 +286,26 @@ pub fn write_knee_csv(w: &mut dyn Write, t_s: &[f64], knee: &[KneeSample]) -> Re
 }
 
 /// A short human summary of a calibration's quality.
+/// The fusion's reference window after a calibration on `static_s`: the range given, or the
+/// window found.
+pub fn reference_window(static_s: StaticWindow, q: &CalibrationQuality) -> TimeRange {
+    match static_s {
+        StaticWindow::Range(w) => w,
+        StaticWindow::Auto => TimeRange { start_s: q.static_window_s[0], end_s: q.static_window_s[1] },
+    }
+}
+
+/// The messages for a calibration: the window found (`auto`), and a warning when the static
+/// window's pose does not pass as standing (`CalibrationQuality::not_standing`).
+pub fn calibration_notes(static_s: StaticWindow, q: &CalibrationQuality, cfg: &Config) -> (Option<String>, Option<String>) {
+    let [a, b] = q.static_window_s;
+    let found = matches!(static_s, StaticWindow::Auto).then(|| format!("standing window found: {a:.2}..{b:.2} s (--static auto)"));
+    let warning = q
+        .not_standing(&cfg.calibrate)
+        .map(|why| format!("the static window {a:.2}..{b:.2} s may not be standing: {why}; the knee angle is relative to that pose"));
+    (found, warning)
+}
+
 pub fn quality_line(q: &CalibrationQuality) -> String {
     format!(
         "hinge residual {:.3} rad/s over {} samples, conditioning {:.3}, gravity–hinge angle {:.1}°",

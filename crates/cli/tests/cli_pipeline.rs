@@ -612,3 +612,82 @@ fn csvs_with_their_own_column_names_read_with_columns() {
     assert!(stderr.contains("--columns") && stderr.contains("unknown column `gq`"), "{stderr}");
     assert!(!d.join("i.csv").exists());
 }
+
+#[test]
+fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sim = simulate(d, "sim", "csv", 7);
+    let s = |n: &str| sim.join(n).to_str().unwrap().to_string();
+    let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "auto.json"], d);
+    assert_eq!(code, 0, "{stderr}");
+    // The protocol stands for its first 10 s.
+    let found = stderr.lines().find_map(|l| l.strip_prefix("standing window found: ")).unwrap_or_else(|| panic!("{stderr}"));
+    let (a, b) = found.split_once(" s").unwrap().0.split_once("..").unwrap();
+    let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+    assert!(a >= 0.0 && b <= 10.0 && b - a >= 8.0, "{found}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    ok(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "manual.json", "-q"], d);
+    let (auto, manual) = (json(&d.join("auto.json")), json(&d.join("manual.json")));
+    for axis in ["hinge_thigh", "hinge_shank"] {
+        let e = common::angle_deg(&auto[axis], &manual[axis]);
+        assert!(e < 0.5, "{axis}: {e}°");
+    }
+    // The knee angle with it, against the truth; and the same through a manifest's "auto".
+    ok(&["angle", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "knee.csv", "-q"], d);
+    ok(&["eval", "--estimate", "knee.csv", "--reference", &s("truth.csv"), "--json", "eval.json", "-q"], d);
+    let r = rms(&json(&d.join("eval.json")), "all");
+    assert!(r < 1.0, "knee RMS {r}°");
+    std::fs::create_dir_all(d.join("in/rec")).unwrap();
+    std::fs::create_dir_all(d.join("in/bad")).unwrap();
+    for dir in ["rec", "bad"] {
+        for unit in ["thigh", "shank"] {
+            std::fs::copy(sim.join(format!("{unit}.csv")), d.join(format!("in/{dir}/{unit}.csv"))).unwrap();
+        }
+    }
+    std::fs::write(d.join("in/rec/kneel.toml"), "thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = \"auto\"\n").unwrap();
+    std::fs::write(d.join("in/bad/kneel.toml"), "thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = \"sometimes\"\n").unwrap();
+    let (code, _, stderr) = run(&["batch", "in", "--out", "out", "-q"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("bad") && stderr.contains("static = \"sometimes\"") && stderr.contains("\"auto\""), "{stderr}");
+    assert_eq!(std::fs::read(d.join("knee.csv")).unwrap(), std::fs::read(d.join("out/rec/knee.csv")).unwrap());
+
+    // The same recording seated for its first 10 s: the thigh turned 90° about the hinge
+    // (horizontal), the shank as it was. By hand it calibrates, with a warning; `auto` finds no
+    // standing window and says why.
+    let calib = json(&sim.join("calibration.json"));
+    let h: Vec<f64> = (0..3).map(|i| calib["hinge_thigh"][i].as_f64().unwrap()).collect();
+    let (c, sn) = (90f64.to_radians().cos(), 90f64.to_radians().sin());
+    let turn = |v: [f64; 3]| -> [f64; 3] {
+        // Rodrigues about h.
+        let dot: f64 = (0..3).map(|i| h[i] * v[i]).sum();
+        let cross = [h[1] * v[2] - h[2] * v[1], h[2] * v[0] - h[0] * v[2], h[0] * v[1] - h[1] * v[0]];
+        [0, 1, 2].map(|i| v[i] * c + cross[i] * sn + h[i] * dot * (1.0 - c))
+    };
+    let text = std::fs::read_to_string(sim.join("thigh.csv")).unwrap();
+    let mut out = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if k == 0 || cells[0].parse::<f64>().unwrap() >= 10.0 {
+            out += line;
+        } else {
+            let v: Vec<f64> = cells[1..7].iter().map(|x| x.parse().unwrap()).collect();
+            let (g, a) = (turn([v[0], v[1], v[2]]), turn([v[3], v[4], v[5]]));
+            let row: Vec<String> = std::iter::once(cells[0].to_string()).chain(g.iter().chain(&a).map(|x| x.to_string())).chain(cells[7..].iter().map(|x| x.to_string())).collect();
+            out += &row.join(",");
+        }
+        out.push('\n');
+    }
+    std::fs::write(d.join("seated_thigh.csv"), out).unwrap();
+    let (code, _, stderr) = run(&["calibrate", "--thigh", "seated_thigh.csv", "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "seated.json"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning") && stderr.contains("may not be standing") && stderr.contains("the thigh is"), "{stderr}");
+    let (code, _, stderr) = run(&["calibrate", "--thigh", "seated_thigh.csv", "--shank", &s("shank.csv"), "--static", "auto", "-o", "seated_auto.json"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("no standing window found") && stderr.contains("not standing"), "{stderr}");
+    assert!(!d.join("seated_auto.json").exists());
+    // A window that is neither a range nor `auto` is a usage error that names both.
+    let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "standing", "-o", "x.json"], d);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("--static") && stderr.contains("auto"), "{stderr}");
+}

@@ -71,6 +71,10 @@ pub struct ImuCalibParams {
     /// makes one angle with the hinge axis seen from either segment while the leg is whole;
     /// units lying apart (on a table) disagree.
     pub standing_max_mismatch_deg: f64,
+    /// Largest angle, degrees, between the thigh's gravity direction in a pose that passes as
+    /// standing and its mean over the movement: walking and running keep the thigh within
+    /// some 30° of upright, sitting turns it by about 90°.
+    pub standing_max_thigh_tilt_deg: f64,
 }
 
 impl Default for ImuCalibParams {
@@ -93,6 +97,7 @@ impl Default for ImuCalibParams {
             standing_knee_min_deg: -15.0,
             standing_knee_max_deg: 30.0,
             standing_max_mismatch_deg: 10.0,
+            standing_max_thigh_tilt_deg: 45.0,
         }
     }
 }
@@ -108,6 +113,7 @@ impl ImuCalibParams {
             ("huber_k", self.huber_k),
             ("auto_static_min_s", self.auto_static_min_s),
             ("standing_max_mismatch_deg", self.standing_max_mismatch_deg),
+            ("standing_max_thigh_tilt_deg", self.standing_max_thigh_tilt_deg),
         ])?;
         check_non_negative(&[("min_gyro_rms_rad_s", self.min_gyro_rms_rad_s), ("min_knee_rate_rms_rad_s", self.min_knee_rate_rms_rad_s)])?;
         check_ranges(&[
@@ -166,18 +172,29 @@ pub struct CalibrationQuality {
     /// running) when that pose was standing ([`CalibrationQuality::looks_standing`]).
     #[serde(default)]
     pub knee_p1_deg: f64,
+    /// Angle between the thigh's gravity direction over the static window and its mean `up`
+    /// over the functional window, degrees: small when the static pose was standing.
+    #[serde(default)]
+    pub thigh_tilt_deg: f64,
 }
 
 impl CalibrationQuality {
     /// Why the static window's pose does not pass as standing, or None when it does: gravity's
     /// angle with the hinge axis must agree between the two frames (within
-    /// `standing_max_mismatch_deg`), and the knee's 1st percentile over the movement must lie
-    /// in `standing_knee_min_deg` … `standing_knee_max_deg` of `params`.
+    /// `standing_max_mismatch_deg`), the thigh must be near its mean attitude over the movement
+    /// (within `standing_max_thigh_tilt_deg`), and the knee's 1st percentile over the movement
+    /// must lie in `standing_knee_min_deg` … `standing_knee_max_deg` of `params`.
     pub fn not_standing(&self, params: &ImuCalibParams) -> Option<String> {
         if self.gravity_hinge_mismatch_deg.is_nan() || self.gravity_hinge_mismatch_deg > params.standing_max_mismatch_deg {
             return Some(format!(
                 "gravity's angle with the hinge axis differs by {:.1}° between the thigh and the shank frame (a whole leg: ≤ {}°)",
                 self.gravity_hinge_mismatch_deg, params.standing_max_mismatch_deg
+            ));
+        }
+        if self.thigh_tilt_deg.is_nan() || self.thigh_tilt_deg > params.standing_max_thigh_tilt_deg {
+            return Some(format!(
+                "the thigh is {:.1}° from its mean attitude over the movement (standing: ≤ {}°; sitting turns it by about 90°)",
+                self.thigh_tilt_deg, params.standing_max_thigh_tilt_deg
             ));
         }
         if !(params.standing_knee_min_deg..=params.standing_knee_max_deg).contains(&self.knee_p1_deg) {
@@ -581,6 +598,8 @@ pub fn calibrate_imu_only(
     let (flexion_asymmetry, m, h1, h2, relative) = (candidates[0].0, candidates[0].1, candidates[0].2, candidates[0].3, candidates[0].4);
     let alternative_asymmetry = candidates.iter().filter(|c| c.4 != relative).map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
     let knee_p1_deg = percentile(&mut candidates[0].5, 0.01).to_degrees();
+    let mean_up = fr.clone().filter_map(|i| unit(thigh.up[i], "up").ok()).fold(Vec3::zeros(), |a, u| a + u);
+    let thigh_tilt_deg = if mean_up.norm() > 0.0 { angle(&g1, &mean_up.normalize()) } else { f64::NAN };
 
     let mut rate_sq = 0.0;
     let mut count = 0usize;
@@ -614,6 +633,7 @@ pub fn calibrate_imu_only(
         static_window_s: [t[st.start], t[st.end - 1]],
         functional_window_s,
         knee_p1_deg,
+        thigh_tilt_deg,
     };
     Ok((calib, quality))
 }
@@ -663,7 +683,8 @@ impl Sums {
 /// blocks while, over all of it, both units pass the static window's tests of
 /// [`calibrate_imu_only`] (gyro RMS deviation, mean gyro rate, accelerometer RMS deviation):
 /// a block that moves ends it, and so does one in another still pose (the units put down
-/// differently), which starts the next.
+/// differently), which starts the next. The block at either end of a stretch next to
+/// movement is left out.
 pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params: &ImuCalibParams) -> Result<Vec<[f64; 2]>> {
     params.validate()?;
     check_pair(thigh, shank)?;
@@ -683,38 +704,45 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
         })
     };
     let mut out = Vec::new();
-    let mut close = |start: usize, end: usize| {
+    let n_blocks = t.len() / block;
+    // A stretch loses its first and last block where movement adjoins them: a block that
+    // passes as still may hold the first or last moments of a movement.
+    let mut close = |start: usize, end: usize, trim_start: bool, trim_end: bool| {
+        let start = if trim_start { start + block } else { start };
+        let end = if trim_end { end.saturating_sub(block) } else { end };
         if end > start && end - start >= params.min_static_samples && t[end - 1] - t[start] >= params.auto_static_min_s {
             out.push([t[start], t[end - 1]]);
         }
     };
-    // The current stretch: its first sample and its sums.
-    let mut run: Option<(usize, [(Sums, Sums); 2])> = None;
-    let blocks = t.len() / block;
-    for b in 0..blocks {
+    // The current stretch: its first sample, its sums, and whether movement precedes it.
+    let mut run: Option<(usize, [(Sums, Sums); 2], bool)> = None;
+    let mut after_motion = false;
+    for b in 0..n_blocks {
         let r = b * block..(b + 1) * block;
         let s = sums(r.clone());
         if !still(&s) {
-            if let Some((start, _)) = run.take() {
-                close(start, r.start);
+            if let Some((start, _, moved_before)) = run.take() {
+                close(start, r.start, moved_before, true);
             }
+            after_motion = true;
             continue;
         }
         run = match run {
-            None => Some((r.start, s)),
-            Some((start, acc)) => {
+            None => Some((r.start, s, after_motion)),
+            Some((start, acc, moved_before)) => {
                 let grown = [0, 1].map(|k| (acc[k].0.add(s[k].0), acc[k].1.add(s[k].1)));
                 if still(&grown) {
-                    Some((start, grown))
+                    Some((start, grown, moved_before))
                 } else {
-                    close(start, r.start);
-                    Some((r.start, s))
+                    // Another still pose: the stretch ends here, untrimmed, and the next begins.
+                    close(start, r.start, moved_before, false);
+                    Some((r.start, s, false))
                 }
             }
         };
     }
-    if let Some((start, _)) = run {
-        close(start, blocks * block);
+    if let Some((start, _, moved_before)) = run {
+        close(start, n_blocks * block, moved_before, false);
     }
     Ok(out)
 }
@@ -930,8 +958,9 @@ mod tests {
         assert!(matches!(e, Error::NoStandingWindow { .. }), "{e}");
         let msg = e.to_string();
         assert!(msg.contains("no stretch of at least 2 s") && msg.contains("both units are still"), "{msg}");
-        // With a shorter minimum, the second of standing is found.
-        let p = ImuCalibParams { auto_static_min_s: 0.5, ..Default::default() };
+        // With a shorter minimum, the second of standing is found (less its last half second,
+        // which movement adjoins).
+        let p = ImuCalibParams { auto_static_min_s: 0.4, ..Default::default() };
         let (_, q) = find_standing(&rec(&s, true), &rec(&s, false), None, &p).unwrap();
         assert!(q.static_window_s[1] <= 1.0, "{q:?}");
     }
@@ -949,5 +978,8 @@ mod tests {
         assert!(running.looks_standing(&p));
         let apart = CalibrationQuality { gravity_hinge_mismatch_deg: 35.0, ..q };
         assert!(apart.not_standing(&p).unwrap().contains("differs by 35.0°"));
+        let sitting = CalibrationQuality { thigh_tilt_deg: 88.0, ..q };
+        assert!(sitting.not_standing(&p).unwrap().contains("the thigh is 88.0°"));
+        assert!(q.thigh_tilt_deg < 20.0, "{q:?}");
     }
 }

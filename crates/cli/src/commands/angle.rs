@@ -32,20 +32,18 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     let filters = Filters::for_one_recording();
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let calib = match (file_calib, a.static_s) {
-        (Some(c), _) => c,
+    let (calib, reference) = match (file_calib, a.static_s) {
+        (Some(c), _) => (c, None),
         (None, Some(w)) => {
             let (c, q) = pair.calibrate(w, a.functional, &ctx.cfg)?;
-            ctx.ui
-                .info(format!("calibration: {}", pipeline::quality_line(&q)));
+            super::calibrate::report_calibration(ctx, w, &q);
             if let Some(p) = &a.save_calib {
                 write_calibration(p, ctx.force, &c)?;
             }
-            c
+            (c, Some(pipeline::reference_window(w, &q)))
         }
-        (None, None) => return Err(usage("give --calib FILE or --static A:B")),
+        (None, None) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
     };
-    let reference = if a.calib.is_none() { a.static_s } else { None };
     let knee = pair.knee(a.method, &calib, &ctx.cfg, a.smoothing(), reference)?;
     out::write_with(&a.output, ctx.force, |w| {
         pipeline::write_knee_csv(w, &t.t_s, &knee)

@@ -10,7 +10,7 @@ use serde::Deserialize;
 
 use super::calibrate::Filters;
 use super::{Ctx, write_calibration};
-use crate::cli::{BatchArgs, Method, TimeRange};
+use crate::cli::{BatchArgs, Method, StaticWindow, TimeRange};
 use crate::eval::{self, Table};
 use crate::exit::Exit;
 use crate::{out, pipeline};
@@ -23,9 +23,9 @@ pub struct Manifest {
     pub thigh: Option<PathBuf>,
     /// Shank log or IMU CSV.
     pub shank: Option<PathBuf>,
-    /// Still standing window `[A, B]`, s.
+    /// Still standing window `[A, B]`, s, or `"auto"`.
     #[serde(rename = "static")]
-    pub static_s: Option<[f64; 2]>,
+    pub static_s: Option<ManifestStatic>,
     /// Movement window `[C, D]`, s.
     pub functional: Option<[f64; 2]>,
     /// A calibration file to use instead of calibrating from the static window.
@@ -34,6 +34,26 @@ pub struct Manifest {
     pub method: Option<Method>,
     /// A truth CSV to score against (default `truth.csv` when present).
     pub truth: Option<PathBuf>,
+}
+
+/// A manifest's `static`: `[A, B]` or `"auto"`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ManifestStatic {
+    /// `[A, B]`, s.
+    Range([f64; 2]),
+    /// A word: `"auto"` (anything else is refused when the recording runs).
+    Word(String),
+}
+
+impl ManifestStatic {
+    fn window(&self) -> Result<StaticWindow> {
+        match self {
+            ManifestStatic::Range([a, b]) => Ok(StaticWindow::Range(TimeRange { start_s: *a, end_s: *b })),
+            ManifestStatic::Word(w) if w.trim().eq_ignore_ascii_case("auto") => Ok(StaticWindow::Auto),
+            ManifestStatic::Word(w) => bail!("{MANIFEST}: static = {w:?}: expected [A, B] (seconds) or \"auto\""),
+        }
+    }
 }
 
 /// Name of the manifest file.
@@ -236,11 +256,14 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         bail!("no thigh and shank inputs")
     };
     let method = m.method.unwrap_or(a.method);
-    let static_s = range(m.static_s).or(a.static_s);
+    let static_s = match &m.static_s {
+        Some(w) => Some(w.window()?),
+        None => a.static_s,
+    };
     let functional = range(m.functional).or(a.functional);
     let calib_file = rel(&m.calib);
     if calib_file.is_none() && static_s.is_none() {
-        bail!("no calibration: pass --static A:B or give `static` or `calib` in {MANIFEST}");
+        bail!("no calibration: pass --static A:B (or auto) or give `static` or `calib` in {MANIFEST}");
     }
     let names = [
         "thigh_inclination.csv",
@@ -261,13 +284,15 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
     let (t, s, inc_t, inc_s, report) =
         super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let calib = match (&calib_file, static_s) {
+    let (calib, reference) = match (&calib_file, static_s) {
         // The library's error names the file.
-        (Some(p), _) => kneel_knee::Calibration::read(p)?,
-        (None, Some(w)) => pair.calibrate(w, functional, &ctx.cfg)?.0,
+        (Some(p), _) => (kneel_knee::Calibration::read(p)?, None),
+        (None, Some(w)) => {
+            let (c, q) = pair.calibrate(w, functional, &ctx.cfg)?;
+            (c, Some(pipeline::reference_window(w, &q)))
+        }
         (None, None) => bail!("no calibration"),
     };
-    let reference = if calib_file.is_none() { static_s } else { None };
     let knee = pair.knee(method, &calib, &ctx.cfg, !a.causal, reference)?;
     out::create_dir(out_dir)?;
     out::write_with(&paths[0], ctx.force, |w| {

@@ -87,7 +87,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         start_s: 1.0,
         end_s: sim.standing_s - 0.5,
     };
-    let (calib, _) = pair.calibrate(static_s, None, cfg)?;
+    let (calib, _) = pair.calibrate(crate::cli::StaticWindow::Range(static_s), None, cfg)?;
     let decode_opts = kneel_sdlog::DecodeOptions::default();
     let inputs = [
         kneel_sdlog::LogInput {
@@ -161,7 +161,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         "IMU-only calibration",
         "sample pairs",
         n,
-        time_it(t, || pair.calibrate(static_s, None, cfg).map(drop))?,
+        time_it(t, || pair.calibrate(crate::cli::StaticWindow::Range(static_s), None, cfg).map(drop))?,
     );
     // The decoder reads several logs on a core each: one thread here, as every stage.
     let one_core = rayon::ThreadPoolBuilder::new()
@@ -190,7 +190,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
             let it = crate::pipeline::incline(th, cfg, false, &hidden)?;
             let is = crate::pipeline::incline(sh, cfg, false, &hidden)?;
             let p = Pair::new(th, sh, &it, &is)?;
-            let (c, _) = p.calibrate(static_s, None, cfg)?;
+            let (c, _) = p.calibrate(crate::cli::StaticWindow::Range(static_s), None, cfg)?;
             p.knee(Method::Fused, &c, cfg, false, None).map(drop)
         }))?,
     );

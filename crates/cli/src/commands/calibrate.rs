@@ -84,7 +84,19 @@ pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
-    ctx.ui
-        .info(format!("calibration: {}", pipeline::quality_line(&quality)));
+    report_calibration(ctx, a.static_s, &quality);
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
+}
+
+/// Tell the user about a calibration: the window found (`--static auto`), its quality, and a
+/// warning when its pose does not pass as standing.
+pub fn report_calibration(ctx: &Ctx, static_s: crate::cli::StaticWindow, q: &kneel_knee::CalibrationQuality) {
+    let (found, warning) = pipeline::calibration_notes(static_s, q, &ctx.cfg);
+    if let Some(f) = found {
+        ctx.ui.info(f);
+    }
+    ctx.ui.info(format!("calibration: {}", pipeline::quality_line(q)));
+    if let Some(w) = warning {
+        ctx.ui.warn(w);
+    }
 }

@@ -286,7 +286,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         start_s: t0 + 1.0,
         end_s: opts.thigh_clock.local_s(rec.standing_window_s.1) - 0.5,
     };
-    let (calib, quality) = pair.calibrate(static_s, None, &ctx.cfg)?;
+    let (calib, quality) = pair.calibrate(crate::cli::StaticWindow::Range(static_s), None, &ctx.cfg)?;
     write_calibration(&p("calib.json"), ctx.force, &calib)?;
     let true_cal = Calibration {
         hinge_thigh: rec.calibration.hinge_thigh,
