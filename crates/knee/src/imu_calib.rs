@@ -678,6 +678,9 @@ impl Sums {
     }
 }
 
+/// Both units' (gyro, accelerometer) sums over a stretch.
+type PairSums = [(Sums, Sums); 2];
+
 /// The stretches, in time order, where both IMUs are still for at least
 /// `params.auto_static_min_s`, each `[first, last]` sample time, s. A stretch grows by 0.5-s
 /// blocks while, over all of it, both units pass the static window's tests of
@@ -698,7 +701,7 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
     let units = [thigh, shank];
     // Per block and unit: the gyro's and the accelerometer's sums.
     let sums = |r: std::ops::Range<usize>| units.map(|u| (Sums::of(&u.gyro_rad_s[r.clone()]), Sums::of(&u.accel_m_s2[r.clone()])));
-    let still = |s: &[(Sums, Sums); 2]| {
+    let still = |s: &PairSums| {
         s.iter().all(|(g, a)| {
             g.rms_dev() <= params.max_static_gyro_rms_rad_s && g.mean().norm() <= params.max_static_gyro_mean_rad_s && a.rms_dev() <= params.max_static_accel_rms_m_s2
         })
@@ -715,7 +718,7 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
         }
     };
     // The current stretch: its first sample, its sums, and whether movement precedes it.
-    let mut run: Option<(usize, [(Sums, Sums); 2], bool)> = None;
+    let mut run: Option<(usize, PairSums, bool)> = None;
     let mut after_motion = false;
     for b in 0..n_blocks {
         let r = b * block..(b + 1) * block;

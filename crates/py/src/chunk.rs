@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, window,
+    StaticArg, fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, static_arg, window,
 };
 use crate::{errors, json};
 
@@ -169,7 +169,7 @@ pub fn knee_chunk<'py>(
     shank_acc: &Bound<'py, PyAny>,
     state: Option<&str>,
     calib: Option<&Bound<'py, PyAny>>,
-    static_s: Option<(f64, f64)>,
+    static_s: Option<&Bound<'py, PyAny>>,
     functional_s: Option<(f64, f64)>,
     method: &str,
     params: Option<&Bound<'py, PyAny>>,
@@ -178,9 +178,25 @@ pub fn knee_chunk<'py>(
     calib_params: Option<&Bound<'py, PyAny>>,
     whole: bool,
     smooth: bool,
-    reference_s: Option<(f64, f64)>,
+    reference_s: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let reference = window(reference_s, "reference_s")?;
+    let static_s = static_arg(static_s, "static_s")?;
+    // "auto": the standing window that static_s="auto" finds.
+    let reference_arg = static_arg(reference_s, "reference_s")?;
+    if matches!(reference_arg, Some(StaticArg::Auto)) && !matches!(static_s, Some(StaticArg::Auto)) {
+        return Err(PyValueError::new_err(
+            "reference_s: \"auto\" is the window static_s=\"auto\" finds; give static_s=\"auto\" or the reference window's times",
+        ));
+    }
+    if matches!(static_s, Some(StaticArg::Auto)) && !whole {
+        return Err(PyValueError::new_err(
+            "static_s: \"auto\" looks for the standing window in the whole recording (whole=True); for a chain of chunks give its times",
+        ));
+    }
+    let reference = match reference_arg {
+        Some(StaticArg::Range(w)) => Some(w),
+        _ => None,
+    };
     if whole && state.is_some() {
         return Err(PyTypeError::new_err(
             "whole=True is a recording in one piece: give no state",
@@ -263,9 +279,9 @@ pub fn knee_chunk<'py>(
             ));
         }
     };
-    let st = window(static_s, "static_s")?;
+    let st = static_s;
     let fw = window(functional_s, "functional_s")?;
-    if let (Some(st), false) = (st, whole) {
+    if let (Some(StaticArg::Range(st)), false) = (st, whole) {
         // The calibration must see exactly the samples it would see in the whole recording.
         let Some(fw) = fw else {
             return Err(PyValueError::new_err(
@@ -299,7 +315,7 @@ pub fn knee_chunk<'py>(
     let r = py.detach(|| -> Result<Done, Failure> {
         let mut c1 = Columns::with_capacity(t1.len());
         let mut c2 = Columns::with_capacity(t2.len());
-        let reference = prior.as_ref().map_or(reference, |s| s.reference_s);
+        let mut reference = prior.as_ref().map_or(reference, |s| s.reference_s);
         let (run1, run2, calibration, quality, mut est, prev_t, chunks) = match prior {
             None => {
                 let (run1, run2) = if whole {
@@ -341,6 +357,9 @@ pub fn knee_chunk<'py>(
                     (None, Some(st)) => {
                         let (c, q) =
                             run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
+                        if matches!(reference_arg, Some(StaticArg::Auto)) {
+                            reference = Some(st.reference(&q));
+                        }
                         (c, Some(q))
                     }
                     (None, None) => unreachable_calibration()?,

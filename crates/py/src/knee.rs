@@ -241,6 +241,44 @@ pub(crate) fn window(w: Option<(f64, f64)>, name: &str) -> PyResult<Option<[f64;
     }
 }
 
+/// A static (standing) window argument: `(start_s, end_s)`, or `"auto"` to find it
+/// (`kneel_knee::find_standing`, as `kneel calibrate --static auto`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum StaticArg {
+    Range([f64; 2]),
+    Auto,
+}
+
+impl StaticArg {
+    /// The fusion's reference window after a calibration on it: the range given, or the window
+    /// found.
+    pub(crate) fn reference(self, q: &CalibrationQuality) -> [f64; 2] {
+        match self {
+            StaticArg::Range(w) => w,
+            StaticArg::Auto => q.static_window_s,
+        }
+    }
+}
+
+/// Read a static window argument (None or Python None: not given).
+pub(crate) fn static_arg(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<StaticArg>> {
+    let Some(o) = obj.filter(|o| !o.is_none()) else {
+        return Ok(None);
+    };
+    if let Ok(text) = o.extract::<String>() {
+        if text.trim().eq_ignore_ascii_case("auto") {
+            return Ok(Some(StaticArg::Auto));
+        }
+        return Err(PyValueError::new_err(format!(
+            "{name}: expected a (start_s, end_s) window or \"auto\", found {text:?}"
+        )));
+    }
+    let w: (f64, f64) = o.extract().map_err(|_| {
+        PyTypeError::new_err(format!("{name}: expected a (start_s, end_s) window or \"auto\""))
+    })?;
+    Ok(window(Some(w), name)?.map(StaticArg::Range))
+}
+
 pub(crate) fn calibration_from(obj: &Bound<'_, PyAny>) -> PyResult<Calibration> {
     let v = json::to_json(obj, "calib")?;
     let c: Calibration = serde_json::from_value(v)
@@ -263,13 +301,16 @@ pub(crate) fn run_calibration(
     a2: &[[f64; 3]],
     t2: &[f64],
     up2: &Incl,
-    static_s: [f64; 2],
+    static_s: StaticArg,
     functional_s: Option<[f64; 2]>,
     cp: &ImuCalibParams,
 ) -> Result<(Calibration, CalibrationQuality), Failure> {
     let (thigh, shank) = (recording(t1, g1, a1, up1), recording(t2, g2, a2, up2));
-    kneel_knee::calibrate_imu_only(&thigh, &shank, static_s, functional_s, cp)
-        .map_err(Failure::Knee)
+    match static_s {
+        StaticArg::Range(w) => kneel_knee::calibrate_imu_only(&thigh, &shank, w, functional_s, cp),
+        StaticArg::Auto => kneel_knee::find_standing(&thigh, &shank, functional_s, cp),
+    }
+    .map_err(Failure::Knee)
 }
 
 /// One IMU's samples with its inclination, as the knee crate takes them.
@@ -318,7 +359,7 @@ pub fn calibrate<'py>(
     shank_t: &Bound<'py, PyAny>,
     shank_gyr: &Bound<'py, PyAny>,
     shank_acc: &Bound<'py, PyAny>,
-    static_s: (f64, f64),
+    static_s: &Bound<'py, PyAny>,
     functional_s: Option<(f64, f64)>,
     params: Option<&Bound<'py, PyAny>>,
     calib_params: Option<&Bound<'py, PyAny>>,
@@ -330,7 +371,9 @@ pub fn calibrate<'py>(
         None,
         "calib_params",
     )?;
-    let st = window(Some(static_s), "static_s")?.unwrap_or([0.0, 0.0]);
+    let st = static_arg(Some(static_s), "static_s")?.ok_or_else(|| {
+        PyTypeError::new_err("static_s: expected a (start_s, end_s) window or \"auto\", found None")
+    })?;
     let fw = window(functional_s, "functional_s")?;
     let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
     let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
@@ -363,7 +406,7 @@ pub fn knee_angle<'py>(
     shank_gyr: &Bound<'py, PyAny>,
     shank_acc: &Bound<'py, PyAny>,
     calib: Option<&Bound<'py, PyAny>>,
-    static_s: Option<(f64, f64)>,
+    static_s: Option<&Bound<'py, PyAny>>,
     functional_s: Option<(f64, f64)>,
     method: &str,
     params: Option<&Bound<'py, PyAny>>,
@@ -372,6 +415,7 @@ pub fn knee_angle<'py>(
     calib_params: Option<&Bound<'py, PyAny>>,
     smooth: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
+    let static_s = static_arg(static_s, "static_s")?;
     let KneeSettings {
         fused,
         p,
@@ -393,7 +437,7 @@ pub fn knee_angle<'py>(
             ));
         }
     };
-    let st = window(static_s, "static_s")?;
+    let st = static_s;
     let fw = window(functional_s, "functional_s")?;
     let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
     let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
@@ -408,11 +452,14 @@ pub fn knee_angle<'py>(
     let r = py.detach(
         || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
             let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
-            let (c, q) = match (&given, st) {
-                (Some(c), _) => (c.clone(), None),
+            // As `kneel angle`: the standing window of an IMU-only calibration (given or found)
+            // is also the fusion's reference pose.
+            let (c, q, reference) = match (&given, st) {
+                (Some(c), _) => (c.clone(), None, None),
                 (None, Some(st)) => {
                     let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
-                    (c, Some(q))
+                    let reference = st.reference(&q);
+                    (c, Some(q), Some(reference))
                 }
                 (None, None) => unreachable_calibration()?,
             };
@@ -421,9 +468,7 @@ pub fn knee_angle<'py>(
                 .map_err(Failure::Knee)?;
             let samples = if fused {
                 let input = fusion_input(t1, g1, g2, &i1, &i2);
-                // As `kneel angle`: the standing window of an IMU-only calibration is also the
-                // fusion's reference pose; smoothing uses the fusion's RTS smoother.
-                let reference = if given.is_none() { st } else { None };
+                // Smoothing uses the fusion's RTS smoother.
                 kneel_knee::knee_fused_run(&input, reference, smooth, &c, fp)
                     .map_err(Failure::Knee)?
             } else {
@@ -455,6 +500,17 @@ fn unreachable_calibration<T>() -> Result<T, Failure> {
         found: f64::NAN,
         expected: "a still standing window when no calibration is given".into(),
     }))
+}
+
+/// Why a calibration's static window does not pass as standing (None when it does), from its
+/// quality report and the calibration settings (`CalibrationQuality::not_standing`).
+#[pyfunction]
+#[pyo3(signature = (quality, calib_params=None))]
+pub fn not_standing(quality: &Bound<'_, PyAny>, calib_params: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+    let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
+    let q: CalibrationQuality = serde_json::from_value(json::to_json(quality, "quality")?)
+        .map_err(|e| PyValueError::new_err(format!("quality: {e}")))?;
+    Ok(q.not_standing(&cp))
 }
 
 /// Check a calibration mapping; returns it normalised (as the library reads it).

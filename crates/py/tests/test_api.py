@@ -339,3 +339,44 @@ def test_hinge_angle_on_given_inclinations_is_the_paper_estimator(short_sim: kne
         kneel.hinge_angle(i1.up, i2.up[:-1], cal)
     with pytest.raises(TypeError, match="sigma"):
         kneel.hinge_angle(i1.up, i2.up, cal, sigma_thigh_deg=i1.sigma_deg)
+
+
+def test_static_auto_finds_the_standing_window(short_sim: kneel.Simulation) -> None:
+    import warnings
+
+    s = short_sim
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        auto = kneel.calibrate(s.thigh, s.shank, "auto")
+        knee = kneel.knee_angle(s.thigh, s.shank, static_s="auto")
+    assert auto.quality is not None
+    a, b = auto.quality["static_window_s"]
+    # The simulation stands for its first 10 s.
+    assert 0.0 <= a and b <= 10.0 and b - a >= 8.0, (a, b)
+    manual = kneel.calibrate(s.thigh, s.shank, (a, b))
+    assert auto.to_dict() == manual.to_dict()
+    # As `kneel angle --static auto`: the window found is the fusion's reference pose too.
+    same = kneel.knee_angle(s.thigh, s.shank, static_s=(a, b))
+    assert np.array_equal(knee.knee_deg, same.knee_deg)
+    err = knee.knee_deg - s.truth.knee_deg
+    assert float(np.sqrt(np.mean(err**2))) < 1.0
+    with pytest.raises(TypeError, match=r'static_s: expected a \(start_s, end_s\) pair of times in s or "auto", found str \'standing\''):
+        kneel.calibrate(s.thigh, s.shank, "standing")  # type: ignore[arg-type]
+
+
+def test_a_static_window_that_is_not_standing_warns_and_auto_refuses_it(short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    # Seated for the first 10 s: the thigh turned 90° about the hinge, the shank as it was.
+    h = np.asarray(s.calibration.hinge_thigh)
+    k = np.array([[0, -h[2], h[1]], [h[2], 0, -h[0]], [-h[1], h[0], 0]])
+    r = np.eye(3) + k + k @ k  # Rodrigues, 90°
+    still = s.thigh.t_s < 10.0
+    g, acc = s.thigh.gyro_rad_s.copy(), s.thigh.accel_m_s2.copy()
+    g[still], acc[still] = g[still] @ r.T, acc[still] @ r.T
+    seated = kneel.ImuData("thigh", s.thigh.t_s, g, acc)
+    with pytest.warns(kneel.CalibrationWarning, match=r"static window 1\.00\.\.9\.50 s may not be standing: the thigh is \d+\.\d° from its mean attitude"):
+        kneel.calibrate(seated, s.shank, (1.0, 9.5))
+    with pytest.warns(kneel.CalibrationWarning, match="may not be standing"):
+        kneel.knee_angle(seated, s.shank, static_s=(1.0, 9.5))
+    with pytest.raises(kneel.CalibrationError, match=r"no standing window found: no still stretch passes as standing: .*not standing: the thigh is"):
+        kneel.calibrate(seated, s.shank, "auto")

@@ -383,3 +383,29 @@ def test_without_dask_the_module_says_how_to_get_it() -> None:
     code = "import sys; sys.modules['distributed'] = None\ntry:\n import kneel.distributed\nexcept ImportError as e:\n print(e)\n"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "pip install 'kneel[dask]'" in p.stdout and "crates/py[dask]" in p.stdout
+
+
+def test_static_auto_per_recording(tmp_path: Path) -> None:
+    # "auto" finds each recording's standing window, as `kneel batch --static auto`; the
+    # outputs are those of the window's times given by hand. A chain of chunks cannot look.
+    d = tmp_path / "r"
+    long_recording(d, "csv")
+    rec = kd.Recording("r", str(d / "thigh.csv"), str(d / "shank.csv"), str(tmp_path / "auto"))
+    row = kd.process(rec, static_s="auto")
+    assert row["status"] == "ok", row
+    thigh, shank = kneel.read_log(d / "thigh.csv"), kneel.read_log(d / "shank.csv")
+    quality = kneel.calibrate(thigh, shank, "auto").quality
+    assert quality is not None
+    a, b = quality["static_window_s"]
+    assert 0.0 <= a < b <= 10.0, (a, b)  # the simulation stands for its first 10 s
+    by_hand = kd.Recording("r", str(d / "thigh.csv"), str(d / "shank.csv"), str(tmp_path / "hand"))
+    assert kd.process(by_hand, static_s=(a, b))["status"] == "ok"
+    assert (tmp_path / "auto" / "knee.csv").read_bytes() == (tmp_path / "hand" / "knee.csv").read_bytes()
+    # In a manifest too.
+    manifest = tmp_path / "m.csv"
+    manifest.write_text(f"name,thigh,shank,static\nr,{d / 'thigh.csv'},{d / 'shank.csv'},auto\n", encoding="utf-8")
+    (entry,) = kd.read_manifest(manifest, tmp_path / "m_out")
+    assert entry.static_s == "auto"
+    chunked = kd.run([rec], tmp_path / "chunked", None, static_s="auto", functional_s=FUNCTIONAL, chunk_s=10.0)
+    (r,) = chunked.rows
+    assert r["status"] == "error" and 'static "auto"' in r["message"] and "chain of chunks" in r["message"], r

@@ -51,6 +51,7 @@ __all__ = [
     "AngleIntegration",
     "Calibration",
     "CalibrationError",
+    "CalibrationWarning",
     "Config",
     "Decoded",
     "DecodeError",
@@ -67,6 +68,7 @@ __all__ = [
     "Params",
     "Simulation",
     "SimulationError",
+    "StaticWindow",
     "Truth",
     "UnitWarning",
     "__version__",
@@ -860,6 +862,15 @@ def _window(name: str, w: Any, optional: bool = True) -> Optional[Tuple[float, f
     return (float(w[0]), float(w[1]))
 
 
+def _static(name: str, w: Any, optional: bool = True) -> Union[None, Tuple[float, float], str]:
+    """A standing window argument: a (start_s, end_s) window, or ``"auto"`` to find it."""
+    if isinstance(w, str):
+        if w.strip().lower() == "auto":
+            return "auto"
+        raise TypeError(f"{name}: expected a (start_s, end_s) pair of times in s or \"auto\", found {_found(w)}")
+    return _window(name, w, optional)
+
+
 def _calibration(name: str, calib: Any, optional: bool = False) -> Optional[Calibration]:
     """A Calibration argument (the calibration JSON's layout as a mapping is taken too)."""
     if isinstance(calib, Calibration) or (calib is None and optional):
@@ -876,10 +887,14 @@ def _method(method: Any) -> str:
     return method
 
 
+StaticWindow = Union[Tuple[float, float], Literal["auto"]]
+"""A still standing window (start_s, end_s), or ``"auto"`` to find it in the recording."""
+
+
 def calibrate(
     thigh: ImuData,
     shank: ImuData,
-    static_s: Tuple[float, float],
+    static_s: StaticWindow,
     functional_s: Optional[Tuple[float, float]] = None,
     *,
     params: Union[Params, Config, Mapping[str, Any], None] = None,
@@ -890,7 +905,11 @@ def calibrate(
     Args:
         thigh, shank: the two IMUs' streams on one time base (see :func:`read_logs`).
         static_s: a still standing window (start_s, end_s) on the streams' time axis; the
-            knee angle there is 0 by definition.
+            knee angle there is 0 by definition. ``"auto"`` finds it (``kneel calibrate
+            --static auto``): the first stretch of at least 2 s in which both units are
+            still and whose pose passes as standing (gravity makes one angle with the hinge
+            axis in both frames, the thigh is near its attitude over the movement, the knee
+            comes near the pose); ``.quality["static_window_s"]`` says which.
         functional_s: the movement window the hinge axis is fitted on (default: everything
             after the static window).
         params: inclination filter parameters (:class:`Params`), or a :class:`Config` whose
@@ -899,18 +918,38 @@ def calibrate(
             (``kneel._core.default_knee_params()["calibration"]`` lists them).
 
     Raises :class:`CalibrationError` when a window is too short, not still, does not move the
-    knee, or when gravity is along the hinge axis.
+    knee, or when gravity is along the hinge axis, or when ``"auto"`` finds no standing window.
+    Warns (:class:`CalibrationWarning`) when the static window's pose does not pass as standing.
     """
     t1, g1, a1 = _imu_args("thigh", thigh)
     t2, g2, a2 = _imu_args("shank", shank)
-    static = _window("static_s", static_s, optional=False)
+    static = _static("static_s", static_s, optional=False)
     assert static is not None
     functional = _window("functional_s", functional_s)
     p = _params_dict(params, {})
     _warn_units("thigh", g1, a1, t1)
     _warn_units("shank", g2, a2, t2)
-    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, static, functional, p, _section(params, "calibrate", calib_params))
+    cp = _section(params, "calibrate", calib_params)
+    c, q = _core.calibrate(t1, g1, a1, t2, g2, a2, static, functional, p, cp)
+    _warn_not_standing(q, cp, stacklevel=3)
     return Calibration.from_dict(c, q)
+
+
+class CalibrationWarning(UserWarning):
+    """A calibration that succeeded but whose static window may not be standing."""
+
+
+def _warn_not_standing(q: Optional[Mapping[str, Any]], calib_params: Optional[Mapping[str, Any]], stacklevel: int) -> None:
+    """As the CLI: warn when the static window's pose does not pass as standing."""
+    if q is None:
+        return
+    why = _core.not_standing(dict(q), calib_params)
+    if why is not None:
+        a, b = q["static_window_s"]
+        warnings.warn(
+            f"the static window {a:.2f}..{b:.2f} s may not be standing: {why}; the knee angle is relative to that pose",
+            CalibrationWarning, stacklevel=stacklevel,
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -950,7 +989,7 @@ def knee_angle(
     shank: ImuData,
     calib: Optional[Calibration] = None,
     *,
-    static_s: Optional[Tuple[float, float]] = None,
+    static_s: Optional[StaticWindow] = None,
     functional_s: Optional[Tuple[float, float]] = None,
     method: Literal["fused", "paper"] = "fused",
     params: Union[Params, Config, Mapping[str, Any], None] = None,
@@ -967,7 +1006,8 @@ def knee_angle(
     fused with the paper's angle). Like ``kneel angle``, whole recordings are processed offline
     by default (``smooth=True``: the inclination smoother and the fusion's RTS smoother);
     ``smooth=False`` gives the causal, real-time estimate (``kneel angle --causal``). With
-    ``static_s`` the standing window is also the fusion's reference pose.
+    ``static_s`` the standing window (given, or found with ``"auto"``) is also the fusion's
+    reference pose.
 
     Args:
         thigh, shank: the two IMUs' streams on one time base.
@@ -982,7 +1022,7 @@ def knee_angle(
     t1, g1, a1 = _imu_args("thigh", thigh)
     t2, g2, a2 = _imu_args("shank", shank)
     given = _calibration("calib", calib, optional=True)
-    static, functional = _window("static_s", static_s), _window("functional_s", functional_s)
+    static, functional = _static("static_s", static_s), _window("functional_s", functional_s)
     p = _params_dict(params, {})
     _warn_units("thigh", g1, a1, t1)
     _warn_units("shank", g2, a2, t2)
@@ -991,6 +1031,7 @@ def knee_angle(
         p, _section(params, "fusion", fusion_params), _section(params, "knee", paper_params),
         _section(params, "calibrate", calib_params), _bool("smooth", smooth),
     )
+    _warn_not_standing(d["quality"], _section(params, "calibrate", calib_params), stacklevel=3)
     used = given if given is not None else Calibration.from_dict(d["calibration"], d["quality"])
     return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used)
 

@@ -34,6 +34,7 @@ __all__ = [
     "hinge_angle",
     "knee_angle",
     "csv_columns",
+    "not_standing",
     "read_logs",
     "time_finding",
     "unit_findings",
@@ -140,7 +141,7 @@ def calibrate(
     shank_t: npt.ArrayLike,
     shank_gyr: npt.ArrayLike,
     shank_acc: npt.ArrayLike,
-    static_s: Tuple[float, float],
+    static_s: Union[Tuple[float, float], str],
     functional_s: Optional[Tuple[float, float]] = None,
     params: Optional[Mapping[str, Any]] = None,
     calib_params: Optional[Mapping[str, Any]] = None,
@@ -153,7 +154,7 @@ def knee_angle(
     shank_gyr: npt.ArrayLike,
     shank_acc: npt.ArrayLike,
     calib: Optional[Mapping[str, Any]] = None,
-    static_s: Optional[Tuple[float, float]] = None,
+    static_s: Optional[Union[Tuple[float, float], str]] = None,
     functional_s: Optional[Tuple[float, float]] = None,
     method: str = "fused",
     params: Optional[Mapping[str, Any]] = None,
@@ -175,6 +176,7 @@ def calibration_from_json(text: str) -> Dict[str, Any]: ...
 def calibration_to_json(calib: Mapping[str, Any]) -> str: ...
 def default_knee_params() -> Dict[str, Dict[str, Any]]: ...
 def csv_columns(columns: Mapping[str, str]) -> Dict[str, str]: ...
+def not_standing(quality: Mapping[str, Any], calib_params: Optional[Mapping[str, Any]] = None) -> Optional[str]: ...
 def read_logs(
     paths: Sequence[Union[str, PathLike[str]]],
     *,
@@ -220,7 +222,7 @@ def knee_chunk(
     shank_acc: npt.ArrayLike,
     state: Optional[str] = None,
     calib: Optional[Mapping[str, Any]] = None,
-    static_s: Optional[Tuple[float, float]] = None,
+    static_s: Optional[Union[Tuple[float, float], str]] = None,
     functional_s: Optional[Tuple[float, float]] = None,
     method: str = "fused",
     params: Optional[Mapping[str, Any]] = None,
@@ -230,7 +232,7 @@ def knee_chunk(
     *,
     whole: bool = False,
     smooth: bool = False,
-    reference_s: Optional[Tuple[float, float]] = None,
+    reference_s: Optional[Union[Tuple[float, float], str]] = None,
 ) -> Dict[str, Any]: ...
 def parse_toml(text: str) -> Any: ...
 def write_inclination_csv(

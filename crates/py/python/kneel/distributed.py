@@ -67,6 +67,8 @@ __all__ = [
 
 PathLike = Union[str, "os.PathLike[str]"]
 Window = Tuple[float, float]
+StaticWindow = Union[Window, str]
+"""A standing window (start_s, end_s), or ``"auto"`` to find it in each recording."""
 
 MANIFEST = "kneel.toml"
 """The per-folder recording manifest of ``kneel batch`` (keys thigh, shank, static, functional,
@@ -101,8 +103,8 @@ class Recording:
     """Shank log or IMU CSV."""
     out_dir: str
     """The folder the outputs are written to."""
-    static_s: Optional[Window] = None
-    """Still standing window (start_s, end_s) for the IMU-only calibration."""
+    static_s: Optional[StaticWindow] = None
+    """Still standing window (start_s, end_s) for the IMU-only calibration, or ``"auto"``."""
     functional_s: Optional[Window] = None
     """Movement window for the hinge axis (default: everything after the static window)."""
     calib: Optional[str] = None
@@ -162,6 +164,13 @@ def _pick(files: Sequence[Path], word: str) -> Tuple[Optional[str], Optional[str
     return (pool[0].name if pool else None), None
 
 
+def _static(v: Any, what: str) -> Optional[StaticWindow]:
+    """A standing window: as :func:`_window`, or ``"auto"``."""
+    if isinstance(v, str) and v.strip().lower() == "auto":
+        return "auto"
+    return _window(v, what)
+
+
 def _window(v: Any, what: str) -> Optional[Window]:
     """A window from [a, b], (a, b) or "A:B"."""
     if v is None or v == "":
@@ -215,7 +224,7 @@ def _from_entry(entry: Mapping[str, Any], base: Path, name: str, out_dir: Path, 
             raise ValueError(f"{where}: expected keys `thigh` and `shank`")
         return Recording(
             name, thigh, shank, str(out_dir),
-            static_s=_window(entry.get("static"), f"{where}: static"),
+            static_s=_static(entry.get("static"), f"{where}: static"),
             functional_s=_window(entry.get("functional"), f"{where}: functional"),
             calib=rel(entry.get("calib")), method=_method(entry.get("method"), where), truth=rel(entry.get("truth")),
         )
@@ -329,7 +338,7 @@ def _units(gyro_unit: str, acc_unit: str, time_unit: str, columns: Optional[Mapp
 
 
 def _settings(
-    static_s: Optional[Window], functional_s: Optional[Window], method: str,
+    static_s: Optional[StaticWindow], functional_s: Optional[Window], method: str,
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None], smooth: Optional[bool], chunk_s: Optional[float],
     units: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
@@ -348,7 +357,7 @@ def _settings(
         # As kneel batch: the offline smoothers on whole recordings; chunks are causal.
         smooth = chunk_s is None
     return {
-        "static_s": _window(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
+        "static_s": _static(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
         "method": method, "config": cfg.to_dict(), "smooth": bool(smooth), "chunk_s": chunk_s,
         "units": dict(_DEFAULT_UNITS) if units is None else units,
     }
@@ -632,7 +641,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
 def process(
     recording: Recording,
     *,
-    static_s: Optional[Window] = None,
+    static_s: Optional[StaticWindow] = None,
     functional_s: Optional[Window] = None,
     method: str = "fused",
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,
@@ -706,6 +715,11 @@ def _chunk_bounds(t: np.ndarray, chunk_s: float, e: Mapping[str, Any], thigh: kn
     init = float(e["config"]["ekf"]["init_window_s"])
     first_end = max(first_end, t[0] + init)
     if e["calib"] is None and e["static_s"] is not None:
+        if e["static_s"] == "auto":
+            raise ValueError(
+                'chunk_s: static "auto" looks for the standing window in the whole recording, which a chain of '
+                "chunks does not see at once; give its times (static_s=(A, B) or `static` in the manifest), or drop chunk_s"
+            )
         if e["functional_s"] is None:
             raise ValueError(
                 "chunk_s: calibrating a chunked recording needs an explicit functional window (functional_s, or "
@@ -830,6 +844,8 @@ def knee_angle_chunked(
     t = np.asarray(thigh.t_s)
     n = len(t)
     first_end = float(t[0]) + float(s["config"]["ekf"]["init_window_s"]) if n else 0.0
+    if calib is None and s["static_s"] == "auto":
+        raise ValueError('static_s: "auto" looks for the standing window in the whole recording; give its times, or use kneel.knee_angle')
     if calib is None and static_s is not None and functional_s is not None:
         first_end = max(first_end, float(static_s[1]), float(functional_s[1]))
     first = max(chunk_samples, int(np.searchsorted(t, first_end, side="right")) + 1)
@@ -888,7 +904,7 @@ def run(
     out: PathLike,
     client: Optional[Client] = None,
     *,
-    static_s: Optional[Window] = None,
+    static_s: Optional[StaticWindow] = None,
     functional_s: Optional[Window] = None,
     method: str = "fused",
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,

@@ -24,6 +24,7 @@ __all__ = [
 
 PathLike = Union[str, os.PathLike[str]]
 Window = Tuple[float, float]
+StaticWindow = Union[Window, str]
 
 MANIFEST: str
 COLUMNS: Tuple[str, ...]
@@ -35,7 +36,7 @@ class Recording:
     thigh: str
     shank: str
     out_dir: str
-    static_s: Optional[Window] = None
+    static_s: Optional[StaticWindow] = None
     functional_s: Optional[Window] = None
     calib: Optional[str] = None
     method: Optional[str] = None
@@ -58,7 +59,7 @@ def recordings(source: Union[PathLike, Sequence[Recording]], out: PathLike) -> L
 def process(
     recording: Recording,
     *,
-    static_s: Optional[Window] = None,
+    static_s: Optional[StaticWindow] = None,
     functional_s: Optional[Window] = None,
     method: str = "fused",
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,
@@ -86,7 +87,7 @@ def run(
     out: PathLike,
     client: Optional[Client] = None,
     *,
-    static_s: Optional[Window] = None,
+    static_s: Optional[StaticWindow] = None,
     functional_s: Optional[Window] = None,
     method: str = "fused",
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None] = None,
