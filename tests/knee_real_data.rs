@@ -138,6 +138,15 @@ fn virtual_hinge_on_a_real_recording_is_calibrated_and_measured() {
     let rms = (s / n.max(1) as f64).sqrt();
     assert!(n > 1000 && rms < 1.0, "knee RMS {rms:.3}° over {n} samples");
     eprintln!("knee RMS {rms:.3}° over {n} samples");
+    // The rest phase found in the real recording (its sensor noise and drift) by `auto`: the
+    // same calibration within 0.1°, on a window within the rest phase.
+    let found = knee::still_windows(&thigh, &shank, &ImuCalibParams::default()).unwrap();
+    eprintln!("still stretches {found:?}, rest phase {st:?}");
+    let (auto, qa) = knee::find_standing(&thigh, &shank, None, &ImuCalibParams::default()).unwrap_or_else(|e| panic!("{e}"));
+    let w = qa.static_window_s;
+    assert!(w[0] >= tr.t_s[0] && w[1] <= t_move && w[1] - w[0] >= 2.0, "{w:?} vs rest until {t_move}");
+    let (a1, a2) = (angle_deg(auto.hinge_thigh, h1), angle_deg(auto.hinge_shank, h2));
+    assert!(a1 < 2.0 && a2 < 2.0 && (a1 - e1).abs() < 0.1 && (a2 - e2).abs() < 0.1, "auto: {a1:.3}°, {a2:.3}° ({qa:?})");
     // And the true calibration gives the exact angle on the same data.
     let exact = knee::knee_paper(&tr.up, &u2, &truth).unwrap_or_else(|e| panic!("{e}"));
     let worst = exact.iter().enumerate().filter(|(i, k)| tr.up[*i][0].is_finite() && k.observability > 0.2).map(|(i, k)| (k.knee_deg - knee(tr.t_s[i]).0.to_degrees()).abs()).fold(0.0, f64::max);
