@@ -433,6 +433,10 @@ pub struct CalibrateArgs {
     /// The calibration JSON to write (`-` for stdout).
     #[arg(short, long, value_name = "calib.json")]
     pub output: PathBuf,
+    /// Also write the calibration's quality report here (JSON: the fit's figures, the
+    /// windows used, the standing checks).
+    #[arg(long, value_name = "quality.json")]
+    pub quality: Option<PathBuf>,
     /// Input options.
     #[command(flatten)]
     pub input: InputArgs,
@@ -460,6 +464,10 @@ pub struct AngleArgs {
     /// With --static: also write the calibration found here.
     #[arg(long, value_name = "calib.json", requires = "static_s")]
     pub save_calib: Option<PathBuf>,
+    /// With --static: also write the calibration's quality report here (as `kneel calibrate
+    /// --quality`).
+    #[arg(long, value_name = "quality.json", requires = "static_s")]
+    pub quality: Option<PathBuf>,
     /// The knee estimator.
     #[arg(long, value_enum, default_value_t = Method::Fused)]
     pub method: Method,

@@ -54,6 +54,22 @@ pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
 }
 
 /// [`check_new`] for several paths.
+/// Two outputs of one command (`(option, path)`) that name the same file are a usage error
+/// naming both options: the second would overwrite the first.
+pub fn check_distinct(outputs: &[(&str, &Path)]) -> Result<()> {
+    for (i, (a, p)) in outputs.iter().enumerate() {
+        for (b, q) in &outputs[i + 1..] {
+            if p == q && !is_stdout(p) {
+                return Err(crate::exit::usage(format!(
+                    "{a} and {b} both name {}: give them different files",
+                    p.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 pub fn check_all_new<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
     for p in paths {
         check_new(p.as_ref(), force)?;

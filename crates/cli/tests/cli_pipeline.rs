@@ -619,13 +619,19 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
     let d = dir.path();
     let sim = simulate(d, "sim", "csv", 7);
     let s = |n: &str| sim.join(n).to_str().unwrap().to_string();
-    let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "auto.json"], d);
+    let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "auto.json", "--quality", "auto_quality.json"], d);
     assert_eq!(code, 0, "{stderr}");
+    let q = json(&d.join("auto_quality.json"));
+    assert_eq!(q["static_asked"], "auto");
+    assert!(q["not_standing"].is_null(), "{q}");
+    assert!(q["thigh_tilt_deg"].as_f64().unwrap() < 30.0 && q["knee_p1_deg"].as_f64().unwrap().abs() < 5.0, "{q}");
     // The protocol stands for its first 10 s.
     let found = stderr.lines().find_map(|l| l.strip_prefix("standing window found: ")).unwrap_or_else(|| panic!("{stderr}"));
     let (a, b) = found.split_once(" s").unwrap().0.split_once("..").unwrap();
     let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
     assert!(a >= 0.0 && b <= 10.0 && b - a >= 8.0, "{found}");
+    let w = &q["static_window_s"];
+    assert!((w[0].as_f64().unwrap() - a).abs() < 0.006 && (w[1].as_f64().unwrap() - b).abs() < 0.006, "{q} vs {found}");
     assert!(!stderr.contains("warning"), "{stderr}");
     ok(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "manual.json", "-q"], d);
     let (auto, manual) = (json(&d.join("auto.json")), json(&d.join("manual.json")));
@@ -679,6 +685,12 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
         out.push('\n');
     }
     std::fs::write(d.join("seated_thigh.csv"), out).unwrap();
+    let (code, _, stderr) = run(&["angle", "--thigh", "seated_thigh.csv", "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "seated_knee.csv", "--quality", "seated_quality.json"], d);
+    assert_eq!(code, 0, "{stderr}");
+    let q = json(&d.join("seated_quality.json"));
+    assert_eq!(q["static_asked"], "1:9.5");
+    assert!(q["not_standing"].as_str().unwrap().contains("the thigh is"), "{q}");
+    assert!(q["thigh_tilt_deg"].as_f64().unwrap() > 60.0, "{q}");
     let (code, _, stderr) = run(&["calibrate", "--thigh", "seated_thigh.csv", "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "seated.json"], d);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("warning") && stderr.contains("may not be standing") && stderr.contains("the thigh is"), "{stderr}");
@@ -686,6 +698,14 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("no standing window found") && stderr.contains("not standing"), "{stderr}");
     assert!(!d.join("seated_auto.json").exists());
+    // Two outputs in one file, and a quality report with a calibration file, are usage errors.
+    let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "same.json", "--quality", "same.json"], d);
+    assert!(code == 2 && stderr.contains("-o and --quality both name same.json"), "{stderr}");
+    let (code, _, stderr) = run(&["angle", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "auto", "-o", "k2.csv", "--save-calib", "k2.csv"], d);
+    assert!(code == 2 && stderr.contains("-o and --save-calib both name k2.csv"), "{stderr}");
+    let (code, _, stderr) = run(&["angle", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--calib", "auto.json", "-o", "k3.csv", "--quality", "q3.json"], d);
+    assert!(code == 2 && stderr.contains("--quality"), "{stderr}");
+    assert!(!d.join("same.json").exists() && !d.join("k2.csv").exists() && !d.join("k3.csv").exists() && !d.join("q3.json").exists());
     // A window that is neither a range nor `auto` is a usage error that names both.
     let (code, _, stderr) = run(&["calibrate", "--thigh", &s("thigh.csv"), "--shank", &s("shank.csv"), "--static", "standing", "-o", "x.json"], d);
     assert_eq!(code, 2, "{stderr}");

@@ -17,9 +17,19 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         if a.functional.is_some() {
             return Err(usage("--functional: only with --static A:B"));
         }
+        if a.quality.is_some() {
+            return Err(usage("--quality: only with --static A:B (a calibration file has no quality report)"));
+        }
     }
+    let mut outputs = vec![("-o", a.output.as_path())];
+    outputs.extend(a.save_calib.as_deref().map(|p| ("--save-calib", p)));
+    outputs.extend(a.quality.as_deref().map(|p| ("--quality", p)));
+    out::check_distinct(&outputs)?;
     out::check_new_file(&a.output, ctx.force)?;
     if let Some(p) = &a.save_calib {
+        out::check_new_file(p, ctx.force)?;
+    }
+    if let Some(p) = &a.quality {
         out::check_new_file(p, ctx.force)?;
     }
     let file_calib = match &a.calib {
@@ -39,6 +49,9 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
             super::calibrate::report_calibration(ctx, w, &q);
             if let Some(p) = &a.save_calib {
                 write_calibration(p, ctx.force, &c)?;
+            }
+            if let Some(p) = &a.quality {
+                super::write_quality(p, ctx.force, w, &q, &ctx.cfg)?;
             }
             (c, Some(pipeline::reference_window(w, &q)))
         }

@@ -80,10 +80,17 @@ pub fn load_pair(
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     out::check_new_file(&a.output, ctx.force)?;
+    if let Some(p) = &a.quality {
+        out::check_distinct(&[("-o", &a.output), ("--quality", p)])?;
+        out::check_new_file(p, ctx.force)?;
+    }
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
+    if let Some(p) = &a.quality {
+        super::write_quality(p, ctx.force, a.static_s, &quality, &ctx.cfg)?;
+    }
     report_calibration(ctx, a.static_s, &quality);
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }

@@ -70,6 +70,26 @@ pub fn write_calibration(path: &Path, force: bool, calib: &kneel_knee::Calibrati
     })
 }
 
+/// Write a calibration's quality report: `CalibrationQuality`'s fields, the static window as
+/// asked (`A:B` or `auto`), and `not_standing` (null, or why the static pose does not pass as
+/// standing).
+pub fn write_quality(
+    path: &Path,
+    force: bool,
+    static_s: crate::cli::StaticWindow,
+    q: &kneel_knee::CalibrationQuality,
+    cfg: &crate::config::Config,
+) -> Result<()> {
+    let mut v = serde_json::to_value(q).context("serialising the calibration quality")?;
+    if let Some(m) = v.as_object_mut() {
+        m.insert("static_asked".into(), serde_json::Value::String(static_s.to_string()));
+        m.insert("not_standing".into(), q.not_standing(&cfg.calibrate).map_or(serde_json::Value::Null, serde_json::Value::String));
+    }
+    let mut text = serde_json::to_string_pretty(&v).context("serialising the calibration quality")?;
+    text.push('\n');
+    crate::out::write_bytes(path, force, text.as_bytes())
+}
+
 /// Exit 3 (and say what was lost) when a decode lost data.
 pub fn data_loss_exit(ui: &Ui, report: Option<&kneel_sdlog::DecodeReport>) -> Exit {
     match report {
