@@ -92,14 +92,16 @@ pub enum Command {
     /// Calibrate the knee from the IMUs alone: hinge axis from movement, M12_0 from standing.
     ///
     /// Inputs: thigh and shank IMU CSVs on one time base (or raw logs, decoded together), a
-    /// still standing window (--static A:B, seconds of the streams' time) and optionally the
-    /// movement window (--functional C:D, default everything after the static window).
-    /// Output: the calibration JSON (hinge_thigh, hinge_shank, m12_0, knee0_deg).
+    /// still standing window (--static A:B, seconds of the streams' time, or --static auto to
+    /// find it) and optionally the movement window (--functional C:D, default everything after
+    /// the static window). Output: the calibration JSON (hinge_thigh, hinge_shank, m12_0,
+    /// knee0_deg); --quality also writes the fit's quality report.
     Calibrate(CalibrateArgs),
     /// Knee flexion angle from a thigh and a shank IMU.
     ///
     /// Inputs: thigh and shank IMU CSVs on one time base or raw logs (decoded together), and
-    /// either a calibration file (--calib) or a standing window to calibrate from (--static).
+    /// either a calibration file (--calib) or a standing window to calibrate from (--static
+    /// A:B, or --static auto to find it).
     /// Output: t,knee_deg,sigma_deg,observability,flags (degrees; `-o -` for stdout).
     #[command(group(ArgGroup::new("calibration").required(true).args(["calib", "static_s"])))]
     Angle(AngleArgs),
