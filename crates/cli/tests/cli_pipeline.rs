@@ -657,6 +657,17 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
     assert_eq!(code, 1, "{stderr}");
     assert!(stderr.contains("bad") && stderr.contains("static = \"sometimes\"") && stderr.contains("\"auto\""), "{stderr}");
     assert_eq!(std::fs::read(d.join("knee.csv")).unwrap(), std::fs::read(d.join("out/rec/knee.csv")).unwrap());
+    // The batch's quality report says which window it found; a re-run on a calibration file
+    // leaves none behind.
+    let q = json(&d.join("out/rec/calib_quality.json"));
+    assert_eq!(q["static_asked"], "auto");
+    assert!(q["not_standing"].is_null() && q["static_window_s"][1].as_f64().unwrap() <= 10.0, "{q}");
+    let auto_calib = d.join("auto.json");
+    std::fs::write(d.join("in/rec/kneel.toml"), format!("thigh = \"thigh.csv\"\nshank = \"shank.csv\"\ncalib = {:?}\n", auto_calib.to_str().unwrap())).unwrap();
+    std::fs::remove_dir_all(d.join("in/bad")).unwrap();
+    let (code, _, stderr) = run(&["batch", "in", "--out", "out", "-q", "--force"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(d.join("out/rec/knee.csv").is_file() && !d.join("out/rec/calib_quality.json").exists());
 
     // The same recording seated for its first 10 s: the thigh turned 90° about the hinge
     // (horizontal), the shank as it was. By hand it calibrates, with a warning; `auto` finds no

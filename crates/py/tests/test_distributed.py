@@ -181,6 +181,13 @@ def test_outputs_equal_kneel_batch(client: Client, tmp_path: Path) -> None:
             assert f"{r['knee_rms_deg']:.4f}" == c["knee_rms_deg"]
             for name in ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json"):
                 assert (out / r["recording"] / name).read_bytes() == (cli_out / r["recording"] / name).read_bytes(), (smooth, r["recording"], name)
+            # The quality report of a recording calibrated here: the same, once parsed.
+            quality = out / r["recording"] / "calib_quality.json"
+            assert quality.is_file() == (cli_out / r["recording"] / "calib_quality.json").is_file(), r["recording"]
+            if quality.is_file():
+                q = json.loads(quality.read_text(encoding="utf-8"))
+                assert q == json.loads((cli_out / r["recording"] / "calib_quality.json").read_text(encoding="utf-8")), r["recording"]
+                assert q["static_asked"] == "1:9.5" and q["not_standing"] is None, q
     smoothed, causal = tmp_path / "out-True" / "site_a" / "s0", tmp_path / "out-False" / "site_a" / "s0"
     assert (smoothed / "knee.csv").read_bytes() != (causal / "knee.csv").read_bytes()
 
@@ -401,6 +408,9 @@ def test_static_auto_per_recording(tmp_path: Path) -> None:
     by_hand = kd.Recording("r", str(d / "thigh.csv"), str(d / "shank.csv"), str(tmp_path / "hand"))
     assert kd.process(by_hand, static_s=(a, b))["status"] == "ok"
     assert (tmp_path / "auto" / "knee.csv").read_bytes() == (tmp_path / "hand" / "knee.csv").read_bytes()
+    # The report says which window was found, and that it passes as standing.
+    q = json.loads((tmp_path / "auto" / "calib_quality.json").read_text(encoding="utf-8"))
+    assert q["static_asked"] == "auto" and q["static_window_s"] == [a, b] and q["not_standing"] is None, q
     # In a manifest too.
     manifest = tmp_path / "m.csv"
     manifest.write_text(f"name,thigh,shank,static\nr,{d / 'thigh.csv'},{d / 'shank.csv'},auto\n", encoding="utf-8")

@@ -272,6 +272,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         "calib.json",
         "report.json",
         "eval.json",
+        "calib_quality.json",
     ];
     let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     out::check_all_new(&paths, ctx.force)?;
@@ -284,12 +285,12 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
     let (t, s, inc_t, inc_s, report) =
         super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let (calib, reference) = match (&calib_file, static_s) {
+    let (calib, reference, quality) = match (&calib_file, static_s) {
         // The library's error names the file.
-        (Some(p), _) => (kneel_knee::Calibration::read(p)?, None),
+        (Some(p), _) => (kneel_knee::Calibration::read(p)?, None, None),
         (None, Some(w)) => {
             let (c, q) = pair.calibrate(w, functional, &ctx.cfg)?;
-            (c, Some(pipeline::reference_window(w, &q)))
+            (c, Some(pipeline::reference_window(w, &q)), Some((w, q)))
         }
         (None, None) => bail!("no calibration"),
     };
@@ -305,6 +306,17 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         pipeline::write_knee_csv(w, &t.t_s, &knee)
     })?;
     write_calibration(&paths[3], ctx.force, &calib)?;
+    match &quality {
+        Some((w, q)) => super::write_quality(&paths[6], ctx.force, *w, q, &ctx.cfg)?,
+        // An earlier run's, calibrated from a static window (only there with --force): not
+        // this run's output.
+        None => match std::fs::remove_file(&paths[6]) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(anyhow::Error::new(e).context(format!("removing {}", paths[6].display())));
+            }
+            _ => {}
+        },
+    }
     let mut loss = Vec::new();
     if let Some(r) = &report {
         out::write_bytes(

@@ -79,7 +79,8 @@ COLUMNS = ("recording", "status", "samples", "duration_s", "method", "knee_rms_d
 whether the outputs of an earlier run were reused."""
 
 OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json")
-"""The outputs every processed recording gets (plus report.json for raw logs, eval.json with
+"""The outputs every processed recording gets (plus calib_quality.json when it is calibrated
+from a static window, report.json for raw logs, eval.json with
 a truth, and summary.json last)."""
 
 _DONE = "summary.json"
@@ -561,11 +562,43 @@ def _score_np(truth: str, t_s: np.ndarray, knee_deg: np.ndarray) -> Dict[str, An
     return {"quantity": "knee_deg", "by": by, "skipped": int((~keep).sum()), "rows": rows}
 
 
+def _range_text(w: Any) -> str:
+    """A window as ``kneel batch`` names it: ``A:B`` to the millisecond (an open end empty), or
+    ``auto``."""
+    if isinstance(w, str):
+        return w
+
+    def num(x: float) -> str:
+        if math.isinf(x):
+            return ""
+        r = repr(round(x * 1000.0) / 1000.0)
+        return r[:-2] if r.endswith(".0") else r
+
+    return f"{num(float(w[0]))}:{num(float(w[1]))}"
+
+
+def _quality_text(quality: Mapping[str, Any], e: Mapping[str, Any]) -> str:
+    """calib_quality.json, as ``kneel batch`` writes it: the calibration's quality report, the
+    static window as asked and why its pose does not pass as standing (or null)."""
+    q = dict(quality)
+    q["static_asked"] = _range_text(e["static_s"])
+    q["not_standing"] = _core.not_standing(dict(quality), e["config"].get("calibrate"))
+    return json.dumps(q, indent=2, sort_keys=True) + "\n"
+
+
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
-            calibration: Mapping[str, Any], report: Optional[Dict[str, Any]], score: Optional[Dict[str, Any]], chunks: int) -> Dict[str, Any]:
-    """Write calib.json, report.json, eval.json and, last, summary.json; the summary row."""
+            calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], report: Optional[Dict[str, Any]],
+            score: Optional[Dict[str, Any]], chunks: int) -> Dict[str, Any]:
+    """Write calib.json (and calib_quality.json when it was calibrated here), report.json,
+    eval.json and, last, summary.json; the summary row."""
     _atomic_text(out / "calib.json", kneel.Calibration.from_dict(calibration).to_json() + "\n")
     files = list(OUTPUTS)
+    if quality is not None:
+        _atomic_text(out / "calib_quality.json", _quality_text(quality, e))
+        files.append("calib_quality.json")
+    else:
+        # An earlier run's, calibrated from a static window: not this run's output.
+        (out / "calib_quality.json").unlink(missing_ok=True)
     loss: List[str] = []
     if report is not None:
         _atomic_text(out / "report.json", json.dumps(report, indent=2) + "\n")
@@ -633,7 +666,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r["knee"]))
         score = _score_np(e["truth"], t, r["knee"]["knee_deg"]) if e["truth"] else None
         duration = float(t[-1] - t[0]) if len(t) else 0.0
-        return _finish(rec, e, out, t0, len(t), duration, r["calibration"], report, score, 1)
+        return _finish(rec, e, out, t0, len(t), duration, r["calibration"], r["quality"], report, score, 1)
     except Exception as err:  # a failure stays with its recording
         return _error(rec, e["method"], t0, err)
 
@@ -777,7 +810,9 @@ def _chunk(rec: Recording, s: Mapping[str, Any], k: int, staged: Mapping[str, An
         _atomic(work / f"shank_inclination.{k:05d}.part", lambda p: _write_inclination(p, t, r["shank"], header))
         _atomic(work / f"knee.{k:05d}.part", lambda p: _write_knee(p, t, r["knee"], header))
         _atomic(work / f"knee_deg.{k:05d}.npy", lambda p: _save_npy(p, np.asarray(r["knee"]["knee_deg"])))
-        result = {"fingerprint": plan["fingerprint"], "state": r["state"], "calibration": r["calibration"], "k": k}
+        # The first chunk's calibration quality travels with the states to the assembly.
+        quality = r["quality"] if k == 0 else (prev or {}).get("quality")
+        result = {"fingerprint": plan["fingerprint"], "state": r["state"], "calibration": r["calibration"], "quality": quality, "k": k}
         _atomic_text(state_path, json.dumps(result))
         return result
     except Exception as err:
@@ -812,7 +847,7 @@ def _assemble(rec: Recording, s: Mapping[str, Any], staged: Mapping[str, Any], l
             t = np.load(work / "thigh_t.npy", mmap_mode="r")
             score = _score_np(e["truth"], np.asarray(t), knee_deg)
         # wall_s of a chunked recording: from its staging to here, on whichever workers.
-        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), last["calibration"], plan["report"], score, n)
+        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), last["calibration"], last.get("quality"), plan["report"], score, n)
         shutil.rmtree(work, ignore_errors=True)
         return row
     except Exception as err:
