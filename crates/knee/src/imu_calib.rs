@@ -752,7 +752,9 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
 
 /// [`calibrate_imu_only`] on a static window found in the recording: the first still stretch
 /// ([`still_windows`]) whose pose passes as standing ([`CalibrationQuality::looks_standing`])
-/// with a calibration that succeeds. The error lists the stretches tried and why each was not
+/// with a calibration that succeeds. Without `functional_s`, the movement after the stretch
+/// is the functional window, or the movement before it when too little follows (a recording
+/// that ends standing). The error lists the stretches tried and why each was not
 /// taken, or says that there is none.
 pub fn find_standing(
     thigh: &ImuRecording<'_>,
@@ -761,9 +763,18 @@ pub fn find_standing(
     params: &ImuCalibParams,
 ) -> Result<(Calibration, CalibrationQuality)> {
     let windows = still_windows(thigh, shank, params)?;
+    let t = thigh.t_s;
     let mut tried = Vec::new();
     for w in &windows {
-        match calibrate_imu_only(thigh, shank, *w, functional_s, params) {
+        // Without a functional window the movement after the stretch is used, as by
+        // `calibrate_imu_only`; when too little follows it (a recording that ends standing),
+        // the movement before it.
+        let fw = functional_s.or_else(|| {
+            let after = t.len() - t.partition_point(|&x| x <= w[1]);
+            let before = t.partition_point(|&x| x < w[0]);
+            (after < params.min_functional_samples.max(4) && before >= params.min_functional_samples.max(4)).then(|| [t[0], w[0]])
+        });
+        match calibrate_imu_only(thigh, shank, *w, fw, params) {
             Ok((c, q)) => match q.not_standing(params) {
                 None => return Ok((c, q)),
                 Some(why) => tried.push(format!("{:.2}..{:.2} s: not standing: {why}", w[0], w[1])),
@@ -984,5 +995,32 @@ mod tests {
         let sitting = CalibrationQuality { thigh_tilt_deg: 88.0, ..q };
         assert!(sitting.not_standing(&p).unwrap().contains("the thigh is 88.0°"));
         assert!(q.thigh_tilt_deg < 20.0, "{q:?}");
+    }
+
+    #[test]
+    fn a_recording_that_ends_standing_is_calibrated_on_the_movement_before() {
+        // The synthetic recording with its standing moved to the end.
+        let s = synth(&SynthOptions { seed: 8, ..Default::default() });
+        let n0 = 300; // 3 s of standing at 100 Hz
+        let n = s.t_s.len();
+        let order: Vec<usize> = (n0..n).chain(0..n0).collect();
+        let pick = |v: &[[f64; 3]]| order.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let e = Synth {
+            t_s: s.t_s.clone(),
+            gyro1: pick(&s.gyro1),
+            gyro2: pick(&s.gyro2),
+            acc1: pick(&s.acc1),
+            acc2: pick(&s.acc2),
+            up1: pick(&s.up1),
+            up2: pick(&s.up2),
+            knee_deg: order.iter().map(|&i| s.knee_deg[i]).collect(),
+            truth: s.truth.clone(),
+        };
+        let p = ImuCalibParams::default();
+        let (c, q) = find_standing(&rec(&e, true), &rec(&e, false), None, &p).unwrap_or_else(|err| panic!("{err}"));
+        let end = e.t_s[n - 1];
+        assert!(q.static_window_s[0] >= end - 3.0 && q.static_window_s[1] - q.static_window_s[0] >= 2.0, "{q:?}");
+        assert!(q.functional_window_s[1] <= q.static_window_s[0], "{q:?}");
+        check_against_truth(&e, &c, 1.0);
     }
 }
