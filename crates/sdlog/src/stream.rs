@@ -6,7 +6,8 @@
 //! value, and a NaN or infinite gyro value, is an error unless the row is flagged as a gap
 //! (`flags` column, see [`SampleFlags`]; time must be finite even then). An empty line
 //! between samples is an error (empty lines at the end are accepted); so is an empty file or
-//! one that is not text, or one with no sample after the header.
+//! one that is not text, or one with no sample after the header. Comment lines (`#`, `//`)
+//! and a spreadsheet's `sep=X` line before the header are skipped.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -546,6 +547,43 @@ pub(crate) fn not_text_reason(head: &[u8]) -> Option<String> {
     None
 }
 
+/// The lines before an IMU CSV's header that are not data: comment lines (`#` or `//`, as
+/// some exporters write their settings there) and a spreadsheet's `sep=X` line, which names
+/// the field separator.
+struct Preamble {
+    /// Bytes of those lines, newlines included.
+    bytes: usize,
+    /// How many lines.
+    lines: u64,
+    /// The separator a `sep=` line names.
+    delimiter: Option<u8>,
+}
+
+impl Preamble {
+    fn of(head: &[u8]) -> Preamble {
+        let mut p = Preamble { bytes: 0, lines: 0, delimiter: None };
+        while let Some(nl) = head[p.bytes..].iter().position(|&b| b == b'\n') {
+            let line = &head[p.bytes..p.bytes + nl];
+            let line = line.strip_prefix(b"\xef\xbb\xbf".as_slice()).unwrap_or(line);
+            let text = line.strip_suffix(b"\r".as_slice()).unwrap_or(line);
+            let unquoted = text.strip_prefix(b"\"".as_slice()).and_then(|t| t.strip_suffix(b"\"".as_slice())).unwrap_or(text);
+            let trimmed = unquoted.trim_ascii();
+            let sep = (trimmed.len() == 5 && trimmed[..4].eq_ignore_ascii_case(b"sep=")).then(|| trimmed[4]).or_else(|| {
+                // `sep=` followed by a tab, which trimming removed.
+                (unquoted.len() == 5 && unquoted[..4].eq_ignore_ascii_case(b"sep=")).then(|| unquoted[4])
+            });
+            if let Some(d) = sep.filter(|_| p.delimiter.is_none()) {
+                p.delimiter = Some(d);
+            } else if !(trimmed.starts_with(b"#") || trimmed.starts_with(b"//")) {
+                break;
+            }
+            p.bytes += nl + 1;
+            p.lines += 1;
+        }
+        p
+    }
+}
+
 /// The field separator of an IMU CSV, from its header line (the first line that is not
 /// empty): a comma, else a tab or a semicolon when the header has one and no comma (the
 /// separators spreadsheets write in locales whose decimal separator is the comma).
@@ -599,11 +637,6 @@ impl ImuStream {
         units: CsvUnits,
         columns: &CsvColumns,
     ) -> Result<ImuStream> {
-        let err = |line: u64, message: String| Error::Csv {
-            path: PathBuf::from(path),
-            line,
-            message,
-        };
         let input = |message: String| Error::Input {
             file: path.display().to_string(),
             message,
@@ -623,7 +656,17 @@ impl ImuStream {
         if let Some(why) = not_text_reason(head) {
             return Err(input(why));
         }
-        let delimiter = sniff_delimiter(head);
+        // Lines before the header that are comments or a spreadsheet's `sep=` line: the CSV
+        // parser starts after them, so its line numbers are offset by their count.
+        let preamble = Preamble::of(head);
+        let delimiter = preamble.delimiter.unwrap_or_else(|| sniff_delimiter(&head[preamble.bytes..]));
+        std::io::BufRead::consume(&mut reader, preamble.bytes);
+        let preamble_lines = preamble.lines;
+        let err = |line: u64, message: String| Error::Csv {
+            path: PathBuf::from(path),
+            line: line + preamble_lines,
+            message,
+        };
         let mut rdr = csv::ReaderBuilder::new()
             .has_headers(true)
             .delimiter(delimiter)
@@ -1116,5 +1159,30 @@ mod tests {
         // The standard header without the map names the map in its hint.
         let e = csv_error(own, "own.csv");
         assert!(e.contains("missing column `t`") && e.contains("column map"), "{e}");
+    }
+
+    #[test]
+    fn comment_lines_and_a_sep_line_before_the_header_are_skipped_and_lines_still_count() {
+        let plain = "t,gx,gy,gz,ax,ay,az\n0,0.1,0,0,0,0,9.8\n0.01,0.2,0,0,0,0,9.8\n";
+        let want = ImuStream::read_csv_from(plain.as_bytes(), Path::new("p.csv"), "p", CsvUnits::default()).unwrap();
+        let read = |text: &str| ImuStream::read_csv_from(text.as_bytes(), Path::new("p.csv"), "p", CsvUnits::default());
+        for text in [
+            "sep=;\nt;gx;gy;gz;ax;ay;az\n0;0.1;0;0;0;0;9.8\n0.01;0.2;0;0;0;0;9.8\n".to_string(),
+            "\"sep=,\"\r\n".to_string() + &plain.replace('\n', "\r\n"),
+            "sep=\t\nt\tgx\tgy\tgz\tax\tay\taz\n0\t0.1\t0\t0\t0\t0\t9.8\n0.01\t0.2\t0\t0\t0\t0\t9.8\n".to_string(),
+            "\u{feff}// exported by a program\n// Update rate: 100 Hz\n#\n".to_string() + plain,
+        ] {
+            assert_eq!(read(&text).unwrap(), want, "{text:?}");
+        }
+        // Errors name the file's own line numbers.
+        let e = read("// a\n// b\nt,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n0.01,0,x,0,0,0,9.8\n").unwrap_err().to_string();
+        assert!(e.contains("line 5") && e.contains("`gy`"), "{e}");
+        let e = read("sep=,\nt,gx,gy,gz,ax,ay,az\n0,0,0,0,0,0,9.8\n\n0.02,0,0,0,0,0,9.8\n").unwrap_err().to_string();
+        assert!(e.contains("line 4") && e.contains("empty line"), "{e}");
+        let e = read("# only a comment\nt,gx,gy\n0,0,0\n").unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("missing column `gz`"), "{e}");
+        // A comment after the header is not skipped: it is a row.
+        let e = read("t,gx,gy,gz,ax,ay,az\n# note\n0,0,0,0,0,0,9.8\n").unwrap_err().to_string();
+        assert!(e.contains("line 2"), "{e}");
     }
 }
