@@ -80,6 +80,9 @@ def test_incline_matches_the_cli(cli: Path, tmp_path: Path) -> None:
         if name in cols:
             assert_same_to_printed_precision(name, np.asarray(values), cols[name])
     assert {"t", "roll_deg", "pitch_deg", "seq", "up_x", "up_y", "up_z", "sigma_deg", "flags"} <= set(cols)
+    # Written by the package: the CLI's bytes.
+    inc.to_csv(tmp_path / "ours.csv")
+    assert (tmp_path / "ours.csv").read_bytes() == out.read_bytes()
 
 
 @pytest.mark.parametrize("method", ["paper", "fused"])
@@ -94,3 +97,5 @@ def test_knee_angle_matches_the_cli(cli: Path, tmp_path: Path, method: str) -> N
     cols = read_text_columns(out)
     for name, values in knee.to_dict().items():
         assert_same_to_printed_precision(name, np.asarray(values), cols[name])
+    knee.to_csv(tmp_path / "ours.csv")
+    assert (tmp_path / "ours.csv").read_bytes() == out.read_bytes()

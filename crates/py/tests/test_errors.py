@@ -458,3 +458,18 @@ def test_a_csv_with_its_own_column_names_reads_with_columns(tmp_path: Path, shor
         kneel.read_log(export, columns="gx=Gyr_X")  # type: ignore[arg-type]
     with pytest.raises(TypeError, match=r"columns: expected str keys and header names"):
         kneel.read_log(export, columns={"gx": 1})  # type: ignore[dict-item]
+
+
+def test_writing_into_a_missing_folder_fails_and_a_failed_write_leaves_nothing(tmp_path: Path, short_sim: kneel.Simulation) -> None:
+    s = short_sim
+    knee = kneel.knee_angle(s.thigh, s.shank, s.calibration)
+    with pytest.raises(FileNotFoundError, match=r"the folder .*missing does not exist"):
+        knee.to_csv(tmp_path / "missing" / "knee.csv")
+    # A write that fails half-way (a sample count the arrays do not have) leaves no file behind.
+    broken = kneel.Knee(knee.t_s, knee.knee_deg[:-1], knee.sigma_deg, knee.observability, knee.flags, knee.calibration)
+    with pytest.raises(ValueError, match="knee_deg"):
+        broken.to_csv(tmp_path / "knee.csv")
+    assert list(tmp_path.iterdir()) == []
+    knee.to_csv(tmp_path / "knee.csv")
+    s.thigh.to_csv(tmp_path / "thigh.csv")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["knee.csv", "thigh.csv"]

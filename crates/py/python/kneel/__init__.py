@@ -19,10 +19,13 @@ See docs/python.md in the repository for a tour.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import enum
+import errno
 import numbers
 import os
+import tempfile
 import warnings
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Literal, Mapping, Optional, Sequence, Tuple, Union
@@ -105,6 +108,24 @@ def _found(x: Any) -> str:
     if len(r) > 60:
         r = r[:57] + "..."
     return "None" if x is None else f"{type(x).__name__} {r}"
+
+
+def _atomic_write(path: Any, write: Any) -> None:
+    """Write a file through ``write(tmp)`` to a temporary file beside ``path``, then rename it
+    into place: a failure leaves neither a partial file nor the temporary one."""
+    p = os.fspath(_path("path", path))
+    folder = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(folder):
+        raise FileNotFoundError(errno.ENOENT, f"{p}: the folder {folder} does not exist", p)
+    fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(p)}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, p)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
 
 
 def _is_real(x: Any) -> bool:
@@ -622,8 +643,8 @@ class ImuData:
         return _frame(self.to_dict())
 
     def to_csv(self, path: PathLike) -> None:
-        """Write the IMU CSV (t,gx,gy,gz,ax,ay,az,flags; s, rad/s, m/s²)."""
-        _core.write_imu_csv(os.fspath(path), self.t_s, self.gyro_rad_s, self.accel_m_s2, self.flags)
+        """Write the IMU CSV (t,gx,gy,gz,ax,ay,az,flags; s, rad/s, m/s²), atomically."""
+        _atomic_write(path, lambda tmp: _core.write_imu_csv(tmp, self.t_s, self.gyro_rad_s, self.accel_m_s2, self.flags))
 
     def __repr__(self) -> str:
         return f"ImuData(label={self.label!r}, samples={len(self)}, rate_hz={self.rate_hz:.6g})"
@@ -674,6 +695,11 @@ class Inclination:
     def to_pandas(self) -> "pandas.DataFrame":
         """A DataFrame with the columns of :meth:`to_dict` (needs pandas)."""
         return _frame(self.to_dict())
+
+    def to_csv(self, path: PathLike) -> None:
+        """Write the inclination CSV as ``kneel incline`` does (the same bytes), atomically."""
+        _atomic_write(path, lambda tmp: _core.write_inclination_csv(
+            tmp, self.t_s, self.roll_deg, self.pitch_deg, self.seq, self.up, self.sigma_deg, self.flags))
 
     def __repr__(self) -> str:
         return f"Inclination(samples={len(self)})"
@@ -979,6 +1005,11 @@ class Knee:
     def to_pandas(self) -> "pandas.DataFrame":
         """A DataFrame with the knee CSV's columns (needs pandas)."""
         return _frame(self.to_dict())
+
+    def to_csv(self, path: PathLike) -> None:
+        """Write the knee CSV as ``kneel angle`` does (the same bytes), atomically."""
+        _atomic_write(path, lambda tmp: _core.write_knee_csv(
+            tmp, self.t_s, self.knee_deg, self.sigma_deg, self.observability, self.flags))
 
     def __repr__(self) -> str:
         return f"Knee(samples={len(self)})"
