@@ -474,7 +474,8 @@ where
                 .map_err(e)?;
             }
             let red = RGBColor(210, 40, 40);
-            for piece in pieces(s.t_s, err.values, false, &idx, &runs, columns, span_s) {
+            // The error is one quantity across sequence switches: broken only at gaps.
+            for piece in pieces(s.t_s, err.values, false, &idx, &self::runs(&idx, None), columns, span_s) {
                 ec.draw_series(LineSeries::new(piece, red.stroke_width(1)))
                     .map_err(e)?;
             }
