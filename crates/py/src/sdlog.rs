@@ -59,16 +59,15 @@ fn units(gyro_unit: &str, acc_unit: &str, time_unit_: &str) -> PyResult<CsvUnits
 
 /// A CSV column map checked: unknown keys, keys given twice, empty names and one name for two
 /// columns are ValueErrors naming `columns`.
-fn column_map(m: &BTreeMap<String, String>) -> PyResult<CsvColumns> {
-    CsvColumns::with(m.iter().map(|(k, v)| (k.as_str(), v.as_str())))
-        .map_err(|e| PyValueError::new_err(format!("columns: {e}")))
+fn column_map(m: BTreeMap<String, String>) -> PyResult<CsvColumns> {
+    CsvColumns::try_from(m).map_err(|e| PyValueError::new_err(format!("columns: {e}")))
 }
 
 /// Check a CSV column map (`{"gx": "Gyr_X", ...}`) and return its renamed columns (keys and
 /// names trimmed; those given their own names left out).
 #[pyfunction]
 pub fn csv_columns(columns: BTreeMap<String, String>) -> PyResult<BTreeMap<String, String>> {
-    Ok(column_map(&columns)?.into())
+    Ok(column_map(columns)?.into())
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -83,7 +82,7 @@ fn options(
 ) -> PyResult<DecodeOptions> {
     let csv_units = units(gyro_unit, acc_unit, time_unit)?;
     let csv_columns = match columns {
-        Some(m) => column_map(&m)?,
+        Some(m) => column_map(m)?,
         None => CsvColumns::default(),
     };
     Ok(DecodeOptions {

@@ -358,17 +358,6 @@ impl CsvColumns {
         self.names[..7].join(",")
     }
 
-    /// The renamed columns as `KEY=NAME` pairs (empty for the standard names).
-    pub fn describe(&self) -> String {
-        Self::KEYS
-            .iter()
-            .zip(&self.names)
-            .filter(|(k, n)| **k != n.as_str())
-            .map(|(k, n)| format!("{k}={n}"))
-            .collect::<Vec<_>>()
-            .join(",")
-    }
-
     /// A column's name in messages: `Gyr_X` (gx) when renamed, else `gx`.
     fn label(&self, k: usize) -> String {
         if self.names[k] == Self::KEYS[k] {
@@ -1108,7 +1097,9 @@ mod tests {
         let c = CsvColumns::parse(" t=SampleTimeFine, gx=Gyr_X ,gy=Gyr_Y,gz=Gyr_Z,").unwrap();
         assert_eq!(c.header(), "SampleTimeFine,Gyr_X,Gyr_Y,Gyr_Z,ax,ay,az");
         assert_eq!(c.name("flags"), "flags");
-        assert_eq!(c.describe(), "t=SampleTimeFine,gx=Gyr_X,gy=Gyr_Y,gz=Gyr_Z");
+        let renamed: std::collections::BTreeMap<String, String> = c.clone().into();
+        let pairs: Vec<(&str, &str)> = renamed.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+        assert_eq!(pairs, [("gx", "Gyr_X"), ("gy", "Gyr_Y"), ("gz", "Gyr_Z"), ("t", "SampleTimeFine")]);
         assert!(!c.is_standard());
         // Naming a column by its own name changes nothing.
         assert!(CsvColumns::parse("gx=gx").unwrap().is_standard());
