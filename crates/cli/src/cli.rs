@@ -208,6 +208,16 @@ pub enum StaticWindow {
     Auto,
 }
 
+impl StaticWindow {
+    /// The same window as the knee crate takes it.
+    pub fn to_knee(self) -> kneel_knee::StaticWindow {
+        match self {
+            StaticWindow::Range(r) => kneel_knee::StaticWindow::Range([r.start_s, r.end_s]),
+            StaticWindow::Auto => kneel_knee::StaticWindow::Auto,
+        }
+    }
+}
+
 impl std::fmt::Display for StaticWindow {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

@@ -53,7 +53,6 @@ pub fn check_new_file(path: &Path, force: bool) -> Result<()> {
     Ok(())
 }
 
-/// [`check_new`] for several paths.
 /// Two outputs of one command (`(option, path)`) that name the same file are a usage error
 /// naming both options: the second would overwrite the first.
 pub fn check_distinct(outputs: &[(&str, &Path)]) -> Result<()> {
@@ -70,6 +69,7 @@ pub fn check_distinct(outputs: &[(&str, &Path)]) -> Result<()> {
     Ok(())
 }
 
+/// [`check_new`] for several paths.
 pub fn check_all_new<P: AsRef<Path>>(paths: &[P], force: bool) -> Result<()> {
     for p in paths {
         check_new(p.as_ref(), force)?;

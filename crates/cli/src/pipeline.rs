@@ -227,19 +227,17 @@ impl<'a> Pair<'a> {
         cfg: &Config,
     ) -> Result<(Calibration, CalibrationQuality)> {
         let fw = functional.map(|r| [r.start_s, r.end_s]);
-        let (thigh, shank) = (self.recording_thigh(), self.recording_shank());
-        let found = match static_s {
-            StaticWindow::Range(w) => kneel_knee::calibrate_imu_only(&thigh, &shank, [w.start_s, w.end_s], fw, &cfg.calibrate),
-            StaticWindow::Auto => kneel_knee::find_standing(&thigh, &shank, fw, &cfg.calibrate),
-        };
-        found.with_context(|| {
-            format!(
-                "IMU-only calibration (static window {static_s}{})",
-                functional
-                    .map(|f| format!(", functional window {f}"))
-                    .unwrap_or_default()
-            )
-        })
+        static_s
+            .to_knee()
+            .calibrate(&self.recording_thigh(), &self.recording_shank(), fw, &cfg.calibrate)
+            .with_context(|| {
+                format!(
+                    "IMU-only calibration (static window {static_s}{})",
+                    functional
+                        .map(|f| format!(", functional window {f}"))
+                        .unwrap_or_default()
+                )
+            })
     }
 
     /// The knee angle by the chosen estimator; `smooth`: the fusion's RTS smoother (offline)
@@ -285,27 +283,14 @@ pub fn write_knee_csv(w: &mut dyn Write, t_s: &[f64], knee: &[KneeSample]) -> Re
     kneel_knee::write_knee_csv(w, t_s, knee).map_err(anyhow::Error::new)
 }
 
-/// A short human summary of a calibration's quality.
 /// The fusion's reference window after a calibration on `static_s`: the range given, or the
 /// window found.
 pub fn reference_window(static_s: StaticWindow, q: &CalibrationQuality) -> TimeRange {
-    match static_s {
-        StaticWindow::Range(w) => w,
-        StaticWindow::Auto => TimeRange { start_s: q.static_window_s[0], end_s: q.static_window_s[1] },
-    }
+    let [start_s, end_s] = static_s.to_knee().reference(q);
+    TimeRange { start_s, end_s }
 }
 
-/// The messages for a calibration: the window found (`auto`), and a warning when the static
-/// window's pose does not pass as standing (`CalibrationQuality::not_standing`).
-pub fn calibration_notes(static_s: StaticWindow, q: &CalibrationQuality, cfg: &Config) -> (Option<String>, Option<String>) {
-    let [a, b] = q.static_window_s;
-    let found = matches!(static_s, StaticWindow::Auto).then(|| format!("standing window found: {a:.2}..{b:.2} s (--static auto)"));
-    let warning = q
-        .not_standing(&cfg.calibrate)
-        .map(|why| format!("the static window {a:.2}..{b:.2} s may not be standing: {why}; the knee angle is relative to that pose"));
-    (found, warning)
-}
-
+/// A short human summary of a calibration's quality.
 pub fn quality_line(q: &CalibrationQuality) -> String {
     format!(
         "hinge residual {:.3} rad/s over {} samples, conditioning {:.3}, gravity–hinge angle {:.1}°",

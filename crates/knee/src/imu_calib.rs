@@ -103,6 +103,18 @@ impl Default for ImuCalibParams {
 }
 
 impl ImuCalibParams {
+    /// The first of the static window's tests that one unit's statistics over a window fail,
+    /// as (what, found, limit), or None when the unit is still there. NaN fails.
+    fn static_failure(&self, gyro_rms_dev: f64, gyro_mean: f64, accel_rms_dev: f64) -> Option<(&'static str, f64, f64)> {
+        [
+            ("gyro RMS deviation (rad/s)", gyro_rms_dev, self.max_static_gyro_rms_rad_s),
+            ("mean gyro rate (rad/s)", gyro_mean, self.max_static_gyro_mean_rad_s),
+            ("accelerometer RMS deviation (m/s²)", accel_rms_dev, self.max_static_accel_rms_m_s2),
+        ]
+        .into_iter()
+        .find(|&(_, found, limit)| found.is_nan() || found > limit)
+    }
+
     /// Checks every setting's range; the error names the first one out of range.
     pub fn validate(&self) -> Result<()> {
         check_positive(&[
@@ -204,6 +216,15 @@ impl CalibrationQuality {
             ));
         }
         None
+    }
+
+    /// The warning for a calibration whose static pose does not pass as standing (None when
+    /// it does), as the CLI and the Python package give it.
+    pub fn standing_warning(&self, params: &ImuCalibParams) -> Option<String> {
+        let [a, b] = self.static_window_s;
+        self.not_standing(params).map(|why| {
+            format!("the static window {a:.2}..{b:.2} s may not be standing: {why}; the knee angle is relative to that pose")
+        })
     }
 
     /// Whether the static window's pose passes as standing ([`CalibrationQuality::not_standing`]).
@@ -515,18 +536,10 @@ pub fn calibrate_imu_only(
     for (k, (seg, r)) in [(Segment::Thigh, thigh), (Segment::Shank, shank)].into_iter().enumerate() {
         let gyro = &r.gyro_rad_s[st.clone()];
         let acc = &r.accel_m_s2[st.clone()];
-        let not_still = |quantity: &str, found: f64, limit: f64| Error::NotStill { segment: seg, quantity: quantity.into(), found, limit, start_s: static_s[0], end_s: static_s[1] };
         let g_rms = rms_dev(gyro);
-        let g_mean = mean3(gyro).norm();
         let a_rms = rms_dev(acc);
-        if g_rms.is_nan() || g_rms > params.max_static_gyro_rms_rad_s {
-            return Err(not_still("gyro RMS deviation (rad/s)", g_rms, params.max_static_gyro_rms_rad_s));
-        }
-        if g_mean.is_nan() || g_mean > params.max_static_gyro_mean_rad_s {
-            return Err(not_still("mean gyro rate (rad/s)", g_mean, params.max_static_gyro_mean_rad_s));
-        }
-        if a_rms.is_nan() || a_rms > params.max_static_accel_rms_m_s2 {
-            return Err(not_still("accelerometer RMS deviation (m/s²)", a_rms, params.max_static_accel_rms_m_s2));
+        if let Some((quantity, found, limit)) = params.static_failure(g_rms, mean3(gyro).norm(), a_rms) {
+            return Err(Error::NotStill { segment: seg, quantity: quantity.into(), found, limit, start_s: static_s[0], end_s: static_s[1] });
         }
         static_gyro[k] = g_rms;
         bias[k] = mean3(gyro);
@@ -595,9 +608,9 @@ pub fn calibrate_imu_only(
         candidates.push((asym, m, h1, h2, s1 * s2, knees));
     }
     candidates.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let (flexion_asymmetry, m, h1, h2, relative) = (candidates[0].0, candidates[0].1, candidates[0].2, candidates[0].3, candidates[0].4);
+    let (flexion_asymmetry, m, h1, h2, relative, ref mut knees) = candidates[0];
+    let knee_p1_deg = percentile(knees, 0.01).to_degrees();
     let alternative_asymmetry = candidates.iter().filter(|c| c.4 != relative).map(|c| c.0).fold(f64::NEG_INFINITY, f64::max);
-    let knee_p1_deg = percentile(&mut candidates[0].5, 0.01).to_degrees();
     let mean_up = fr.clone().filter_map(|i| unit(thigh.up[i], "up").ok()).fold(Vec3::zeros(), |a, u| a + u);
     let thigh_tilt_deg = if mean_up.norm() > 0.0 { angle(&g1, &mean_up.normalize()) } else { f64::NAN };
 
@@ -695,17 +708,11 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
     if t.len() < 2 {
         return Ok(Vec::new());
     }
-    let mut dts: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
-    let dt = percentile(&mut dts, 0.5);
-    let block = ((0.5 / dt).round() as usize).max(2);
+    let block = ((0.5 / median_dt(t)).round() as usize).max(2);
     let units = [thigh, shank];
     // Per block and unit: the gyro's and the accelerometer's sums.
     let sums = |r: std::ops::Range<usize>| units.map(|u| (Sums::of(&u.gyro_rad_s[r.clone()]), Sums::of(&u.accel_m_s2[r.clone()])));
-    let still = |s: &PairSums| {
-        s.iter().all(|(g, a)| {
-            g.rms_dev() <= params.max_static_gyro_rms_rad_s && g.mean().norm() <= params.max_static_gyro_mean_rad_s && a.rms_dev() <= params.max_static_accel_rms_m_s2
-        })
-    };
+    let still = |s: &PairSums| s.iter().all(|(g, a)| params.static_failure(g.rms_dev(), g.mean().norm(), a.rms_dev()).is_none());
     let mut out = Vec::new();
     let n_blocks = t.len() / block;
     // A stretch loses its first and last block where movement adjoins them: a block that
@@ -748,6 +755,42 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
         close(start, n_blocks * block, moved_before, false);
     }
     Ok(out)
+}
+
+/// The still standing window of an IMU-only calibration: given, or to be found in the
+/// recording ([`find_standing`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum StaticWindow {
+    /// `[start, end]`, s.
+    Range([f64; 2]),
+    /// Found by [`find_standing`].
+    Auto,
+}
+
+impl StaticWindow {
+    /// The calibration on this window: [`calibrate_imu_only`] on the range, or
+    /// [`find_standing`].
+    pub fn calibrate(
+        self,
+        thigh: &ImuRecording<'_>,
+        shank: &ImuRecording<'_>,
+        functional_s: Option<[f64; 2]>,
+        params: &ImuCalibParams,
+    ) -> Result<(Calibration, CalibrationQuality)> {
+        match self {
+            StaticWindow::Range(w) => calibrate_imu_only(thigh, shank, w, functional_s, params),
+            StaticWindow::Auto => find_standing(thigh, shank, functional_s, params),
+        }
+    }
+
+    /// The standing pose's window after that calibration (the fusion's reference pose): the
+    /// range as given, or the window found.
+    pub fn reference(self, quality: &CalibrationQuality) -> [f64; 2] {
+        match self {
+            StaticWindow::Range(w) => w,
+            StaticWindow::Auto => quality.static_window_s,
+        }
+    }
 }
 
 /// [`calibrate_imu_only`] on a static window found in the recording: the first still stretch

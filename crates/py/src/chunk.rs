@@ -12,7 +12,7 @@ use std::path::PathBuf;
 use kneel_ekf::{ChunkState, ChunkedRun, Params};
 use kneel_knee::{
     Calibration, CalibrationQuality, FusionParams, KneeEstimator, KneeEstimatorState,
-    KneeFusion, KneeFusionState, KneeSample, PaperParams,
+    KneeFusion, KneeFusionState, KneeSample, PaperParams, StaticWindow,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    StaticArg, fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, static_arg, window,
+    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, static_arg, window,
 };
 use crate::{errors, json};
 
@@ -183,18 +183,18 @@ pub fn knee_chunk<'py>(
     let static_s = static_arg(static_s, "static_s")?;
     // "auto": the standing window that static_s="auto" finds.
     let reference_arg = static_arg(reference_s, "reference_s")?;
-    if matches!(reference_arg, Some(StaticArg::Auto)) && !matches!(static_s, Some(StaticArg::Auto)) {
+    if matches!(reference_arg, Some(StaticWindow::Auto)) && !matches!(static_s, Some(StaticWindow::Auto)) {
         return Err(PyValueError::new_err(
             "reference_s: \"auto\" is the window static_s=\"auto\" finds; give static_s=\"auto\" or the reference window's times",
         ));
     }
-    if matches!(static_s, Some(StaticArg::Auto)) && !whole {
+    if matches!(static_s, Some(StaticWindow::Auto)) && !whole {
         return Err(PyValueError::new_err(
             "static_s: \"auto\" looks for the standing window in the whole recording (whole=True); for a chain of chunks give its times",
         ));
     }
     let reference = match reference_arg {
-        Some(StaticArg::Range(w)) => Some(w),
+        Some(StaticWindow::Range(w)) => Some(w),
         _ => None,
     };
     if whole && state.is_some() {
@@ -281,7 +281,7 @@ pub fn knee_chunk<'py>(
     };
     let st = static_s;
     let fw = window(functional_s, "functional_s")?;
-    if let (Some(StaticArg::Range(st)), false) = (st, whole) {
+    if let (Some(StaticWindow::Range(st)), false) = (st, whole) {
         // The calibration must see exactly the samples it would see in the whole recording.
         let Some(fw) = fw else {
             return Err(PyValueError::new_err(
@@ -357,7 +357,7 @@ pub fn knee_chunk<'py>(
                     (None, Some(st)) => {
                         let (c, q) =
                             run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
-                        if matches!(reference_arg, Some(StaticArg::Auto)) {
+                        if matches!(reference_arg, Some(StaticWindow::Auto)) {
                             reference = Some(st.reference(&q));
                         }
                         (c, Some(q))

@@ -4,7 +4,7 @@
 use kneel_ekf::Params;
 use kneel_knee::{
     Calibration, CalibrationQuality, FusionInput, FusionParams, ImuCalibParams, ImuRecording,
-    KneeSample, PaperParams,
+    KneeSample, PaperParams, StaticWindow,
 };
 use numpy::PyArray1;
 use pyo3::exceptions::{PyTypeError, PyValueError};
@@ -241,33 +241,16 @@ pub(crate) fn window(w: Option<(f64, f64)>, name: &str) -> PyResult<Option<[f64;
     }
 }
 
-/// A static (standing) window argument: `(start_s, end_s)`, or `"auto"` to find it
-/// (`kneel_knee::find_standing`, as `kneel calibrate --static auto`).
-#[derive(Debug, Clone, Copy)]
-pub(crate) enum StaticArg {
-    Range([f64; 2]),
-    Auto,
-}
-
-impl StaticArg {
-    /// The fusion's reference window after a calibration on it: the range given, or the window
-    /// found.
-    pub(crate) fn reference(self, q: &CalibrationQuality) -> [f64; 2] {
-        match self {
-            StaticArg::Range(w) => w,
-            StaticArg::Auto => q.static_window_s,
-        }
-    }
-}
-
 /// Read a static window argument (None or Python None: not given).
-pub(crate) fn static_arg(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<StaticArg>> {
+/// A string is `"auto"` (`kneel_knee::find_standing`, as `kneel calibrate --static auto`), else
+/// a `(start_s, end_s)` pair.
+pub(crate) fn static_arg(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<StaticWindow>> {
     let Some(o) = obj.filter(|o| !o.is_none()) else {
         return Ok(None);
     };
     if let Ok(text) = o.extract::<String>() {
         if text.trim().eq_ignore_ascii_case("auto") {
-            return Ok(Some(StaticArg::Auto));
+            return Ok(Some(StaticWindow::Auto));
         }
         return Err(PyValueError::new_err(format!(
             "{name}: expected a (start_s, end_s) window or \"auto\", found {text:?}"
@@ -276,7 +259,7 @@ pub(crate) fn static_arg(obj: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult
     let w: (f64, f64) = o.extract().map_err(|_| {
         PyTypeError::new_err(format!("{name}: expected a (start_s, end_s) window or \"auto\""))
     })?;
-    Ok(window(Some(w), name)?.map(StaticArg::Range))
+    Ok(window(Some(w), name)?.map(StaticWindow::Range))
 }
 
 pub(crate) fn calibration_from(obj: &Bound<'_, PyAny>) -> PyResult<Calibration> {
@@ -301,16 +284,13 @@ pub(crate) fn run_calibration(
     a2: &[[f64; 3]],
     t2: &[f64],
     up2: &Incl,
-    static_s: StaticArg,
+    static_s: StaticWindow,
     functional_s: Option<[f64; 2]>,
     cp: &ImuCalibParams,
 ) -> Result<(Calibration, CalibrationQuality), Failure> {
-    let (thigh, shank) = (recording(t1, g1, a1, up1), recording(t2, g2, a2, up2));
-    match static_s {
-        StaticArg::Range(w) => kneel_knee::calibrate_imu_only(&thigh, &shank, w, functional_s, cp),
-        StaticArg::Auto => kneel_knee::find_standing(&thigh, &shank, functional_s, cp),
-    }
-    .map_err(Failure::Knee)
+    static_s
+        .calibrate(&recording(t1, g1, a1, up1), &recording(t2, g2, a2, up2), functional_s, cp)
+        .map_err(Failure::Knee)
 }
 
 /// One IMU's samples with its inclination, as the knee crate takes them.
@@ -507,10 +487,25 @@ fn unreachable_calibration<T>() -> Result<T, Failure> {
 #[pyfunction]
 #[pyo3(signature = (quality, calib_params=None))]
 pub fn not_standing(quality: &Bound<'_, PyAny>, calib_params: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+    let (q, cp) = quality_and_params(quality, calib_params)?;
+    Ok(q.not_standing(&cp))
+}
+
+/// The warning for a calibration whose static window may not be standing (None when it
+/// passes), as the CLI prints it (`CalibrationQuality::standing_warning`).
+#[pyfunction]
+#[pyo3(signature = (quality, calib_params=None))]
+pub fn standing_warning(quality: &Bound<'_, PyAny>, calib_params: Option<&Bound<'_, PyAny>>) -> PyResult<Option<String>> {
+    let (q, cp) = quality_and_params(quality, calib_params)?;
+    Ok(q.standing_warning(&cp))
+}
+
+/// A quality report and the calibration settings from Python.
+fn quality_and_params(quality: &Bound<'_, PyAny>, calib_params: Option<&Bound<'_, PyAny>>) -> PyResult<(CalibrationQuality, ImuCalibParams)> {
     let cp: ImuCalibParams = json::build(&ImuCalibParams::default(), calib_params, None, "calib_params")?;
     let q: CalibrationQuality = serde_json::from_value(json::to_json(quality, "quality")?)
         .map_err(|e| PyValueError::new_err(format!("quality: {e}")))?;
-    Ok(q.not_standing(&cp))
+    Ok((q, cp))
 }
 
 /// Check a calibration mapping; returns it normalised (as the library reads it).

@@ -41,7 +41,7 @@ mod _core {
     #[pymodule_export]
     use crate::knee::{
         calibrate, calibration_from_json, calibration_to_json, check_calibration,
-        default_knee_params, hinge_angle, knee_angle, not_standing,
+        default_knee_params, hinge_angle, knee_angle, not_standing, standing_warning,
     };
 
     #[pymodule_export]

@@ -25,11 +25,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     outputs.extend(a.save_calib.as_deref().map(|p| ("--save-calib", p)));
     outputs.extend(a.quality.as_deref().map(|p| ("--quality", p)));
     out::check_distinct(&outputs)?;
-    out::check_new_file(&a.output, ctx.force)?;
-    if let Some(p) = &a.save_calib {
-        out::check_new_file(p, ctx.force)?;
-    }
-    if let Some(p) = &a.quality {
+    for (_, p) in &outputs {
         out::check_new_file(p, ctx.force)?;
     }
     let file_calib = match &a.calib {

@@ -79,9 +79,10 @@ pub fn load_pair(
 }
 
 pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
-    out::check_new_file(&a.output, ctx.force)?;
-    if let Some(p) = &a.quality {
-        out::check_distinct(&[("-o", &a.output), ("--quality", p)])?;
+    let mut outputs = vec![("-o", a.output.as_path())];
+    outputs.extend(a.quality.as_deref().map(|p| ("--quality", p)));
+    out::check_distinct(&outputs)?;
+    for (_, p) in &outputs {
         out::check_new_file(p, ctx.force)?;
     }
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
@@ -98,12 +99,12 @@ pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
 /// Tell the user about a calibration: the window found (`--static auto`), its quality, and a
 /// warning when its pose does not pass as standing.
 pub fn report_calibration(ctx: &Ctx, static_s: crate::cli::StaticWindow, q: &kneel_knee::CalibrationQuality) {
-    let (found, warning) = pipeline::calibration_notes(static_s, q, &ctx.cfg);
-    if let Some(f) = found {
-        ctx.ui.info(f);
+    let [a, b] = q.static_window_s;
+    if static_s == crate::cli::StaticWindow::Auto {
+        ctx.ui.info(format!("standing window found: {a:.2}..{b:.2} s (--static auto)"));
     }
     ctx.ui.info(format!("calibration: {}", pipeline::quality_line(q)));
-    if let Some(w) = warning {
+    if let Some(w) = q.standing_warning(&ctx.cfg.calibrate) {
         ctx.ui.warn(w);
     }
 }

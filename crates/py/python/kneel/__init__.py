@@ -969,13 +969,9 @@ def _warn_not_standing(q: Optional[Mapping[str, Any]], calib_params: Optional[Ma
     """As the CLI: warn when the static window's pose does not pass as standing."""
     if q is None:
         return
-    why = _core.not_standing(dict(q), calib_params)
-    if why is not None:
-        a, b = q["static_window_s"]
-        warnings.warn(
-            f"the static window {a:.2f}..{b:.2f} s may not be standing: {why}; the knee angle is relative to that pose",
-            CalibrationWarning, stacklevel=stacklevel,
-        )
+    message = _core.standing_warning(dict(q), calib_params)
+    if message is not None:
+        warnings.warn(message, CalibrationWarning, stacklevel=stacklevel)
 
 
 @dataclass(frozen=True, eq=False)
