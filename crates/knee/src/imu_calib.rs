@@ -75,6 +75,17 @@ pub struct ImuCalibParams {
     /// standing and its mean over the movement: walking and running keep the thigh within
     /// some 30° of upright, sitting turns it by about 90°.
     pub standing_max_thigh_tilt_deg: f64,
+    /// The mounting check ([`crate::check_mounting`]): the length of its windows, s. The hinge
+    /// axes are fitted again in each window of movement.
+    pub mounting_window_s: f64,
+    /// The mounting check: the largest angle, degrees, between a window's hinge axis and the
+    /// calibration's, in either unit's frame, before it warns that the unit may have moved on
+    /// its segment.
+    pub max_axis_change_deg: f64,
+    /// The mounting check: the largest difference, degrees, between the knee angle of a later
+    /// still standing pose and the calibration pose's, before it warns (a unit turned about the
+    /// knee's axis, which the axes do not show, or a different stance).
+    pub max_standing_change_deg: f64,
 }
 
 impl Default for ImuCalibParams {
@@ -98,6 +109,9 @@ impl Default for ImuCalibParams {
             standing_knee_max_deg: 30.0,
             standing_max_mismatch_deg: 10.0,
             standing_max_thigh_tilt_deg: 45.0,
+            mounting_window_s: 30.0,
+            max_axis_change_deg: 5.0,
+            max_standing_change_deg: 5.0,
         }
     }
 }
@@ -126,6 +140,9 @@ impl ImuCalibParams {
             ("auto_static_min_s", self.auto_static_min_s),
             ("standing_max_mismatch_deg", self.standing_max_mismatch_deg),
             ("standing_max_thigh_tilt_deg", self.standing_max_thigh_tilt_deg),
+            ("mounting_window_s", self.mounting_window_s),
+            ("max_axis_change_deg", self.max_axis_change_deg),
+            ("max_standing_change_deg", self.max_standing_change_deg),
         ])?;
         check_non_negative(&[("min_gyro_rms_rad_s", self.min_gyro_rms_rad_s), ("min_knee_rate_rms_rad_s", self.min_knee_rate_rms_rad_s)])?;
         check_ranges(&[
@@ -258,7 +275,7 @@ pub(crate) fn check_time_axis(segment: Segment, t_s: &[f64]) -> Result<()> {
     Ok(())
 }
 
-fn median_dt(t_s: &[f64]) -> f64 {
+pub(crate) fn median_dt(t_s: &[f64]) -> f64 {
     let mut d: Vec<f64> = t_s.windows(2).map(|w| w[1] - w[0]).collect();
     if d.is_empty() {
         return f64::NAN;
@@ -322,20 +339,20 @@ fn robust_scale(r: &[f64]) -> f64 {
 }
 
 /// Mean of the smallest 90 % of the squared residuals.
-fn trimmed_mean_square(r: &[f64]) -> f64 {
+pub(crate) fn trimmed_mean_square(r: &[f64]) -> f64 {
     let mut sq: Vec<f64> = r.iter().map(|x| x * x).collect();
     sq.sort_by(f64::total_cmp);
     let keep = (sq.len() * 9).div_ceil(10).max(1).min(sq.len());
     sq[..keep].iter().sum::<f64>() / keep.max(1) as f64
 }
 
-fn residuals(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3) -> Vec<f64> {
+pub(crate) fn residuals(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3) -> Vec<f64> {
     w1.iter().zip(w2).map(|(a, b)| a.cross(j1).norm() - b.cross(j2).norm()).collect()
 }
 
 /// Robust Levenberg–Marquardt from one start; returns the axes and their trimmed mean square
 /// residual (comparable between starts, unlike Huber costs with different thresholds).
-fn fit_from(w1: &[Vec3], w2: &[Vec3], mut j1: Vec3, mut j2: Vec3, params: &ImuCalibParams) -> (Vec3, Vec3, f64) {
+pub(crate) fn fit_from(w1: &[Vec3], w2: &[Vec3], mut j1: Vec3, mut j2: Vec3, params: &ImuCalibParams) -> (Vec3, Vec3, f64) {
     let mut lambda = 1e-3;
     let mut r = residuals(w1, w2, &j1, &j2);
     for _ in 0..params.max_iterations {
@@ -407,6 +424,36 @@ fn principal_axes(w: &[Vec3]) -> [Vec3; 3] {
 /// gyro's rates). The signs are not fixed here. Errors when either gyro barely moves or the
 /// solution is undetermined (a knee that did not bend).
 pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3]], params: &ImuCalibParams) -> Result<AxisFit> {
+    let (w1, w2) = fit_samples(gyro_thigh_rad_s, gyro_shank_rad_s, params)?;
+    let (j1, j2) = best_of_starts(&w1, &w2, params)?;
+    finish_fit(&w1, &w2, j1, j2, params)
+}
+
+/// [`fit_hinge_axes`] from one start, `start` (the axes in the thigh and the shank frame; a
+/// calibration's, to see whether they still hold): the axes returned have the start's signs.
+/// A start far from every solution may end in a local minimum of the fit; compare its
+/// residual with [`fit_hinge_axes`]'s.
+pub fn refit_hinge_axes(
+    gyro_thigh_rad_s: &[[f64; 3]],
+    gyro_shank_rad_s: &[[f64; 3]],
+    start: [[f64; 3]; 2],
+    params: &ImuCalibParams,
+) -> Result<AxisFit> {
+    let (w1, w2) = fit_samples(gyro_thigh_rad_s, gyro_shank_rad_s, params)?;
+    let (s1, s2) = (unit(start[0], "thigh start axis")?, unit(start[1], "shank start axis")?);
+    let (j1, j2, _) = fit_from(&w1, &w2, s1, s2, params);
+    let mut fit = finish_fit(&w1, &w2, j1, j2, params)?;
+    for (axis, s) in [(&mut fit.hinge_thigh, s1), (&mut fit.hinge_shank, s2)] {
+        if Vec3::from(*axis).dot(&s) < 0.0 {
+            *axis = axis.map(|x| -x);
+        }
+    }
+    Ok(fit)
+}
+
+/// The fit's samples (at most `max_fit_samples`, evenly spaced, both gyros finite), or the
+/// error when there are too few or either gyro barely moves.
+pub(crate) fn fit_samples(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3]], params: &ImuCalibParams) -> Result<(Vec<Vec3>, Vec<Vec3>)> {
     let n = gyro_thigh_rad_s.len();
     check_len("shank gyro", n, gyro_shank_rad_s.len())?;
     let stride = n.div_ceil(params.max_fit_samples.max(1)).max(1);
@@ -418,7 +465,6 @@ pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3
             w2.push(b);
         }
     }
-    let not_excited = |message: String| Error::NotExcited { window_s: None, message };
     if w1.len() < params.min_functional_samples.max(4) {
         return Err(not_excited(format!("{} usable gyro samples, need {}", w1.len(), params.min_functional_samples.max(4))));
     }
@@ -430,22 +476,35 @@ pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3
             params.min_gyro_rms_rad_s
         )));
     }
-    let (p1, p2) = (principal_axes(&w1), principal_axes(&w2));
+    Ok((w1, w2))
+}
+
+fn not_excited(message: String) -> Error {
+    Error::NotExcited { window_s: None, message }
+}
+
+/// The fit from several starts (the principal axes of each gyro's rates), the best by its
+/// trimmed mean square residual.
+pub(crate) fn best_of_starts(w1: &[Vec3], w2: &[Vec3], params: &ImuCalibParams) -> Result<(Vec3, Vec3)> {
+    let (p1, p2) = (principal_axes(w1), principal_axes(w2));
     let mut best: Option<(Vec3, Vec3, f64)> = None;
     for (a, b) in [(0, 0), (0, 1), (1, 0), (1, 1), (0, 2), (2, 0), (2, 2), (1, 2), (2, 1)] {
-        let (j1, j2, cost) = fit_from(&w1, &w2, p1[a], p2[b], params);
+        let (j1, j2, cost) = fit_from(w1, w2, p1[a], p2[b], params);
         if best.is_none_or(|(_, _, c)| cost < c) {
             best = Some((j1, j2, cost));
         }
     }
-    let Some((j1, j2, _)) = best else {
-        return Err(not_excited("the axis fit found no solution".into()));
-    };
-    let r = residuals(&w1, &w2, &j1, &j2);
+    best.map(|(j1, j2, _)| (j1, j2)).ok_or_else(|| not_excited("the axis fit found no solution".into()))
+}
+
+/// The fit's residual RMS and conditioning at the axes `j1`, `j2`; the error when the
+/// movement leaves them undetermined.
+pub(crate) fn finish_fit(w1: &[Vec3], w2: &[Vec3], j1: Vec3, j2: Vec3, params: &ImuCalibParams) -> Result<AxisFit> {
+    let r = residuals(w1, w2, &j1, &j2);
     let residual_rms_rad_s = (r.iter().map(|x| x * x).sum::<f64>() / r.len() as f64).sqrt();
     let (b1, b2) = (tangent_basis(&j1), tangent_basis(&j2));
     let mut a = Matrix4::<f64>::zeros();
-    for (p, q) in w1.iter().zip(&w2) {
+    for (p, q) in w1.iter().zip(w2) {
         let (_, row) = residual_row(p, q, &j1, &j2, &b1, &b2);
         a += row * row.transpose();
     }
@@ -484,7 +543,7 @@ pub fn m12_from_gravity_and_hinge(g1: [f64; 3], h1: [f64; 3], g2: [f64; 3], h2: 
     Ok((m, g1 * c + p1 * s, g2 * c + p2 * s))
 }
 
-fn window(t_s: &[f64], range_s: [f64; 2]) -> std::ops::Range<usize> {
+pub(crate) fn window(t_s: &[f64], range_s: [f64; 2]) -> std::ops::Range<usize> {
     let start = t_s.partition_point(|&t| t < range_s[0]);
     let end = t_s.partition_point(|&t| t <= range_s[1]);
     start..end.max(start)

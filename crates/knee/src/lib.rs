@@ -7,6 +7,8 @@
 //! - [`KneeEstimator`] / [`knee_paper`]: the paper's estimator, per sample, unwrapped.
 //! - [`calibrate_imu_only`]: the calibration from the IMUs alone (hinge axis from the gyros
 //!   during movement, `M12_0` from a still standing window).
+//! - [`check_mounting`]: whether the units stayed where they were calibrated (the axes fitted
+//!   again over the recording, the knee of later standing poses).
 //! - [`KneeFusion`] / [`knee_fused`]: the gyro-aided estimator (knee rate `h2·ω2 − h1·ω1`
 //!   fused with the inclination angle).
 //!
@@ -38,6 +40,7 @@ mod fixed;
 mod fusion;
 pub mod hinge;
 mod imu_calib;
+mod mounting;
 mod paper;
 pub mod snapshot;
 #[cfg(test)]
@@ -48,6 +51,7 @@ pub use error::{Error, Result, Segment};
 pub use fixed::Fixed;
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
-pub use imu_calib::{AxisFit, CalibrationQuality, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, find_standing, fit_hinge_axes, m12_from_gravity_and_hinge, still_windows, StaticWindow};
+pub use imu_calib::{AxisFit, CalibrationQuality, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, find_standing, fit_hinge_axes, refit_hinge_axes, m12_from_gravity_and_hinge, still_windows, StaticWindow};
+pub use mounting::{AxisWindow, MountingCheck, StandingPose, check_mounting};
 pub use snapshot::{KneeEstimatorState, KneeFusionState};
 pub use paper::{KneeEstimator, KneeFlags, KneeSample, PaperParams, knee_paper, knee_paper_with, write_knee_csv, write_knee_rows, KNEE_CSV_HEADER};
