@@ -105,6 +105,17 @@ pub enum Command {
     /// Output: t,knee_deg,sigma_deg,observability,flags (degrees; `-o -` for stdout).
     #[command(group(ArgGroup::new("calibration").required(true).args(["calib", "static_s"])))]
     Angle(AngleArgs),
+    /// Check that the units stayed where they were calibrated (a strap that slipped).
+    ///
+    /// Fits the hinge axes again in each window of movement (--set
+    /// calibrate.mounting_window_s, default 30 s) and compares them with the calibration's: a
+    /// unit turned on its segment moves the axis in its frame by the turn. Every still stretch
+    /// whose pose passes as standing is compared with the calibration pose: a unit turned about
+    /// the knee's axis shows there as knee angle. Prints a table per window; warnings (above
+    /// calibrate.max_axis_change_deg and calibrate.max_standing_change_deg, 5°) go to stderr;
+    /// -o writes the whole report as JSON. `kneel angle` runs the same check and warns.
+    #[command(group(ArgGroup::new("calibration").required(true).args(["calib", "static_s"])))]
+    Check(CheckArgs),
     /// Score an estimate against a reference: RMS error overall and per group.
     ///
     /// The estimate is a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z, with
@@ -495,6 +506,32 @@ pub struct AngleArgs {
     /// would compute); less accurate than the default smoothing.
     #[arg(long, overrides_with = "smooth")]
     pub causal: bool,
+    /// Input options.
+    #[command(flatten)]
+    pub input: InputArgs,
+}
+
+/// `kneel check`.
+#[derive(Debug, Clone, Args)]
+pub struct CheckArgs {
+    /// Thigh IMU CSV or raw log.
+    #[arg(long, value_name = "T")]
+    pub thigh: PathBuf,
+    /// Shank IMU CSV or raw log.
+    #[arg(long, value_name = "S")]
+    pub shank: PathBuf,
+    /// The calibration to check (as written by `kneel calibrate`).
+    #[arg(long, value_name = "calib.json")]
+    pub calib: Option<PathBuf>,
+    /// Calibrate from this still standing window A:B, s, first (or `auto`), and check that.
+    #[arg(long = "static", value_name = "A:B|auto", conflicts_with = "calib")]
+    pub static_s: Option<StaticWindow>,
+    /// Movement window C:D, s, for the hinge axis with --static (default: after it).
+    #[arg(long, value_name = "C:D", requires = "static_s")]
+    pub functional: Option<TimeRange>,
+    /// Also write the report here (JSON: every window, every standing pose, the warnings).
+    #[arg(short, long, value_name = "check.json")]
+    pub output: Option<PathBuf>,
     /// Input options.
     #[command(flatten)]
     pub input: InputArgs,

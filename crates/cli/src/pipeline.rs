@@ -240,6 +240,12 @@ impl<'a> Pair<'a> {
             })
     }
 
+    /// The mounting check of `calib` over the recording (`kneel_knee::check_mounting`).
+    pub fn check_mounting(&self, calib: &Calibration, cfg: &Config) -> Result<kneel_knee::MountingCheck> {
+        kneel_knee::check_mounting(&self.recording_thigh(), &self.recording_shank(), calib, &cfg.calibrate)
+            .context("mounting check")
+    }
+
     /// The knee angle by the chosen estimator; `smooth`: the fusion's RTS smoother (offline)
     /// instead of its causal filter (the paper estimator has no state to smooth).
     /// `reference`: a still standing window in the calibration pose (knee = knee0 there), from

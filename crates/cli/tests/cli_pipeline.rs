@@ -722,3 +722,88 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("--static") && stderr.contains("auto"), "{stderr}");
 }
+
+/// `kneel check` (and `kneel angle`, which runs the same check) finds a unit turned on its
+/// segment part-way through, and is quiet on the recording as it was.
+#[test]
+fn check_finds_a_unit_that_turned_on_its_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["simulate", "--out", "sim", "--speeds", "1,2", "--segment-s", "30", "--seed", "4", "--random-mountings", "-q"], d);
+    let window = ["--set", "calibrate.mounting_window_s=15"];
+    let check = |shank: &str, out: &str| {
+        // Calibrated on the movement before the turn (the default, all the movement after the
+        // standing window, would take in both poses).
+        let mut args = vec!["check", "--thigh", "sim/thigh.csv", "--shank", shank, "--static", "1:9.5", "--functional", "10:40", "-o", out];
+        args.extend(window);
+        run(&args, d)
+    };
+    let (code, stdout, stderr) = check("sim/shank.csv", "as_recorded.json");
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert!(stderr.contains("mounting: hinge axes within"), "{stderr}");
+    // A table row per window: 70 s in 15-s windows.
+    assert!(stdout.starts_with("window_s") && stdout.contains("\n60.0..70.0 "), "{stdout}");
+    let r = json(&d.join("as_recorded.json"));
+    assert_eq!(r["windows"].as_array().unwrap().len(), 5, "{r}");
+    assert_eq!(r["warnings"].as_array().unwrap().len(), 0, "{r}");
+
+    // The shank unit turned by 10° about a line across its hinge axis from 40 s on.
+    let calib = json(&d.join("sim/calibration.json"));
+    let h: Vec<f64> = (0..3).map(|i| calib["hinge_shank"][i].as_f64().unwrap()).collect();
+    let a = if h[0].abs() < 0.6 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let k = [h[1] * a[2] - h[2] * a[1], h[2] * a[0] - h[0] * a[2], h[0] * a[1] - h[1] * a[0]];
+    let n = k.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let k = k.map(|x| x / n);
+    let (c, sn) = (10f64.to_radians().cos(), 10f64.to_radians().sin());
+    // The unit's frame turned by R reads Rᵀ·v: Rodrigues by −10°.
+    let turn = |v: [f64; 3]| -> [f64; 3] {
+        let dot: f64 = (0..3).map(|i| k[i] * v[i]).sum();
+        let cross = [k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0]];
+        [0, 1, 2].map(|i| v[i] * c - cross[i] * sn + k[i] * dot * (1.0 - c))
+    };
+    let text = std::fs::read_to_string(d.join("sim/shank.csv")).unwrap();
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if i == 0 || cells[0].parse::<f64>().unwrap() < 40.0 {
+            out += line;
+        } else {
+            let v: Vec<f64> = cells[1..7].iter().map(|x| x.parse().unwrap()).collect();
+            let (g, a) = (turn([v[0], v[1], v[2]]), turn([v[3], v[4], v[5]]));
+            let row: Vec<String> = std::iter::once(cells[0].to_string()).chain(g.iter().chain(&a).map(|x| x.to_string())).chain(cells[7..].iter().map(|x| x.to_string())).collect();
+            out += &row.join(",");
+        }
+        out.push('\n');
+    }
+    std::fs::write(d.join("turned_shank.csv"), out).unwrap();
+    let (code, _, stderr) = check("turned_shank.csv", "turned.json");
+    assert_eq!(code, 0, "{stderr}");
+    let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("warning")).collect();
+    assert_eq!(warnings.len(), 1, "{stderr}");
+    assert!(warnings[0].contains("the shank unit may have moved on its segment"), "{stderr}");
+    let r = json(&d.join("turned.json"));
+    assert_eq!(r["warnings"].as_array().unwrap().len(), 1, "{r}");
+    for w in r["windows"].as_array().unwrap() {
+        let (start, change) = (w["window_s"][0].as_f64().unwrap(), w["axis_change_deg"][1].as_f64().unwrap());
+        if start >= 45.0 {
+            assert!((change - 10.0).abs() < 1.5, "{w}");
+        } else if start < 30.0 {
+            assert!(change < 1.5, "{w}");
+        }
+    }
+    // `kneel angle` checks as it goes: the same warning, the knee CSV written all the same.
+    let mut args = vec!["angle", "--thigh", "sim/thigh.csv", "--shank", "turned_shank.csv", "--static", "1:9.5", "--functional", "10:40", "-o", "knee.csv"];
+    args.extend(window);
+    let (code, _, stderr) = run(&args, d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.lines().any(|l| l.starts_with("warning") && l.contains("the shank unit may have moved")), "{stderr}");
+    assert!(d.join("knee.csv").is_file());
+    // The report alone on stdout with `-o -`.
+    let mut args = vec!["check", "--thigh", "sim/thigh.csv", "--shank", "turned_shank.csv", "--calib", "sim/calibration.json", "-o", "-", "-q"];
+    args.extend(window);
+    let (code, stdout, stderr) = run(&args, d);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
+    assert_eq!(v["warnings"].as_array().unwrap().len(), 1, "{v}");
+}

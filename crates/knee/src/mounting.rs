@@ -32,6 +32,11 @@ use crate::imu_calib::{
 };
 use crate::paper::HingeModel;
 
+/// At most this many samples of a window enter its axis fit (evenly spaced): 10 per second
+/// of the default 30-s windows at 100 Hz, which fix the axes to a tenth of a degree or so,
+/// at a third of the cost.
+const WINDOW_FIT_SAMPLES: usize = 1000;
+
 /// One window of the axis check.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -131,7 +136,10 @@ impl MountingCheck {
             None => format!("no window of movement to check the axes in ({} windows)", self.windows.len()),
         };
         let standing = match self.standing.iter().map(|p| p.change_deg.abs()).reduce(f64::max) {
-            Some(m) => format!("{} standing poses, the knee within {m:.1}° of the calibration pose", self.standing.len()),
+            Some(m) => {
+                let n = self.standing.len();
+                format!("{n} standing pose{}, the knee within {m:.1}° of the calibration pose", if n == 1 { "" } else { "s" })
+            }
             None => "no standing pose to compare".into(),
         };
         format!("{axes}; {standing}")
@@ -162,14 +170,22 @@ pub fn check_mounting(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, calib:
     Ok(MountingCheck { windows, standing: standing_poses(thigh, shank, &model, params)? })
 }
 
+/// A window's fitted axes (thigh, shank) and the root of its trimmed mean square residual.
+#[derive(Debug, Clone, Copy)]
+struct Fitted {
+    axes: (Vec3, Vec3),
+    trimmed_rms: f64,
+}
+
+/// The axis check of the samples `r` (at most [`WINDOW_FIT_SAMPLES`] of them enter the fit).
 fn axis_window(
     thigh: &ImuRecording<'_>,
     shank: &ImuRecording<'_>,
     r: std::ops::Range<usize>,
     [h1, h2]: [Vec3; 2],
-    previous: Option<(Vec3, Vec3)>,
+    previous: Option<Fitted>,
     params: &ImuCalibParams,
-) -> (AxisWindow, Option<(Vec3, Vec3)>) {
+) -> (AxisWindow, Option<Fitted>) {
     let window_s = [thigh.t_s[r.start], thigh.t_s[r.end - 1]];
     let skipped = |e: Error| {
         let why = match e {
@@ -178,6 +194,7 @@ fn axis_window(
         };
         (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, skipped: Some(why) }, None)
     };
+    let params = &ImuCalibParams { max_fit_samples: params.max_fit_samples.min(WINDOW_FIT_SAMPLES), ..*params };
     let (w1, w2) = match fit_samples(&thigh.gyro_rad_s[r.clone()], &shank.gyro_rad_s[r], params) {
         Ok(w) => w,
         Err(e) => return skipped(e),
@@ -190,21 +207,32 @@ fn axis_window(
             message: format!("the knee barely moves: knee-rate RMS {rate_rms:.3} rad/s, need ≥ {} rad/s", params.min_knee_rate_rms_rad_s),
         });
     }
-    // The best of three fits by their trimmed residual: from the calibration's axes, from the
-    // previous window's (a unit that moved stays moved), and from every start of the
-    // calibration's own fit (a start near the old axes can end in a local minimum).
+    // From the calibration's axes and from the previous window's (a unit that moved stays
+    // moved), the better by the trimmed residual. A start near the old axes can end in a
+    // local minimum after a turn: where the residual rose by half over the previous window's,
+    // or the axes moved by half the limit (and in the first window), the calibration's own
+    // fit from every start is tried as well.
     let change = |j: &Vec3, h: &Vec3| j.dot(h).abs().min(1.0).acos().to_degrees();
     let cost = |(j1, j2): (Vec3, Vec3)| trimmed_mean_square(&residuals(&w1, &w2, &j1, &j2));
     let near = |(s1, s2): (Vec3, Vec3)| {
         let (j1, j2, _) = fit_from(&w1, &w2, s1, s2, params);
-        (j1, j2)
+        ((j1, j2), cost((j1, j2)))
     };
-    let (j1, j2) = std::iter::once(near((h1, h2)))
-        .chain(previous.map(near))
-        .chain(best_of_starts(&w1, &w2, params).ok())
-        .map(|j| (j, cost(j)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or((h1, h2), |(j, _)| j);
+    let better = |a: ((Vec3, Vec3), f64), b: ((Vec3, Vec3), f64)| if b.1 < a.1 { b } else { a };
+    let mut best = near((h1, h2));
+    if let Some(p) = previous {
+        best = better(best, near(p.axes));
+    }
+    let rms = best.1.sqrt();
+    let (j1, j2) = best.0;
+    let suspicious = previous.is_none_or(|p| rms > 1.5 * p.trimmed_rms)
+        || change(&j1, &h1).max(change(&j2, &h2)) > 0.5 * params.max_axis_change_deg;
+    if suspicious {
+        if let Ok(j) = best_of_starts(&w1, &w2, params) {
+            best = better(best, (j, cost(j)));
+        }
+    }
+    let ((j1, j2), best_cost) = best;
     match finish_fit(&w1, &w2, j1, j2, params) {
         Ok(fit) => (
             AxisWindow {
@@ -213,7 +241,7 @@ fn axis_window(
                 residual_rms_rad_s: Some(fit.residual_rms_rad_s),
                 skipped: None,
             },
-            Some((j1, j2)),
+            Some(Fitted { axes: (j1, j2), trimmed_rms: best_cost.sqrt() }),
         ),
         Err(e) => skipped(e),
     }

@@ -57,5 +57,6 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     out::write_with(&a.output, ctx.force, |w| {
         pipeline::write_knee_csv(w, &t.t_s, &knee)
     })?;
+    super::check::report_mounting(ctx, &pair.check_mounting(&calib, &ctx.cfg)?);
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }

@@ -13,6 +13,7 @@ mod angle;
 mod batch;
 mod bench;
 mod calibrate;
+mod check;
 mod decode;
 mod demo;
 mod evaluate;
@@ -48,6 +49,7 @@ pub fn run(cli: Cli) -> Result<Exit> {
         Command::Incline(a) => incline::run(&ctx, &a),
         Command::Calibrate(a) => calibrate::run(&ctx, &a),
         Command::Angle(a) => angle::run(&ctx, &a),
+        Command::Check(a) => check::run(&ctx, &a),
         Command::Eval(a) => evaluate::run(&ctx, &a),
         Command::Plot(a) => plot::run(&ctx, &a),
         Command::Config => {

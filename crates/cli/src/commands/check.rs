@@ -1,0 +1,79 @@
+//! `kneel check`: whether the units stayed where they were calibrated.
+
+use anyhow::{Context, Result};
+use kneel_knee::MountingCheck;
+
+use super::calibrate::{Filters, load_pair};
+use super::{Ctx, data_loss_exit};
+use crate::cli::CheckArgs;
+use crate::exit::{Exit, usage};
+use crate::{config::Config, out, pipeline};
+
+pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
+    if let Some(p) = &a.output {
+        out::check_new_file(p, ctx.force)?;
+    }
+    let file_calib = a.calib.as_deref().map(kneel_knee::Calibration::read).transpose()?;
+    // The causal filters: the check reads the inclinations only over still stretches.
+    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::for_one_recording())?;
+    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
+    let calib = match (file_calib, a.static_s) {
+        (Some(c), _) => c,
+        (None, Some(w)) => {
+            let (c, q) = pair.calibrate(w, a.functional, &ctx.cfg)?;
+            super::calibrate::report_calibration(ctx, w, &q);
+            c
+        }
+        (None, None) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
+    };
+    let check = pair.check_mounting(&calib, &ctx.cfg)?;
+    // The table on stdout, unless the JSON goes there.
+    if !a.output.as_deref().is_some_and(out::is_stdout) {
+        out::print(&table(&check))?;
+    }
+    if let Some(p) = &a.output {
+        out::write_bytes(p, ctx.force, report_json(&check, &ctx.cfg)?.as_bytes())?;
+    }
+    report_mounting(ctx, &check);
+    Ok(data_loss_exit(&ctx.ui, report.as_ref()))
+}
+
+/// The check's summary line (info) and its warnings.
+pub fn report_mounting(ctx: &Ctx, check: &MountingCheck) {
+    ctx.ui.info(format!("mounting: {}", check.summary()));
+    for w in check.warnings(&ctx.cfg.calibrate) {
+        ctx.ui.warn(w);
+    }
+}
+
+/// The report as JSON: the check's windows and standing poses, and its warnings.
+pub fn report_json(check: &MountingCheck, cfg: &Config) -> Result<String> {
+    let mut v = serde_json::to_value(check).context("serialising the mounting check")?;
+    if let Some(m) = v.as_object_mut() {
+        m.insert("warnings".into(), serde_json::to_value(check.warnings(&cfg.calibrate))?);
+    }
+    let mut text = serde_json::to_string_pretty(&v).context("serialising the mounting check")?;
+    text.push('\n');
+    Ok(text)
+}
+
+/// One line per window (the axes' change in each frame, the residual, or why it was
+/// skipped), then the standing poses.
+fn table(check: &MountingCheck) -> String {
+    let mut s = String::from("window_s          thigh_axis_deg  shank_axis_deg  residual_rad_s\n");
+    for w in &check.windows {
+        let span = format!("{:.1}..{:.1}", w.window_s[0], w.window_s[1]);
+        match (w.axis_change_deg, w.residual_rms_rad_s) {
+            (Some([a, b]), Some(r)) => s += &format!("{span:<18}{a:>14.2}  {b:>14.2}  {r:>14.4}\n"),
+            _ => s += &format!("{span:<18}skipped: {}\n", w.skipped.as_deref().unwrap_or("not fitted")),
+        }
+    }
+    if !check.standing.is_empty() {
+        s += "\nstanding_s        knee_deg  change_deg\n";
+        for p in &check.standing {
+            let span = format!("{:.1}..{:.1}", p.window_s[0], p.window_s[1]);
+            s += &format!("{span:<18}{:>8.2}  {:>10.2}\n", p.knee_deg, p.change_deg);
+        }
+    }
+    s
+}
