@@ -806,4 +806,24 @@ fn check_finds_a_unit_that_turned_on_its_segment() {
     assert_eq!(code, 0, "{stderr}");
     let v: serde_json::Value = serde_json::from_str(&stdout).unwrap_or_else(|e| panic!("{e}: {stdout}"));
     assert_eq!(v["warnings"].as_array().unwrap().len(), 1, "{v}");
+    // `kneel batch` writes the report per recording, says so, and puts the warning in the
+    // summary's message.
+    for (rec, shank) in [("fine", "sim/shank.csv"), ("turned", "turned_shank.csv")] {
+        std::fs::create_dir_all(d.join("in").join(rec)).unwrap();
+        std::fs::copy(d.join("sim/thigh.csv"), d.join("in").join(rec).join("thigh.csv")).unwrap();
+        std::fs::copy(d.join(shank), d.join("in").join(rec).join("shank.csv")).unwrap();
+        std::fs::write(d.join("in").join(rec).join("kneel.toml"), "thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = [1.0, 9.5]\nfunctional = [10.0, 40.0]\n").unwrap();
+    }
+    let mut args = vec!["batch", "in", "--out", "out"];
+    args.extend(window);
+    let (code, _, stderr) = run(&args, d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning: turned: the shank unit may have moved") && !stderr.contains("fine: "), "{stderr}");
+    for rec in ["fine", "turned"] {
+        assert_eq!(json(&d.join("out").join(rec).join("mounting.json"))["warnings"].as_array().unwrap().len(), usize::from(rec == "turned"));
+    }
+    let summary = std::fs::read_to_string(d.join("out/summary.csv")).unwrap();
+    let line = |rec: &str| summary.lines().find(|l| l.starts_with(rec)).unwrap_or_else(|| panic!("{summary}")).to_string();
+    assert!(line("turned,ok,").contains("the shank unit may have moved"), "{summary}");
+    assert!(line("fine,ok,").ends_with(','), "{summary}");
 }

@@ -74,7 +74,26 @@ pub struct MountingCheck {
     pub standing: Vec<StandingPose>,
 }
 
+/// A [`MountingCheck`] with its warnings and summary line by the limits it was judged with:
+/// the report `kneel check -o`, `kneel batch` (`mounting.json`) and the Python package give.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MountingReport {
+    /// The axis check's windows, in time order.
+    pub windows: Vec<AxisWindow>,
+    /// The still stretches whose pose passes as standing, in time order.
+    pub standing: Vec<StandingPose>,
+    /// [`MountingCheck::warnings`].
+    pub warnings: Vec<String>,
+    /// [`MountingCheck::summary`].
+    pub summary: String,
+}
+
 impl MountingCheck {
+    /// The report of this check by the limits of `params`.
+    pub fn report(&self, params: &ImuCalibParams) -> MountingReport {
+        MountingReport { windows: self.windows.clone(), standing: self.standing.clone(), warnings: self.warnings(params), summary: self.summary() }
+    }
+
     /// The windows whose axis moved by more than `params.max_axis_change_deg` in `segment`'s
     /// frame.
     fn moved(&self, segment: Segment, params: &ImuCalibParams) -> Vec<(&AxisWindow, f64)> {

@@ -224,6 +224,8 @@ struct Outcome {
     knee_rms_deg: Option<f64>,
     wall_s: f64,
     message: String,
+    /// The mounting check's warnings (in the summary's message, after what the decode lost).
+    warnings: Vec<String>,
 }
 
 fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
@@ -234,8 +236,8 @@ fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
 }
 
 /// What processing one recording gave: (samples, duration s, method, knee RMS vs a truth
-/// if there was one, what the decode lost).
-type Processed = (usize, f64, Method, Option<f64>, Vec<String>);
+/// if there was one, what the decode lost, the mounting check's warnings).
+type Processed = (usize, f64, Method, Option<f64>, Vec<String>, Vec<String>);
 
 /// Process one recording into `out_dir`.
 fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: Filters) -> Result<Processed> {
@@ -273,6 +275,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         "report.json",
         "eval.json",
         "calib_quality.json",
+        "mounting.json",
     ];
     let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     out::check_all_new(&paths, ctx.force)?;
@@ -295,6 +298,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (None, None) => bail!("no calibration"),
     };
     let knee = pair.knee(method, &calib, &ctx.cfg, !a.causal, reference)?;
+    let mounting = pair.check_mounting(&calib, &ctx.cfg)?;
     out::create_dir(out_dir)?;
     out::write_with(&paths[0], ctx.force, |w| {
         pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into)
@@ -317,6 +321,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
             _ => {}
         },
     }
+    out::write_bytes(&paths[7], ctx.force, super::check::report_json(&mounting, &ctx.cfg)?.as_bytes())?;
     let mut loss = Vec::new();
     if let Some(r) = &report {
         out::write_bytes(
@@ -359,7 +364,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
-    Ok((t.len(), duration_s, method, knee_rms, loss))
+    Ok((t.len(), duration_s, method, knee_rms, loss, mounting.warnings(&ctx.cfg.calibrate)))
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
@@ -405,7 +410,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {
-                    Ok((samples, duration_s, method, knee_rms_deg, loss)) => Outcome {
+                    Ok((samples, duration_s, method, knee_rms_deg, loss, warnings)) => Outcome {
                         name: rec.name.clone(),
                         status: if loss.is_empty() {
                             Exit::Success
@@ -418,6 +423,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                         knee_rms_deg,
                         wall_s,
                         message: loss.join("; "),
+                        warnings,
                     },
                     Err(e) => Outcome {
                         name: rec.name.clone(),
@@ -428,6 +434,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                         knee_rms_deg: None,
                         wall_s,
                         message: crate::exit::describe(&e),
+                        warnings: Vec::new(),
                     },
                 }
             })
@@ -463,7 +470,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                     .map(|v| format!("{v:.4}"))
                     .unwrap_or_default(),
                 format!("{:.3}", o.wall_s),
-                o.message.clone(),
+                std::iter::once(&o.message).filter(|m| !m.is_empty()).chain(&o.warnings).cloned().collect::<Vec<_>>().join("; "),
             ])?;
         }
         c.flush()?;
@@ -475,6 +482,9 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
             Exit::Error => ctx.ui.warn(format!("{}: failed: {}", o.name, o.message)),
             Exit::DataLoss => ctx.ui.warn(format!("{}: data loss: {}", o.name, o.message)),
             _ => {}
+        }
+        for w in &o.warnings {
+            ctx.ui.warn(format!("{}: {w}", o.name));
         }
         exit = exit.worst(o.status);
     }

@@ -46,13 +46,10 @@ pub fn report_mounting(ctx: &Ctx, check: &MountingCheck) {
     }
 }
 
-/// The report as JSON: the check's windows and standing poses, and its warnings.
+/// The report as JSON (`kneel_knee::MountingReport`): the check's windows and standing poses,
+/// its warnings and summary.
 pub fn report_json(check: &MountingCheck, cfg: &Config) -> Result<String> {
-    let mut v = serde_json::to_value(check).context("serialising the mounting check")?;
-    if let Some(m) = v.as_object_mut() {
-        m.insert("warnings".into(), serde_json::to_value(check.warnings(&cfg.calibrate))?);
-    }
-    let mut text = serde_json::to_string_pretty(&v).context("serialising the mounting check")?;
+    let mut text = serde_json::to_string_pretty(&check.report(&cfg.calibrate)).context("serialising the mounting check")?;
     text.push('\n');
     Ok(text)
 }
