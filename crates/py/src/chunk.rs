@@ -311,6 +311,7 @@ pub fn knee_chunk<'py>(
         Calibration,
         Option<CalibrationQuality>,
         Option<PairState>,
+        Option<kneel_knee::MountingReport>,
     );
     let r = py.detach(|| -> Result<Done, Failure> {
         let mut c1 = Columns::with_capacity(t1.len());
@@ -412,6 +413,14 @@ pub fn knee_chunk<'py>(
         } else {
             run_knee(&mut est, reference, prev_t, t1, g1, g2, &i1, &i2)
         };
+        // A whole recording is checked as `kneel batch` checks it; a chunk sees too little.
+        let mounting = if whole {
+            let check = kneel_knee::check_mounting(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2), &calibration, &cp)
+                .map_err(Failure::Knee)?;
+            Some(check.report(&cp))
+        } else {
+            None
+        };
         let next = match (run1, run2) {
             (Some(run1), Some(run2)) => Some(PairState {
                 format: STATE_FORMAT.into(),
@@ -427,9 +436,9 @@ pub fn knee_chunk<'py>(
             }),
             _ => None,
         };
-        Ok((c1, c2, knee, calibration, quality, next))
+        Ok((c1, c2, knee, calibration, quality, next, mounting))
     });
-    let (c1, c2, knee, calibration, quality, next) = r.map_err(Failure::into_py)?;
+    let (c1, c2, knee, calibration, quality, next, mounting) = r.map_err(Failure::into_py)?;
     let text = match &next {
         Some(n) => Some(
             serde_json::to_string(n)
@@ -446,6 +455,7 @@ pub fn knee_chunk<'py>(
     d.set_item("knee", k)?;
     d.set_item("calibration", calib_dict(py, &calibration)?)?;
     d.set_item("quality", quality.map(|q| json::struct_to_py(py, &q)).transpose()?)?;
+    d.set_item("mounting", mounting.map(|m| json::struct_to_py(py, &m)).transpose()?)?;
     d.set_item("chunks", next.as_ref().map_or(1, |n| n.chunks))?;
     d.set_item("state", text)?;
     Ok(d)

@@ -430,7 +430,7 @@ pub fn knee_angle<'py>(
         sh.accel.rows(),
     );
     let r = py.detach(
-        || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>), Failure> {
+        || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>, kneel_knee::MountingReport), Failure> {
             let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
             // As `kneel angle`: the standing window of an IMU-only calibration (given or found)
             // is also the fusion's reference pose.
@@ -461,16 +461,51 @@ pub fn knee_angle<'py>(
                 )
                 .map_err(Failure::Knee)?
             };
-            Ok((samples, c, q))
+            // As `kneel angle`: the mounting check on the same inclinations.
+            let check = kneel_knee::check_mounting(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2), &c, &cp)
+                .map_err(Failure::Knee)?;
+            Ok((samples, c, q, check.report(&cp)))
         },
     );
-    let (samples, c, q) = r.map_err(Failure::into_py)?;
+    let (samples, c, q, mounting) = r.map_err(Failure::into_py)?;
     let d = PyDict::new(py);
     d.set_item("t_s", out1(py, th.t_s.clone()))?;
     knee_columns(py, &d, &samples)?;
     d.set_item("calibration", calib_dict(py, &c)?)?;
     d.set_item("quality", q.map(|q| json::struct_to_py(py, &q)).transpose()?)?;
+    d.set_item("mounting", json::struct_to_py(py, &mounting)?)?;
     Ok(d)
+}
+
+/// The mounting check (kneel_knee::check_mounting, `kneel check`) of a calibration over a
+/// recording, on the causal inclinations: the report as a dict.
+#[pyfunction]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib, params=None, calib_params=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn check_mounting<'py>(
+    py: Python<'py>,
+    thigh_t: &Bound<'py, PyAny>,
+    thigh_gyr: &Bound<'py, PyAny>,
+    thigh_acc: &Bound<'py, PyAny>,
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    shank_acc: &Bound<'py, PyAny>,
+    calib: &Bound<'py, PyAny>,
+    params: Option<&Bound<'py, PyAny>>,
+    calib_params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let KneeSettings { p, cp, .. } = knee_settings("fused", params, None, None, calib_params)?;
+    let c = calibration_from(calib)?;
+    let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
+    let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
+    let (t1, g1, a1, t2, g2, a2) = (&th.t_s[..], th.gyro.rows(), th.accel.rows(), &sh.t_s[..], sh.gyro.rows(), sh.accel.rows());
+    let r = py.detach(|| -> Result<kneel_knee::MountingReport, Failure> {
+        let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, false)?;
+        let check = kneel_knee::check_mounting(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2), &c, &cp)
+            .map_err(Failure::Knee)?;
+        Ok(check.report(&cp))
+    });
+    json::struct_to_py(py, &r.map_err(Failure::into_py)?)
 }
 
 /// Checked before the GIL is released: either a calibration or a static window is given.

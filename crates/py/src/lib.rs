@@ -40,7 +40,7 @@ mod _core {
 
     #[pymodule_export]
     use crate::knee::{
-        calibrate, calibration_from_json, calibration_to_json, check_calibration,
+        calibrate, calibration_from_json, calibration_to_json, check_calibration, check_mounting,
         default_knee_params, hinge_angle, knee_angle, not_standing, standing_warning,
     };
 

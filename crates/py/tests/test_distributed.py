@@ -188,6 +188,10 @@ def test_outputs_equal_kneel_batch(client: Client, tmp_path: Path) -> None:
                 q = json.loads(quality.read_text(encoding="utf-8"))
                 assert q == json.loads((cli_out / r["recording"] / "calib_quality.json").read_text(encoding="utf-8")), r["recording"]
                 assert q["static_asked"] == "1:9.5" and q["not_standing"] is None, q
+            # The mounting check: the same report, and its warnings (none here) in the message.
+            m = json.loads((out / r["recording"] / "mounting.json").read_text(encoding="utf-8"))
+            assert m == json.loads((cli_out / r["recording"] / "mounting.json").read_text(encoding="utf-8")), r["recording"]
+            assert m["warnings"] == [] and r["message"] == c["message"], (r, c)
     smoothed, causal = tmp_path / "out-True" / "site_a" / "s0", tmp_path / "out-False" / "site_a" / "s0"
     assert (smoothed / "knee.csv").read_bytes() != (causal / "knee.csv").read_bytes()
 

@@ -23,6 +23,7 @@ import contextlib
 import dataclasses
 import enum
 import errno
+import json
 import numbers
 import os
 import tempfile
@@ -67,6 +68,8 @@ __all__ = [
     "Knee",
     "KneeFlags",
     "KneelError",
+    "MountingCheck",
+    "MountingWarning",
     "ParameterError",
     "Params",
     "Simulation",
@@ -76,6 +79,7 @@ __all__ = [
     "UnitWarning",
     "__version__",
     "calibrate",
+    "check_mounting",
     "default_config_toml",
     "hinge_angle",
     "incline",
@@ -974,6 +978,110 @@ def _warn_not_standing(q: Optional[Mapping[str, Any]], calib_params: Optional[Ma
         warnings.warn(message, CalibrationWarning, stacklevel=stacklevel)
 
 
+class MountingWarning(UserWarning):
+    """A unit may have moved on its segment since the calibration (:func:`check_mounting`)."""
+
+
+@dataclass(frozen=True, eq=False)
+class MountingCheck:
+    """Whether the units stayed where they were calibrated (``kneel check``): the hinge axes
+    fitted again in each window of movement against the calibration's, and the knee angle of
+    every still standing pose against the calibration pose's."""
+
+    windows: List[Dict[str, Any]]
+    """Per window, in time order: ``window_s`` (first and last sample time), ``axis_change_deg``
+    (the angle between the window's hinge axis and the calibration's, thigh and shank frame; None
+    when skipped), ``residual_rms_rad_s`` and ``skipped`` (why it was not fitted, or None)."""
+    standing: List[Dict[str, Any]]
+    """Per still stretch whose pose passes as standing: ``window_s``, ``knee_deg`` and
+    ``change_deg`` (from the calibration pose's angle)."""
+    warnings: List[str]
+    """What the check found, by the limits of the ``[calibrate]`` settings (empty when all is
+    well); :func:`knee_angle` gives each as a :class:`MountingWarning`."""
+    summary: str
+    """One line: the axes' largest change and the standing poses' largest difference."""
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "MountingCheck":
+        return cls(list(d["windows"]), list(d["standing"]), list(d["warnings"]), str(d["summary"]))
+
+    @property
+    def max_axis_change_deg(self) -> Optional[Tuple[float, float]]:
+        """The largest axis change over the fitted windows, thigh and shank, degrees (None when
+        no window was fitted)."""
+        fitted = [w["axis_change_deg"] for w in self.windows if w["axis_change_deg"] is not None]
+        if not fitted:
+            return None
+        return (max(float(c[0]) for c in fitted), max(float(c[1]) for c in fitted))
+
+    def to_dict(self) -> Dict[str, Any]:
+        """The report as ``kneel check -o`` writes it."""
+        return {"windows": self.windows, "standing": self.standing, "warnings": self.warnings, "summary": self.summary}
+
+    def to_json(self) -> str:
+        """The report's JSON (as ``kneel check -o`` writes it, the same once parsed)."""
+        return json.dumps(self.to_dict(), indent=2)
+
+    def write(self, path: PathLike) -> None:
+        """Write the report's JSON file, atomically."""
+        text = self.to_json() + "\n"
+
+        def write(tmp: str) -> None:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(text)
+
+        _atomic_write(path, write)
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """The windows as a DataFrame (needs pandas): start_s, end_s, thigh_axis_deg,
+        shank_axis_deg, residual_rms_rad_s, skipped."""
+        nan = float("nan")
+        cols: Dict[str, List[Any]] = {k: [] for k in ("start_s", "end_s", "thigh_axis_deg", "shank_axis_deg", "residual_rms_rad_s", "skipped")}
+        for w in self.windows:
+            change = w["axis_change_deg"] or (nan, nan)
+            for k, v in zip(cols, (w["window_s"][0], w["window_s"][1], change[0], change[1],
+                                   nan if w["residual_rms_rad_s"] is None else w["residual_rms_rad_s"], w["skipped"])):
+                cols[k].append(v)
+        return _frame(cols)
+
+    def __repr__(self) -> str:
+        return f"MountingCheck(windows={len(self.windows)}, standing={len(self.standing)}, warnings={len(self.warnings)})"
+
+
+def _warn_mounting(check: Optional[MountingCheck], stacklevel: int) -> None:
+    """As ``kneel angle``: each of the mounting check's warnings."""
+    for message in check.warnings if check is not None else []:
+        warnings.warn(message, MountingWarning, stacklevel=stacklevel)
+
+
+def check_mounting(
+    thigh: ImuData,
+    shank: ImuData,
+    calib: Calibration,
+    *,
+    params: Union[Params, Config, Mapping[str, Any], None] = None,
+    calib_params: Optional[Mapping[str, Any]] = None,
+) -> MountingCheck:
+    """Whether the units stayed where they were at the calibration ``calib`` (``kneel check``).
+
+    A strap that slips turns its unit against the segment, and every angle after it is off by
+    up to the turn. The hinge axes are fitted again from the gyros in each window of movement
+    (``calib_params["mounting_window_s"]``, 30 s) and compared with the calibration's: a turn
+    about any line but the knee's axis moves the axis in that unit's frame. Each still stretch
+    whose pose passes as standing is compared with the calibration pose: a turn about the knee's
+    axis shows there as knee angle. The limits are ``max_axis_change_deg`` and
+    ``max_standing_change_deg`` (5°). :func:`knee_angle` runs the same check (``Knee.mounting``)
+    and warns (:class:`MountingWarning`).
+    """
+    t1, g1, a1 = _imu_args("thigh", thigh)
+    t2, g2, a2 = _imu_args("shank", shank)
+    cal = _calibration("calib", calib)
+    assert cal is not None
+    p = _params_dict(params, {})
+    d = _core.check_mounting(t1, g1, a1, t2, g2, a2, cal.to_dict(), p, _section(params, "calibrate", calib_params))
+    return MountingCheck.from_dict(d)
+
+
 @dataclass(frozen=True, eq=False)
 class Knee:
     """The knee angle per sample (the knee CSV's columns)."""
@@ -990,6 +1098,9 @@ class Knee:
     """Per-sample flags (:class:`KneeFlags`)."""
     calibration: Calibration
     """The calibration used."""
+    mounting: Optional[MountingCheck] = None
+    """The mounting check of the calibration over the recording (:func:`knee_angle`; None from
+    :func:`hinge_angle`)."""
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -1034,7 +1145,8 @@ def knee_angle(
     by default (``smooth=True``: the inclination smoother and the fusion's RTS smoother);
     ``smooth=False`` gives the causal, real-time estimate (``kneel angle --causal``). With
     ``static_s`` the standing window (given, or found with ``"auto"``) is also the fusion's
-    reference pose.
+    reference pose. The result's ``mounting`` is :func:`check_mounting`'s report on the same
+    inclinations; each of its warnings is given as a :class:`MountingWarning`.
 
     Args:
         thigh, shank: the two IMUs' streams on one time base.
@@ -1060,7 +1172,9 @@ def knee_angle(
     )
     _warn_not_standing(d["quality"], _section(params, "calibrate", calib_params), stacklevel=3)
     used = given if given is not None else Calibration.from_dict(d["calibration"], d["quality"])
-    return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used)
+    mounting = MountingCheck.from_dict(d["mounting"])
+    _warn_mounting(mounting, stacklevel=3)
+    return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used, mounting)
 
 
 def hinge_angle(

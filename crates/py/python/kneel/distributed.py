@@ -80,8 +80,9 @@ whether the outputs of an earlier run were reused."""
 
 OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json")
 """The outputs every processed recording gets (plus calib_quality.json when it is calibrated
-from a static window, report.json for raw logs, eval.json with
-a truth, and summary.json last)."""
+from a static window, mounting.json (the mounting check, as ``kneel batch`` writes it) for a
+recording in one piece, report.json for raw logs, eval.json with a truth, and summary.json
+last)."""
 
 _DONE = "summary.json"
 _WORK = ".kneel-work"
@@ -588,9 +589,10 @@ def _quality_text(quality: Mapping[str, Any], e: Mapping[str, Any]) -> str:
 
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
             calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], report: Optional[Dict[str, Any]],
-            score: Optional[Dict[str, Any]], chunks: int) -> Dict[str, Any]:
-    """Write calib.json (and calib_quality.json when it was calibrated here), report.json,
-    eval.json and, last, summary.json; the summary row."""
+            score: Optional[Dict[str, Any]], chunks: int, mounting: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+    """Write calib.json (and calib_quality.json when it was calibrated here), mounting.json
+    (for a recording in one piece), report.json, eval.json and, last, summary.json; the
+    summary row (its message: what the decode lost, then the mounting check's warnings)."""
     _atomic_text(out / "calib.json", kneel.Calibration.from_dict(calibration).to_json() + "\n")
     files = list(OUTPUTS)
     if quality is not None:
@@ -599,6 +601,12 @@ def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples:
     else:
         # An earlier run's, calibrated from a static window: not this run's output.
         (out / "calib_quality.json").unlink(missing_ok=True)
+    if mounting is not None:
+        _atomic_text(out / "mounting.json", json.dumps(mounting, indent=2) + "\n")
+        files.append("mounting.json")
+    else:
+        # An earlier run's: a chain of chunks cannot be checked as a whole.
+        (out / "mounting.json").unlink(missing_ok=True)
     loss: List[str] = []
     if report is not None:
         _atomic_text(out / "report.json", json.dumps(report, indent=2) + "\n")
@@ -609,7 +617,8 @@ def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples:
         _atomic_text(out / "eval.json", json.dumps(score, indent=2) + "\n")
         files.append("eval.json")
         knee_rms = score["rows"][0]["rms_deg"]
-    row = _row(rec, "data_loss" if loss else "ok", e["method"], time.time() - t0, "; ".join(loss),
+    warned = list(mounting["warnings"]) if mounting is not None else []
+    row = _row(rec, "data_loss" if loss else "ok", e["method"], time.time() - t0, "; ".join(loss + warned),
                samples, duration_s, knee_rms, chunks)
     done = {
         "version": _STATE_VERSION, "row": row, "fingerprint": _fingerprint(e, rec), "inputs": _inputs_of(e, rec),
@@ -666,7 +675,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r["knee"]))
         score = _score_np(e["truth"], t, r["knee"]["knee_deg"]) if e["truth"] else None
         duration = float(t[-1] - t[0]) if len(t) else 0.0
-        return _finish(rec, e, out, t0, len(t), duration, r["calibration"], r["quality"], report, score, 1)
+        return _finish(rec, e, out, t0, len(t), duration, r["calibration"], r["quality"], report, score, 1, r["mounting"])
     except Exception as err:  # a failure stays with its recording
         return _error(rec, e["method"], t0, err)
 
