@@ -721,29 +721,25 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 
 /// Running sums of one channel (a unit's gyro or accelerometer) over a stretch, for its mean
 /// and RMS deviation.
-#[derive(Clone, Copy, Default)]
-struct Sums {
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Sums {
     n: f64,
-    s1: Vec3,
+    s1: [f64; 3],
     s2: f64,
 }
 
 impl Sums {
-    fn of(v: &[[f64; 3]]) -> Sums {
-        let mut s = Sums::default();
-        for x in v {
-            let x = Vec3::from(*x);
-            s.n += 1.0;
-            s.s1 += x;
-            s.s2 += x.norm_squared();
-        }
-        s
+    fn push(&mut self, x: [f64; 3]) {
+        let x = Vec3::from(x);
+        self.n += 1.0;
+        self.s1 = (Vec3::from(self.s1) + x).into();
+        self.s2 += x.norm_squared();
     }
     fn add(self, o: Sums) -> Sums {
-        Sums { n: self.n + o.n, s1: self.s1 + o.s1, s2: self.s2 + o.s2 }
+        Sums { n: self.n + o.n, s1: (Vec3::from(self.s1) + Vec3::from(o.s1)).into(), s2: self.s2 + o.s2 }
     }
     fn mean(&self) -> Vec3 {
-        self.s1 / self.n.max(1.0)
+        Vec3::from(self.s1) / self.n.max(1.0)
     }
     fn rms_dev(&self) -> f64 {
         (self.s2 / self.n.max(1.0) - self.mean().norm_squared()).max(0.0).sqrt()
@@ -752,6 +748,129 @@ impl Sums {
 
 /// Both units' (gyro, accelerometer) sums over a stretch.
 type PairSums = [(Sums, Sums); 2];
+
+/// The samples in a block of [`still_windows`]: 0.5 s at the median sample step of `t_s`.
+pub(crate) fn still_block(t_s: &[f64]) -> usize {
+    ((0.5 / median_dt(t_s)).round() as usize).max(2)
+}
+
+/// A still stretch that has ended, as [`StillFinder::push`] reports it.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Closed {
+    /// The stretch's first and last sample time, s, or None when it is too short (after the
+    /// trimming) to count.
+    pub window_s: Option<[f64; 2]>,
+    /// The blocks kept, as positions among the run's blocks (its first is 0).
+    pub kept: std::ops::Range<usize>,
+}
+
+/// What the end of a block meant.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct BlockEnd {
+    /// Whether the block is part of a still run now (the first of a new one, or one more).
+    pub still: bool,
+    /// The run that ended with it (before it: a block that moves, or one in another pose).
+    pub closed: Option<Closed>,
+}
+
+/// The run of still blocks being grown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Run {
+    /// Each block's first and last sample time, s.
+    blocks: Vec<[f64; 2]>,
+    sums: PairSums,
+    /// Whether movement came before it (its first block is then left out).
+    moved_before: bool,
+}
+
+/// [`still_windows`] fed sample by sample, to run over a recording in pieces (its state is
+/// serde data): the same stretches for the same samples however they are split.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub(crate) struct StillFinder {
+    /// Samples per block ([`still_block`] of the whole recording).
+    block: usize,
+    /// The block being filled: its samples, first and last time, sums.
+    filled: usize,
+    first_t: f64,
+    last_t: f64,
+    sums: PairSums,
+    /// Whether the block holds a missing (non-finite) value: it is not still.
+    missing: bool,
+    run: Option<Run>,
+    after_motion: bool,
+}
+
+impl StillFinder {
+    pub fn new(block: usize) -> StillFinder {
+        StillFinder { block: block.max(2), filled: 0, first_t: 0.0, last_t: 0.0, sums: PairSums::default(), missing: false, run: None, after_motion: false }
+    }
+
+    /// One sample pair (thigh gyro, accelerometer, shank gyro, accelerometer) at `t`; at the
+    /// end of a block, what it meant.
+    pub fn push(&mut self, t: f64, units: [([f64; 3], [f64; 3]); 2], params: &ImuCalibParams) -> Option<BlockEnd> {
+        if self.filled == 0 {
+            self.first_t = t;
+        }
+        self.last_t = t;
+        if units.iter().all(|(g, a)| g.iter().chain(a).all(|x| x.is_finite())) {
+            for (k, (g, a)) in units.into_iter().enumerate() {
+                self.sums[k].0.push(g);
+                self.sums[k].1.push(a);
+            }
+        } else {
+            // (The sums are left finite, to stay plain data.)
+            self.missing = true;
+        }
+        self.filled += 1;
+        if self.filled < self.block {
+            return None;
+        }
+        let (s, times) = (std::mem::take(&mut self.sums), [self.first_t, self.last_t]);
+        let missing = std::mem::take(&mut self.missing);
+        self.filled = 0;
+        let still = |s: &PairSums| s.iter().all(|(g, a)| params.static_failure(g.rms_dev(), g.mean().norm(), a.rms_dev()).is_none());
+        if missing || !still(&s) {
+            let closed = self.run.take().map(|r| self.close(r, true, params));
+            self.after_motion = true;
+            return Some(BlockEnd { still: false, closed });
+        }
+        let new_run = |moved_before: bool| Run { blocks: vec![times], sums: s, moved_before };
+        let (run, closed) = match self.run.take() {
+            None => (new_run(self.after_motion), None),
+            Some(mut r) => {
+                let grown = [0, 1].map(|k| (r.sums[k].0.add(s[k].0), r.sums[k].1.add(s[k].1)));
+                if still(&grown) {
+                    r.sums = grown;
+                    r.blocks.push(times);
+                    (r, None)
+                } else {
+                    // Another still pose: the run ends here, untrimmed, and the next begins.
+                    (new_run(false), Some(self.close(r, false, params)))
+                }
+            }
+        };
+        self.run = Some(run);
+        Some(BlockEnd { still: true, closed })
+    }
+
+    /// The end of the recording: the run in progress, if any (a partial block is left out).
+    pub fn finish(&mut self, params: &ImuCalibParams) -> Option<Closed> {
+        self.run.take().map(|r| self.close(r, false, params))
+    }
+
+    /// A run ends: it loses its first block when movement came before it, and its last when
+    /// movement ends it (a block that passes as still may hold the first or last moments of a
+    /// movement); what is left counts when long enough.
+    fn close(&self, r: Run, moved_after: bool, params: &ImuCalibParams) -> Closed {
+        let start = usize::from(r.moved_before);
+        let end = r.blocks.len().saturating_sub(usize::from(moved_after)).max(start);
+        let kept = start..end;
+        let window_s = (!kept.is_empty())
+            .then(|| [r.blocks[kept.start][0], r.blocks[kept.end - 1][1]])
+            .filter(|w| kept.len() * self.block >= params.min_static_samples && w[1] - w[0] >= params.auto_static_min_s);
+        Closed { window_s, kept }
+    }
+}
 
 /// The stretches, in time order, where both IMUs are still for at least
 /// `params.auto_static_min_s`, each `[first, last]` sample time, s. A stretch grows by 0.5-s
@@ -767,52 +886,15 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
     if t.len() < 2 {
         return Ok(Vec::new());
     }
-    let block = ((0.5 / median_dt(t)).round() as usize).max(2);
-    let units = [thigh, shank];
-    // Per block and unit: the gyro's and the accelerometer's sums.
-    let sums = |r: std::ops::Range<usize>| units.map(|u| (Sums::of(&u.gyro_rad_s[r.clone()]), Sums::of(&u.accel_m_s2[r.clone()])));
-    let still = |s: &PairSums| s.iter().all(|(g, a)| params.static_failure(g.rms_dev(), g.mean().norm(), a.rms_dev()).is_none());
+    let mut finder = StillFinder::new(still_block(t));
     let mut out = Vec::new();
-    let n_blocks = t.len() / block;
-    // A stretch loses its first and last block where movement adjoins them: a block that
-    // passes as still may hold the first or last moments of a movement.
-    let mut close = |start: usize, end: usize, trim_start: bool, trim_end: bool| {
-        let start = if trim_start { start + block } else { start };
-        let end = if trim_end { end.saturating_sub(block) } else { end };
-        if end > start && end - start >= params.min_static_samples && t[end - 1] - t[start] >= params.auto_static_min_s {
-            out.push([t[start], t[end - 1]]);
+    for i in 0..t.len() {
+        let units = [(thigh.gyro_rad_s[i], thigh.accel_m_s2[i]), (shank.gyro_rad_s[i], shank.accel_m_s2[i])];
+        if let Some(BlockEnd { closed: Some(c), .. }) = finder.push(t[i], units, params) {
+            out.extend(c.window_s);
         }
-    };
-    // The current stretch: its first sample, its sums, and whether movement precedes it.
-    let mut run: Option<(usize, PairSums, bool)> = None;
-    let mut after_motion = false;
-    for b in 0..n_blocks {
-        let r = b * block..(b + 1) * block;
-        let s = sums(r.clone());
-        if !still(&s) {
-            if let Some((start, _, moved_before)) = run.take() {
-                close(start, r.start, moved_before, true);
-            }
-            after_motion = true;
-            continue;
-        }
-        run = match run {
-            None => Some((r.start, s, after_motion)),
-            Some((start, acc, moved_before)) => {
-                let grown = [0, 1].map(|k| (acc[k].0.add(s[k].0), acc[k].1.add(s[k].1)));
-                if still(&grown) {
-                    Some((start, grown, moved_before))
-                } else {
-                    // Another still pose: the stretch ends here, untrimmed, and the next begins.
-                    close(start, r.start, moved_before, false);
-                    Some((r.start, s, false))
-                }
-            }
-        };
     }
-    if let Some((start, _, moved_before)) = run {
-        close(start, n_blocks * block, moved_before, false);
-    }
+    out.extend(finder.finish(params).and_then(|c| c.window_s));
     Ok(out)
 }
 

@@ -27,8 +27,8 @@ use crate::calib::Calibration;
 use crate::error::{Error, Result, Segment};
 use crate::hinge::{Vec3, unit, wrap_pi};
 use crate::imu_calib::{
-    ImuCalibParams, ImuRecording, best_of_starts, check_pair, finish_fit, fit_from, fit_samples, residuals,
-    still_windows, trimmed_mean_square,
+    Closed, ImuCalibParams, ImuRecording, StillFinder, best_of_starts, check_pair, finish_fit, fit_from, fit_samples,
+    residuals, still_block, trimmed_mean_square,
 };
 use crate::paper::HingeModel;
 
@@ -167,45 +167,237 @@ impl MountingCheck {
 
 /// Whether the units stayed where they were at the calibration `calib` (module
 /// documentation): the hinge axes fitted again over consecutive windows of
-/// `params.mounting_window_s`, and the knee angle of every still stretch that passes as
-/// standing. The windows use the calibration's limits of movement
-/// ([`ImuCalibParams::min_gyro_rms_rad_s`], `min_conditioning`, `min_knee_rate_rms_rad_s`,
-/// `min_functional_samples`); those that fail them are listed as skipped.
+/// `params.mounting_window_s`, and the knee angle of every still stretch
+/// ([`crate::still_windows`]) that passes as standing. The windows use the calibration's limits
+/// of movement ([`ImuCalibParams::min_gyro_rms_rad_s`], `min_conditioning`,
+/// `min_knee_rate_rms_rad_s`, `min_functional_samples`); those that fail them are listed as
+/// skipped. [`MountingChecker`] is the same check fed in pieces.
 pub fn check_mounting(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, calib: &Calibration, params: &ImuCalibParams) -> Result<MountingCheck> {
     params.validate()?;
     check_pair(thigh, shank)?;
-    let model = HingeModel::new(calib)?;
-    let (h1, h2) = (model.h1, model.h2);
-    let t = thigh.t_s;
-    let mut windows = Vec::new();
-    let (mut start, mut previous) = (0, None);
-    while start < t.len() {
-        let end = t.partition_point(|&x| x < t[start] + params.mounting_window_s).max(start + 1);
-        let (w, fitted) = axis_window(thigh, shank, start..end, [h1, h2], previous, params);
-        windows.push(w);
-        previous = fitted.or(previous);
-        start = end;
-    }
-    Ok(MountingCheck { windows, standing: standing_poses(thigh, shank, &model, params)? })
+    let mut checker = MountingChecker::new(calib, params, still_block(thigh.t_s))?;
+    checker.push(thigh, shank);
+    Ok(checker.finish())
 }
 
 /// A window's fitted axes (thigh, shank) and the root of its trimmed mean square residual.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct Fitted {
-    axes: (Vec3, Vec3),
+    axes: [[f64; 3]; 2],
     trimmed_rms: f64,
 }
 
-/// The axis check of the samples `r` (at most [`WINDOW_FIT_SAMPLES`] of them enter the fit).
+/// A still block's samples as the standing check needs them.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+struct BlockUps {
+    /// Sums of the unit `up` vectors of the thigh and the shank, and how many were valid.
+    up: [[f64; 3]; 2],
+    valid: [usize; 2],
+    /// Each sample's knee angle (the paper's, near knee0), rad.
+    knee_rad: Vec<f64>,
+}
+
+/// A still stretch whose pose may be standing (judged at the end, against the movement's mean
+/// thigh attitude).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Candidate {
+    window_s: [f64; 2],
+    /// The thigh's mean `up` over it.
+    up_thigh: [f64; 3],
+    knee_rad: f64,
+}
+
+/// What [`MountingChecker`] carries from one piece of a recording to the next (serde data).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MountingState {
+    /// The axis window being filled: its first sample time and its gyro samples (thigh, shank).
+    window_start_s: Option<f64>,
+    window_last_s: f64,
+    /// (None for a sample with a missing value, which the fit leaves out.)
+    window_gyro: Vec<Option<[[f64; 3]; 2]>>,
+    previous: Option<Fitted>,
+    windows: Vec<AxisWindow>,
+    still: StillFinder,
+    /// The block being filled, and those of the still run in progress.
+    block: BlockUps,
+    run: Vec<BlockUps>,
+    candidates: Vec<Candidate>,
+    /// The thigh's unit `up` vectors summed over every sample, and over the still stretches
+    /// (with their counts): the movement's mean is the difference.
+    up_all: ([f64; 3], usize),
+    up_still: ([f64; 3], usize),
+}
+
+/// [`check_mounting`] fed in pieces, in time order: the same result for the same samples however
+/// they are split ([`MountingChecker::state`], [`MountingChecker::from_state`] carry it across
+/// processes).
+#[derive(Debug, Clone)]
+pub struct MountingChecker {
+    model: HingeModel,
+    params: ImuCalibParams,
+    state: MountingState,
+}
+
+impl MountingChecker {
+    /// A checker of `calib` by `params`; `block`: the still stretches' block in samples (half a
+    /// second at the whole recording's median sample step, as [`crate::still_windows`] takes it).
+    pub fn new(calib: &Calibration, params: &ImuCalibParams, block: usize) -> Result<MountingChecker> {
+        params.validate()?;
+        let state = MountingState {
+            window_start_s: None,
+            window_last_s: 0.0,
+            window_gyro: Vec::new(),
+            previous: None,
+            windows: Vec::new(),
+            still: StillFinder::new(block),
+            block: BlockUps::default(),
+            run: Vec::new(),
+            candidates: Vec::new(),
+            up_all: ([0.0; 3], 0),
+            up_still: ([0.0; 3], 0),
+        };
+        Ok(MountingChecker { model: HingeModel::new(calib)?, params: *params, state })
+    }
+
+    /// A checker that goes on from `state` (of a checker of the same calibration and settings).
+    pub fn from_state(calib: &Calibration, params: &ImuCalibParams, state: MountingState) -> Result<MountingChecker> {
+        params.validate()?;
+        Ok(MountingChecker { model: HingeModel::new(calib)?, params: *params, state })
+    }
+
+    /// What it carries on to the next piece.
+    pub fn state(&self) -> &MountingState {
+        &self.state
+    }
+
+    /// The next piece of the recording (both units on one time base, after the last piece's).
+    pub fn push(&mut self, thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>) {
+        for i in 0..thigh.t_s.len().min(shank.t_s.len()) {
+            self.push_axis_sample(thigh.t_s[i], [thigh.gyro_rad_s[i], shank.gyro_rad_s[i]]);
+            self.push_still_sample(thigh, shank, i);
+        }
+    }
+
+    /// The check of everything pushed.
+    pub fn finish(mut self) -> MountingCheck {
+        self.close_axis_window();
+        if let Some(c) = self.state.still.finish(&self.params) {
+            self.closed(&c);
+        }
+        let st = &self.state;
+        let moving = (st.up_all.1 > st.up_still.1)
+            .then(|| Vec3::from(st.up_all.0) - Vec3::from(st.up_still.0))
+            .filter(|m| m.norm() > 0.0)
+            .map(|m| m.normalize());
+        let standing = st
+            .candidates
+            .iter()
+            .filter(|c| moving.is_none_or(|m| angle_deg(&Vec3::from(c.up_thigh), &m) <= self.params.standing_max_thigh_tilt_deg))
+            .map(|c| StandingPose {
+                window_s: c.window_s,
+                knee_deg: c.knee_rad.to_degrees(),
+                change_deg: (c.knee_rad - self.model.knee0_rad).to_degrees(),
+            })
+            .collect();
+        MountingCheck { windows: self.state.windows, standing }
+    }
+
+    fn push_axis_sample(&mut self, t: f64, gyro: [[f64; 3]; 2]) {
+        match self.state.window_start_s {
+            Some(start) if t < start + self.params.mounting_window_s => {}
+            Some(_) => {
+                self.close_axis_window();
+                self.state.window_start_s = Some(t);
+            }
+            None => self.state.window_start_s = Some(t),
+        }
+        let finite = gyro.iter().flatten().all(|x| x.is_finite());
+        self.state.window_gyro.push(finite.then_some(gyro));
+        self.state.window_last_s = t;
+    }
+
+    fn close_axis_window(&mut self) {
+        let Some(start) = self.state.window_start_s.take() else { return };
+        let gyro = std::mem::take(&mut self.state.window_gyro);
+        let (g1, g2): (Vec<[f64; 3]>, Vec<[f64; 3]>) =
+            gyro.into_iter().map(|g| g.map_or(([f64::NAN; 3], [f64::NAN; 3]), |[a, b]| (a, b))).unzip();
+        let (window, fitted) = axis_window([start, self.state.window_last_s], &g1, &g2, [self.model.h1, self.model.h2], self.state.previous, &self.params);
+        self.state.previous = fitted.or(self.state.previous);
+        self.state.windows.push(window);
+    }
+
+    fn push_still_sample(&mut self, thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, i: usize) {
+        let b = &mut self.state.block;
+        for (k, up) in [thigh.up[i], shank.up[i]].into_iter().enumerate() {
+            if let Ok(u) = unit(up, "up") {
+                b.up[k] = (Vec3::from(b.up[k]) + u).into();
+                b.valid[k] += 1;
+                if k == 0 {
+                    let (s, n) = self.state.up_all;
+                    self.state.up_all = ((Vec3::from(s) + u).into(), n + 1);
+                }
+            }
+        }
+        if let Some(a) = self.model.raw(thigh.up[i], shank.up[i], 0.0, 0.0, 1.0) {
+            b.knee_rad.push(self.model.knee0_rad + wrap_pi(a.knee_rad - self.model.knee0_rad));
+        }
+        let units = [(thigh.gyro_rad_s[i], thigh.accel_m_s2[i]), (shank.gyro_rad_s[i], shank.accel_m_s2[i])];
+        let Some(end) = self.state.still.push(thigh.t_s[i], units, &self.params) else { return };
+        let block = std::mem::take(&mut self.state.block);
+        if let Some(c) = &end.closed {
+            self.closed(c);
+        }
+        if end.still {
+            self.state.run.push(block);
+        }
+    }
+
+    /// A still run has ended: its kept blocks, when long enough, are a candidate standing pose
+    /// if gravity makes one angle with the hinge axis in both frames.
+    fn closed(&mut self, c: &Closed) {
+        let run = std::mem::take(&mut self.state.run);
+        let Some(window_s) = c.window_s else { return };
+        let kept = &run[c.kept.clone()];
+        let mut ups = [Vec3::zeros(); 2];
+        let mut valid = [0usize; 2];
+        for b in kept {
+            for k in 0..2 {
+                ups[k] += Vec3::from(b.up[k]);
+                valid[k] += b.valid[k];
+            }
+        }
+        let (s, n) = self.state.up_still;
+        self.state.up_still = ((Vec3::from(s) + ups[0]).into(), n + valid[0]);
+        if valid.contains(&0) || ups.iter().any(|u| u.norm() == 0.0) {
+            return;
+        }
+        let [u1, u2] = ups.map(|u| u.normalize());
+        let mismatch = (angle_deg(&u1, &self.model.h1) - angle_deg(&u2, &self.model.h2)).abs();
+        let mut knees: Vec<f64> = kept.iter().flat_map(|b| b.knee_rad.iter().copied()).collect();
+        if mismatch > self.params.standing_max_mismatch_deg || knees.is_empty() {
+            return;
+        }
+        let mid = knees.len() / 2;
+        let knee_rad = *knees.select_nth_unstable_by(mid, f64::total_cmp).1;
+        self.state.candidates.push(Candidate { window_s, up_thigh: u1.into(), knee_rad });
+    }
+}
+
+fn angle_deg(a: &Vec3, b: &Vec3) -> f64 {
+    a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// The axis check of one window's gyro samples (at most [`WINDOW_FIT_SAMPLES`] of them enter
+/// the fit).
 fn axis_window(
-    thigh: &ImuRecording<'_>,
-    shank: &ImuRecording<'_>,
-    r: std::ops::Range<usize>,
+    window_s: [f64; 2],
+    g1: &[[f64; 3]],
+    g2: &[[f64; 3]],
     [h1, h2]: [Vec3; 2],
     previous: Option<Fitted>,
     params: &ImuCalibParams,
 ) -> (AxisWindow, Option<Fitted>) {
-    let window_s = [thigh.t_s[r.start], thigh.t_s[r.end - 1]];
     let skipped = |e: Error| {
         let why = match e {
             Error::NotExcited { message, .. } => message,
@@ -214,7 +406,7 @@ fn axis_window(
         (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, skipped: Some(why) }, None)
     };
     let params = &ImuCalibParams { max_fit_samples: params.max_fit_samples.min(WINDOW_FIT_SAMPLES), ..*params };
-    let (w1, w2) = match fit_samples(&thigh.gyro_rad_s[r.clone()], &shank.gyro_rad_s[r], params) {
+    let (w1, w2) = match fit_samples(g1, g2, params) {
         Ok(w) => w,
         Err(e) => return skipped(e),
     };
@@ -240,7 +432,7 @@ fn axis_window(
     let better = |a: ((Vec3, Vec3), f64), b: ((Vec3, Vec3), f64)| if b.1 < a.1 { b } else { a };
     let mut best = near((h1, h2));
     if let Some(p) = previous {
-        best = better(best, near(p.axes));
+        best = better(best, near((Vec3::from(p.axes[0]), Vec3::from(p.axes[1]))));
     }
     let rms = best.1.sqrt();
     let (j1, j2) = best.0;
@@ -260,50 +452,53 @@ fn axis_window(
                 residual_rms_rad_s: Some(fit.residual_rms_rad_s),
                 skipped: None,
             },
-            Some(Fitted { axes: (j1, j2), trimmed_rms: best_cost.sqrt() }),
+            Some(Fitted { axes: [j1.into(), j2.into()], trimmed_rms: best_cost.sqrt() }),
         ),
         Err(e) => skipped(e),
     }
 }
 
-/// The still stretches ([`still_windows`]) whose pose passes as standing, with their knee
-/// angle: gravity makes one angle with the calibration's hinge axis in both frames (within
-/// `standing_max_mismatch_deg`: the leg whole, the units not lying apart), and the thigh is
-/// within `standing_max_thigh_tilt_deg` of its mean attitude over the movement (not sitting).
-fn standing_poses(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, model: &HingeModel, params: &ImuCalibParams) -> Result<Vec<StandingPose>> {
-    let stretches = still_windows(thigh, shank, params)?;
-    let t = thigh.t_s;
-    let mean_up = |r: &mut dyn Iterator<Item = usize>| {
-        let s = r.filter_map(|i| unit(thigh.up[i], "up").ok()).fold(Vec3::zeros(), |a, u| a + u);
-        (s.norm() > 0.0).then(|| s.normalize())
-    };
-    let ranges: Vec<_> = stretches.iter().map(|w| crate::imu_calib::window(t, *w)).collect();
-    let moving = mean_up(&mut (0..t.len()).filter(|i| !ranges.iter().any(|r| r.contains(i))));
-    let angle = |a: &Vec3, b: &Vec3| a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
-    let mut out = Vec::new();
-    for (w, r) in stretches.iter().zip(ranges) {
-        let (Some(u1), Some(u2)) = (mean_up(&mut r.clone()), {
-            let s = r.clone().filter_map(|i| unit(shank.up[i], "up").ok()).fold(Vec3::zeros(), |a, u| a + u);
-            (s.norm() > 0.0).then(|| s.normalize())
-        }) else {
-            continue;
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{SynthOptions, synth};
+
+    /// The check fed in pieces of any size, its state through JSON between them, equals the
+    /// check of the whole: the same windows, poses and numbers to the bit.
+    #[test]
+    fn pieces_through_json_equal_the_whole() {
+        let mut s = synth(&SynthOptions { seed: 4, moving_s: 40.0, ..Default::default() });
+        // Missing values in the movement (one in the standing window would cut it in two,
+        // each too short to count).
+        for i in [1500, 1501, 3333, 4000] {
+            s.gyro1[i][1] = f64::NAN;
+            s.acc2[i + 7][0] = f64::NAN;
+            s.up2[i + 20] = [f64::NAN; 3];
+        }
+        let rec = |k: usize| {
+            let (g, a, u) = if k == 0 { (&s.gyro1, &s.acc1, &s.up1) } else { (&s.gyro2, &s.acc2, &s.up2) };
+            ImuRecording { t_s: &s.t_s, gyro_rad_s: g, accel_m_s2: a, up: u }
         };
-        if (angle(&u1, &model.h1) - angle(&u2, &model.h2)).abs() > params.standing_max_mismatch_deg {
-            continue;
+        let params = ImuCalibParams { mounting_window_s: 10.0, ..Default::default() };
+        let whole = check_mounting(&rec(0), &rec(1), &s.truth, &params).unwrap();
+        assert_eq!(whole.windows.len(), 5, "{whole:?}");
+        assert_eq!(whole.standing.len(), 1, "{whole:?}");
+        assert!(whole.warnings(&params).is_empty(), "{:?}", whole.warnings(&params));
+        let block = still_block(&s.t_s);
+        for piece in [1, 7, 50, 997, 2500] {
+            let mut state = serde_json::to_string(MountingChecker::new(&s.truth, &params, block).unwrap().state()).unwrap();
+            for start in (0..s.t_s.len()).step_by(piece) {
+                let r = start..(start + piece).min(s.t_s.len());
+                let part = |k: usize| {
+                    let full = rec(k);
+                    ImuRecording { t_s: &full.t_s[r.clone()], gyro_rad_s: &full.gyro_rad_s[r.clone()], accel_m_s2: &full.accel_m_s2[r.clone()], up: &full.up[r.clone()] }
+                };
+                let mut c = MountingChecker::from_state(&s.truth, &params, serde_json::from_str(&state).unwrap()).unwrap();
+                c.push(&part(0), &part(1));
+                state = serde_json::to_string(c.state()).unwrap();
+            }
+            let c = MountingChecker::from_state(&s.truth, &params, serde_json::from_str(&state).unwrap()).unwrap();
+            assert_eq!(c.finish(), whole, "pieces of {piece}");
         }
-        if moving.is_some_and(|m| angle(&u1, &m) > params.standing_max_thigh_tilt_deg) {
-            continue;
-        }
-        let mut knees: Vec<f64> = r
-            .filter_map(|i| model.raw(thigh.up[i], shank.up[i], 0.0, 0.0, 1.0))
-            .map(|a| model.knee0_rad + wrap_pi(a.knee_rad - model.knee0_rad))
-            .collect();
-        if knees.is_empty() {
-            continue;
-        }
-        let mid = knees.len() / 2;
-        let knee = *knees.select_nth_unstable_by(mid, f64::total_cmp).1;
-        out.push(StandingPose { window_s: *w, knee_deg: knee.to_degrees(), change_deg: (knee - model.knee0_rad).to_degrees() });
     }
-    Ok(out)
 }
