@@ -750,7 +750,7 @@ impl Sums {
 type PairSums = [(Sums, Sums); 2];
 
 /// The samples in a block of [`still_windows`]: 0.5 s at the median sample step of `t_s`.
-pub(crate) fn still_block(t_s: &[f64]) -> usize {
+pub fn still_block(t_s: &[f64]) -> usize {
     ((0.5 / median_dt(t_s)).round() as usize).max(2)
 }
 

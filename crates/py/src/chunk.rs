@@ -11,8 +11,8 @@ use std::path::PathBuf;
 
 use kneel_ekf::{ChunkState, ChunkedRun, Params};
 use kneel_knee::{
-    Calibration, CalibrationQuality, FusionParams, KneeEstimator, KneeEstimatorState,
-    KneeFusion, KneeFusionState, KneeSample, PaperParams, StaticWindow,
+    Calibration, CalibrationQuality, FusionParams, ImuCalibParams, KneeEstimator, KneeEstimatorState,
+    KneeFusion, KneeFusionState, KneeSample, MountingChecker, MountingState, PaperParams, StaticWindow,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -54,6 +54,18 @@ struct PairState {
     thigh: ChunkState,
     shank: ChunkState,
     knee: KneeState,
+    /// The mounting check so far, with the settings it judges by (when the first chunk was
+    /// given `mounting_block`).
+    #[serde(default)]
+    mounting: Option<MountingCarry>,
+}
+
+/// The mounting check carried along a chain of chunks.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MountingCarry {
+    params: ImuCalibParams,
+    state: MountingState,
 }
 
 /// The knee estimator being run.
@@ -157,7 +169,7 @@ fn state_error(e: impl std::fmt::Display) -> PyErr {
 /// calibration pose (knee = knee0 there) for the fusion, as `kneel batch` gives its static
 /// window (kneel_knee::knee_fused_with_reference).
 #[pyfunction]
-#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, state=None, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, *, whole=false, smooth=false, reference_s=None))]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, state=None, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, *, whole=false, smooth=false, reference_s=None, mounting_block=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn knee_chunk<'py>(
     py: Python<'py>,
@@ -179,6 +191,7 @@ pub fn knee_chunk<'py>(
     whole: bool,
     smooth: bool,
     reference_s: Option<&Bound<'py, PyAny>>,
+    mounting_block: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let static_s = static_arg(static_s, "static_s")?;
     // "auto": the standing window that static_s="auto" finds.
@@ -260,10 +273,24 @@ pub fn knee_chunk<'py>(
             };
             check_same("fusion_params", &fp, &stored)?;
             check_same("paper_params", &pp, &s.paper)?;
+            if let Some(m) = &s.mounting {
+                check_same("calib_params", &cp, &m.params)?;
+            }
+            if mounting_block.is_some() {
+                return Err(PyTypeError::new_err(
+                    "mounting_block: the first chunk starts the mounting check, later ones carry it in state",
+                ));
+            }
             Some(s)
         }
         None => None,
     };
+    if whole && mounting_block.is_some() {
+        return Err(PyTypeError::new_err(
+            "mounting_block: a whole recording is checked whole (its block is its own); give it to the first of a chain of chunks",
+        ));
+    }
+    let prior_mounting = prior.as_ref().and_then(|s| s.mounting.clone());
     let given = match (&prior, calib, static_s) {
         (Some(_), _, _) => None,
         (None, Some(c), None) => Some(calibration_from(c)?),
@@ -413,12 +440,24 @@ pub fn knee_chunk<'py>(
         } else {
             run_knee(&mut est, reference, prev_t, t1, g1, g2, &i1, &i2)
         };
-        // A whole recording is checked as `kneel batch` checks it; a chunk sees too little.
+        // A whole recording is checked as `kneel batch` checks it; a chain of chunks carries
+        // the check in its state (from the first chunk's `mounting_block`), to be finished
+        // after the last (`mounting_report`).
+        let (th_rec, sh_rec) = (recording(t1, g1, a1, &i1), recording(t2, g2, a2, &i2));
+        let mut carry = None;
         let mounting = if whole {
-            let check = kneel_knee::check_mounting(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2), &calibration, &cp)
-                .map_err(Failure::Knee)?;
+            let check = kneel_knee::check_mounting(&th_rec, &sh_rec, &calibration, &cp).map_err(Failure::Knee)?;
             Some(check.report(&cp))
         } else {
+            let checker = match (prior_mounting, mounting_block) {
+                (Some(m), _) => Some((MountingChecker::from_state(&calibration, &m.params, m.state).map_err(Failure::Knee)?, m.params)),
+                (None, Some(block)) if chunks == 0 => Some((MountingChecker::new(&calibration, &cp, block).map_err(Failure::Knee)?, cp)),
+                _ => None,
+            };
+            if let Some((mut c, params)) = checker {
+                c.push(&th_rec, &sh_rec);
+                carry = Some(MountingCarry { params, state: c.state().clone() });
+            }
             None
         };
         let next = match (run1, run2) {
@@ -433,6 +472,7 @@ pub fn knee_chunk<'py>(
                 thigh: run1.state(),
                 shank: run2.state(),
                 knee: est.state(),
+                mounting: carry,
             }),
             _ => None,
         };
@@ -459,6 +499,26 @@ pub fn knee_chunk<'py>(
     d.set_item("chunks", next.as_ref().map_or(1, |n| n.chunks))?;
     d.set_item("state", text)?;
     Ok(d)
+}
+
+/// The mounting check of a chain of chunks, finished after its last chunk: the report (as
+/// `kneel batch` writes it) from the last chunk's `state`, or None when its first chunk was
+/// given no `mounting_block`.
+#[pyfunction]
+pub fn mounting_report<'py>(py: Python<'py>, state: &str) -> PyResult<Option<Bound<'py, PyAny>>> {
+    let s: PairState = serde_json::from_str(state).map_err(state_error)?;
+    let Some(m) = s.mounting else { return Ok(None) };
+    let checker = MountingChecker::from_state(&s.calibration, &m.params, m.state).map_err(errors::knee)?;
+    let report = py.detach(|| checker.finish().report(&m.params));
+    json::struct_to_py(py, &report).map(Some)
+}
+
+/// The block of the mounting check's still stretches for a recording's sample times `t_s`
+/// (half a second at its median step), to give the first of its chunks (`mounting_block`).
+#[pyfunction]
+pub fn mounting_block(t_s: &Bound<'_, PyAny>) -> PyResult<usize> {
+    let t = vec1(t_s, "t_s")?;
+    Ok(kneel_knee::still_block(&t))
 }
 
 /// Checked before the GIL is released: the first chunk has a calibration or a static window.

@@ -33,7 +33,7 @@ mod _core {
     };
 
     #[pymodule_export]
-    use crate::chunk::{knee_chunk, parse_toml, write_inclination_csv, write_knee_csv};
+    use crate::chunk::{knee_chunk, mounting_block, mounting_report, parse_toml, write_inclination_csv, write_knee_csv};
 
     #[pymodule_export]
     use crate::config::{check_config, config_from_toml, config_to_toml, default_config};

@@ -30,6 +30,7 @@ __all__ = [
     "calibration_from_json",
     "calibration_to_json",
     "check_calibration",
+    "check_mounting",
     "default_knee_params",
     "hinge_angle",
     "knee_angle",
@@ -43,6 +44,8 @@ __all__ = [
     "default_sim_config",
     "simulate",
     "knee_chunk",
+    "mounting_block",
+    "mounting_report",
     "parse_toml",
     "write_inclination_csv",
     "write_knee_csv",
@@ -246,7 +249,10 @@ def knee_chunk(
     whole: bool = False,
     smooth: bool = False,
     reference_s: Optional[Union[Tuple[float, float], str]] = None,
+    mounting_block: Optional[int] = None,
 ) -> Dict[str, Any]: ...
+def mounting_report(state: str) -> Optional[Dict[str, Any]]: ...
+def mounting_block(t_s: npt.ArrayLike) -> int: ...
 def parse_toml(text: str) -> Any: ...
 def write_inclination_csv(
     path: Union[str, PathLike[str]],

@@ -80,8 +80,8 @@ whether the outputs of an earlier run were reused."""
 
 OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json")
 """The outputs every processed recording gets (plus calib_quality.json when it is calibrated
-from a static window, mounting.json (the mounting check, as ``kneel batch`` writes it) for a
-recording in one piece, report.json for raw logs, eval.json with a truth, and summary.json
+from a static window, mounting.json (the mounting check, as ``kneel batch`` writes it; a chain
+of chunks carries it along), report.json for raw logs, eval.json with a truth, and summary.json
 last)."""
 
 _DONE = "summary.json"
@@ -590,8 +590,8 @@ def _quality_text(quality: Mapping[str, Any], e: Mapping[str, Any]) -> str:
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
             calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], report: Optional[Dict[str, Any]],
             score: Optional[Dict[str, Any]], chunks: int, mounting: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
-    """Write calib.json (and calib_quality.json when it was calibrated here), mounting.json
-    (for a recording in one piece), report.json, eval.json and, last, summary.json; the
+    """Write calib.json (and calib_quality.json when it was calibrated here), mounting.json,
+    report.json, eval.json and, last, summary.json; the
     summary row (its message: what the decode lost, then the mounting check's warnings)."""
     _atomic_text(out / "calib.json", kneel.Calibration.from_dict(calibration).to_json() + "\n")
     files = list(OUTPUTS)
@@ -605,7 +605,7 @@ def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples:
         _atomic_text(out / "mounting.json", json.dumps(mounting, indent=2) + "\n")
         files.append("mounting.json")
     else:
-        # An earlier run's: a chain of chunks cannot be checked as a whole.
+        # An earlier run's (a chain of chunks staged before the check carried it).
         (out / "mounting.json").unlink(missing_ok=True)
     loss: List[str] = []
     if report is not None:
@@ -741,6 +741,8 @@ def _stage(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any]:
         plan = {
             "fingerprint": fp, "inputs": _inputs_of(e, rec), "bounds": bounds, "report": report,
             "samples": len(t), "duration_s": float(t[-1] - t[0]), "t0": t0,
+            # The mounting check's still blocks, as the whole recording's check takes them.
+            "mounting_block": _core.mounting_block(t),
         }
         _atomic_text(plan_path, json.dumps(plan))
         return {"plan": plan}
@@ -811,7 +813,8 @@ def _chunk(rec: Recording, s: Mapping[str, Any], k: int, staged: Mapping[str, An
             arr["thigh_t"], arr["thigh_gyro"], arr["thigh_accel"], arr["shank_t"], arr["shank_gyro"], arr["shank_accel"],
             None if k == 0 else prev["state"] if prev else None, calib,
             e["static_s"] if first else None, e["functional_s"] if first else None,
-            reference_s=e["reference_s"] if k == 0 else None, **_core_args(e),
+            reference_s=e["reference_s"] if k == 0 else None,
+            mounting_block=plan.get("mounting_block") if k == 0 else None, **_core_args(e),
         )
         t = r["t_s"]
         header = k == 0
@@ -856,7 +859,8 @@ def _assemble(rec: Recording, s: Mapping[str, Any], staged: Mapping[str, Any], l
             t = np.load(work / "thigh_t.npy", mmap_mode="r")
             score = _score_np(e["truth"], np.asarray(t), knee_deg)
         # wall_s of a chunked recording: from its staging to here, on whichever workers.
-        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), last["calibration"], last.get("quality"), plan["report"], score, n)
+        mounting = _core.mounting_report(last["state"])
+        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), last["calibration"], last.get("quality"), plan["report"], score, n, mounting)
         shutil.rmtree(work, ignore_errors=True)
         return row
     except Exception as err:

@@ -1,0 +1,146 @@
+"""The mounting check from Python: kneel.check_mounting, the MountingWarning of knee_angle, the
+report as `kneel check -o` writes it, and the check carried along a chain of chunks."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import subprocess
+import warnings
+from pathlib import Path
+from typing import Any, Dict, List, Optional
+
+import numpy as np
+import pytest
+
+import kneel
+from kneel import _core
+from test_cli_parity import cli_binary
+
+WINDOW = {"mounting_window_s": 15.0}
+TURN_S = 40.0
+
+
+def recording() -> kneel.Simulation:
+    return kneel.simulate(seed=4, speeds_mph=(1.0, 2.0), segment_s=30.0, random_mountings=True)
+
+
+def across(h: np.ndarray) -> np.ndarray:
+    """A unit vector normal to `h`."""
+    a = np.array([1.0, 0.0, 0.0]) if abs(h[0]) < 0.6 else np.array([0.0, 1.0, 0.0])
+    c = np.cross(h, a)
+    return c / np.linalg.norm(c)
+
+
+def turned(imu: kneel.ImuData, axis: np.ndarray, angle_deg: float, from_s: float) -> kneel.ImuData:
+    """The unit turned on its segment by `angle_deg` about `axis` from `from_s` on: its frame
+    turned by R reads Rᵀ·v for every vector v it read before."""
+    k = axis / np.linalg.norm(axis)
+    kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    a = np.radians(angle_deg)
+    r = np.eye(3) + np.sin(a) * kx + (1.0 - np.cos(a)) * kx @ kx
+    later = imu.t_s >= from_s
+    g, acc = imu.gyro_rad_s.copy(), imu.accel_m_s2.copy()
+    g[later] = g[later] @ r
+    acc[later] = acc[later] @ r
+    return kneel.ImuData.from_arrays(g, acc, t=imu.t_s, label=imu.label)
+
+
+def test_quiet_as_recorded_and_the_report_as_the_cli_writes_it(tmp_path: Path) -> None:
+    sim = recording()
+    check = kneel.check_mounting(sim.thigh, sim.shank, sim.calibration, calib_params=WINDOW)
+    assert check.warnings == [], check.warnings
+    # 70 s in 15-s windows, each with movement but the first's standing.
+    assert len(check.windows) == 5 and all(w["skipped"] is None for w in check.windows), check.windows
+    worst = check.max_axis_change_deg
+    assert worst is not None and max(worst) < 1.5, worst
+    assert len(check.standing) == 1 and abs(check.standing[0]["change_deg"]) < 0.5, check.standing
+    assert check.summary.startswith("hinge axes within")
+    if importlib.util.find_spec("pandas") is not None:
+        frame = check.to_pandas()
+        assert list(frame.columns) == ["start_s", "end_s", "thigh_axis_deg", "shank_axis_deg", "residual_rms_rad_s", "skipped"]
+        assert len(frame) == 5 and frame["shank_axis_deg"].max() == worst[1]
+    check.write(tmp_path / "check.json")
+    assert json.loads((tmp_path / "check.json").read_text(encoding="utf-8")) == check.to_dict()
+    cli = cli_binary()
+    if cli is None:
+        pytest.skip("the kneel CLI is not built (cargo build -p kneel-cli, or set KNEEL_CLI)")
+    sim_dir = tmp_path / "sim"
+    sim_dir.mkdir()
+    for imu, name in ((sim.thigh, "thigh.csv"), (sim.shank, "shank.csv")):
+        imu.to_csv(sim_dir / name)
+    sim.calibration.write(sim_dir / "calib.json")
+    p = subprocess.run([str(cli), "-q", "check", "--thigh", str(sim_dir / "thigh.csv"), "--shank", str(sim_dir / "shank.csv"),
+                        "--calib", str(sim_dir / "calib.json"), "--set", "calibrate.mounting_window_s=15", "-o", "-"],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout) == check.to_dict()
+
+
+def test_a_unit_turned_on_its_segment_warns() -> None:
+    sim = recording()
+    shank = turned(sim.shank, across(sim.calibration.hinge_shank), 10.0, TURN_S)
+    check = kneel.check_mounting(sim.thigh, shank, sim.calibration, calib_params=WINDOW)
+    assert len(check.warnings) == 1 and "the shank unit may have moved on its segment" in check.warnings[0], check.warnings
+    for w in check.windows:
+        change = w["axis_change_deg"]
+        if w["window_s"][0] >= 45.0:
+            assert abs(change[1] - 10.0) < 1.5, w
+        elif w["window_s"][1] < TURN_S:
+            assert change[1] < 1.5, w
+    # knee_angle checks its calibration as it goes: the same warning, the angle all the same.
+    with pytest.warns(kneel.MountingWarning, match="the shank unit may have moved"):
+        knee = kneel.knee_angle(sim.thigh, shank, static_s=(1.0, 9.5), functional_s=(10.0, TURN_S), calib_params=WINDOW)
+    assert knee.mounting is not None and len(knee.mounting.warnings) == 1
+    assert len(knee) == len(sim.thigh)
+    # Unturned, knee_angle warns of nothing.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", kneel.MountingWarning)
+        knee = kneel.knee_angle(sim.thigh, sim.shank, static_s=(1.0, 9.5), calib_params=WINDOW)
+    assert knee.mounting is not None and knee.mounting.warnings == []
+
+
+def test_a_chain_of_chunks_carries_the_check_to_the_whole_recordings_result() -> None:
+    sim = recording()
+    shank = turned(sim.shank, across(sim.calibration.hinge_shank), 10.0, TURN_S)
+    args: Dict[str, Any] = {"calib_params": WINDOW}
+    th, sh = sim.thigh, shank
+    whole = _core.knee_chunk(th.t_s, th.gyro_rad_s, th.accel_m_s2, sh.t_s, sh.gyro_rad_s, sh.accel_m_s2,
+                             None, sim.calibration.to_dict(), whole=True, **args)
+    assert whole["mounting"] is not None and len(whole["mounting"]["warnings"]) == 1
+    block = _core.mounting_block(th.t_s)
+    for n in (997, 3000):
+        state: Optional[str] = None
+        for a in range(0, len(th), n):
+            s = slice(a, a + n)
+            r = _core.knee_chunk(th.t_s[s], th.gyro_rad_s[s], th.accel_m_s2[s], sh.t_s[s], sh.gyro_rad_s[s], sh.accel_m_s2[s],
+                                 state, sim.calibration.to_dict() if a == 0 else None,
+                                 mounting_block=block if a == 0 else None, **args)
+            assert r["mounting"] is None
+            state = r["state"]
+        assert state is not None
+        assert _core.mounting_report(state) == whole["mounting"], n
+    # Without a block the chain carries no check; a later chunk may not start one.
+    r = _core.knee_chunk(th.t_s[:500], th.gyro_rad_s[:500], th.accel_m_s2[:500], sh.t_s[:500], sh.gyro_rad_s[:500],
+                         sh.accel_m_s2[:500], None, sim.calibration.to_dict(), **args)
+    assert _core.mounting_report(r["state"]) is None
+    with pytest.raises(TypeError, match="mounting_block"):
+        _core.knee_chunk(th.t_s[500:900], th.gyro_rad_s[500:900], th.accel_m_s2[500:900], sh.t_s[500:900],
+                         sh.gyro_rad_s[500:900], sh.accel_m_s2[500:900], r["state"], mounting_block=block, **args)
+    # Every chunk must judge by the same settings.
+    with pytest.raises(kneel.ParameterError, match="calib_params"):
+        first = _core.knee_chunk(th.t_s[:500], th.gyro_rad_s[:500], th.accel_m_s2[:500], sh.t_s[:500], sh.gyro_rad_s[:500],
+                                 sh.accel_m_s2[:500], None, sim.calibration.to_dict(), mounting_block=block, **args)
+        _core.knee_chunk(th.t_s[500:900], th.gyro_rad_s[500:900], th.accel_m_s2[500:900], sh.t_s[500:900],
+                         sh.gyro_rad_s[500:900], sh.accel_m_s2[500:900], first["state"], calib_params={"mounting_window_s": 20.0})
+
+
+def test_bad_arguments_are_named() -> None:
+    sim = recording()
+    with pytest.raises(TypeError, match="calib"):
+        kneel.check_mounting(sim.thigh, sim.shank, "calib.json")  # type: ignore[arg-type]
+    with pytest.raises(kneel.ParameterError, match="mounting_window_s"):
+        kneel.check_mounting(sim.thigh, sim.shank, sim.calibration, calib_params={"mounting_window_s": -1.0})
+    short: List[kneel.ImuData] = [sim.thigh.window(0.0, 20.0), sim.shank.window(0.0, 30.0)]
+    with pytest.raises(ValueError, match="sample counts"):
+        kneel.check_mounting(short[0], short[1], sim.calibration)
