@@ -170,3 +170,55 @@ fn a_rigid_pair_on_a_real_recording_is_not_excited() {
     let e = knee::calibrate_imu_only(&thigh, &shank, [tr.t_s[moving] + 1.0, tr.t_s[moving] + 5.0], None, &ImuCalibParams::default()).unwrap_err();
     assert!(matches!(e, Error::NotStill { .. }), "{e}");
 }
+
+/// The mounting check on real signals: the virtual hinge as it is passes, and the virtual shank
+/// unit turned on its segment half-way through is found (its axis moved by the turn).
+#[test]
+fn the_mounting_check_on_a_real_recording() {
+    let Some(path) = data_file("01_undisturbed_slow_rotation_A.csv") else { return };
+    let tr = read_trial(&path);
+    let st = static_window(&tr);
+    let m12_0 = rot(normalize([1.0, 2.0, 3.0]), 1.0);
+    let h2 = normalize([0.3, 0.9, -0.2]);
+    let t_move = st[1] + 0.5;
+    let knee = |t: f64| {
+        if t < t_move {
+            (0.0, 0.0)
+        } else {
+            let (a, w) = (30f64.to_radians(), TAU * 0.5);
+            (a * (1.0 - (w * (t - t_move)).cos()), a * w * (w * (t - t_move)).sin())
+        }
+    };
+    let (g2, a2, u2) = virtual_shank(&tr, &m12_0, h2, knee);
+    let thigh = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &tr.gyro, accel_m_s2: &tr.accel, up: &tr.up };
+    let shank = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &g2, accel_m_s2: &a2, up: &u2 };
+    let t_end = *tr.t_s.last().unwrap();
+    let t_turn = 0.5 * (t_move + t_end);
+    let params = ImuCalibParams { mounting_window_s: 10.0, ..Default::default() };
+    let (cal, _) = knee::calibrate_imu_only(&thigh, &shank, st, Some([t_move, t_turn]), &params).unwrap_or_else(|e| panic!("{e}"));
+    let check = knee::check_mounting(&thigh, &shank, &cal, &params).unwrap_or_else(|e| panic!("{e}"));
+    let fitted = check.windows.iter().filter(|w| w.axis_change_deg.is_some()).count();
+    let [a, b] = check.max_axis_change_deg().unwrap();
+    eprintln!("as recorded: {} ({fitted} windows fitted)", check.summary());
+    assert!(fitted >= 3 && a < 1.5 && b < 1.5, "{check:?}");
+    assert!(check.warnings(&params).is_empty(), "{:?}", check.warnings(&params));
+    // Turned by 10° about a line across its axis: it reads Rᵀ·v from then on.
+    let turn = rot(normalize([0.9, -0.3, 0.0]), 10f64.to_radians());
+    let back = |v: [f64; 3]| [0, 1, 2].map(|j| (0..3).map(|i| turn[i][j] * v[i]).sum::<f64>());
+    let from = tr.t_s.partition_point(|&t| t < t_turn);
+    let (mut g3, mut a3, mut u3) = (g2.clone(), a2.clone(), u2.clone());
+    for i in from..tr.t_s.len() {
+        (g3[i], a3[i], u3[i]) = (back(g2[i]), back(a2[i]), back(u2[i]));
+    }
+    let moved = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &g3, accel_m_s2: &a3, up: &u3 };
+    let check = knee::check_mounting(&thigh, &moved, &cal, &params).unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("turned: {}", check.summary());
+    let warnings = check.warnings(&params);
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].contains("the shank unit may have moved"), "{}", warnings[0]);
+    for w in check.windows.iter().filter(|w| w.window_s[0] > t_turn) {
+        if let Some([_, s]) = w.axis_change_deg {
+            assert!((s - 10.0).abs() < 1.5, "{w:?}");
+        }
+    }
+}
