@@ -146,8 +146,8 @@ pub enum Command {
     Batch(BatchArgs),
     /// Measure this machine's throughput (samples/s) per stage on simulated data.
     ///
-    /// Stages: the inclination filter per IMU, the knee estimators, decoding IMUL logs, and
-    /// the whole pipeline (decode, two filters, calibration, fused knee angle). Prints a
+    /// Stages: the inclination filter per IMU, the knee estimators, the IMU-only calibration,
+    /// the mounting check, decoding IMUL logs, and the whole pipeline (decode, two filters, calibration, fused knee angle). Prints a
     /// table; --json prints JSON instead.
     Bench(BenchArgs),
 }

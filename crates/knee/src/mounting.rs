@@ -432,7 +432,12 @@ fn axis_window(
     let better = |a: ((Vec3, Vec3), f64), b: ((Vec3, Vec3), f64)| if b.1 < a.1 { b } else { a };
     let mut best = near((h1, h2));
     if let Some(p) = previous {
-        best = better(best, near((Vec3::from(p.axes[0]), Vec3::from(p.axes[1]))));
+        // (Where the previous window's axes are the calibration's, within half a degree, the
+        // same fit again would be the same answer.)
+        let (p1, p2) = (Vec3::from(p.axes[0]), Vec3::from(p.axes[1]));
+        if change(&p1, &h1).max(change(&p2, &h2)) > 0.5 {
+            best = better(best, near((p1, p2)));
+        }
     }
     let rms = best.1.sqrt();
     let (j1, j2) = best.0;

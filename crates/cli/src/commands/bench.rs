@@ -100,7 +100,7 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         },
     ];
 
-    let bar = ctx.ui.bar(7, "bench");
+    let bar = ctx.ui.bar(8, "bench");
     let mut stages = Vec::new();
     let mut add = |stage: &str, unit: &str, samples: usize, (runs, el): (usize, f64)| {
         let sps = samples as f64 * runs as f64 / el;
@@ -162,6 +162,12 @@ pub fn run(ctx: &Ctx, a: &BenchArgs) -> Result<Exit> {
         "sample pairs",
         n,
         time_it(t, || pair.calibrate(crate::cli::StaticWindow::Range(static_s), None, cfg).map(drop))?,
+    );
+    add(
+        "mounting check",
+        "sample pairs",
+        n,
+        time_it(t, || pair.check_mounting(&calib, cfg).map(drop))?,
     );
     // The decoder reads several logs on a core each: one thread here, as every stage.
     let one_core = rayon::ThreadPoolBuilder::new()
