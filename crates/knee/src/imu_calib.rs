@@ -888,9 +888,9 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
     }
     let mut finder = StillFinder::new(still_block(t));
     let mut out = Vec::new();
-    for i in 0..t.len() {
+    for (i, &ti) in t.iter().enumerate() {
         let units = [(thigh.gyro_rad_s[i], thigh.accel_m_s2[i]), (shank.gyro_rad_s[i], shank.accel_m_s2[i])];
-        if let Some(BlockEnd { closed: Some(c), .. }) = finder.push(t[i], units, params) {
+        if let Some(BlockEnd { closed: Some(c), .. }) = finder.push(ti, units, params) {
             out.extend(c.window_s);
         }
     }
