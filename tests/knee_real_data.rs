@@ -90,6 +90,29 @@ fn virtual_shank(tr: &Trial, m12_0: &M3, h2: [f64; 3], knee: impl Fn(f64) -> (f6
     (g, a, u)
 }
 
+/// The virtual hinge of these tests: its `M12_0` and shank axis, and a flexion 0 → 60° and back
+/// at 0.5 Hz from half a second after the static window `st`.
+struct Flexing {
+    m12_0: M3,
+    h2: [f64; 3],
+    t_move: f64,
+}
+
+impl Flexing {
+    fn after(st: [f64; 2]) -> Flexing {
+        Flexing { m12_0: rot(normalize([1.0, 2.0, 3.0]), 1.0), h2: normalize([0.3, 0.9, -0.2]), t_move: st[1] + 0.5 }
+    }
+
+    /// The knee angle and rate at `t`, rad and rad/s.
+    fn knee(&self, t: f64) -> (f64, f64) {
+        if t < self.t_move {
+            return (0.0, 0.0);
+        }
+        let (a, w) = (30f64.to_radians(), TAU * 0.5);
+        (a * (1.0 - (w * (t - self.t_move)).cos()), a * w * (w * (t - self.t_move)).sin())
+    }
+}
+
 /// The first rest phase, less a margin at each end.
 fn static_window(tr: &Trial) -> [f64; 2] {
     let first_move = tr.moving.iter().position(|&m| m).unwrap_or(tr.t_s.len() / 2);
@@ -101,19 +124,8 @@ fn virtual_hinge_on_a_real_recording_is_calibrated_and_measured() {
     let Some(path) = data_file("01_undisturbed_slow_rotation_A.csv") else { return };
     let tr = read_trial(&path);
     let st = static_window(&tr);
-    let m12_0 = rot(normalize([1.0, 2.0, 3.0]), 1.0);
-    let h2 = normalize([0.3, 0.9, -0.2]);
-    let t_move = st[1] + 0.5;
-    // Flexion 0 → 60° and back, 0.5 Hz, from the end of the rest phase.
-    let knee = |t: f64| {
-        if t < t_move {
-            (0.0, 0.0)
-        } else {
-            let a = 30f64.to_radians();
-            let w = TAU * 0.5;
-            (a * (1.0 - (w * (t - t_move)).cos()), a * w * (w * (t - t_move)).sin())
-        }
-    };
+    let flex = Flexing::after(st);
+    let (m12_0, h2, t_move, knee) = (flex.m12_0, flex.h2, flex.t_move, |t: f64| flex.knee(t));
     let (g2, a2, u2) = virtual_shank(&tr, &m12_0, h2, knee);
     let thigh = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &tr.gyro, accel_m_s2: &tr.accel, up: &tr.up };
     let shank = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &g2, accel_m_s2: &a2, up: &u2 };
@@ -178,18 +190,9 @@ fn the_mounting_check_on_a_real_recording() {
     let Some(path) = data_file("01_undisturbed_slow_rotation_A.csv") else { return };
     let tr = read_trial(&path);
     let st = static_window(&tr);
-    let m12_0 = rot(normalize([1.0, 2.0, 3.0]), 1.0);
-    let h2 = normalize([0.3, 0.9, -0.2]);
-    let t_move = st[1] + 0.5;
-    let knee = |t: f64| {
-        if t < t_move {
-            (0.0, 0.0)
-        } else {
-            let (a, w) = (30f64.to_radians(), TAU * 0.5);
-            (a * (1.0 - (w * (t - t_move)).cos()), a * w * (w * (t - t_move)).sin())
-        }
-    };
-    let (g2, a2, u2) = virtual_shank(&tr, &m12_0, h2, knee);
+    let flex = Flexing::after(st);
+    let t_move = flex.t_move;
+    let (g2, a2, u2) = virtual_shank(&tr, &flex.m12_0, flex.h2, |t| flex.knee(t));
     let thigh = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &tr.gyro, accel_m_s2: &tr.accel, up: &tr.up };
     let shank = ImuRecording { t_s: &tr.t_s, gyro_rad_s: &g2, accel_m_s2: &a2, up: &u2 };
     let t_end = *tr.t_s.last().unwrap();

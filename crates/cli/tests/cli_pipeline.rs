@@ -673,29 +673,7 @@ fn static_auto_finds_the_standing_window_and_refuses_a_pose_that_is_not_standing
     // (horizontal), the shank as it was. By hand it calibrates, with a warning; `auto` finds no
     // standing window and says why.
     let calib = json(&sim.join("calibration.json"));
-    let h: Vec<f64> = (0..3).map(|i| calib["hinge_thigh"][i].as_f64().unwrap()).collect();
-    let (c, sn) = (90f64.to_radians().cos(), 90f64.to_radians().sin());
-    let turn = |v: [f64; 3]| -> [f64; 3] {
-        // Rodrigues about h.
-        let dot: f64 = (0..3).map(|i| h[i] * v[i]).sum();
-        let cross = [h[1] * v[2] - h[2] * v[1], h[2] * v[0] - h[0] * v[2], h[0] * v[1] - h[1] * v[0]];
-        [0, 1, 2].map(|i| v[i] * c + cross[i] * sn + h[i] * dot * (1.0 - c))
-    };
-    let text = std::fs::read_to_string(sim.join("thigh.csv")).unwrap();
-    let mut out = String::new();
-    for (k, line) in text.lines().enumerate() {
-        let cells: Vec<&str> = line.split(',').collect();
-        if k == 0 || cells[0].parse::<f64>().unwrap() >= 10.0 {
-            out += line;
-        } else {
-            let v: Vec<f64> = cells[1..7].iter().map(|x| x.parse().unwrap()).collect();
-            let (g, a) = (turn([v[0], v[1], v[2]]), turn([v[3], v[4], v[5]]));
-            let row: Vec<String> = std::iter::once(cells[0].to_string()).chain(g.iter().chain(&a).map(|x| x.to_string())).chain(cells[7..].iter().map(|x| x.to_string())).collect();
-            out += &row.join(",");
-        }
-        out.push('\n');
-    }
-    std::fs::write(d.join("seated_thigh.csv"), out).unwrap();
+    common::turn_rows(&sim.join("thigh.csv"), &d.join("seated_thigh.csv"), common::vec3(&calib["hinge_thigh"]), 90.0, |t| t < 10.0);
     let (code, _, stderr) = run(&["angle", "--thigh", "seated_thigh.csv", "--shank", &s("shank.csv"), "--static", "1:9.5", "-o", "seated_knee.csv", "--quality", "seated_quality.json"], d);
     assert_eq!(code, 0, "{stderr}");
     let q = json(&d.join("seated_quality.json"));
@@ -749,34 +727,12 @@ fn check_finds_a_unit_that_turned_on_its_segment() {
     assert_eq!(r["warnings"].as_array().unwrap().len(), 0, "{r}");
 
     // The shank unit turned by 10° about a line across its hinge axis from 40 s on.
-    let calib = json(&d.join("sim/calibration.json"));
-    let h: Vec<f64> = (0..3).map(|i| calib["hinge_shank"][i].as_f64().unwrap()).collect();
+    let h = common::vec3(&json(&d.join("sim/calibration.json"))["hinge_shank"]);
     let a = if h[0].abs() < 0.6 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
     let k = [h[1] * a[2] - h[2] * a[1], h[2] * a[0] - h[0] * a[2], h[0] * a[1] - h[1] * a[0]];
     let n = k.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let k = k.map(|x| x / n);
-    let (c, sn) = (10f64.to_radians().cos(), 10f64.to_radians().sin());
-    // The unit's frame turned by R reads Rᵀ·v: Rodrigues by −10°.
-    let turn = |v: [f64; 3]| -> [f64; 3] {
-        let dot: f64 = (0..3).map(|i| k[i] * v[i]).sum();
-        let cross = [k[1] * v[2] - k[2] * v[1], k[2] * v[0] - k[0] * v[2], k[0] * v[1] - k[1] * v[0]];
-        [0, 1, 2].map(|i| v[i] * c - cross[i] * sn + k[i] * dot * (1.0 - c))
-    };
-    let text = std::fs::read_to_string(d.join("sim/shank.csv")).unwrap();
-    let mut out = String::new();
-    for (i, line) in text.lines().enumerate() {
-        let cells: Vec<&str> = line.split(',').collect();
-        if i == 0 || cells[0].parse::<f64>().unwrap() < 40.0 {
-            out += line;
-        } else {
-            let v: Vec<f64> = cells[1..7].iter().map(|x| x.parse().unwrap()).collect();
-            let (g, a) = (turn([v[0], v[1], v[2]]), turn([v[3], v[4], v[5]]));
-            let row: Vec<String> = std::iter::once(cells[0].to_string()).chain(g.iter().chain(&a).map(|x| x.to_string())).chain(cells[7..].iter().map(|x| x.to_string())).collect();
-            out += &row.join(",");
-        }
-        out.push('\n');
-    }
-    std::fs::write(d.join("turned_shank.csv"), out).unwrap();
+    // The unit's frame turned by R reads Rᵀ·v: −10° about the line.
+    common::turn_rows(&d.join("sim/shank.csv"), &d.join("turned_shank.csv"), k.map(|x| x / n), -10.0, |t| t >= 40.0);
     let (code, _, stderr) = check("turned_shank.csv", "turned.json");
     assert_eq!(code, 0, "{stderr}");
     let warnings: Vec<&str> = stderr.lines().filter(|l| l.starts_with("warning")).collect();

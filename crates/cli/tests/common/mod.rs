@@ -93,3 +93,39 @@ pub fn rms(score: &serde_json::Value, group: &str) -> f64 {
         .as_f64()
         .expect("rms")
 }
+
+/// Rewrite an IMU CSV (`t,gx,gy,gz,ax,ay,az,…`) into `dst` with the gyro and accelerometer of
+/// the rows whose time passes `rows` turned by `angle_deg` about the unit `axis` (Rodrigues,
+/// `v ↦ R·v`); every other cell as it was.
+pub fn turn_rows(src: &Path, dst: &Path, axis: [f64; 3], angle_deg: f64, rows: impl Fn(f64) -> bool) {
+    let (c, sn) = (angle_deg.to_radians().cos(), angle_deg.to_radians().sin());
+    let h = axis;
+    let turn = |v: [f64; 3]| -> [f64; 3] {
+        let dot: f64 = (0..3).map(|i| h[i] * v[i]).sum();
+        let cross = [h[1] * v[2] - h[2] * v[1], h[2] * v[0] - h[0] * v[2], h[0] * v[1] - h[1] * v[0]];
+        [0, 1, 2].map(|i| v[i] * c + cross[i] * sn + h[i] * dot * (1.0 - c))
+    };
+    let text = std::fs::read_to_string(src).unwrap_or_else(|e| panic!("{}: {e}", src.display()));
+    let mut out = String::new();
+    for (k, line) in text.lines().enumerate() {
+        let cells: Vec<&str> = line.split(',').collect();
+        if k == 0 || !rows(cells[0].parse::<f64>().expect("a time")) {
+            out += line;
+        } else {
+            let v: Vec<f64> = cells[1..7].iter().map(|x| x.parse().expect("a number")).collect();
+            let (g, a) = (turn([v[0], v[1], v[2]]), turn([v[3], v[4], v[5]]));
+            let row: Vec<String> = std::iter::once(cells[0].to_string())
+                .chain(g.iter().chain(&a).map(|x| x.to_string()))
+                .chain(cells[7..].iter().map(|x| x.to_string()))
+                .collect();
+            out += &row.join(",");
+        }
+        out.push('\n');
+    }
+    std::fs::write(dst, out).unwrap_or_else(|e| panic!("{}: {e}", dst.display()));
+}
+
+/// A 3-vector of a JSON array.
+pub fn vec3(x: &serde_json::Value) -> [f64; 3] {
+    [0, 1, 2].map(|i| x[i].as_f64().expect("number"))
+}
