@@ -209,6 +209,42 @@ impl FromStr for TimeRange {
     }
 }
 
+/// `kneel simulate --slip UNIT:AT:DEG[:AXIS]`: a unit turning on its segment.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SlipArg {
+    /// Which unit: false thigh, true shank.
+    pub shank: bool,
+    /// The simulator's slip.
+    pub slip: kneel_sim::Slip,
+}
+
+impl FromStr for SlipArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let parts: Vec<&str> = s.split(':').map(str::trim).collect();
+        let usage = || format!("expected UNIT:AT:DEG[:AXIS] (thigh or shank, s, degrees, x|y|z of the segment), found `{s}`");
+        if !(3..=4).contains(&parts.len()) {
+            return Err(usage());
+        }
+        let shank = match parts[0].to_ascii_lowercase().as_str() {
+            "thigh" => false,
+            "shank" => true,
+            _ => return Err(format!("expected the unit `thigh` or `shank`, found `{}` in `{s}`", parts[0])),
+        };
+        let num = |x: &str, what: &str| x.parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| format!("expected {what}, found `{x}` in `{s}`"));
+        let at_s = num(parts[1], "a time in seconds")?;
+        let angle_deg = num(parts[2], "an angle in degrees")?;
+        let axis = match parts.get(3).map(|a| a.to_ascii_lowercase()) {
+            None => [0.0, 0.0, 1.0],
+            Some(a) if a == "x" => [1.0, 0.0, 0.0],
+            Some(a) if a == "y" => [0.0, 1.0, 0.0],
+            Some(a) if a == "z" => [0.0, 0.0, 1.0],
+            Some(a) => return Err(format!("expected the axis x, y or z (of the segment: forward, the knee's axis, along it), found `{a}` in `{s}`")),
+        };
+        Ok(SlipArg { shank, slip: kneel_sim::Slip { at_s, angle_deg, axis, ..Default::default() } })
+    }
+}
+
 /// The still standing window: a time range, or `auto` to find it in the recording
 /// (`kneel_knee::find_standing`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -399,9 +435,15 @@ pub struct SimulateArgs {
     /// rule is the exact one for them).
     #[arg(long)]
     pub ideal: bool,
+    /// A unit turning on its segment (a strap that slips): UNIT:AT:DEG[:AXIS], e.g.
+    /// `shank:100:10` turns the shank unit by 10° about the segment's long axis at 100 s (over
+    /// 0.5 s); AXIS x (forward), y (the knee's axis) or z (along the segment, the default).
+    /// Repeat for the other unit. The truth's calibration is the one before.
+    #[arg(long, value_name = "UNIT:AT:DEG[:AXIS]")]
+    pub slip: Vec<SlipArg>,
     /// A full simulator configuration (JSON or TOML, as in the config.json it writes) instead
     /// of the protocol options above; keys left out take their defaults.
-    #[arg(long, value_name = "FILE", conflicts_with_all = ["protocol", "seed", "speeds", "segment_s", "standing_s", "rate", "random_mountings", "ideal"])]
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["protocol", "seed", "speeds", "segment_s", "standing_s", "rate", "random_mountings", "ideal", "slip"])]
     pub sim_config: Option<PathBuf>,
 }
 

@@ -783,3 +783,35 @@ fn check_finds_a_unit_that_turned_on_its_segment() {
     assert!(line("turned,ok,").contains("the shank unit may have moved"), "{summary}");
     assert!(line("fine,ok,").ends_with(','), "{summary}");
 }
+
+/// `kneel simulate --slip` makes a recording whose unit turns on its segment; `kneel check`
+/// finds it; bad slips are usage errors that say what was expected.
+#[test]
+fn simulate_slip_makes_what_check_finds() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ok(&["simulate", "--out", "sim", "--speeds", "1,2", "--segment-s", "30", "--seed", "3", "--slip", "thigh:45:12:x", "-q"], d);
+    let cfg = json(&d.join("sim/config.json"));
+    assert_eq!(cfg["thigh"]["slip"]["angle_deg"], 12.0, "{cfg}");
+    assert!(cfg["shank"]["slip"].is_null(), "{cfg}");
+    let (code, _, stderr) = run(&["check", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv", "--static", "1:9.5", "--functional", "10:40", "--set", "calibrate.mounting_window_s=15"], d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning: the thigh unit may have moved on its segment") && !stderr.contains("the shank unit"), "{stderr}");
+    for (bad, says) in [
+        ("knee:10:5", "`thigh` or `shank`"),
+        ("shank:ten:5", "a time in seconds"),
+        ("shank:10:5:w", "x, y or z"),
+        ("shank:10", "UNIT:AT:DEG"),
+    ] {
+        let (code, _, stderr) = run(&["simulate", "--out", "bad", "--slip", bad], d);
+        assert_eq!(code, 2, "{bad}: {stderr}");
+        assert!(stderr.contains(says), "{bad}: {stderr}");
+    }
+    let (code, _, stderr) = run(&["simulate", "--out", "bad", "--slip", "shank:10:5", "--slip", "shank:20:5"], d);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("one slip per unit"), "{stderr}");
+    let (code, _, stderr) = run(&["simulate", "--out", "bad", "--slip", "shank:10:500"], d);
+    assert_ne!(code, 0, "{stderr}");
+    assert!(stderr.contains("shank.slip.angle_deg"), "{stderr}");
+    assert!(!d.join("bad").exists());
+}

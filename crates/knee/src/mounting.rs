@@ -125,7 +125,7 @@ impl MountingCheck {
             out.push(format!(
                 "the {segment} unit may have moved on its segment: its hinge axis is up to {worst:.1}° from the calibration's \
                  (limit {}°) in {} of {fitted} windows of movement, the first {a:.1}..{b:.1} s; \
-                 angles after it may be off by as much; calibrate again on a standing pose after it",
+                 the angles after it are measured about a wrong axis: calibrate again on movement and a standing pose after it",
                 params.max_axis_change_deg,
                 moved.len(),
             ));

@@ -242,6 +242,32 @@ pub struct UnitConfig {
     pub rate_error: f64,
     /// True time of the unit's first sample, s (≥ 0). Default 0.
     pub start_offset_s: f64,
+    /// The unit turning on its segment part-way through (a strap that slips). Default none.
+    pub slip: Option<Slip>,
+}
+
+/// A unit turning on its segment (a strap that slips, a unit knocked): from `at_s` over
+/// `duration_s` (a C² blend, which the gyro sees) its frame turns by `angle_deg` about
+/// `axis`, given in the segment's frame (x forward, y to the subject's left — the knee's
+/// axis —, z up along the segment when standing), and stays so. The truth's calibration is
+/// the one before it; its `up` vectors are in the turned frame after it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Slip {
+    /// When the turn starts, s of the simulation's time. Default 0.
+    pub at_s: f64,
+    /// How long it takes, s (> 0). Default 0.5.
+    pub duration_s: f64,
+    /// The turn, degrees (|angle| ≤ 180). Default 10.
+    pub angle_deg: f64,
+    /// Its axis in the segment's frame (any length > 0). Default z, along the segment.
+    pub axis: [f64; 3],
+}
+
+impl Default for Slip {
+    fn default() -> Self {
+        Slip { at_s: 0.0, duration_s: 0.5, angle_deg: 10.0, axis: [0.0, 0.0, 1.0] }
+    }
 }
 
 impl UnitConfig {
@@ -254,6 +280,7 @@ impl UnitConfig {
             errors: SensorErrors::default(),
             rate_error: 0.0,
             start_offset_s: 0.0,
+            slip: None,
         }
     }
 
@@ -266,6 +293,7 @@ impl UnitConfig {
             errors: SensorErrors::default(),
             rate_error: 0.0,
             start_offset_s: 0.0,
+            slip: None,
         }
     }
 }
@@ -541,6 +569,17 @@ impl SimConfig {
                     "a finite length",
                     u.lever_arm_m[k],
                 ));
+            }
+            if let Some(sl) = &u.slip {
+                nonneg(&format!("{name}.slip.at_s"), sl.at_s)?;
+                pos(&format!("{name}.slip.duration_s"), sl.duration_s)?;
+                if !(sl.angle_deg.is_finite() && sl.angle_deg.abs() <= 180.0) {
+                    return Err(invalid(format!("{name}.slip.angle_deg"), "an angle in [-180, 180]", sl.angle_deg));
+                }
+                let n = sl.axis.iter().map(|x| x * x).sum::<f64>().sqrt();
+                if !(n.is_finite() && n > 1e-9) {
+                    return Err(invalid(format!("{name}.slip.axis"), "a finite vector of non-zero length", format!("{:?}", sl.axis)));
+                }
             }
             match u.mounting {
                 Mounting::AlongSegment {

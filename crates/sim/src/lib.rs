@@ -30,7 +30,7 @@ mod sensor;
 pub mod stats;
 
 pub use config::{
-    Bursts, M_S_PER_MPH, Mounting, Path, STANDARD_GRAVITY_M_S2, SensorErrors, SimConfig,
+    Bursts, M_S_PER_MPH, Mounting, Path, STANDARD_GRAVITY_M_S2, SensorErrors, SimConfig, Slip,
     SpeedSegment, Subject, UnitConfig,
 };
 pub use error::{Error, Result};

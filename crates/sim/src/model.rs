@@ -25,10 +25,10 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{Mounting, Path, SimConfig, Subject};
+use crate::config::{Mounting, Path, SimConfig, Slip, Subject};
 use crate::error::Result;
 use crate::gait::{GaitState, Schedule, gait, heading_rad};
-use crate::jet::{RotJet, VecJet};
+use crate::jet::{Jet, RotJet, VecJet};
 
 /// RNG stream numbers: every random choice has its own, so changing one model part does not
 /// change the draws of another.
@@ -118,6 +118,19 @@ pub struct LegModel {
     mount_shank: Matrix3<f64>,
     lever_thigh_m: Vector3<f64>,
     lever_shank_m: Vector3<f64>,
+    slip_thigh: Option<Slip>,
+    slip_shank: Option<Slip>,
+}
+
+/// The turn of a unit on its segment at `t_s` (segment coordinates), as a rotation jet: none
+/// before the slip, `angle_deg` about its axis after it, a C² blend between.
+fn slip_rotation(slip: &Option<Slip>, t_s: f64) -> RotJet {
+    let Some(sl) = slip else { return RotJet::constant(Matrix3::identity()) };
+    let axis = Vector3::from(sl.axis).normalize();
+    let x = Jet::new((t_s - sl.at_s) / sl.duration_s, 1.0 / sl.duration_s, 0.0);
+    let s = x.smootherstep();
+    let q = sl.angle_deg.to_radians();
+    RotJet::about(&axis, Jet::new(q * s.v, q * s.d, q * s.dd))
 }
 
 /// Pelvis centre height when standing, m (only positions' values use it; outputs do not).
@@ -144,6 +157,8 @@ impl LegModel {
             mount_shank,
             lever_thigh_m: Vector3::from(cfg.thigh.lever_arm_m),
             lever_shank_m: Vector3::from(cfg.shank.lever_arm_m),
+            slip_thigh: cfg.thigh.slip,
+            slip_shank: cfg.shank.slip,
         })
     }
 
@@ -222,9 +237,10 @@ impl LegModel {
             hip_pos + thigh.apply_const(&Vector3::new(0.0, 0.0, -self.subject.thigh_length_m));
         let shank = thigh.then(&RotJet::ry(g.knee_rad));
 
-        let sensor = |seg: &RotJet, mount: &Matrix3<f64>, lever: &Vector3<f64>| {
+        let sensor = |seg: &RotJet, mount: &Matrix3<f64>, lever: &Vector3<f64>, slip: &Option<Slip>| {
             let pos = knee_pos + seg.apply_const(lever);
-            let rot = seg.then(&RotJet::constant(*mount));
+            // A slip turns the unit about its own place on the segment: its lever arm stays.
+            let rot = seg.then(&slip_rotation(slip, t_s)).then(&RotJet::constant(*mount));
             let f_inertial = pos.ddp + Vector3::new(0.0, 0.0, self.gravity_m_s2);
             SensorState {
                 rot_sensor_to_inertial: rot.r,
@@ -241,8 +257,8 @@ impl LegModel {
             amplitude: sched.amplitude.v,
             running: g.running.v,
             heading_rad: psi.v,
-            thigh: sensor(&thigh, &self.mount_thigh, &self.lever_thigh_m),
-            shank: sensor(&shank, &self.mount_shank, &self.lever_shank_m),
+            thigh: sensor(&thigh, &self.mount_thigh, &self.lever_thigh_m, &self.slip_thigh),
+            shank: sensor(&shank, &self.mount_shank, &self.lever_shank_m, &self.slip_shank),
         }
     }
 }

@@ -2,7 +2,7 @@
 
 #![allow(clippy::unwrap_used)] // tests fail loudly on purpose
 
-use kneel_sim::{LegModel, Path, SimConfig, simulate};
+use kneel_sim::{LegModel, Path, SimConfig, Slip, simulate};
 use nalgebra::{Matrix3, Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 fn mat(r: &[[f64; 3]; 3]) -> Matrix3<f64> {
@@ -61,8 +61,13 @@ fn integrating_the_noise_free_gyro_reproduces_the_true_orientation() {
         interval_s: 7.0,
         turn_s: 1.5,
     };
+    // Both units turning on their segments part-way through: the gyro sees the turns.
+    let mut slips = SimConfig::walking(3.0, 60.0, 4);
+    slips.shank.slip = Some(Slip { at_s: 20.0, duration_s: 0.3, angle_deg: 10.0, axis: [0.0, 0.0, 1.0] });
+    slips.thigh.slip = Some(Slip { at_s: 40.0, duration_s: 0.5, angle_deg: -25.0, axis: [0.3, 1.0, 0.2] });
     for (name, mut cfg) in [
         ("walk 3 mph", SimConfig::walking(3.0, 60.0, 1)),
+        ("slips", slips),
         ("run 5 mph", SimConfig::walking(5.0, 60.0, 2)),
         ("circle", circle),
         ("turns", turns),
@@ -288,4 +293,37 @@ fn a_circle_turns_the_heading_at_speed_over_radius() {
     assert!(n > 3000);
     // The knee does not care where the subject walks.
     assert_eq!(circle.truth.knee_deg, tread.truth.knee_deg);
+}
+
+/// A slip turns the unit's frame by its angle about its axis in the segment's frame, from its
+/// end on; before it the unit is as mounted; the truth's calibration is the one before.
+#[test]
+fn a_slip_turns_the_unit_on_its_segment() {
+    let plain = SimConfig::walking(3.0, 30.0, 5);
+    let mut slipped = plain.clone();
+    slipped.shank.slip = Some(Slip { at_s: 15.0, duration_s: 0.5, angle_deg: 12.0, axis: [0.0, 0.0, 1.0] });
+    let (a, b) = (LegModel::new(&plain).unwrap(), LegModel::new(&slipped).unwrap());
+    assert_eq!(a.calibration(), b.calibration());
+    let m = b.mount_shank();
+    let expected = m.transpose() * Rotation3::from_axis_angle(&Vector3::z_axis(), 12f64.to_radians()).matrix() * m;
+    for t in [3.0, 14.9, 15.6, 20.0, 29.0] {
+        let (sa, sb) = (a.state(t), b.state(t));
+        assert_eq!(sa.knee_rad, sb.knee_rad);
+        assert_eq!(sa.thigh.rot_sensor_to_inertial, sb.thigh.rot_sensor_to_inertial);
+        // The slipped frame against the mounted one: R_b = R_a·Mᵀ·R_slip·M.
+        let rel = sa.shank.rot_sensor_to_inertial.transpose() * sb.shank.rot_sensor_to_inertial;
+        let want = if t < 15.0 { Matrix3::identity() } else { expected };
+        assert!((rel - want).norm() < 1e-12, "t = {t}: {rel} vs {want}");
+    }
+    for bad in [
+        Slip { duration_s: 0.0, ..Slip::default() },
+        Slip { angle_deg: 200.0, ..Slip::default() },
+        Slip { axis: [0.0; 3], ..Slip::default() },
+        Slip { at_s: -1.0, ..Slip::default() },
+    ] {
+        let mut cfg = plain.clone();
+        cfg.thigh.slip = Some(bad);
+        let e = cfg.validate().unwrap_err().to_string();
+        assert!(e.contains("thigh.slip."), "{e}");
+    }
 }

@@ -32,6 +32,13 @@ pub fn sim_config(a: &SimulateArgs) -> Result<SimConfig> {
             if a.ideal {
                 cfg = cfg.with_ideal_sensors();
             }
+            for sl in &a.slip {
+                let unit = if sl.shank { &mut cfg.shank } else { &mut cfg.thigh };
+                if unit.slip.is_some() {
+                    return Err(crate::exit::usage(format!("--slip: one slip per unit, the {} unit has two", if sl.shank { "shank" } else { "thigh" })));
+                }
+                unit.slip = Some(sl.slip);
+            }
             if a.protocol == Protocol::Turns {
                 cfg.path = kneel_sim::Path::Turns {
                     turn_deg: 90.0,
