@@ -56,6 +56,8 @@ pub struct DemoReport {
     pub m12_error_deg: f64,
     /// The calibration's own quality figures.
     pub calibration_quality: kneel_knee::CalibrationQuality,
+    /// The mounting check of the calibration over the recording (`kneel check`).
+    pub mounting: kneel_knee::MountingReport,
     /// The table.
     pub rows: Vec<DemoRow>,
     /// Wall time per stage, s.
@@ -306,6 +308,12 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         pipeline::quality_line(&quality)
     ));
     lap("calibrate", &mut timings);
+    // The units stayed put on the simulator: the check says so (`kneel check`).
+    let mounting = pair.check_mounting(&calib, &ctx.cfg)?;
+    out::write_bytes(&p("mounting.json"), ctx.force, super::check::report_json(&mounting, &ctx.cfg)?.as_bytes())?;
+    super::check::report_mounting(ctx, &mounting);
+    let mounting = mounting.report(&ctx.cfg.calibrate);
+    lap("mounting check", &mut timings);
 
     // 5. Knee angle, both estimators.
     let knee_paper = pair.knee(Method::Paper, &calib, &ctx.cfg, false, None)?;
@@ -434,6 +442,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         hinge_axis_error_deg,
         m12_error_deg,
         calibration_quality: quality,
+        mounting: mounting.clone(),
         rows: table.clone(),
         timings_s: timings.clone(),
         data_loss: report.data_loss,
@@ -474,14 +483,16 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         "# kneel demo\n\n{heading}.\n\n{}\nknee: RMS of knee_est − knee_true; inclination: RMS angle between the estimated and true `up`.\n\
          Cooper 2009 is the paper's Table 2 (7 subjects, camera calibration).\n\n\
          IMU-only calibration: hinge axis error thigh {:.2}°, shank {:.2}°; M12_0 error {:.2}°.\n\n\
+         Mounting check (`kneel check`): {}.\n\n\
          Files: thigh.imul, shank.imul (raw logs), thigh.csv, shank.csv (decoded, aligned), decode_report.json,\n\
-         thigh_inclination.csv, shank_inclination.csv, calib.json, knee_paper.csv, knee_fused.csv, knee_smoothed.csv,\n\
+         thigh_inclination.csv, shank_inclination.csv, calib.json, mounting.json, knee_paper.csv, knee_fused.csv, knee_smoothed.csv,\n\
          truth.csv, calibration.json (true), config.json, table.csv, report.json, report.md, knee.png, knee_full.png.\n\n\
          Wall time: {total_s:.2} s.\n",
         table_text(&table, true),
         hinge_axis_error_deg[0],
         hinge_axis_error_deg[1],
-        m12_error_deg
+        m12_error_deg,
+        mounting.summary
     );
     out::write_bytes(&p("report.md"), ctx.force, md.as_bytes())?;
     out::print(&format!("{heading}\n{}", table_text(&table, false)))?;
