@@ -144,3 +144,16 @@ def test_bad_arguments_are_named() -> None:
     short: List[kneel.ImuData] = [sim.thigh.window(0.0, 20.0), sim.shank.window(0.0, 30.0)]
     with pytest.raises(ValueError, match="sample counts"):
         kneel.check_mounting(short[0], short[1], sim.calibration)
+
+
+def test_a_simulated_slip_is_found() -> None:
+    """The simulator's own slip (config: shank.slip), found by check_mounting and warned of by
+    knee_angle."""
+    config = {"shank": {"slip": {"at_s": 45.0, "angle_deg": 10.0, "axis": [1.0, 0.0, 0.0]}}}
+    sim = kneel.simulate(seed=6, speeds_mph=(1.0, 2.0), segment_s=30.0, config=config)
+    assert sim.config["shank"]["slip"]["duration_s"] == 0.5
+    with pytest.warns(kneel.MountingWarning, match="the shank unit may have moved"):
+        knee = kneel.knee_angle(sim.thigh, sim.shank, static_s=(1.0, 9.5), functional_s=(10.0, 45.0), calib_params=WINDOW)
+    assert knee.mounting is not None
+    after = [w for w in knee.mounting.windows if w["window_s"][0] > 46.0]
+    assert after and all(abs(w["axis_change_deg"][1] - 10.0) < 1.5 for w in after), after
