@@ -233,6 +233,8 @@ def test_long_recording_in_chunks_on_the_cluster_equals_the_unchunked_run(client
                 kd.knee_angle_chunked(dec[0], dec[1], ref.calibration, chunk_samples=n, method=method, reference_s=STATIC)
             for col in ("knee_deg", "sigma_deg", "observability", "flags"):
                 np.testing.assert_array_equal(getattr(got, col), getattr(ref, col), err_msg=f"{method}, chunks of {n}: {col}")
+            assert got.mounting is not None and ref.mounting is not None
+            assert got.mounting.to_dict() == ref.mounting.to_dict(), (method, n)
             assert np.max(np.abs(got.knee_deg - ref.knee_deg)) <= 1e-9
         assert got.calibration.to_json() == ref.calibration.to_json()
     # Without the reference pose the fused result differs, and still not with the chunking.

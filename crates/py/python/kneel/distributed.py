@@ -881,7 +881,8 @@ def knee_angle_chunked(
 ) -> kneel.Knee:
     """:func:`kneel.knee_angle` computed chunk by chunk in this process, the state carried
     between chunks as JSON text as the chunk tasks of :func:`run` carry it. Equals
-    ``kneel.knee_angle`` on the same arguments bit for bit. The first chunk is lengthened to
+    ``kneel.knee_angle`` on the same arguments bit for bit, the mounting check included
+    (``Knee.mounting``, carried along the chunks). The first chunk is lengthened to
     hold the calibration windows and the filters' initialisation window; calibrating needs an
     explicit ``functional_s``. ``reference_s``: a window in the calibration pose for the
     fusion (what :func:`run` gives it, as ``kneel batch`` does; ``kneel.knee_angle`` has none)."""
@@ -910,7 +911,8 @@ def knee_angle_chunked(
             thigh.t_s[a:b], thigh.gyro_rad_s[a:b], thigh.accel_m_s2[a:b], shank.t_s[a:b], shank.gyro_rad_s[a:b], shank.accel_m_s2[a:b],
             state, cal if k == 0 else None, s["static_s"] if k == 0 and cal is None else None,
             s["functional_s"] if k == 0 and cal is None else None,
-            reference_s=_window(reference_s, "reference_s") if k == 0 else None, **_core_args(e),
+            reference_s=_window(reference_s, "reference_s") if k == 0 else None,
+            mounting_block=_core.mounting_block(t) if k == 0 else None, **_core_args(e),
         )
         state = r["state"]
         if k == 0:
@@ -919,7 +921,11 @@ def knee_angle_chunked(
         parts.append(r["knee"])
     cat = {key: np.concatenate([p[key] for p in parts]) for key in ("knee_deg", "sigma_deg", "observability", "flags")}
     c = calib if calib is not None else kneel.Calibration.from_dict(used, quality)
-    return kneel.Knee(np.asarray(thigh.t_s, dtype=np.float64), cat["knee_deg"], cat["sigma_deg"], cat["observability"], cat["flags"], c)
+    report = _core.mounting_report(state) if state is not None else None
+    mounting = kneel.MountingCheck.from_dict(report) if report is not None else None
+    # As kneel.knee_angle: the mounting check's warnings.
+    kneel._warn_mounting(mounting, stacklevel=2)
+    return kneel.Knee(np.asarray(thigh.t_s, dtype=np.float64), cat["knee_deg"], cat["sigma_deg"], cat["observability"], cat["flags"], c, mounting)
 
 
 # ---------------------------------------------------------------- the run
