@@ -125,7 +125,8 @@ pub enum Command {
     /// inclination error = angle between the up vectors. Prints the table to stdout; --json
     /// and --csv write it to files.
     Eval(EvalArgs),
-    /// Plot a knee or inclination CSV (and the reference and the error beneath) as PNG or SVG.
+    /// Plot a knee or inclination CSV (and the reference and the error beneath), or a mounting
+    /// report, as PNG or SVG.
     ///
     /// A knee CSV (knee_deg) is drawn as the knee angle; an inclination CSV from `kneel
     /// incline` as its roll and pitch (broken where the Euler sequence switches), with the
@@ -630,7 +631,8 @@ pub struct EvalArgs {
 #[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
     /// The knee CSV (t, knee_deg) or inclination CSV (t, roll_deg, pitch_deg, seq, up_x,
-    /// up_y, up_z) to plot.
+    /// up_y, up_z) to plot, or a mounting report (`kneel check -o`, a batch's mounting.json:
+    /// each window's hinge-axis change against the warning limit).
     #[arg(value_name = "knee.csv")]
     pub input: PathBuf,
     /// A reference to draw beside it, with the error beneath: a truth CSV (t, knee_deg, and

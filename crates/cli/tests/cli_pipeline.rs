@@ -794,9 +794,21 @@ fn simulate_slip_makes_what_check_finds() {
     let cfg = json(&d.join("sim/config.json"));
     assert_eq!(cfg["thigh"]["slip"]["angle_deg"], 12.0, "{cfg}");
     assert!(cfg["shank"]["slip"].is_null(), "{cfg}");
-    let (code, _, stderr) = run(&["check", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv", "--static", "1:9.5", "--functional", "10:40", "--set", "calibrate.mounting_window_s=15"], d);
+    let (code, _, stderr) = run(&["check", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv", "--static", "1:9.5", "--functional", "10:40", "--set", "calibrate.mounting_window_s=15", "-o", "check.json"], d);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("warning: the thigh unit may have moved on its segment") && !stderr.contains("the shank unit"), "{stderr}");
+    // The report drawn: each window's axis change against the limit.
+    ok(&["plot", "check.json", "-o", "check.svg", "-q"], d);
+    let svg = std::fs::read_to_string(d.join("check.svg")).unwrap();
+    assert!(svg.contains("<svg") && svg.contains("thigh") && svg.contains("limit"), "{}", &svg[..svg.len().min(300)]);
+    let (code, _, stderr) = run(&["plot", "check.json", "--reference", "sim/truth.csv", "-o", "x.png"], d);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("drawn alone"), "{stderr}");
+    std::fs::write(d.join("other.json"), "{\"rows\": []}").unwrap();
+    let (code, _, stderr) = run(&["plot", "other.json", "-o", "x.png"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("other.json") && stderr.contains("not a mounting report"), "{stderr}");
+    assert!(!d.join("x.png").exists());
     for (bad, says) in [
         ("knee:10:5", "`thigh` or `shank`"),
         ("shank:ten:5", "a time in seconds"),

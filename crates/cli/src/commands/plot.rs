@@ -16,6 +16,10 @@ use crate::plot::{
 pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
     let size = parse_size(&a.size)?;
     crate::out::check_new_file(&a.output, ctx.force)?;
+    let is_json = a.input.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if is_json {
+        return plot_mounting(ctx, a, size);
+    }
     let est = Table::read(&a.input)?;
     let t = est.time()?;
     let knee = is_knee(&est, &a.input)?;
@@ -100,6 +104,46 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
         let e = e.context(format!("{}", a.input.display()));
         if usage { crate::exit::usage(crate::exit::describe(&e)) } else { e }
     })?;
+    ctx.ui.info(format!("wrote {}", a.output.display()));
+    Ok(Exit::Success)
+}
+
+/// The windows of a mounting report (`kneel check -o`, `mounting.json`); its other fields are
+/// not drawn.
+#[derive(serde::Deserialize)]
+struct Report {
+    windows: Vec<kneel_knee::AxisWindow>,
+}
+
+/// A mounting report drawn: each window's hinge-axis change in the thigh's and the shank's
+/// frame at its middle (gaps where a window was skipped), and the warning limit.
+fn plot_mounting(ctx: &Ctx, a: &PlotArgs, size: (u32, u32)) -> Result<Exit> {
+    if a.reference.is_some() || a.segment.is_some() || a.zero.is_some() {
+        return Err(usage(format!("{}: a mounting report is drawn alone: --reference, --segment and --zero do not apply", a.input.display())));
+    }
+    let text = std::fs::read_to_string(&a.input).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", a.input.display()))?;
+    let report: Report = serde_json::from_str(&text)
+        .map_err(|e| anyhow::anyhow!("{}: not a mounting report of `kneel check -o` (mounting.json): {e}", a.input.display()))?;
+    if report.windows.is_empty() {
+        anyhow::bail!("{}: the mounting report has no windows to plot", a.input.display());
+    }
+    let t: Vec<f64> = report.windows.iter().map(|w| 0.5 * (w.window_s[0] + w.window_s[1])).collect();
+    let change = |k: usize| -> Vec<f64> { report.windows.iter().map(|w| w.axis_change_deg.map_or(f64::NAN, |c| c[k])).collect() };
+    let (thigh, shank) = (change(0), change(1));
+    let limit = vec![ctx.cfg.calibrate.max_axis_change_deg; t.len()];
+    let title = a.title.clone().unwrap_or_else(|| format!("mounting check: {}", a.input.display()));
+    let figure = Figure {
+        t_s: &t,
+        lines: vec![
+            Line { label: "limit (calibrate.max_axis_change_deg)", values: &limit, color: REFERENCE_COLOR, wraps: false },
+            Line { label: "thigh", values: &thigh, color: ESTIMATE_COLOR, wraps: false },
+            Line { label: "shank", values: &shank, color: SECOND_COLOR, wraps: false },
+        ],
+        y_label: "hinge axis from the calibration's (deg)",
+        error: None,
+        breaks: None,
+    };
+    plot_figure(&a.output, ctx.force, size, &title, &figure, &a.window, &[]).map_err(|e| e.context(format!("{}", a.input.display())))?;
     ctx.ui.info(format!("wrote {}", a.output.display()));
     Ok(Exit::Success)
 }
