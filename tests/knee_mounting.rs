@@ -21,8 +21,12 @@ struct Pair {
 
 /// The protocol of `seed` with `segment_s` per speed, both units' signals.
 fn simulate(seed: u64, segment_s: f64) -> Pair {
-    let cfg = knee_support::protocol(seed, segment_s);
-    let rec = sim::simulate(&cfg).unwrap();
+    pair_of(&knee_support::protocol(seed, segment_s))
+}
+
+/// Both units' signals of a simulation, and its truth.
+fn pair_of(cfg: &sim::SimConfig) -> Pair {
+    let rec = sim::simulate(cfg).unwrap();
     let c = &rec.calibration;
     let (w0, w1) = rec.standing_window_s;
     Pair {
@@ -56,22 +60,8 @@ fn turn_unit(p: &mut Pair, k: usize, r: &M3, from_s: f64) {
 
 /// Both filters, the IMU-only calibration on the standing window, and the check.
 fn check(p: &Pair) -> (MountingCheck, Calibration) {
-    check_parts(p, &[])
-}
-
-/// [`check`] with the filters started afresh at each sample index of `parts` (the recording is
-/// several joined end to end, whose filters ran continuously through what came between).
-fn check_parts(p: &Pair, parts: &[usize]) -> (MountingCheck, Calibration) {
     let params = ekf::Params::default();
-    let bounds: Vec<usize> = std::iter::once(0).chain(parts.iter().copied()).chain([p.t_s.len()]).collect();
-    let ups = [0, 1].map(|k| {
-        let mut up = Vec::new();
-        for b in bounds.windows(2) {
-            let r = b[0]..b[1];
-            up.extend(ekf::incline(&p.t_s[r.clone()], &p.gyro[k][r.clone()], &p.accel[k][r], &params).unwrap().iter().map(|o| o.up));
-        }
-        up
-    });
+    let ups = [0, 1].map(|k| ekf::incline(&p.t_s, &p.gyro[k], &p.accel[k], &params).unwrap().iter().map(|o| o.up).collect::<Vec<_>>());
     let rec = |k: usize| ImuRecording { t_s: &p.t_s, gyro_rad_s: &p.gyro[k], accel_m_s2: &p.accel[k], up: &ups[k] };
     let cp = ImuCalibParams::default();
     let (calib, _) = knee::calibrate_imu_only(&rec(0), &rec(1), p.standing_s, Some([p.standing_s[1], p.standing_s[1] + 60.0]), &cp).unwrap();
@@ -139,32 +129,29 @@ fn a_unit_turned_across_the_axis_is_found() {
 }
 
 /// A unit turned about the knee's axis leaves the axes as they were; a standing pose after it
-/// reads the turn as knee angle.
+/// reads the turn as knee angle. The simulator's own slip, while the subject stands between two
+/// speeds (the shank unit tilted by 8° about the knee's axis as it is strapped on again), for
+/// default and random mountings.
 #[test]
 fn a_unit_turned_about_the_axis_shows_at_the_next_standing() {
     let cp = ImuCalibParams::default();
-    let seed = 2;
-    // The protocol twice over (the subject stops, sits while the shank unit is strapped on
-    // again, stands), the filters run on each part: they would have followed what came
-    // between.
-    let (mut p, second) = (simulate(seed, 12.0), simulate(seed, 12.0));
-    let t0 = p.t_s.last().unwrap() + (p.t_s[1] - p.t_s[0]);
-    let first_len = p.t_s.len();
-    p.t_s.extend(second.t_s.iter().map(|t| t + t0));
-    for k in 0..2 {
-        p.gyro[k].extend(&second.gyro[k]);
-        p.accel[k].extend(&second.accel[k]);
+    for seed in [1, 2] {
+        let mut cfg = knee_support::protocol(seed, 30.0);
+        cfg.segments = [2.0, 0.0, 3.0].map(|speed_mph| sim::SpeedSegment { speed_mph, duration_s: 30.0 }).to_vec();
+        // Standing 10 s, 2 mph to 40 s, a stop and standing to 70 s, 3 mph to 100 s.
+        cfg.shank.slip = Some(sim::Slip { at_s: 45.0, angle_deg: 8.0, axis: [0.0, 1.0, 0.0], ..Default::default() });
+        let p = pair_of(&cfg);
+        let (c, _) = check(&p);
+        let warnings = c.warnings(&cp);
+        // The calibration's, the standing before the slip, and after it.
+        assert_eq!(c.standing.len(), 3, "seed {seed}: {:?}", c.standing);
+        assert!(c.standing[..2].iter().all(|p| p.change_deg.abs() < 0.5 && p.window_s[1] < 45.0), "seed {seed}: {:?}", c.standing);
+        let later = &c.standing[2];
+        assert!(later.window_s[0] >= 45.5 && later.window_s[1] <= 70.0, "seed {seed}: {later:?}");
+        assert!((later.change_deg.abs() - 8.0).abs() < 1.0, "seed {seed}: {later:?}");
+        assert_eq!(warnings.len(), 1, "seed {seed}: {warnings:?}");
+        assert!(warnings[0].starts_with(&format!("standing still at {:.1}..", later.window_s[0])), "{}", warnings[0]);
+        let [a, b] = c.max_axis_change_deg().unwrap();
+        assert!(a < 1.5 && b < 1.5, "seed {seed}: the axes do not show a turn about themselves: {a:.2}° / {b:.2}°");
     }
-    let r = rot(p.truth.hinge_shank, 8.0);
-    turn_unit(&mut p, 1, &r, t0);
-    let (c, _) = check_parts(&p, &[first_len]);
-    let warnings = c.warnings(&cp);
-    assert_eq!(c.standing.len(), 2, "{:?}", c.standing);
-    assert!(c.standing[0].change_deg.abs() < 0.5, "{:?}", c.standing);
-    let later = &c.standing[1];
-    assert!(later.window_s[0] >= t0 && (later.change_deg.abs() - 8.0).abs() < 1.0, "{later:?}");
-    assert_eq!(warnings.len(), 1, "{warnings:?}");
-    assert!(warnings[0].starts_with(&format!("standing still at {:.1}..", later.window_s[0])), "{}", warnings[0]);
-    let [a, b] = c.max_axis_change_deg().unwrap();
-    assert!(a < 1.5 && b < 1.5, "the axes do not show a turn about themselves: {a:.2}° / {b:.2}°");
 }

@@ -416,7 +416,8 @@ pub struct SimulateArgs {
     /// IMU CSVs or IMUL logs.
     #[arg(long, value_enum, default_value_t = SimFormat::Csv)]
     pub format: SimFormat,
-    /// Treadmill speeds after standing, mph (comma separated; running from about 4.5 mph).
+    /// Treadmill speeds after standing, mph (comma separated; running from about 4.5 mph; 0
+    /// stands still for the segment, e.g. `2,0,3`).
     #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5", value_name = "MPH")]
     pub speeds: Vec<f64>,
     /// Duration of each speed, s.

@@ -14,7 +14,8 @@ pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SpeedSegment {
-    /// Belt speed, mph (> 0). Walking below about 4.5 mph, running above.
+    /// Belt speed, mph (≥ 0). Walking below about 4.5 mph, running above; 0 is standing
+    /// still (the subject stops over `onset_s`, stands, and starts again over `onset_s` after).
     pub speed_mph: f64,
     /// How long this speed is held, s (the transition into it is part of it).
     pub duration_s: f64,
@@ -359,7 +360,8 @@ pub struct SimConfig {
     pub standing_s: f64,
     /// The speed schedule after standing.
     pub segments: Vec<SpeedSegment>,
-    /// Duration of the gait onset after standing (amplitude 0 → 1, C²), s. Default 2.
+    /// Duration of the gait onset after standing, and of the stop before a standing segment
+    /// (amplitude 0 → 1 and 1 → 0, C²), s. Default 2.
     pub onset_s: f64,
     /// Duration of each speed change (C² blend), s. Default 3.
     pub transition_s: f64,
@@ -466,8 +468,10 @@ impl SimConfig {
                 "none",
             ));
         }
+        let mut moving = false;
         for (i, s) in self.segments.iter().enumerate() {
-            pos(&format!("segments[{i}].speed_mph"), s.speed_mph)?;
+            // 0 mph: standing still (the subject stops, stands, and walks on after).
+            nonneg(&format!("segments[{i}].speed_mph"), s.speed_mph)?;
             if s.speed_mph > 15.0 {
                 return Err(invalid(
                     format!("segments[{i}].speed_mph"),
@@ -476,19 +480,22 @@ impl SimConfig {
                 ));
             }
             pos(&format!("segments[{i}].duration_s"), s.duration_s)?;
-            let lead = if i == 0 {
-                self.onset_s
-            } else {
-                self.transition_s
+            let standing = s.speed_mph == 0.0;
+            // The lead-in of the segment (gait::Schedule): an onset after standing, a stop
+            // before standing, a blend between speeds.
+            let (what, lead) = match (moving, standing) {
+                (false, false) | (true, true) => ("onset_s", self.onset_s),
+                (true, false) => ("transition_s", self.transition_s),
+                (false, true) => ("", 0.0),
             };
             if lead > s.duration_s {
-                let what = if i == 0 { "onset_s" } else { "transition_s" };
                 return Err(invalid(
                     format!("segments[{i}].duration_s"),
                     format!("at least {what} = {lead} s"),
                     s.duration_s,
                 ));
             }
+            moving = !standing;
         }
         let sub = &self.subject;
         pos("subject.thigh_length_m", sub.thigh_length_m)?;

@@ -24,6 +24,8 @@ enum PieceKind {
     Standing,
     /// Gait onset: amplitude ramps 0 → 1 at constant speed.
     Onset,
+    /// Stopping: amplitude ramps 1 → 0 at constant speed (before a standing segment).
+    Stop,
     /// Constant speed.
     Steady,
     /// Speed blends from `s_from` to `s_to`.
@@ -83,13 +85,19 @@ impl Schedule {
         let mut bounds_s = vec![0.0];
         let mut speeds_mph = vec![0.0];
         let mut prev = v1;
-        for (i, seg) in cfg.segments.iter().enumerate() {
+        // Whether the subject is walking at the end of the last segment.
+        let mut moving = false;
+        for seg in &cfg.segments {
             bounds_s.push(t);
             speeds_mph.push(seg.speed_mph);
-            let (kind, lead) = if i == 0 {
-                (PieceKind::Onset, cfg.onset_s)
-            } else {
-                (PieceKind::Blend, cfg.transition_s)
+            let standing = seg.speed_mph == 0.0;
+            // A standing segment: stopping (when walking before), then standing; walking after
+            // standing starts with an onset, after walking with a speed blend.
+            let (kind, lead, steady) = match (moving, standing) {
+                (true, true) => (PieceKind::Stop, cfg.onset_s, PieceKind::Standing),
+                (false, true) => (PieceKind::Standing, 0.0, PieceKind::Standing),
+                (false, false) => (PieceKind::Onset, cfg.onset_s, PieceKind::Steady),
+                (true, false) => (PieceKind::Blend, cfg.transition_s, PieceKind::Steady),
             };
             let mut push =
                 |kind, len: f64, a: f64, b: f64, t: &mut f64, phase: &mut f64, dist: &mut f64| {
@@ -108,27 +116,14 @@ impl Schedule {
                     *phase = end.phase.v;
                     *dist = end.distance_m.v;
                 };
+            // (A stop keeps the speed it stops from; standing keeps it too, at zero amplitude.)
+            let to = if standing { prev } else { seg.speed_mph };
             if lead > 0.0 {
-                push(
-                    kind,
-                    lead,
-                    prev,
-                    seg.speed_mph,
-                    &mut t,
-                    &mut phase,
-                    &mut dist,
-                );
+                push(kind, lead, prev, to, &mut t, &mut phase, &mut dist);
             }
-            push(
-                PieceKind::Steady,
-                seg.duration_s - lead,
-                seg.speed_mph,
-                seg.speed_mph,
-                &mut t,
-                &mut phase,
-                &mut dist,
-            );
-            prev = seg.speed_mph;
+            push(steady, seg.duration_s - lead, to, to, &mut t, &mut phase, &mut dist);
+            prev = to;
+            moving = !standing;
         }
         Schedule {
             pieces,
@@ -171,10 +166,27 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
     match p.kind {
         PieceKind::Standing => ScheduleState {
             speed_mph: Jet::constant(p.s_from_mph),
-            phase: Jet::constant(0.0),
+            phase: Jet::constant(p.phase0),
             amplitude: Jet::constant(0.0),
-            distance_m: Jet::constant(0.0),
+            distance_m: Jet::constant(p.dist0_m),
         },
+        PieceKind::Stop => {
+            let x = (tau / p.len_s).min(1.0);
+            let (s0, s1, s2) = smootherstep3(x);
+            let v = p.s_from_mph;
+            let amplitude = Jet::new(1.0 - s0, -s1 / p.len_s, -s2 / (p.len_s * p.len_s));
+            ScheduleState {
+                speed_mph: Jet::constant(v),
+                // The stride goes on as the gait dies down, and the body slows: ḋ = a·v.
+                phase: Jet::new(p.phase0 + f(v) * tau, f(v), 0.0),
+                amplitude,
+                distance_m: Jet::new(
+                    p.dist0_m + k * v * (tau.min(p.len_s) - p.len_s * smootherstep_integral(x)),
+                    k * v * amplitude.v,
+                    k * v * amplitude.d,
+                ),
+            }
+        }
         PieceKind::Steady => ScheduleState {
             speed_mph: Jet::constant(p.s_to_mph),
             phase: Jet::new(p.phase0 + f(p.s_to_mph) * tau, f(p.s_to_mph), 0.0),
@@ -404,6 +416,49 @@ mod tests {
         // Stride frequency: 0.65 Hz at 1 mph, 1.35 Hz at 5 mph.
         assert!((sched.at(40.0).phase.d - 0.65).abs() < 1e-12);
         assert!((sched.at(300.0).phase.d - 1.35).abs() < 1e-12);
+    }
+
+    /// A standing segment between two speeds: the gait dies down over a stop, stands (knee 0,
+    /// no movement) and starts again; the joint angles stay C² through it (the stride phase's
+    /// own rate jumps where the amplitude is 0).
+    #[test]
+    fn a_standing_segment_stops_stands_and_starts_again() {
+        let mut cfg = SimConfig::paper_protocol(1);
+        cfg.segments = vec![
+            crate::SpeedSegment { speed_mph: 3.0, duration_s: 20.0 },
+            crate::SpeedSegment { speed_mph: 0.0, duration_s: 15.0 },
+            crate::SpeedSegment { speed_mph: 2.0, duration_s: 20.0 },
+        ];
+        cfg.validate().unwrap();
+        let sched = Schedule::new(&cfg);
+        // Stop 30–32 s, standing 32–45 s, onset 45–47 s.
+        for &t in &[29.999, 30.0005, 31.0, 31.9999, 32.0001, 40.0, 44.9999, 45.0001, 46.0, 47.0001, 55.0] {
+            let h = 1e-4;
+            let g = |t: f64| gait(&sched.at(t), 1.0, 1.0);
+            let (a, b, c) = (g(t - h), g(t), g(t + h));
+            for (name, ja, jb, jc) in [
+                ("knee", a.knee_rad, b.knee_rad, c.knee_rad),
+                ("hip", a.hip_flexion_rad, b.hip_flexion_rad, c.hip_flexion_rad),
+                ("pelvis up", a.pelvis_offset_m[2], b.pelvis_offset_m[2], c.pelvis_offset_m[2]),
+            ] {
+                let d = (jc.v - ja.v) / (2.0 * h);
+                assert!((d - jb.d).abs() < 1e-5 * (1.0 + jb.d.abs()), "{name} rate at {t}: {d} vs {}", jb.d);
+                let dd = (jc.d - ja.d) / (2.0 * h);
+                assert!((dd - jb.dd).abs() < 1e-3 * (1.0 + jb.dd.abs()), "{name} accel at {t}: {dd} vs {}", jb.dd);
+            }
+        }
+        let (mid, walking) = (sched.at(40.0), sched.at(25.0));
+        assert_eq!((mid.amplitude.v, mid.phase.d, mid.distance_m.d), (0.0, 0.0, 0.0));
+        assert_eq!(gait(&mid, 1.0, 1.0).knee_rad.v, 0.0);
+        assert_eq!(walking.amplitude.v, 1.0);
+        assert!((sched.at(31.0).amplitude.v - 0.5).abs() < 1e-12);
+        assert_eq!(sched.segment_at(40.0), (2, 0.0));
+        assert_eq!(sched.segment_at(50.0), (3, 2.0));
+        // The strides at each speed's own rate: 1.0 Hz at 3 mph, 0.825 Hz at 2 mph.
+        assert!((sched.at(25.0).phase.d - 1.0).abs() < 1e-12 && (sched.at(55.0).phase.d - 0.825).abs() < 1e-12);
+        // A stop needs onset_s within its segment.
+        cfg.segments[1].duration_s = 1.0;
+        assert!(cfg.validate().unwrap_err().to_string().contains("onset_s"));
     }
 
     #[test]
