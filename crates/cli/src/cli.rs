@@ -522,12 +522,15 @@ pub struct AngleArgs {
     #[arg(long, value_name = "calib.json")]
     pub calib: Option<PathBuf>,
     /// Calibrate from this still standing window A:B, s, instead of a file; `auto` finds it
-    /// (as `kneel calibrate --static auto`).
+    /// (as `kneel calibrate --static auto`). Repeat it to calibrate again part-way through
+    /// (after a unit was strapped on again, or moved: `kneel check`): each window's calibration
+    /// serves from its start to the next window's.
     #[arg(long = "static", value_name = "A:B|auto", conflicts_with = "calib")]
-    pub static_s: Option<StaticWindow>,
-    /// Movement window C:D, s, for the hinge axis with --static (default: after it).
+    pub static_s: Vec<StaticWindow>,
+    /// Movement window C:D, s, for the hinge axis with --static (default: after it, up to the
+    /// next --static); one per --static when given with several.
     #[arg(long, value_name = "C:D", requires = "static_s")]
-    pub functional: Option<TimeRange>,
+    pub functional: Vec<TimeRange>,
     /// With --static: also write the calibration found here.
     #[arg(long, value_name = "calib.json", requires = "static_s")]
     pub save_calib: Option<PathBuf>,
@@ -759,10 +762,10 @@ mod tests {
         };
         assert_eq!(
             a.static_s,
-            Some(StaticWindow::Range(TimeRange {
+            vec![StaticWindow::Range(TimeRange {
                 start_s: 1.0,
                 end_s: 9.0
-            }))
+            })]
         );
         assert_eq!(a.method, Method::Paper);
         assert_eq!(a.input.gyro_unit, GyroUnitArg::Dps);
@@ -771,7 +774,13 @@ mod tests {
         let Command::Angle(a) = parse(&auto).unwrap().command else {
             panic!("not angle")
         };
-        assert_eq!(a.static_s, Some(StaticWindow::Auto));
+        assert_eq!(a.static_s, vec![StaticWindow::Auto]);
+        let mut two = base.to_vec();
+        two.extend(["--static", "1:9", "--static", "40:50", "--functional", "10:39", "--functional", "51:"]);
+        let Command::Angle(a) = parse(&two).unwrap().command else {
+            panic!("not angle")
+        };
+        assert_eq!((a.static_s.len(), a.functional.len()), (2, 2));
     }
 
     #[test]

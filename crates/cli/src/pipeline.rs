@@ -2,6 +2,7 @@
 //! IMU-only calibration, knee angle. No estimation here: each step calls one library function.
 
 use std::io::Write;
+use std::ops::Range;
 
 use anyhow::{Context, Result};
 use indicatif::ProgressBar;
@@ -242,7 +243,13 @@ impl<'a> Pair<'a> {
 
     /// The mounting check of `calib` over the recording (`kneel_knee::check_mounting`).
     pub fn check_mounting(&self, calib: &Calibration, cfg: &Config) -> Result<kneel_knee::MountingCheck> {
-        kneel_knee::check_mounting(&self.recording_thigh(), &self.recording_shank(), calib, &cfg.calibrate)
+        self.check_mounting_in(0..self.thigh.len(), calib, cfg)
+    }
+
+    /// [`Pair::check_mounting`] over the samples `range` only.
+    pub fn check_mounting_in(&self, range: Range<usize>, calib: &Calibration, cfg: &Config) -> Result<kneel_knee::MountingCheck> {
+        let (t, s) = (self.recording_thigh(), self.recording_shank());
+        kneel_knee::check_mounting(&slice(&t, range.clone()), &slice(&s, range), calib, &cfg.calibrate)
             .context("mounting check")
     }
 
@@ -258,30 +265,48 @@ impl<'a> Pair<'a> {
         smooth: bool,
         reference: Option<TimeRange>,
     ) -> Result<Vec<KneeSample>> {
+        self.knee_in(0..self.thigh.len(), method, calib, cfg, smooth, reference)
+    }
+
+    /// [`Pair::knee`] over the samples `range` only (the estimator starts afresh there).
+    pub fn knee_in(
+        &self,
+        r: Range<usize>,
+        method: Method,
+        calib: &Calibration,
+        cfg: &Config,
+        smooth: bool,
+        reference: Option<TimeRange>,
+    ) -> Result<Vec<KneeSample>> {
         let r = match method {
             Method::Paper => kneel_knee::knee_paper_with(
-                &self.up_thigh,
-                &self.up_shank,
-                Some((&self.sigma_thigh_deg, &self.sigma_shank_deg)),
+                &self.up_thigh[r.clone()],
+                &self.up_shank[r.clone()],
+                Some((&self.sigma_thigh_deg[r.clone()], &self.sigma_shank_deg[r.clone()])),
                 calib,
                 cfg.knee,
             ),
             Method::Fused => {
                 let input = FusionInput {
-                    t_s: &self.thigh.t_s,
-                    gyro_thigh_rad_s: &self.thigh.gyro_rad_s,
-                    gyro_shank_rad_s: &self.shank.gyro_rad_s,
-                    up_thigh: &self.up_thigh,
-                    up_shank: &self.up_shank,
-                    sigma_thigh_deg: Some(&self.sigma_thigh_deg),
-                    sigma_shank_deg: Some(&self.sigma_shank_deg),
+                    t_s: &self.thigh.t_s[r.clone()],
+                    gyro_thigh_rad_s: &self.thigh.gyro_rad_s[r.clone()],
+                    gyro_shank_rad_s: &self.shank.gyro_rad_s[r.clone()],
+                    up_thigh: &self.up_thigh[r.clone()],
+                    up_shank: &self.up_shank[r.clone()],
+                    sigma_thigh_deg: Some(&self.sigma_thigh_deg[r.clone()]),
+                    sigma_shank_deg: Some(&self.sigma_shank_deg[r]),
                 };
-                let r = reference.map(|w| [w.start_s, w.end_s]);
-                kneel_knee::knee_fused_run(&input, r, smooth, calib, cfg.fusion)
+                let w = reference.map(|w| [w.start_s, w.end_s]);
+                kneel_knee::knee_fused_run(&input, w, smooth, calib, cfg.fusion)
             }
         };
         r.with_context(|| format!("knee angle ({} estimator)", method.name()))
     }
+}
+
+/// The samples `r` of a recording.
+fn slice<'a>(x: &ImuRecording<'a>, r: Range<usize>) -> ImuRecording<'a> {
+    ImuRecording { t_s: &x.t_s[r.clone()], gyro_rad_s: &x.gyro_rad_s[r.clone()], accel_m_s2: &x.accel_m_s2[r.clone()], up: &x.up[r] }
 }
 
 /// Write the knee CSV of DESIGN §4 (`t,knee_deg,sigma_deg,observability,flags`).

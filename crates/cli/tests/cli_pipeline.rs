@@ -827,3 +827,53 @@ fn simulate_slip_makes_what_check_finds() {
     assert!(stderr.contains("shank.slip.angle_deg"), "{stderr}");
     assert!(!d.join("bad").exists());
 }
+
+/// `kneel angle` with several `--static` windows calibrates again part-way through: after a
+/// unit was turned while the subject stood, each part's angle is as good as a recording without
+/// the turn, and the check is quiet on each part.
+#[test]
+fn angle_calibrates_again_at_each_static_window() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // Standing 10 s, 2 mph to 40 s, standing to 70 s (the shank unit twisted by 10° at 42 s),
+    // 3 mph to 100 s.
+    ok(&["simulate", "--out", "sim", "--speeds", "2,0,3", "--segment-s", "30", "--seed", "2", "--random-mountings", "--slip", "shank:42:10", "-q"], d);
+    let base = ["angle", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv"];
+    let with = |extra: &[&str]| -> Vec<String> { base.iter().chain(extra).map(|s| s.to_string()).collect() };
+    let args = with(&["--static", "1:9.5", "-o", "one.csv"]);
+    let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("warning: the shank unit may have moved"), "{stderr}");
+    let args = with(&["--static", "1:9.5", "--static", "43:69", "-o", "two.csv"]);
+    let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    assert!(stderr.contains("calibration 2 of 2: samples 4300..10000") && stderr.contains("mounting (calibration 2 of 2)"), "{stderr}");
+    for (name, worst) in [("one", 0.3), ("two", 0.3)] {
+        ok(&["eval", "--estimate", &format!("{name}.csv"), "--reference", "sim/truth.csv", "--by", "speed_mph", "--json", &format!("{name}.json"), "-q"], d);
+        let e = json(&d.join(format!("{name}.json")));
+        let (r2, r3) = (rms(&e, "2"), rms(&e, "3"));
+        if name == "two" {
+            assert!(r2 < worst && r3 < worst, "{name}: {r2:.3}° / {r3:.3}°");
+        } else {
+            // One calibration over both poses fits neither.
+            assert!(r2 > worst && r3 > worst, "{name}: {r2:.3}° / {r3:.3}°");
+        }
+    }
+    let lines = |f: &str| std::fs::read_to_string(d.join(f)).unwrap().lines().count();
+    assert_eq!(lines("two.csv"), lines("one.csv"));
+    // What does not go with several windows.
+    for (extra, says) in [
+        (&["--static", "1:9.5", "--static", "5:20"][..], "follow one another"),
+        (&["--static", "auto", "--static", "43:69"], "one standing window"),
+        (&["--static", "1:9.5", "--static", "43:69", "--save-calib", "c.json"], "write one calibration"),
+        (&["--static", "1:9.5", "--static", "43:69", "--functional", "10:40"], "one per --static"),
+    ] {
+        let mut args = with(extra);
+        args.extend(["-o".into(), "x.csv".into()]);
+        let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+        assert_eq!(code, 2, "{extra:?}: {stderr}");
+        assert!(stderr.contains(says), "{extra:?}: {stderr}");
+    }
+    assert!(!d.join("x.csv").exists());
+}

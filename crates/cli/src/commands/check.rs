@@ -40,9 +40,18 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
 
 /// The check's summary line (info) and its warnings.
 pub fn report_mounting(ctx: &Ctx, check: &MountingCheck) {
-    ctx.ui.info(format!("mounting: {}", check.summary()));
+    report_mounting_of(ctx, check, None);
+}
+
+/// [`report_mounting`] of one of several calibrations, named by `label`.
+pub fn report_mounting_of(ctx: &Ctx, check: &MountingCheck, label: Option<&str>) {
+    let of = label.map(|l| format!(" ({l})")).unwrap_or_default();
+    ctx.ui.info(format!("mounting{of}: {}", check.summary()));
     for w in check.warnings(&ctx.cfg.calibrate) {
-        ctx.ui.warn(w);
+        ctx.ui.warn(match label {
+            Some(l) => format!("{l}: {w}"),
+            None => w,
+        });
     }
 }
 
