@@ -32,9 +32,8 @@ use crate::imu_calib::{
 };
 use crate::paper::HingeModel;
 
-/// At most this many samples of a window enter its axis fit (evenly spaced): 10 per second
-/// of the default 30-s windows at 100 Hz, which fix the axes to a tenth of a degree or so,
-/// at a third of the cost.
+/// At most this many samples of a window enter its axis fit (evenly spaced): every third
+/// sample of the default 30-s windows at 100 Hz, at a third of the cost of them all.
 const WINDOW_FIT_SAMPLES: usize = 1000;
 
 /// One window of the axis check.
