@@ -867,7 +867,8 @@ fn angle_calibrates_again_at_each_static_window() {
         (&["--static", "1:9.5", "--static", "5:20"][..], "follow one another"),
         (&["--static", "auto", "--static", "43:69"], "one standing window"),
         (&["--static", "1:9.5", "--static", "43:69", "--save-calib", "c.json"], "write one calibration"),
-        (&["--static", "1:9.5", "--static", "43:69", "--functional", "10:40"], "one per --static"),
+        (&["--static", "1:9.5", "--static", "43:69", "--functional", "10:40"], "one movement window per standing window"),
+        (&["--static", "1:9.5", "--functional", "10:40", "--functional", "50:60"], "one movement window per standing window"),
     ] {
         let mut args = with(extra);
         args.extend(["-o".into(), "x.csv".into()]);

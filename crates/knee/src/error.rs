@@ -140,6 +140,9 @@ pub enum Error {
         /// What is degenerate.
         message: String,
     },
+    /// Several calibration windows that do not make parts of one recording.
+    #[error("calibration windows: {0}")]
+    BadWindows(String),
     /// A parameter is out of its valid range.
     #[error("parameter {name} = {}: {expected}", short(*found))]
     InvalidParameter {

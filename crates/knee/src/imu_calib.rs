@@ -898,6 +898,54 @@ pub fn still_windows(thigh: &ImuRecording<'_>, shank: &ImuRecording<'_>, params:
     Ok(out)
 }
 
+/// One part of a recording with a calibration of its own ([`calibration_parts`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationPart {
+    /// Its samples.
+    pub range: std::ops::Range<usize>,
+    /// Its standing window, s.
+    pub static_s: [f64; 2],
+    /// Its movement window, s.
+    pub functional_s: [f64; 2],
+}
+
+/// The parts of a recording with sample times `t_s` that are calibrated again on each of
+/// `windows` (standing windows, in time order): a unit strapped on again, or moved, while the
+/// subject stood. Each part runs from its window's start (the first from the recording's) to
+/// the next window's start; its movement window is `functional[k]`, or by default the movement
+/// after its standing window up to the next one. Errors when the windows overlap or are out of
+/// order, when a later one has no finite start, or when `functional` has another count.
+pub fn calibration_parts(t_s: &[f64], windows: &[[f64; 2]], functional: Option<&[[f64; 2]]>) -> Result<Vec<CalibrationPart>> {
+    let bad = |m: String| Err(Error::BadWindows(m));
+    if windows.is_empty() {
+        return bad("no standing window given".into());
+    }
+    if let Some(f) = functional {
+        if f.len() != windows.len() {
+            return bad(format!("give one movement window per standing window ({} given for {} windows), or none", f.len(), windows.len()));
+        }
+    }
+    for (k, w) in windows.iter().enumerate() {
+        if !(w[0] < w[1]) || (k > 0 && !w[0].is_finite()) {
+            return bad(format!("standing window {}..{} s: expected a start before its end{}", w[0], w[1], if k > 0 { ", both finite" } else { "" }));
+        }
+        if k > 0 && w[0] < windows[k - 1][1] {
+            return bad(format!("the standing windows must follow one another in time, found {}..{} s after {}..{} s", w[0], w[1], windows[k - 1][0], windows[k - 1][1]));
+        }
+    }
+    Ok(windows
+        .iter()
+        .enumerate()
+        .map(|(k, w)| {
+            let from = if k == 0 { 0 } else { t_s.partition_point(|&x| x < w[0]) };
+            let to_s = windows.get(k + 1).map_or(f64::INFINITY, |n| n[0]);
+            let to = t_s.partition_point(|&x| x < to_s);
+            let functional_s = functional.map_or([w[1], to_s], |f| f[k]);
+            CalibrationPart { range: from..to.max(from), static_s: *w, functional_s }
+        })
+        .collect())
+}
+
 /// The still standing window of an IMU-only calibration: given, or to be found in the
 /// recording ([`find_standing`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -1206,5 +1254,29 @@ mod tests {
         assert!(q.static_window_s[0] >= end - 3.0 && q.static_window_s[1] - q.static_window_s[0] >= 2.0, "{q:?}");
         assert!(q.functional_window_s[1] <= q.static_window_s[0], "{q:?}");
         check_against_truth(&e, &c, 1.0);
+    }
+
+    #[test]
+    fn calibration_parts_split_at_each_standing_window() {
+        let t: Vec<f64> = (0..1000).map(|i| i as f64 * 0.1).collect();
+        let p = calibration_parts(&t, &[[1.0, 9.0], [40.0, 50.0], [70.0, 75.0]], None).unwrap();
+        assert_eq!(p.iter().map(|p| p.range.clone()).collect::<Vec<_>>(), vec![0..400, 400..700, 700..1000]);
+        assert_eq!(p[0].functional_s, [9.0, 40.0]);
+        assert_eq!(p[2].functional_s, [75.0, f64::INFINITY]);
+        let f = [[10.0, 30.0], [51.0, 60.0], [76.0, 90.0]];
+        let p = calibration_parts(&t, &[[1.0, 9.0], [40.0, 50.0], [70.0, 75.0]], Some(&f)).unwrap();
+        assert_eq!(p[1].functional_s, [51.0, 60.0]);
+        let one = calibration_parts(&t, &[[f64::NEG_INFINITY, 9.0]], None).unwrap();
+        assert_eq!(one[0].range, 0..1000);
+        for (w, f, says) in [
+            (&[[1.0, 9.0], [5.0, 20.0]][..], None, "follow one another"),
+            (&[[40.0, 50.0], [1.0, 9.0]], None, "follow one another"),
+            (&[[1.0, 9.0], [f64::NEG_INFINITY, 20.0]], None, "both finite"),
+            (&[[1.0, 9.0], [20.0, 30.0]], Some(&f[..1]), "one movement window per standing window"),
+            (&[], None, "no standing window"),
+        ] {
+            let e = calibration_parts(&t, w, f).unwrap_err();
+            assert!(matches!(e, Error::BadWindows(_)) && e.to_string().contains(says), "{w:?}: {e}");
+        }
     }
 }

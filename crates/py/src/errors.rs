@@ -88,7 +88,8 @@ pub fn knee(e: kneel_knee::Error) -> PyErr {
         E::LengthMismatch { .. }
         | E::TimeMismatch { .. }
         | E::RateMismatch { .. }
-        | E::NonMonotonicTime { .. } => PyValueError::new_err(e.to_string()),
+        | E::NonMonotonicTime { .. }
+        | E::BadWindows(_) => PyValueError::new_err(e.to_string()),
         E::InvalidParameter { .. } => ParameterError::new_err(e.to_string()),
         E::Io { path, source } => io_error(path, source),
         _ => CalibrationError::new_err(e.to_string()),

@@ -50,7 +50,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
             vec![Part { range: all, calib: c, reference: Some(pipeline::reference_window(*w, &q)) }]
         }
         (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
-        (None, windows) => calibrate_parts(ctx, &pair, &t.t_s, windows, &a.functional)?,
+        (None, _) => calibrate_parts(ctx, &pair, &t.t_s, a)?,
     };
     let mut knee = Vec::with_capacity(t.len());
     for p in &parts {
@@ -91,54 +91,51 @@ fn check_options(a: &AngleArgs) -> Result<()> {
                 "--save-calib and --quality write one calibration: with several --static windows write each with `kneel calibrate --static A:B --functional C:D`",
             ));
         }
-        let ranges: Vec<TimeRange> = a.static_s.iter().filter_map(|w| match w {
-            StaticWindow::Range(r) => Some(*r),
-            StaticWindow::Auto => None,
-        }).collect();
-        for w in ranges.windows(2) {
-            if w[1].start_s < w[0].end_s {
-                return Err(usage(format!("--static: the windows must follow one another in time, found {} after {}", w[1], w[0])));
-            }
-        }
-        if let Some(r) = ranges.iter().find(|r| !r.start_s.is_finite()) {
-            return Err(usage(format!("--static: with several windows each needs its start, found {r}")));
-        }
     }
-    if !a.functional.is_empty() && a.functional.len() != a.static_s.len() {
-        return Err(usage(format!(
-            "--functional: give one per --static window ({} given for {} windows), or none",
-            a.functional.len(),
-            a.static_s.len()
-        )));
+    if several || a.functional.len() > 1 {
+        // The windows' order and count, checked by the planner of the parts before any work.
+        let (windows, functional) = windows_of(a);
+        kneel_knee::calibration_parts(&[], &windows, functional.as_deref()).map_err(|e| usage(format!("--static, --functional: {e}")))?;
     }
     Ok(())
 }
 
-/// A calibration per standing window: each serves from its window's start (the first from
-/// the recording's) to the next window's start; its movement window is the one given, or
-/// the movement after its standing window up to the next.
-fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], windows: &[StaticWindow], functional: &[TimeRange]) -> Result<Vec<Part>> {
-    let starts: Vec<f64> = windows.iter().map(|w| match w {
-        StaticWindow::Range(r) => r.start_s,
-        StaticWindow::Auto => f64::NAN,
-    }).collect();
+/// The --static ranges and the --functional ones (None when none is given), as the knee crate
+/// takes them (`auto` is refused before, with several).
+fn windows_of(a: &AngleArgs) -> (Vec<[f64; 2]>, Option<Vec<[f64; 2]>>) {
+    let windows = a
+        .static_s
+        .iter()
+        .filter_map(|w| match w {
+            StaticWindow::Range(r) => Some([r.start_s, r.end_s]),
+            StaticWindow::Auto => None,
+        })
+        .collect();
+    let functional = (!a.functional.is_empty()).then(|| a.functional.iter().map(|r| [r.start_s, r.end_s]).collect());
+    (windows, functional)
+}
+
+/// A calibration per standing window (`kneel_knee::calibration_parts`): each serves from its
+/// window's start (the first from the recording's) to the next window's start; its movement
+/// window is the one given, or the movement after its standing window up to the next.
+fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], a: &AngleArgs) -> Result<Vec<Part>> {
+    let (windows, functional) = windows_of(a);
+    let plan = kneel_knee::calibration_parts(t, &windows, functional.as_deref()).map_err(|e| usage(format!("--static, --functional: {e}")))?;
+    let n = plan.len();
     let mut parts = Vec::new();
-    for (k, w) in windows.iter().enumerate() {
-        let StaticWindow::Range(r) = w else { return Err(usage("--static auto finds one standing window")) };
-        let from = if k == 0 { 0 } else { t.partition_point(|&x| x < starts[k]) };
-        let to_s = starts.get(k + 1).copied().unwrap_or(f64::INFINITY);
-        let to = t.partition_point(|&x| x < to_s);
-        let fw = functional.get(k).copied().unwrap_or(TimeRange { start_s: r.end_s, end_s: to_s });
+    for (k, p) in plan.into_iter().enumerate() {
+        let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
+        let (w, fw) = (StaticWindow::Range(range(p.static_s)), range(p.functional_s));
+        let (from, to) = (p.range.start, p.range.end);
         ctx.ui.info(format!(
-            "calibration {} of {}: samples {from}..{to} ({:.2}..{:.2} s), standing {w}, movement {fw}",
+            "calibration {} of {n}: samples {from}..{to} ({:.2}..{:.2} s), standing {w}, movement {fw}",
             k + 1,
-            windows.len(),
             t.get(from).copied().unwrap_or(f64::NAN),
             t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
         ));
-        let (c, q) = pair.calibrate(*w, Some(fw), &ctx.cfg)?;
-        super::calibrate::report_calibration(ctx, *w, &q);
-        parts.push(Part { range: from..to, calib: c, reference: Some(pipeline::reference_window(*w, &q)) });
+        let (c, q) = pair.calibrate(w, Some(fw), &ctx.cfg)?;
+        super::calibrate::report_calibration(ctx, w, &q);
+        parts.push(Part { range: p.range, calib: c, reference: Some(pipeline::reference_window(w, &q)) });
     }
     Ok(parts)
 }
