@@ -926,7 +926,7 @@ pub fn calibration_parts(t_s: &[f64], windows: &[[f64; 2]], functional: Option<&
         }
     }
     for (k, w) in windows.iter().enumerate() {
-        if !(w[0] < w[1]) || (k > 0 && !w[0].is_finite()) {
+        if w[0].partial_cmp(&w[1]) != Some(std::cmp::Ordering::Less) || (k > 0 && !w[0].is_finite()) {
             return bad(format!("standing window {}..{} s: expected a start before its end{}", w[0], w[1], if k > 0 { ", both finite" } else { "" }));
         }
         if k > 0 && w[0] < windows[k - 1][1] {
