@@ -740,7 +740,10 @@ fn check_finds_a_unit_that_turned_on_its_segment() {
     assert!(warnings[0].contains("the shank unit may have moved on its segment"), "{stderr}");
     let r = json(&d.join("turned.json"));
     assert_eq!(r["warnings"].as_array().unwrap().len(), 1, "{r}");
-    for w in r["windows"].as_array().unwrap() {
+    let windows = r["windows"].as_array().unwrap();
+    // The first window stands for 10 of its 15 s: too little movement to fit.
+    assert!(windows[0]["axis_change_deg"].is_null() && windows[0]["skipped"].as_str().unwrap().contains("the knee moves in"), "{r}");
+    for w in &windows[1..] {
         let (start, change) = (w["window_s"][0].as_f64().unwrap(), w["axis_change_deg"][1].as_f64().unwrap());
         if start >= 45.0 {
             assert!((change - 10.0).abs() < 1.5, "{w}");

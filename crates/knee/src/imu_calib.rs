@@ -78,6 +78,11 @@ pub struct ImuCalibParams {
     /// The mounting check ([`crate::check_mounting`]): the length of its windows, s. The hinge
     /// axes are fitted again in each window of movement.
     pub mounting_window_s: f64,
+    /// The mounting check: the least share of a window's samples in which the knee moves (its
+    /// rate `h2·ω2 − h1·ω1` at least `min_knee_rate_rms_rad_s`) for its axes to be fitted. A
+    /// window mostly standing, with a few seconds of gait in it, can fit other axes as well as
+    /// the right ones.
+    pub mounting_min_moving_fraction: f64,
     /// The mounting check: the largest angle, degrees, between a window's hinge axis and the
     /// calibration's, in either unit's frame, before it warns that the unit may have moved on
     /// its segment.
@@ -110,6 +115,7 @@ impl Default for ImuCalibParams {
             standing_max_mismatch_deg: 10.0,
             standing_max_thigh_tilt_deg: 45.0,
             mounting_window_s: 30.0,
+            mounting_min_moving_fraction: 0.5,
             max_axis_change_deg: 5.0,
             max_standing_change_deg: 5.0,
         }
@@ -150,6 +156,7 @@ impl ImuCalibParams {
             ("min_gravity_hinge_angle_deg", self.min_gravity_hinge_angle_deg, (0.0..90.0).contains(&self.min_gravity_hinge_angle_deg), "an angle in [0, 90)"),
             ("standing_knee_min_deg", self.standing_knee_min_deg, self.standing_knee_min_deg.is_finite() && self.standing_knee_min_deg <= 0.0, "a finite angle ≤ 0"),
             ("standing_knee_max_deg", self.standing_knee_max_deg, self.standing_knee_max_deg.is_finite() && self.standing_knee_max_deg >= 0.0, "a finite angle ≥ 0"),
+            ("mounting_min_moving_fraction", self.mounting_min_moving_fraction, (0.0..=1.0).contains(&self.mounting_min_moving_fraction), "a fraction in [0, 1]"),
         ])?;
         let counts = [
             ("min_static_samples", self.min_static_samples, 2),

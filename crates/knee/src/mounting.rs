@@ -47,6 +47,9 @@ pub struct AxisWindow {
     pub axis_change_deg: Option<[f64; 2]>,
     /// The window's hinge residual RMS `|ω1×h1| − |ω2×h2|` at its axes, rad/s.
     pub residual_rms_rad_s: Option<f64>,
+    /// The fit's conditioning (least/largest eigenvalue of its normal matrix; 0: the axes
+    /// undetermined).
+    pub conditioning: Option<f64>,
     /// Why the window was not fitted (it does not move the knee enough to fix the axes).
     pub skipped: Option<String>,
 }
@@ -402,19 +405,30 @@ fn axis_window(
             Error::NotExcited { message, .. } => message,
             other => other.to_string(),
         };
-        (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, skipped: Some(why) }, None)
+        (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, conditioning: None, skipped: Some(why) }, None)
     };
     let params = &ImuCalibParams { max_fit_samples: params.max_fit_samples.min(WINDOW_FIT_SAMPLES), ..*params };
     let (w1, w2) = match fit_samples(g1, g2, params) {
         Ok(w) => w,
         Err(e) => return skipped(e),
     };
-    let rate_sq: f64 = w1.iter().zip(&w2).map(|(a, b)| (h2.dot(b) - h1.dot(a)).powi(2)).sum();
-    let rate_rms = (rate_sq / w1.len() as f64).sqrt();
+    let rates: Vec<f64> = w1.iter().zip(&w2).map(|(a, b)| h2.dot(b) - h1.dot(a)).collect();
+    let rate_rms = (rates.iter().map(|r| r * r).sum::<f64>() / rates.len() as f64).sqrt();
     if rate_rms < params.min_knee_rate_rms_rad_s {
         return skipped(Error::NotExcited {
             window_s: None,
             message: format!("the knee barely moves: knee-rate RMS {rate_rms:.3} rad/s, need ≥ {} rad/s", params.min_knee_rate_rms_rad_s),
+        });
+    }
+    let moving = rates.iter().filter(|r| r.abs() >= params.min_knee_rate_rms_rad_s).count() as f64 / rates.len() as f64;
+    if moving < params.mounting_min_moving_fraction {
+        return skipped(Error::NotExcited {
+            window_s: None,
+            message: format!(
+                "the knee moves in {:.0} % of the window, need {:.0} % (mounting_min_moving_fraction)",
+                100.0 * moving,
+                100.0 * params.mounting_min_moving_fraction
+            ),
         });
     }
     // From the calibration's axes and from the previous window's (a unit that moved stays
@@ -454,6 +468,7 @@ fn axis_window(
                 window_s,
                 axis_change_deg: Some([change(&j1, &h1), change(&j2, &h2)]),
                 residual_rms_rad_s: Some(fit.residual_rms_rad_s),
+                conditioning: Some(fit.conditioning),
                 skipped: None,
             },
             Some(Fitted { axes: [j1.into(), j2.into()], trimmed_rms: best_cost.sqrt() }),

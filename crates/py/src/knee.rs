@@ -373,9 +373,25 @@ pub fn calibrate<'py>(
     Ok((calib_dict(py, &c)?, json::struct_to_py(py, &q)?))
 }
 
-/// The knee angle, paper estimator or gyro-aided fusion.
+/// One part of a knee-angle result with its own calibration.
+struct PartOut {
+    range: std::ops::Range<usize>,
+    calib: Calibration,
+    quality: Option<CalibrationQuality>,
+    mounting: kneel_knee::MountingReport,
+}
+
+/// The samples `r` of a unit's recording.
+fn sub<'a>(x: &ImuRecording<'a>, r: std::ops::Range<usize>) -> ImuRecording<'a> {
+    ImuRecording { t_s: &x.t_s[r.clone()], gyro_rad_s: &x.gyro_rad_s[r.clone()], accel_m_s2: &x.accel_m_s2[r.clone()], up: &x.up[r] }
+}
+
+/// The knee angle, paper estimator or gyro-aided fusion. `static_windows` (with
+/// `functional_windows`, one per window, or None): several standing windows, each calibrating
+/// the part of the recording from its start to the next one's (`kneel angle --static A:B
+/// --static C:D`, kneel_knee::calibration_parts).
 #[pyfunction]
-#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, smooth=true))]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, smooth=true, *, static_windows=None, functional_windows=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn knee_angle<'py>(
     py: Python<'py>,
@@ -394,6 +410,8 @@ pub fn knee_angle<'py>(
     paper_params: Option<&Bound<'py, PyAny>>,
     calib_params: Option<&Bound<'py, PyAny>>,
     smooth: bool,
+    static_windows: Option<Vec<(f64, f64)>>,
+    functional_windows: Option<Vec<(f64, f64)>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let static_s = static_arg(static_s, "static_s")?;
     let KneeSettings {
@@ -403,15 +421,26 @@ pub fn knee_angle<'py>(
         pp,
         cp,
     } = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
-    let given = match (calib.filter(|c| !c.is_none()), static_s) {
-        (Some(c), None) => Some(calibration_from(c)?),
-        (None, Some(_)) => None,
-        (Some(_), Some(_)) => {
+    let calib = calib.filter(|c| !c.is_none());
+    if static_windows.is_some() && (calib.is_some() || static_s.is_some() || functional_s.is_some()) {
+        return Err(PyTypeError::new_err(
+            "static_windows: several standing windows calibrate the recording part by part; give no calib, static_s or functional_s with them",
+        ));
+    }
+    if functional_windows.is_some() && static_windows.is_none() {
+        return Err(PyTypeError::new_err("functional_windows: only with static_windows"));
+    }
+    let windows: Option<Vec<[f64; 2]>> = static_windows.map(|w| w.into_iter().map(|(a, b)| [a, b]).collect());
+    let functionals: Option<Vec<[f64; 2]>> = functional_windows.map(|w| w.into_iter().map(|(a, b)| [a, b]).collect());
+    let given = match (calib, static_s, &windows) {
+        (Some(c), None, None) => Some(calibration_from(c)?),
+        (None, Some(_), None) | (None, None, Some(_)) => None,
+        (Some(_), Some(_), _) => {
             return Err(PyTypeError::new_err(
                 "give either calib or static_s (to calibrate from the IMUs), not both",
             ));
         }
-        (None, None) => {
+        _ => {
             return Err(PyTypeError::new_err(
                 "give calib (a Calibration) or static_s (a still standing window, s)",
             ));
@@ -429,51 +458,80 @@ pub fn knee_angle<'py>(
         sh.gyro.rows(),
         sh.accel.rows(),
     );
-    let r = py.detach(
-        || -> Result<(Vec<KneeSample>, Calibration, Option<CalibrationQuality>, kneel_knee::MountingReport), Failure> {
-            let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
-            // As `kneel angle`: the standing window of an IMU-only calibration (given or found)
-            // is also the fusion's reference pose.
-            let (c, q, reference) = match (&given, st) {
-                (Some(c), _) => (c.clone(), None, None),
-                (None, Some(st)) => {
-                    let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
-                    let reference = st.reference(&q);
-                    (c, Some(q), Some(reference))
+    let r = py.detach(|| -> Result<(Vec<KneeSample>, Vec<PartOut>), Failure> {
+        let plan = match &windows {
+            Some(w) => Some(kneel_knee::calibration_parts(t1, w, functionals.as_deref()).map_err(Failure::Knee)?),
+            None => None,
+        };
+        let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
+        // Both streams must be on one time base (resampled by read_logs when they are not).
+        let (rec1, rec2) = (recording(t1, g1, a1, &i1), recording(t2, g2, a2, &i2));
+        kneel_knee::check_pair(&rec1, &rec2).map_err(Failure::Knee)?;
+        // As `kneel angle`: the standing window of an IMU-only calibration (given or found)
+        // is also the fusion's reference pose; with several, each part has its own.
+        let mut parts: Vec<(std::ops::Range<usize>, Calibration, Option<CalibrationQuality>, Option<[f64; 2]>)> = Vec::new();
+        match (&given, st, plan) {
+            (Some(c), _, _) => parts.push((0..t1.len(), c.clone(), None, None)),
+            (None, _, Some(plan)) => {
+                for part in plan {
+                    let w = StaticWindow::Range(part.static_s);
+                    let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, w, Some(part.functional_s), &cp)?;
+                    parts.push((part.range, c, Some(q), Some(part.static_s)));
                 }
-                (None, None) => unreachable_calibration()?,
-            };
-            // Both streams must be on one time base (resampled by read_logs when they are not).
-            kneel_knee::check_pair(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2))
-                .map_err(Failure::Knee)?;
-            let samples = if fused {
-                let input = fusion_input(t1, g1, g2, &i1, &i2);
+            }
+            (None, Some(st), None) => {
+                let (c, q) = run_calibration(t1, g1, a1, &i1, g2, a2, t2, &i2, st, fw, &cp)?;
+                let reference = st.reference(&q);
+                parts.push((0..t1.len(), c, Some(q), Some(reference)));
+            }
+            (None, None, None) => unreachable_calibration()?,
+        }
+        let mut samples = Vec::with_capacity(t1.len());
+        let mut out = Vec::new();
+        for (r, c, q, reference) in parts {
+            let (p1, p2) = (sub(&rec1, r.clone()), sub(&rec2, r.clone()));
+            let (s1, s2) = (&i1.sigma_deg[r.clone()], &i2.sigma_deg[r.clone()]);
+            samples.extend(if fused {
+                let input = kneel_knee::FusionInput {
+                    t_s: p1.t_s,
+                    gyro_thigh_rad_s: p1.gyro_rad_s,
+                    gyro_shank_rad_s: p2.gyro_rad_s,
+                    up_thigh: p1.up,
+                    up_shank: p2.up,
+                    sigma_thigh_deg: Some(s1),
+                    sigma_shank_deg: Some(s2),
+                };
                 // Smoothing uses the fusion's RTS smoother.
-                kneel_knee::knee_fused_run(&input, reference, smooth, &c, fp)
-                    .map_err(Failure::Knee)?
+                kneel_knee::knee_fused_run(&input, reference, smooth, &c, fp).map_err(Failure::Knee)?
             } else {
-                kneel_knee::knee_paper_with(
-                    &i1.up,
-                    &i2.up,
-                    Some((&i1.sigma_deg, &i2.sigma_deg)),
-                    &c,
-                    pp,
-                )
-                .map_err(Failure::Knee)?
-            };
+                kneel_knee::knee_paper_with(p1.up, p2.up, Some((s1, s2)), &c, pp).map_err(Failure::Knee)?
+            });
             // As `kneel angle`: the mounting check on the same inclinations.
-            let check = kneel_knee::check_mounting(&recording(t1, g1, a1, &i1), &recording(t2, g2, a2, &i2), &c, &cp)
-                .map_err(Failure::Knee)?;
-            Ok((samples, c, q, check.report(&cp)))
-        },
-    );
-    let (samples, c, q, mounting) = r.map_err(Failure::into_py)?;
+            let check = kneel_knee::check_mounting(&p1, &p2, &c, &cp).map_err(Failure::Knee)?;
+            out.push(PartOut { range: r, calib: c, quality: q, mounting: check.report(&cp) });
+        }
+        Ok((samples, out))
+    });
+    let (samples, parts) = r.map_err(Failure::into_py)?;
     let d = PyDict::new(py);
     d.set_item("t_s", out1(py, th.t_s.clone()))?;
     knee_columns(py, &d, &samples)?;
-    d.set_item("calibration", calib_dict(py, &c)?)?;
-    d.set_item("quality", q.map(|q| json::struct_to_py(py, &q)).transpose()?)?;
-    d.set_item("mounting", json::struct_to_py(py, &mounting)?)?;
+    let list = pyo3::types::PyList::empty(py);
+    for part in &parts {
+        let e = PyDict::new(py);
+        e.set_item("start", part.range.start)?;
+        e.set_item("end", part.range.end)?;
+        e.set_item("calibration", calib_dict(py, &part.calib)?)?;
+        e.set_item("quality", part.quality.map(|q| json::struct_to_py(py, &q)).transpose()?)?;
+        e.set_item("mounting", json::struct_to_py(py, &part.mounting)?)?;
+        list.append(e)?;
+    }
+    // The first part's, as a single calibration gives them.
+    let first = list.get_item(0)?;
+    for key in ["calibration", "quality", "mounting"] {
+        d.set_item(key, first.get_item(key)?)?;
+    }
+    d.set_item("parts", list)?;
     Ok(d)
 }
 

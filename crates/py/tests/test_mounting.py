@@ -50,8 +50,9 @@ def test_quiet_as_recorded_and_the_report_as_the_cli_writes_it(tmp_path: Path) -
     sim = recording()
     check = kneel.check_mounting(sim.thigh, sim.shank, sim.calibration, calib_params=WINDOW)
     assert check.warnings == [], check.warnings
-    # 70 s in 15-s windows, each with movement but the first's standing.
-    assert len(check.windows) == 5 and all(w["skipped"] is None for w in check.windows), check.windows
+    # 70 s in 15-s windows; the first stands for 10 of its 15 s, too little movement to fit.
+    assert len(check.windows) == 5 and all(w["skipped"] is None for w in check.windows[1:]), check.windows
+    assert check.windows[0]["axis_change_deg"] is None and "the knee moves in" in check.windows[0]["skipped"], check.windows[0]
     worst = check.max_axis_change_deg
     assert worst is not None and max(worst) < 1.5, worst
     assert len(check.standing) == 1 and abs(check.standing[0]["change_deg"]) < 0.5, check.standing
@@ -59,7 +60,7 @@ def test_quiet_as_recorded_and_the_report_as_the_cli_writes_it(tmp_path: Path) -
     if importlib.util.find_spec("pandas") is not None:
         frame = check.to_pandas()
         assert list(frame.columns) == ["start_s", "end_s", "thigh_axis_deg", "shank_axis_deg", "residual_rms_rad_s", "skipped"]
-        assert len(frame) == 5 and frame["shank_axis_deg"].max() == worst[1]
+        assert len(frame) == 5 and frame["shank_axis_deg"].max() == worst[1] and np.isnan(frame["shank_axis_deg"][0])
     check.write(tmp_path / "check.json")
     assert json.loads((tmp_path / "check.json").read_text(encoding="utf-8")) == check.to_dict()
     cli = cli_binary()
@@ -82,7 +83,8 @@ def test_a_unit_turned_on_its_segment_warns() -> None:
     shank = turned(sim.shank, across(sim.calibration.hinge_shank), 10.0, TURN_S)
     check = kneel.check_mounting(sim.thigh, shank, sim.calibration, calib_params=WINDOW)
     assert len(check.warnings) == 1 and "the shank unit may have moved on its segment" in check.warnings[0], check.warnings
-    for w in check.windows:
+    assert check.windows[0]["axis_change_deg"] is None  # mostly standing
+    for w in check.windows[1:]:
         change = w["axis_change_deg"]
         if w["window_s"][0] >= 45.0:
             assert abs(change[1] - 10.0) < 1.5, w
@@ -157,3 +159,49 @@ def test_a_simulated_slip_is_found() -> None:
     assert knee.mounting is not None
     after = [w for w in knee.mounting.windows if w["window_s"][0] > 46.0]
     assert after and all(abs(w["axis_change_deg"][1] - 10.0) < 1.5 for w in after), after
+
+
+def test_several_standing_windows_calibrate_again_part_way_through() -> None:
+    """knee_angle with a list of standing windows, as `kneel angle --static A:B --static C:D`:
+    after the shank unit was twisted while the subject stood, the second calibration mends the
+    angle after it, and each part's check is quiet."""
+    config = {"shank": {"slip": {"at_s": 42.0, "angle_deg": 10.0}}}
+    sim = kneel.simulate(seed=2, speeds_mph=(2.0, 0.0, 3.0), segment_s=30.0, random_mountings=True, config=config)
+    with pytest.warns(kneel.MountingWarning, match="the shank unit may have moved"):
+        one = kneel.knee_angle(sim.thigh, sim.shank, static_s=(1.0, 9.5))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", kneel.MountingWarning)
+        two = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)])
+    assert len(one.parts) == 1 and one.parts[0].calibration is one.calibration
+    assert len(two.parts) == 2 and two.calibration is two.parts[0].calibration
+    assert two.parts[1].start_s == 43.0 and two.parts[0].end_s < 43.0 and two.parts[1].end_s == float(sim.thigh.t_s[-1])
+    after = sim.truth.t_s > 72.0
+    rms = lambda k: float(np.sqrt(np.mean((k.knee_deg[after] - sim.truth.knee_deg[after]) ** 2)))
+    assert rms(two) < 0.3 < rms(one), (rms(two), rms(one))
+    # A list of one window is that window; functional windows go one per standing window.
+    with pytest.warns(kneel.MountingWarning):
+        single = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5)])
+    np.testing.assert_array_equal(single.knee_deg, one.knee_deg)
+    given = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)], functional_s=[(10.0, 40.0), (70.0, 100.0)])
+    assert given.parts[1].calibration.quality is not None
+    assert given.parts[1].calibration.quality["functional_window_s"][0] >= 70.0
+    with pytest.raises(ValueError, match="one movement window per standing window"):
+        kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)], functional_s=[(10.0, 40.0)])
+    with pytest.raises(ValueError, match="follow one another"):
+        kneel.knee_angle(sim.thigh, sim.shank, static_s=[(43.0, 69.0), (1.0, 9.5)])
+    with pytest.raises(TypeError, match="functional_s"):
+        kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)], functional_s=(10.0, 40.0))
+
+
+def test_several_windows_give_the_clis_bytes(tmp_path: Path) -> None:
+    cli = cli_binary()
+    if cli is None:
+        pytest.skip("the kneel CLI is not built (cargo build -p kneel-cli, or set KNEEL_CLI)")
+    config = {"shank": {"slip": {"at_s": 42.0, "angle_deg": 10.0}}}
+    sim = kneel.simulate(seed=3, speeds_mph=(2.0, 0.0, 3.0), segment_s=30.0, config=config, out_dir=tmp_path / "sim")
+    knee = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)])
+    knee.to_csv(tmp_path / "py.csv")
+    p = subprocess.run([str(cli), "-q", "angle", "--thigh", str(tmp_path / "sim" / "thigh.csv"), "--shank", str(tmp_path / "sim" / "shank.csv"),
+                        "--static", "1:9.5", "--static", "43:69", "-o", str(tmp_path / "cli.csv")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "py.csv").read_bytes() == (tmp_path / "cli.csv").read_bytes()

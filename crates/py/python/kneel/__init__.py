@@ -29,7 +29,7 @@ import os
 import tempfile
 import warnings
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Literal, Mapping, Optional, Sequence, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Literal, Mapping, Optional, Sequence, Tuple, Union, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -67,6 +67,7 @@ __all__ = [
     "InclinationSample",
     "Knee",
     "KneeFlags",
+    "KneePart",
     "KneelError",
     "MountingCheck",
     "MountingWarning",
@@ -892,6 +893,16 @@ def _window(name: str, w: Any, optional: bool = True) -> Optional[Tuple[float, f
     return (float(w[0]), float(w[1]))
 
 
+def _windows(name: str, w: Any) -> Optional[List[Tuple[float, float]]]:
+    """A list of (start_s, end_s) windows (a sequence whose items are pairs), or None when `w`
+    is not one (a single window, "auto", None)."""
+    if isinstance(w, (str, bytes, Mapping, np.ndarray)) or not isinstance(w, Sequence) or len(w) == 0:
+        return None
+    if not all(isinstance(x, (Sequence, np.ndarray)) and not isinstance(x, (str, bytes)) for x in w):
+        return None
+    return [cast(Tuple[float, float], _window(f"{name}[{i}]", x, optional=False)) for i, x in enumerate(w)]
+
+
 def _static(name: str, w: Any, optional: bool = True) -> Union[None, Tuple[float, float], str]:
     """A standing window argument: a (start_s, end_s) window, or ``"auto"`` to find it."""
     if isinstance(w, str):
@@ -1083,6 +1094,21 @@ def check_mounting(
 
 
 @dataclass(frozen=True, eq=False)
+class KneePart:
+    """A part of a :class:`Knee` with a calibration of its own (:func:`knee_angle` with several
+    standing windows; a single calibration is one part)."""
+
+    start_s: float
+    """Time of its first sample, s."""
+    end_s: float
+    """Time of its last sample, s."""
+    calibration: "Calibration"
+    """Its calibration."""
+    mounting: MountingCheck
+    """The mounting check of that calibration over the part."""
+
+
+@dataclass(frozen=True, eq=False)
 class Knee:
     """The knee angle per sample (the knee CSV's columns)."""
 
@@ -1100,7 +1126,10 @@ class Knee:
     """The calibration used."""
     mounting: Optional[MountingCheck] = None
     """The mounting check of the calibration over the recording (:func:`knee_angle`; None from
-    :func:`hinge_angle`)."""
+    :func:`hinge_angle`); with several standing windows, the first part's."""
+    parts: Tuple[KneePart, ...] = ()
+    """The parts with a calibration each, in time order (:func:`knee_angle`: one for a single
+    calibration, one per standing window with several)."""
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -1127,8 +1156,8 @@ def knee_angle(
     shank: ImuData,
     calib: Optional[Calibration] = None,
     *,
-    static_s: Optional[StaticWindow] = None,
-    functional_s: Optional[Tuple[float, float]] = None,
+    static_s: Union[StaticWindow, Sequence[Tuple[float, float]], None] = None,
+    functional_s: Union[Tuple[float, float], Sequence[Tuple[float, float]], None] = None,
     method: Literal["fused", "paper"] = "fused",
     params: Union[Params, Config, Mapping[str, Any], None] = None,
     fusion_params: Optional[Mapping[str, Any]] = None,
@@ -1152,6 +1181,14 @@ def knee_angle(
         thigh, shank: the two IMUs' streams on one time base.
         calib: a :class:`Calibration` — or give ``static_s`` to calibrate from the IMUs.
         static_s, functional_s: windows for the IMU-only calibration (see :func:`calibrate`).
+            A list of standing windows calibrates again part-way through (``kneel angle
+            --static A:B --static C:D``: a unit strapped on again, or moved, while the subject
+            stood): each calibration serves from its window's start (the first from the
+            recording's) to the next window's, the knee estimator starting afresh there;
+            ``functional_s`` is then a list with one movement window per standing window, or
+            None for the movement after each up to the next. ``Knee.parts`` has each part's
+            calibration and mounting check; ``Knee.calibration`` and ``Knee.mounting`` are the
+            first part's.
         params: inclination filter parameters (:class:`Params`), or a :class:`Config` whose
             other sections are used too.
         fusion_params, paper_params, calib_params: settings of the fusion filter, the paper
@@ -1161,20 +1198,43 @@ def knee_angle(
     t1, g1, a1 = _imu_args("thigh", thigh)
     t2, g2, a2 = _imu_args("shank", shank)
     given = _calibration("calib", calib, optional=True)
-    static, functional = _static("static_s", static_s), _window("functional_s", functional_s)
+    several = _windows("static_s", static_s)
+    windows = functionals = None
+    if several is not None and len(several) > 1:
+        windows = several
+        if functional_s is not None:
+            functionals = _windows("functional_s", functional_s)
+            if functionals is None:
+                raise TypeError("functional_s: with several standing windows, a list of (start_s, end_s) windows, one per standing window")
+        static, functional = None, None
+    else:
+        static = several[0] if several is not None else _static("static_s", static_s)
+        functional = _window("functional_s", functional_s)
     p = _params_dict(params, {})
     _warn_units("thigh", g1, a1, t1)
     _warn_units("shank", g2, a2, t2)
+    cp = _section(params, "calibrate", calib_params)
     d = _core.knee_angle(
         t1, g1, a1, t2, g2, a2, None if given is None else given.to_dict(), static, functional, _method(method),
         p, _section(params, "fusion", fusion_params), _section(params, "knee", paper_params),
-        _section(params, "calibrate", calib_params), _bool("smooth", smooth),
+        cp, _bool("smooth", smooth), static_windows=windows, functional_windows=functionals,
     )
-    _warn_not_standing(d["quality"], _section(params, "calibrate", calib_params), stacklevel=3)
-    used = given if given is not None else Calibration.from_dict(d["calibration"], d["quality"])
-    mounting = MountingCheck.from_dict(d["mounting"])
-    _warn_mounting(mounting, stacklevel=3)
-    return Knee(d["t_s"], d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], used, mounting)
+    t_s = d["t_s"]
+    parts = []
+    n = len(d["parts"])
+    for k, part in enumerate(d["parts"]):
+        _warn_not_standing(part["quality"], cp, stacklevel=3)
+        used = given if given is not None else Calibration.from_dict(part["calibration"], part["quality"])
+        mounting = MountingCheck.from_dict(part["mounting"])
+        if n > 1:
+            # As `kneel angle` with several windows: each warning names its calibration.
+            label = f"calibration {k + 1} of {n}: "
+            mounting = dataclasses.replace(mounting, warnings=[label + w for w in mounting.warnings])
+        _warn_mounting(mounting, stacklevel=3)
+        a, b = part["start"], part["end"]
+        span = (float(t_s[a]), float(t_s[b - 1])) if b > a else (float("nan"), float("nan"))
+        parts.append(KneePart(span[0], span[1], used, mounting))
+    return Knee(t_s, d["knee_deg"], d["sigma_deg"], d["observability"], d["flags"], parts[0].calibration, parts[0].mounting, tuple(parts))
 
 
 def hinge_angle(

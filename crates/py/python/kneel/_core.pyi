@@ -166,6 +166,9 @@ def knee_angle(
     paper_params: Optional[Mapping[str, Any]] = None,
     calib_params: Optional[Mapping[str, Any]] = None,
     smooth: bool = True,
+    *,
+    static_windows: Optional[Sequence[Tuple[float, float]]] = None,
+    functional_windows: Optional[Sequence[Tuple[float, float]]] = None,
 ) -> Dict[str, Any]: ...
 def hinge_angle(
     up_thigh: npt.ArrayLike,
