@@ -381,6 +381,9 @@ struct PartOut {
     mounting: kneel_knee::MountingReport,
 }
 
+/// A part to compute: its samples, calibration, quality (IMU-only) and reference window.
+type PartPlan = (std::ops::Range<usize>, Calibration, Option<CalibrationQuality>, Option<[f64; 2]>);
+
 /// The samples `r` of a unit's recording.
 fn sub<'a>(x: &ImuRecording<'a>, r: std::ops::Range<usize>) -> ImuRecording<'a> {
     ImuRecording { t_s: &x.t_s[r.clone()], gyro_rad_s: &x.gyro_rad_s[r.clone()], accel_m_s2: &x.accel_m_s2[r.clone()], up: &x.up[r] }
@@ -469,7 +472,7 @@ pub fn knee_angle<'py>(
         kneel_knee::check_pair(&rec1, &rec2).map_err(Failure::Knee)?;
         // As `kneel angle`: the standing window of an IMU-only calibration (given or found)
         // is also the fusion's reference pose; with several, each part has its own.
-        let mut parts: Vec<(std::ops::Range<usize>, Calibration, Option<CalibrationQuality>, Option<[f64; 2]>)> = Vec::new();
+        let mut parts: Vec<PartPlan> = Vec::new();
         match (&given, st, plan) {
             (Some(c), _, _) => parts.push((0..t1.len(), c.clone(), None, None)),
             (None, _, Some(plan)) => {
