@@ -880,4 +880,13 @@ fn angle_calibrates_again_at_each_static_window() {
         assert!(stderr.contains(says), "{extra:?}: {stderr}");
     }
     assert!(!d.join("x.csv").exists());
+    // A batch takes one window per recording, and says where several go.
+    std::fs::create_dir_all(d.join("in/r")).unwrap();
+    for unit in ["thigh", "shank"] {
+        std::fs::copy(d.join(format!("sim/{unit}.csv")), d.join(format!("in/r/{unit}.csv"))).unwrap();
+    }
+    std::fs::write(d.join("in/r/kneel.toml"), "thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = [[1.0, 9.5], [43.0, 69.0]]\n").unwrap();
+    let (code, _, stderr) = run(&["batch", "in", "--out", "out"], d);
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("one standing window per recording") && stderr.contains("kneel angle --static A:B --static C:D"), "{stderr}");
 }

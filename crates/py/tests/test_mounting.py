@@ -205,3 +205,11 @@ def test_several_windows_give_the_clis_bytes(tmp_path: Path) -> None:
                         "--static", "1:9.5", "--static", "43:69", "-o", str(tmp_path / "cli.csv")], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "py.csv").read_bytes() == (tmp_path / "cli.csv").read_bytes()
+
+
+def test_a_manifest_with_several_windows_says_where_they_go(tmp_path: Path) -> None:
+    kd = pytest.importorskip("kneel.distributed")
+    manifest = tmp_path / "manifest.json"
+    manifest.write_text(json.dumps([{"thigh": "t.csv", "shank": "s.csv", "static": [[1.0, 9.5], [43.0, 69.0]]}]), encoding="utf-8")
+    (rec,) = kd.read_manifest(manifest, tmp_path / "out")
+    assert rec.problem is not None and "one standing window per recording" in rec.problem, rec

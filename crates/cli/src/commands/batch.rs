@@ -42,6 +42,8 @@ pub struct Manifest {
 pub enum ManifestStatic {
     /// `[A, B]`, s.
     Range([f64; 2]),
+    /// `[[A, B], [C, D], …]`: several windows, which a batch does not take (refused with why).
+    Several(Vec<[f64; 2]>),
     /// A word: `"auto"` (anything else is refused when the recording runs).
     Word(String),
 }
@@ -52,6 +54,9 @@ impl ManifestStatic {
             ManifestStatic::Range([a, b]) => Ok(StaticWindow::Range(TimeRange { start_s: *a, end_s: *b })),
             ManifestStatic::Word(w) if w.trim().eq_ignore_ascii_case("auto") => Ok(StaticWindow::Auto),
             ManifestStatic::Word(w) => bail!("{MANIFEST}: static = {w:?}: expected [A, B] (seconds) or \"auto\""),
+            ManifestStatic::Several(w) => bail!(
+                "{MANIFEST}: static = {w:?}: one standing window per recording in a batch; to calibrate again part-way through, run `kneel angle --static A:B --static C:D` on the recording"
+            ),
         }
     }
 }
