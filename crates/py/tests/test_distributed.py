@@ -235,6 +235,7 @@ def test_long_recording_in_chunks_on_the_cluster_equals_the_unchunked_run(client
                 np.testing.assert_array_equal(getattr(got, col), getattr(ref, col), err_msg=f"{method}, chunks of {n}: {col}")
             assert got.mounting is not None and ref.mounting is not None
             assert got.mounting.to_dict() == ref.mounting.to_dict(), (method, n)
+            assert [(q.start_s, q.end_s) for q in got.parts] == [(q.start_s, q.end_s) for q in ref.parts], (method, n)
             assert np.max(np.abs(got.knee_deg - ref.knee_deg)) <= 1e-9
         assert got.calibration.to_json() == ref.calibration.to_json()
     # Without the reference pose the fused result differs, and still not with the chunking.

@@ -930,7 +930,9 @@ def knee_angle_chunked(
     mounting = kneel.MountingCheck.from_dict(report) if report is not None else None
     # As kneel.knee_angle: the mounting check's warnings.
     kneel._warn_mounting(mounting, stacklevel=2)
-    return kneel.Knee(np.asarray(thigh.t_s, dtype=np.float64), cat["knee_deg"], cat["sigma_deg"], cat["observability"], cat["flags"], c, mounting)
+    t_s = np.asarray(thigh.t_s, dtype=np.float64)
+    parts = (kneel.KneePart(float(t_s[0]), float(t_s[-1]), c, mounting),) if mounting is not None and n else ()
+    return kneel.Knee(t_s, cat["knee_deg"], cat["sigma_deg"], cat["observability"], cat["flags"], c, mounting, parts)
 
 
 # ---------------------------------------------------------------- the run
