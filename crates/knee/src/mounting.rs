@@ -360,7 +360,8 @@ impl MountingChecker {
     fn closed(&mut self, c: &Closed) {
         let run = std::mem::take(&mut self.state.run);
         let Some(window_s) = c.window_s else { return };
-        let kept = &run[c.kept.clone()];
+        // (A state from elsewhere whose run does not match its blocks counts nothing.)
+        let Some(kept) = run.get(c.kept.clone()) else { return };
         let mut ups = [Vec3::zeros(); 2];
         let mut valid = [0usize; 2];
         for b in kept {
