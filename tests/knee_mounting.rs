@@ -111,8 +111,15 @@ fn a_unit_turned_across_the_axis_is_found() {
         let unit = ["thigh", "shank"][k];
         assert_eq!(warnings.len(), 1, "seed {seed}: {warnings:?}");
         assert!(warnings[0].contains(&format!("the {unit} unit may have moved")), "{}", warnings[0]);
-        // The first window named holds the turn, or is the one after it.
+        // The first window named holds the turn, or is the one after it; so does the largest
+        // turn between windows.
         assert!(warnings[0].contains("the first 60.0..90.0 s") || warnings[0].contains("the first 90.0..120.0 s"), "{}", warnings[0]);
+        let segment = if k == 0 { knee::Segment::Thigh } else { knee::Segment::Shank };
+        let (deg, from, to) = c.largest_turn(segment).unwrap();
+        // (The turn at 75 s lies in the window 60..90 s: into it or out of it.)
+        assert!(from[0] == 60.0 || to[0] == 60.0, "seed {seed}: {from:?} → {to:?}");
+        assert!(deg > 4.0 && deg < 11.0, "seed {seed}: largest turn {deg:.2}°");
+        assert!(warnings[0].contains("it turns most, by"), "{}", warnings[0]);
         for w in &c.windows {
             let change = w.axis_change_deg.unwrap();
             // (The window that holds the turn fits neither pose.)

@@ -50,6 +50,9 @@ pub struct AxisWindow {
     /// The fit's conditioning (least/largest eigenvalue of its normal matrix; 0: the axes
     /// undetermined).
     pub conditioning: Option<f64>,
+    /// The window's hinge axes, in the thigh and the shank frame (unit vectors, on the side of
+    /// the calibration's).
+    pub axes: Option<[[f64; 3]; 2]>,
     /// Why the window was not fitted (it does not move the knee enough to fix the axes).
     pub skipped: Option<String>,
 }
@@ -107,6 +110,17 @@ impl MountingCheck {
             .collect()
     }
 
+    /// The largest turn of `segment`'s axis between two fitted windows in a row (skipped ones
+    /// between them passed over): the angle, degrees, and the two windows.
+    pub fn largest_turn(&self, segment: Segment) -> Option<(f64, [f64; 2], [f64; 2])> {
+        let k = usize::from(segment == Segment::Shank);
+        let fitted: Vec<(&AxisWindow, Vec3)> = self.windows.iter().filter_map(|w| w.axes.map(|a| (w, Vec3::from(a[k])))).collect();
+        fitted
+            .windows(2)
+            .map(|p| (p[0].1.dot(&p[1].1).abs().min(1.0).acos().to_degrees(), p[0].0.window_s, p[1].0.window_s))
+            .max_by(|a, b| a.0.total_cmp(&b.0))
+    }
+
     /// The largest axis change in either frame over the fitted windows, degrees (None when no
     /// window was fitted).
     pub fn max_axis_change_deg(&self) -> Option<[f64; 2]> {
@@ -124,9 +138,13 @@ impl MountingCheck {
             let Some(&(first, _)) = moved.first() else { continue };
             let worst = moved.iter().map(|&(_, c)| c).fold(0.0, f64::max);
             let [a, b] = first.window_s;
+            let turn = self
+                .largest_turn(segment)
+                .map(|(deg, w1, w2)| format!(", and it turns most, by {deg:.1}°, from {:.1}..{:.1} s to {:.1}..{:.1} s", w1[0], w1[1], w2[0], w2[1]))
+                .unwrap_or_default();
             out.push(format!(
                 "the {segment} unit may have moved on its segment: its hinge axis is up to {worst:.1}° from the calibration's \
-                 (limit {}°) in {} of {fitted} windows of movement, the first {a:.1}..{b:.1} s; \
+                 (limit {}°) in {} of {fitted} windows of movement, the first {a:.1}..{b:.1} s{turn}; \
                  the angles after it are measured about a wrong axis: calibrate again on movement and a standing pose after it",
                 params.max_axis_change_deg,
                 moved.len(),
@@ -406,7 +424,7 @@ fn axis_window(
             Error::NotExcited { message, .. } => message,
             other => other.to_string(),
         };
-        (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, conditioning: None, skipped: Some(why) }, None)
+        (AxisWindow { window_s, axis_change_deg: None, residual_rms_rad_s: None, conditioning: None, axes: None, skipped: Some(why) }, None)
     };
     let params = &ImuCalibParams { max_fit_samples: params.max_fit_samples.min(WINDOW_FIT_SAMPLES), ..*params };
     let (w1, w2) = match fit_samples(g1, g2, params) {
@@ -463,6 +481,7 @@ fn axis_window(
         }
     }
     let ((j1, j2), best_cost) = best;
+    let side = |j: Vec3, h: &Vec3| -> [f64; 3] { if j.dot(h) < 0.0 { (-j).into() } else { j.into() } };
     match finish_fit(&w1, &w2, j1, j2, params) {
         Ok(fit) => (
             AxisWindow {
@@ -470,6 +489,7 @@ fn axis_window(
                 axis_change_deg: Some([change(&j1, &h1), change(&j2, &h2)]),
                 residual_rms_rad_s: Some(fit.residual_rms_rad_s),
                 conditioning: Some(fit.conditioning),
+                axes: Some([side(j1, &h1), side(j2, &h2)]),
                 skipped: None,
             },
             Some(Fitted { axes: [j1.into(), j2.into()], trimmed_rms: best_cost.sqrt() }),

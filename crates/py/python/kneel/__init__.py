@@ -1002,7 +1002,8 @@ class MountingCheck:
     windows: List[Dict[str, Any]]
     """Per window, in time order: ``window_s`` (first and last sample time), ``axis_change_deg``
     (the angle between the window's hinge axis and the calibration's, thigh and shank frame; None
-    when skipped), ``residual_rms_rad_s`` and ``skipped`` (why it was not fitted, or None)."""
+    when skipped), ``axes`` (the window's axes in both frames), ``residual_rms_rad_s``,
+    ``conditioning`` and ``skipped`` (why it was not fitted, or None)."""
     standing: List[Dict[str, Any]]
     """Per still stretch whose pose passes as standing: ``window_s``, ``knee_deg`` and
     ``change_deg`` (from the calibration pose's angle)."""
