@@ -249,7 +249,7 @@ impl<'a> Pair<'a> {
     /// [`Pair::check_mounting`] over the samples `range` only.
     pub fn check_mounting_in(&self, range: Range<usize>, calib: &Calibration, cfg: &Config) -> Result<kneel_knee::MountingCheck> {
         let (t, s) = (self.recording_thigh(), self.recording_shank());
-        kneel_knee::check_mounting(&slice(&t, range.clone()), &slice(&s, range), calib, &cfg.calibrate)
+        kneel_knee::check_mounting(&t.range(range.clone()), &s.range(range), calib, &cfg.calibrate)
             .context("mounting check")
     }
 
@@ -302,11 +302,6 @@ impl<'a> Pair<'a> {
         };
         r.with_context(|| format!("knee angle ({} estimator)", method.name()))
     }
-}
-
-/// The samples `r` of a recording.
-fn slice<'a>(x: &ImuRecording<'a>, r: Range<usize>) -> ImuRecording<'a> {
-    ImuRecording { t_s: &x.t_s[r.clone()], gyro_rad_s: &x.gyro_rad_s[r.clone()], accel_m_s2: &x.accel_m_s2[r.clone()], up: &x.up[r] }
 }
 
 /// Write the knee CSV of DESIGN §4 (`t,knee_deg,sigma_deg,observability,flags`).

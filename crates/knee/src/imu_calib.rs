@@ -24,6 +24,13 @@ pub struct ImuRecording<'a> {
     pub up: &'a [[f64; 3]],
 }
 
+impl<'a> ImuRecording<'a> {
+    /// The samples `r` of the recording.
+    pub fn range(&self, r: std::ops::Range<usize>) -> ImuRecording<'a> {
+        ImuRecording { t_s: &self.t_s[r.clone()], gyro_rad_s: &self.gyro_rad_s[r.clone()], accel_m_s2: &self.accel_m_s2[r.clone()], up: &self.up[r] }
+    }
+}
+
 /// Settings and acceptance limits of [`calibrate_imu_only`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

@@ -529,10 +529,7 @@ mod tests {
             let mut state = serde_json::to_string(MountingChecker::new(&s.truth, &params, block).unwrap().state()).unwrap();
             for start in (0..s.t_s.len()).step_by(piece) {
                 let r = start..(start + piece).min(s.t_s.len());
-                let part = |k: usize| {
-                    let full = rec(k);
-                    ImuRecording { t_s: &full.t_s[r.clone()], gyro_rad_s: &full.gyro_rad_s[r.clone()], accel_m_s2: &full.accel_m_s2[r.clone()], up: &full.up[r.clone()] }
-                };
+                let part = |k: usize| rec(k).range(r.clone());
                 let mut c = MountingChecker::from_state(&s.truth, &params, serde_json::from_str(&state).unwrap()).unwrap();
                 c.push(&part(0), &part(1));
                 state = serde_json::to_string(c.state()).unwrap();

@@ -384,11 +384,6 @@ struct PartOut {
 /// A part to compute: its samples, calibration, quality (IMU-only) and reference window.
 type PartPlan = (std::ops::Range<usize>, Calibration, Option<CalibrationQuality>, Option<[f64; 2]>);
 
-/// The samples `r` of a unit's recording.
-fn sub<'a>(x: &ImuRecording<'a>, r: std::ops::Range<usize>) -> ImuRecording<'a> {
-    ImuRecording { t_s: &x.t_s[r.clone()], gyro_rad_s: &x.gyro_rad_s[r.clone()], accel_m_s2: &x.accel_m_s2[r.clone()], up: &x.up[r] }
-}
-
 /// The knee angle, paper estimator or gyro-aided fusion. `static_windows` (with
 /// `functional_windows`, one per window, or None): several standing windows, each calibrating
 /// the part of the recording from its start to the next one's (`kneel angle --static A:B
@@ -492,7 +487,7 @@ pub fn knee_angle<'py>(
         let mut samples = Vec::with_capacity(t1.len());
         let mut out = Vec::new();
         for (r, c, q, reference) in parts {
-            let (p1, p2) = (sub(&rec1, r.clone()), sub(&rec2, r.clone()));
+            let (p1, p2) = (rec1.range(r.clone()), rec2.range(r.clone()));
             let (s1, s2) = (&i1.sigma_deg[r.clone()], &i2.sigma_deg[r.clone()]);
             samples.extend(if fused {
                 let input = kneel_knee::FusionInput {
