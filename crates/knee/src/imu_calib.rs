@@ -443,28 +443,6 @@ pub fn fit_hinge_axes(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3
     finish_fit(&w1, &w2, j1, j2, params)
 }
 
-/// [`fit_hinge_axes`] from one start, `start` (the axes in the thigh and the shank frame; a
-/// calibration's, to see whether they still hold): the axes returned have the start's signs.
-/// A start far from every solution may end in a local minimum of the fit; compare its
-/// residual with [`fit_hinge_axes`]'s.
-pub fn refit_hinge_axes(
-    gyro_thigh_rad_s: &[[f64; 3]],
-    gyro_shank_rad_s: &[[f64; 3]],
-    start: [[f64; 3]; 2],
-    params: &ImuCalibParams,
-) -> Result<AxisFit> {
-    let (w1, w2) = fit_samples(gyro_thigh_rad_s, gyro_shank_rad_s, params)?;
-    let (s1, s2) = (unit(start[0], "thigh start axis")?, unit(start[1], "shank start axis")?);
-    let (j1, j2, _) = fit_from(&w1, &w2, s1, s2, params);
-    let mut fit = finish_fit(&w1, &w2, j1, j2, params)?;
-    for (axis, s) in [(&mut fit.hinge_thigh, s1), (&mut fit.hinge_shank, s2)] {
-        if Vec3::from(*axis).dot(&s) < 0.0 {
-            *axis = axis.map(|x| -x);
-        }
-    }
-    Ok(fit)
-}
-
 /// The fit's samples (at most `max_fit_samples`, evenly spaced, both gyros finite), or the
 /// error when there are too few or either gyro barely moves.
 pub(crate) fn fit_samples(gyro_thigh_rad_s: &[[f64; 3]], gyro_shank_rad_s: &[[f64; 3]], params: &ImuCalibParams) -> Result<(Vec<Vec3>, Vec<Vec3>)> {
