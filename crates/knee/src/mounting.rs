@@ -117,7 +117,7 @@ impl MountingCheck {
         let fitted: Vec<(&AxisWindow, Vec3)> = self.windows.iter().filter_map(|w| w.axes.map(|a| (w, Vec3::from(a[k])))).collect();
         fitted
             .windows(2)
-            .map(|p| (p[0].1.dot(&p[1].1).abs().min(1.0).acos().to_degrees(), p[0].0.window_s, p[1].0.window_s))
+            .map(|p| (line_angle_deg(&p[0].1, &p[1].1), p[0].0.window_s, p[1].0.window_s))
             .max_by(|a, b| a.0.total_cmp(&b.0))
     }
 
@@ -405,6 +405,11 @@ impl MountingChecker {
     }
 }
 
+/// The angle between two axes (lines: the sign of either does not count), degrees.
+fn line_angle_deg(a: &Vec3, b: &Vec3) -> f64 {
+    a.dot(b).abs().min(1.0).acos().to_degrees()
+}
+
 fn angle_deg(a: &Vec3, b: &Vec3) -> f64 {
     a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
 }
@@ -455,7 +460,7 @@ fn axis_window(
     // local minimum after a turn: where the residual rose by half over the previous window's,
     // or the axes moved by half the limit (and in the first window), the calibration's own
     // fit from every start is tried as well.
-    let change = |j: &Vec3, h: &Vec3| j.dot(h).abs().min(1.0).acos().to_degrees();
+    let change = line_angle_deg;
     let cost = |(j1, j2): (Vec3, Vec3)| trimmed_mean_square(&residuals(&w1, &w2, &j1, &j2));
     let near = |(s1, s2): (Vec3, Vec3)| {
         let (j1, j2, _) = fit_from(&w1, &w2, s1, s2, params);
