@@ -52,6 +52,6 @@ pub use fixed::Fixed;
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
 pub use imu_calib::{AxisFit, CalibrationPart, CalibrationQuality, calibration_parts, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, find_standing, fit_hinge_axes, still_block, m12_from_gravity_and_hinge, still_windows, StaticWindow};
-pub use mounting::{AxisWindow, MountingCheck, MountingChecker, MountingReport, MountingState, StandingPose, check_mounting};
+pub use mounting::{AxisWindow, MountingCheck, MountingChecker, MountingReport, MountingState, StandingPose, check_mounting, part_label};
 pub use snapshot::{KneeEstimatorState, KneeFusionState};
 pub use paper::{KneeEstimator, KneeFlags, KneeSample, PaperParams, knee_paper, knee_paper_with, write_knee_csv, write_knee_rows, KNEE_CSV_HEADER};

@@ -93,6 +93,23 @@ pub struct MountingReport {
     pub summary: String,
 }
 
+impl MountingReport {
+    /// The report of one of several parts of a recording, each with its own calibration: its
+    /// warnings begin with `label` ([`part_label`]).
+    pub fn with_label(mut self, label: &str) -> MountingReport {
+        for w in &mut self.warnings {
+            *w = format!("{label}: {w}");
+        }
+        self
+    }
+}
+
+/// How the `k`-th (from 0) of `n` parts of a recording with a calibration each is named:
+/// "calibration 2 of 3".
+pub fn part_label(k: usize, n: usize) -> String {
+    format!("calibration {} of {n}", k + 1)
+}
+
 impl MountingCheck {
     /// The report of this check by the limits of `params`.
     pub fn report(&self, params: &ImuCalibParams) -> MountingReport {

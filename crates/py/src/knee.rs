@@ -486,7 +486,8 @@ pub fn knee_angle<'py>(
         }
         let mut samples = Vec::with_capacity(t1.len());
         let mut out = Vec::new();
-        for (r, c, q, reference) in parts {
+        let n = parts.len();
+        for (k, (r, c, q, reference)) in parts.into_iter().enumerate() {
             let (p1, p2) = (rec1.range(r.clone()), rec2.range(r.clone()));
             let (s1, s2) = (&i1.sigma_deg[r.clone()], &i2.sigma_deg[r.clone()]);
             samples.extend(if fused {
@@ -506,7 +507,10 @@ pub fn knee_angle<'py>(
             });
             // As `kneel angle`: the mounting check on the same inclinations.
             let check = kneel_knee::check_mounting(&p1, &p2, &c, &cp).map_err(Failure::Knee)?;
-            out.push(PartOut { range: r, calib: c, quality: q, mounting: check.report(&cp) });
+            // As `kneel angle` with several windows: each warning names its calibration.
+            let report = check.report(&cp);
+            let mounting = if n > 1 { report.with_label(&kneel_knee::part_label(k, n)) } else { report };
+            out.push(PartOut { range: r, calib: c, quality: q, mounting });
         }
         Ok((samples, out))
     });

@@ -213,3 +213,16 @@ def test_a_manifest_with_several_windows_says_where_they_go(tmp_path: Path) -> N
     manifest.write_text(json.dumps([{"thigh": "t.csv", "shank": "s.csv", "static": [[1.0, 9.5], [43.0, 69.0]]}]), encoding="utf-8")
     (rec,) = kd.read_manifest(manifest, tmp_path / "out")
     assert rec.problem is not None and "one standing window per recording" in rec.problem, rec
+
+
+def test_each_parts_warning_names_its_calibration() -> None:
+    """With several windows, a part whose unit moved warns under its calibration's name, as
+    `kneel angle` does."""
+    # 2 mph, standing 40–70 s, 3 mph 70–130 s; the shank unit turns at 110 s, after the
+    # second calibration's movement window.
+    config = {"shank": {"slip": {"at_s": 110.0, "angle_deg": 10.0, "axis": [1.0, 0.0, 0.0]}}}
+    sim = kneel.simulate(seed=2, speeds_mph=(2.0, 0.0, 3.0, 3.0), segment_s=30.0, config=config)
+    with pytest.warns(kneel.MountingWarning, match="^calibration 2 of 2: the shank unit may have moved"):
+        knee = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)],
+                                functional_s=[(10.0, 40.0), (70.0, 105.0)])
+    assert knee.parts[0].mounting.warnings == [] and len(knee.parts[1].mounting.warnings) == 1

@@ -61,7 +61,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     })?;
     for (k, p) in parts.iter().enumerate() {
         let check = pair.check_mounting_in(p.range.clone(), &p.calib, &ctx.cfg)?;
-        let label = (parts.len() > 1).then(|| format!("calibration {} of {}", k + 1, parts.len()));
+        let label = (parts.len() > 1).then(|| kneel_knee::part_label(k, parts.len()));
         super::check::report_mounting_of(ctx, &check, label.as_deref());
     }
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
@@ -128,8 +128,8 @@ fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], a: &AngleArg
         let (w, fw) = (StaticWindow::Range(range(p.static_s)), range(p.functional_s));
         let (from, to) = (p.range.start, p.range.end);
         ctx.ui.info(format!(
-            "calibration {} of {n}: samples {from}..{to} ({:.2}..{:.2} s), standing {w}, movement {fw}",
-            k + 1,
+            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {w}, movement {fw}",
+            kneel_knee::part_label(k, n),
             t.get(from).copied().unwrap_or(f64::NAN),
             t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
         ));

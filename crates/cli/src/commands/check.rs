@@ -43,15 +43,17 @@ pub fn report_mounting(ctx: &Ctx, check: &MountingCheck) {
     report_mounting_of(ctx, check, None);
 }
 
-/// [`report_mounting`] of one of several calibrations, named by `label`.
+/// [`report_mounting`] of one of several calibrations, named by `label`
+/// (`kneel_knee::part_label`).
 pub fn report_mounting_of(ctx: &Ctx, check: &MountingCheck, label: Option<&str>) {
-    let of = label.map(|l| format!(" ({l})")).unwrap_or_default();
-    ctx.ui.info(format!("mounting{of}: {}", check.summary()));
-    for w in check.warnings(&ctx.cfg.calibrate) {
-        ctx.ui.warn(match label {
-            Some(l) => format!("{l}: {w}"),
-            None => w,
-        });
+    let report = check.report(&ctx.cfg.calibrate);
+    let (of, report) = match label {
+        Some(l) => (format!(" ({l})"), report.with_label(l)),
+        None => (String::new(), report),
+    };
+    ctx.ui.info(format!("mounting{of}: {}", report.summary));
+    for w in report.warnings {
+        ctx.ui.warn(w);
     }
 }
 

@@ -1222,15 +1222,11 @@ def knee_angle(
     )
     t_s = d["t_s"]
     parts = []
-    n = len(d["parts"])
-    for k, part in enumerate(d["parts"]):
+    for part in d["parts"]:
         _warn_not_standing(part["quality"], cp, stacklevel=3)
         used = given if given is not None else Calibration.from_dict(part["calibration"], part["quality"])
+        # (With several windows each warning names its calibration, as in `kneel angle`.)
         mounting = MountingCheck.from_dict(part["mounting"])
-        if n > 1:
-            # As `kneel angle` with several windows: each warning names its calibration.
-            label = f"calibration {k + 1} of {n}: "
-            mounting = dataclasses.replace(mounting, warnings=[label + w for w in mounting.warnings])
         _warn_mounting(mounting, stacklevel=3)
         a, b = part["start"], part["end"]
         span = (float(t_s[a]), float(t_s[b - 1])) if b > a else (float("nan"), float("nan"))
