@@ -230,6 +230,9 @@ struct BlockUps {
     /// Sums of the unit `up` vectors of the thigh and the shank, and how many were valid.
     up: [[f64; 3]; 2],
     valid: [usize; 2],
+    /// The block being filled: each sample's `up` pair (those with missing values left out,
+    /// which give no angle); solved into `knee_rad` when the block turns out still.
+    ups: Vec<[[f64; 3]; 2]>,
     /// Each sample's knee angle (the paper's, near knee0), rad.
     knee_rad: Vec<f64>,
 }
@@ -376,16 +379,24 @@ impl MountingChecker {
                 }
             }
         }
-        if let Some(a) = self.model.raw(thigh.up[i], shank.up[i], 0.0, 0.0, 1.0) {
-            b.knee_rad.push(self.model.knee0_rad + wrap_pi(a.knee_rad - self.model.knee0_rad));
+        let pair = [thigh.up[i], shank.up[i]];
+        if pair.iter().flatten().all(|x| x.is_finite()) {
+            b.ups.push(pair);
         }
         let units = [(thigh.gyro_rad_s[i], thigh.accel_m_s2[i]), (shank.gyro_rad_s[i], shank.accel_m_s2[i])];
         let Some(end) = self.state.still.push(thigh.t_s[i], units, &self.params) else { return };
-        let block = std::mem::take(&mut self.state.block);
+        let mut block = std::mem::take(&mut self.state.block);
         if let Some(c) = &end.closed {
             self.closed(c);
         }
         if end.still {
+            // The angles only of the blocks that may stand: the moving ones need none.
+            let model = &self.model;
+            block.knee_rad = std::mem::take(&mut block.ups)
+                .into_iter()
+                .filter_map(|[u1, u2]| model.raw(u1, u2, 0.0, 0.0, 1.0))
+                .map(|a| model.knee0_rad + wrap_pi(a.knee_rad - model.knee0_rad))
+                .collect();
             self.state.run.push(block);
         }
     }
