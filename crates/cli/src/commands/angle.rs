@@ -62,7 +62,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     for (k, p) in parts.iter().enumerate() {
         let check = pair.check_mounting_in(p.range.clone(), &p.calib, &ctx.cfg)?;
         let label = (parts.len() > 1).then(|| kneel_knee::part_label(k, parts.len()));
-        super::check::report_mounting_of(ctx, &check, label.as_deref());
+        super::check::report_mounting(ctx, check.report(&ctx.cfg.calibrate), label.as_deref());
     }
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }

@@ -303,7 +303,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (None, None) => bail!("no calibration"),
     };
     let knee = pair.knee(method, &calib, &ctx.cfg, !a.causal, reference)?;
-    let mounting = pair.check_mounting(&calib, &ctx.cfg)?;
+    let mounting = pair.check_mounting(&calib, &ctx.cfg)?.report(&ctx.cfg.calibrate);
     out::create_dir(out_dir)?;
     out::write_with(&paths[0], ctx.force, |w| {
         pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into)
@@ -326,7 +326,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
             _ => {}
         },
     }
-    out::write_bytes(&paths[7], ctx.force, super::check::report_json(&mounting, &ctx.cfg)?.as_bytes())?;
+    out::write_bytes(&paths[7], ctx.force, super::check::report_json(&mounting)?.as_bytes())?;
     let mut loss = Vec::new();
     if let Some(r) = &report {
         out::write_bytes(
@@ -369,7 +369,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
-    Ok((t.len(), duration_s, method, knee_rms, loss, mounting.warnings(&ctx.cfg.calibrate)))
+    Ok((t.len(), duration_s, method, knee_rms, loss, mounting.warnings))
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {

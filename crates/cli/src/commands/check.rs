@@ -1,13 +1,13 @@
 //! `kneel check`: whether the units stayed where they were calibrated.
 
 use anyhow::{Context, Result};
-use kneel_knee::MountingCheck;
+use kneel_knee::{MountingCheck, MountingReport};
 
 use super::calibrate::{Filters, load_pair};
 use super::{Ctx, data_loss_exit};
 use crate::cli::CheckArgs;
 use crate::exit::{Exit, usage};
-use crate::{config::Config, out, pipeline};
+use crate::{out, pipeline};
 
 pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     if let Some(p) = &a.output {
@@ -31,22 +31,17 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     if !a.output.as_deref().is_some_and(out::is_stdout) {
         out::print(&table(&check))?;
     }
+    let mounting = check.report(&ctx.cfg.calibrate);
     if let Some(p) = &a.output {
-        out::write_bytes(p, ctx.force, report_json(&check, &ctx.cfg)?.as_bytes())?;
+        out::write_bytes(p, ctx.force, report_json(&mounting)?.as_bytes())?;
     }
-    report_mounting(ctx, &check);
+    report_mounting(ctx, mounting, None);
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }
 
-/// The check's summary line (info) and its warnings.
-pub fn report_mounting(ctx: &Ctx, check: &MountingCheck) {
-    report_mounting_of(ctx, check, None);
-}
-
-/// [`report_mounting`] of one of several calibrations, named by `label`
-/// (`kneel_knee::part_label`).
-pub fn report_mounting_of(ctx: &Ctx, check: &MountingCheck, label: Option<&str>) {
-    let report = check.report(&ctx.cfg.calibrate);
+/// A check's summary line (info) and its warnings; `label` names one of several
+/// calibrations (`kneel_knee::part_label`), and its warnings begin with it.
+pub fn report_mounting(ctx: &Ctx, report: MountingReport, label: Option<&str>) {
     let (of, report) = match label {
         Some(l) => (format!(" ({l})"), report.with_label(l)),
         None => (String::new(), report),
@@ -57,10 +52,9 @@ pub fn report_mounting_of(ctx: &Ctx, check: &MountingCheck, label: Option<&str>)
     }
 }
 
-/// The report as JSON (`kneel_knee::MountingReport`): the check's windows and standing poses,
-/// its warnings and summary.
-pub fn report_json(check: &MountingCheck, cfg: &Config) -> Result<String> {
-    let mut text = serde_json::to_string_pretty(&check.report(&cfg.calibrate)).context("serialising the mounting check")?;
+/// The report as JSON: the check's windows and standing poses, its warnings and summary.
+pub fn report_json(report: &MountingReport) -> Result<String> {
+    let mut text = serde_json::to_string_pretty(report).context("serialising the mounting check")?;
     text.push('\n');
     Ok(text)
 }
