@@ -170,7 +170,7 @@ def _static(v: Any, what: str) -> Optional[StaticWindow]:
     """A standing window: as :func:`_window`, or ``"auto"``."""
     if isinstance(v, str) and v.strip().lower() == "auto":
         return "auto"
-    if isinstance(v, (list, tuple)) and v and all(isinstance(x, (list, tuple)) for x in v):
+    if kneel._windows(what, v) is not None:
         raise ValueError(
             f"{what}: {v!r}: one standing window per recording here; to calibrate again part-way through, "
             "give kneel.knee_angle a list of windows (or `kneel angle --static A:B --static C:D`)"
