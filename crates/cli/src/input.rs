@@ -4,7 +4,7 @@
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 use kneel_sdlog::{
     AccelUnit, CsvColumns, CsvUnits, DecodeOptions, DecodeReport, FileBytes, Format, GyroUnit, ImuStream, UnitFinding,
@@ -102,11 +102,24 @@ pub fn read_one(path: &Path, args: &InputArgs, ui: &Ui) -> Result<Loaded> {
     read_many(&[path.to_path_buf()], args, ui)
 }
 
+/// Refuse a file given twice: it would decode as two units that agree exactly, and fail later
+/// with a message about sync trains or hinge axes that does not say why.
+pub fn check_distinct_inputs(paths: &[PathBuf]) -> Result<()> {
+    let real: Vec<Option<PathBuf>> = paths.iter().map(|p| p.canonicalize().ok()).collect();
+    for (j, b) in real.iter().enumerate() {
+        if let Some(i) = real[..j].iter().position(|a| a.is_some() && a == b) {
+            bail!("{}: given twice (inputs {} and {}): each unit has its own log or CSV", paths[j].display(), i + 1, j + 1);
+        }
+    }
+    Ok(())
+}
+
 /// Read inputs that belong together: all CSVs are read as they are (they must already share
 /// a time base); otherwise every input goes through the decoder together, aligned on the first
 /// one's clock by the sync pulses.
 pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded> {
     args.check()?;
+    check_distinct_inputs(paths)?;
     let bytes: Vec<FileBytes> = paths.iter().map(|p| open(p)).collect::<Result<_>>()?;
     let all_csv = bytes.iter().all(|b| Format::detect(b) == Format::Csv);
     let loaded = if all_csv {

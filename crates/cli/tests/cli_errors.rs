@@ -482,6 +482,33 @@ fn mismatched_recordings_are_refused() {
 }
 
 #[test]
+fn one_file_given_as_both_units_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    simulate(d, "a", "csv", 12);
+    simulate(d, "b", "imul", 12);
+    // The same CSV by two spellings of its path.
+    let (code, _, stderr) = run(
+        &["angle", "--thigh", "a/thigh.csv", "--shank", "./a/thigh.csv", "--static", "1:9", "-o", "k.csv"],
+        d,
+    );
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("a/thigh.csv: given as both the thigh and the shank"), "{stderr}");
+    assert!(!d.join("k.csv").exists());
+    let (code, _, stderr) = run(
+        &["check", "--thigh", "b/thigh.imul", "--shank", "b/../b/thigh.imul", "--static", "1:9"],
+        d,
+    );
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("given as both the thigh and the shank"), "{stderr}");
+    // The decoder names the two places.
+    let (code, stderr) = decode(d, &["b/thigh.imul", "b/shank.imul", "./b/thigh.imul"], "dec");
+    assert_eq!(code, 1, "{stderr}");
+    assert!(stderr.contains("./b/thigh.imul: given twice (inputs 1 and 3)"), "{stderr}");
+    assert!(!d.join("dec").exists());
+}
+
+#[test]
 fn an_output_in_a_missing_folder_fails_before_any_work() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

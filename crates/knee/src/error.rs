@@ -127,7 +127,7 @@ pub enum Error {
         message: String,
     },
     /// The functional window does not move the knee enough to identify the hinge axis.
-    #[error("the movement{} does not excite the hinge axis: {message}", window_s.map(|w| format!(" in {}..{} s", w[0], w[1])).unwrap_or_default())]
+    #[error("the movement{} does not excite the hinge axis: {message}", window_s.map(|w| format!(" in {:.2}..{:.2} s", w[0], w[1])).unwrap_or_default())]
     NotExcited {
         /// The functional window, s, when known.
         window_s: Option<[f64; 2]>,

@@ -52,6 +52,12 @@ pub fn load_pair(
     smooth: bool,
     filters: Filters,
 ) -> Result<LoadedPair> {
+    if matches!((thigh.canonicalize(), shank.canonicalize()), (Ok(a), Ok(b)) if a == b) {
+        bail!(
+            "{}: given as both the thigh and the shank: each unit has its own log or CSV",
+            thigh.display()
+        );
+    }
     let loaded =
         crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
     let mut it = loaded.streams.into_iter();
