@@ -360,6 +360,15 @@ pub enum Method {
 }
 
 impl Method {
+    /// The knee crate's estimator with the configuration's settings; `smooth`: the fusion's
+    /// RTS smoother (the paper estimator has nothing to smooth).
+    pub fn estimator(self, cfg: &crate::config::Config, smooth: bool) -> kneel_knee::Estimator {
+        match self {
+            Method::Fused => kneel_knee::Estimator::Fused { params: cfg.fusion, smooth },
+            Method::Paper => kneel_knee::Estimator::Paper(cfg.knee),
+        }
+    }
+
     /// `fused` or `paper`.
     pub fn name(self) -> &'static str {
         match self {

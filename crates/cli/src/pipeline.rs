@@ -278,29 +278,19 @@ impl<'a> Pair<'a> {
         smooth: bool,
         reference: Option<TimeRange>,
     ) -> Result<Vec<KneeSample>> {
-        let r = match method {
-            Method::Paper => kneel_knee::knee_paper_with(
-                &self.up_thigh[r.clone()],
-                &self.up_shank[r.clone()],
-                Some((&self.sigma_thigh_deg[r.clone()], &self.sigma_shank_deg[r.clone()])),
-                calib,
-                cfg.knee,
-            ),
-            Method::Fused => {
-                let input = FusionInput {
-                    t_s: &self.thigh.t_s[r.clone()],
-                    gyro_thigh_rad_s: &self.thigh.gyro_rad_s[r.clone()],
-                    gyro_shank_rad_s: &self.shank.gyro_rad_s[r.clone()],
-                    up_thigh: &self.up_thigh[r.clone()],
-                    up_shank: &self.up_shank[r.clone()],
-                    sigma_thigh_deg: Some(&self.sigma_thigh_deg[r.clone()]),
-                    sigma_shank_deg: Some(&self.sigma_shank_deg[r]),
-                };
-                let w = reference.map(|w| [w.start_s, w.end_s]);
-                kneel_knee::knee_fused_run(&input, w, smooth, calib, cfg.fusion)
-            }
+        let input = FusionInput {
+            t_s: &self.thigh.t_s,
+            gyro_thigh_rad_s: &self.thigh.gyro_rad_s,
+            gyro_shank_rad_s: &self.shank.gyro_rad_s,
+            up_thigh: &self.up_thigh,
+            up_shank: &self.up_shank,
+            sigma_thigh_deg: Some(&self.sigma_thigh_deg),
+            sigma_shank_deg: Some(&self.sigma_shank_deg),
         };
-        r.with_context(|| format!("knee angle ({} estimator)", method.name()))
+        let estimator = method.estimator(cfg, smooth);
+        estimator
+            .run(&input.range(r), calib, reference.map(|w| [w.start_s, w.end_s]))
+            .with_context(|| format!("knee angle ({} estimator)", estimator.name()))
     }
 }
 

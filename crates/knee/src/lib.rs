@@ -11,6 +11,7 @@
 //!   again over the recording, the knee of later standing poses).
 //! - [`KneeFusion`] / [`knee_fused`]: the gyro-aided estimator (knee rate `h2·ω2 − h1·ω1`
 //!   fused with the inclination angle).
+//! - [`Estimator`]: either estimator, chosen at run time, over a recording or a part of it.
 //!
 //! ```
 //! use kneel_knee::{Calibration, KneeEstimator, PaperParams};
@@ -36,6 +37,7 @@
 
 mod calib;
 mod error;
+mod estimate;
 mod fixed;
 mod fusion;
 pub mod hinge;
@@ -48,6 +50,7 @@ mod synth;
 
 pub use calib::Calibration;
 pub use error::{Error, Result, Segment};
+pub use estimate::Estimator;
 pub use fixed::Fixed;
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};

@@ -220,13 +220,9 @@ pub fn knee_chunk<'py>(
             "smooth: the offline smoother runs forward and backward over the whole recording and cannot be chunked; use whole=True (one chunk) or the causal filter",
         ));
     }
-    let KneeSettings {
-        fused,
-        p,
-        fp,
-        pp,
-        cp,
-    } = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
+    let settings = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
+    let smoothed = settings.estimator(true);
+    let KneeSettings { fused, p, fp, pp, cp } = settings;
     let th = imu("thigh", thigh_t, thigh_gyr, thigh_acc)?;
     let sh = imu("shank", shank_t, shank_gyr, shank_acc)?;
     if th.t_s.is_empty() {
@@ -435,8 +431,7 @@ pub fn knee_chunk<'py>(
         let knee = if whole && smooth && fused {
             // The fusion's RTS smoother over the whole recording, as `kneel batch`.
             let input = fusion_input(t1, g1, g2, &i1, &i2);
-            kneel_knee::knee_fused_run(&input, reference, true, &calibration, fp)
-                .map_err(Failure::Knee)?
+            smoothed.run(&input, &calibration, reference).map_err(Failure::Knee)?
         } else {
             run_knee(&mut est, reference, prev_t, t1, g1, g2, &i1, &i2)
         };

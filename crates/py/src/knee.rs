@@ -189,6 +189,18 @@ pub(crate) struct KneeSettings {
     pub(crate) cp: ImuCalibParams,
 }
 
+impl KneeSettings {
+    /// The knee crate's estimator; `smooth`: the fusion's RTS smoother (the paper estimator
+    /// has nothing to smooth).
+    pub(crate) fn estimator(&self, smooth: bool) -> kneel_knee::Estimator {
+        if self.fused {
+            kneel_knee::Estimator::Fused { params: self.fp, smooth }
+        } else {
+            kneel_knee::Estimator::Paper(self.pp)
+        }
+    }
+}
+
 pub(crate) fn knee_settings(
     method: &str,
     params: Option<&Bound<'_, PyAny>>,
@@ -412,13 +424,9 @@ pub fn knee_angle<'py>(
     functional_windows: Option<Vec<(f64, f64)>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let static_s = static_arg(static_s, "static_s")?;
-    let KneeSettings {
-        fused,
-        p,
-        fp,
-        pp,
-        cp,
-    } = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
+    let settings = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
+    let estimator = settings.estimator(smooth);
+    let (p, cp) = (settings.p, settings.cp);
     let calib = calib.filter(|c| !c.is_none());
     if static_windows.is_some() && (calib.is_some() || static_s.is_some() || functional_s.is_some()) {
         return Err(PyTypeError::new_err(
@@ -487,24 +495,10 @@ pub fn knee_angle<'py>(
         let mut samples = Vec::with_capacity(t1.len());
         let mut out = Vec::new();
         let n = parts.len();
+        let input = fusion_input(t1, g1, g2, &i1, &i2);
         for (k, (r, c, q, reference)) in parts.into_iter().enumerate() {
             let (p1, p2) = (rec1.range(r.clone()), rec2.range(r.clone()));
-            let (s1, s2) = (&i1.sigma_deg[r.clone()], &i2.sigma_deg[r.clone()]);
-            samples.extend(if fused {
-                let input = kneel_knee::FusionInput {
-                    t_s: p1.t_s,
-                    gyro_thigh_rad_s: p1.gyro_rad_s,
-                    gyro_shank_rad_s: p2.gyro_rad_s,
-                    up_thigh: p1.up,
-                    up_shank: p2.up,
-                    sigma_thigh_deg: Some(s1),
-                    sigma_shank_deg: Some(s2),
-                };
-                // Smoothing uses the fusion's RTS smoother.
-                kneel_knee::knee_fused_run(&input, reference, smooth, &c, fp).map_err(Failure::Knee)?
-            } else {
-                kneel_knee::knee_paper_with(p1.up, p2.up, Some((s1, s2)), &c, pp).map_err(Failure::Knee)?
-            });
+            samples.extend(estimator.run(&input.range(r.clone()), &c, reference).map_err(Failure::Knee)?);
             // As `kneel angle`: the mounting check on the same inclinations.
             let check = kneel_knee::check_mounting(&p1, &p2, &c, &cp).map_err(Failure::Knee)?;
             // As `kneel angle` with several windows: each warning names its calibration.
