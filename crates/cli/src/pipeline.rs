@@ -241,6 +241,73 @@ impl<'a> Pair<'a> {
             })
     }
 
+    /// The whole recording on one calibration: `calib`, or one made on `static_s` (and the
+    /// movement window `functional`, by default the movement after it).
+    pub fn calibrate_whole(&self, calib: Option<Calibration>, static_s: Option<StaticWindow>, functional: Option<TimeRange>, cfg: &Config) -> Result<CalibratedPart> {
+        let range = 0..self.thigh.len();
+        match (calib, static_s) {
+            (Some(calib), _) => Ok(CalibratedPart { range, calib, reference: None, made: None }),
+            (None, Some(w)) => {
+                let (calib, q) = self.calibrate(w, functional, cfg)?;
+                Ok(CalibratedPart { range, calib, reference: Some(reference_window(w, &q)), made: Some((w, q)) })
+            }
+            (None, None) => anyhow::bail!("no calibration: give a calibration file or a standing window"),
+        }
+    }
+
+    /// A calibration per standing window (`kneel_knee::calibration_parts`): each part serves
+    /// from its window's start (the first from the recording's) to the next window's start;
+    /// its movement window is `functional[k]`, or the movement after its standing window up to
+    /// the next. `each(k, n, plan, None)` is told of a part before it is calibrated, and
+    /// `each(k, n, plan, Some(part))` after.
+    pub fn calibrate_parts(
+        &self,
+        windows: &[[f64; 2]],
+        functional: Option<&[[f64; 2]]>,
+        cfg: &Config,
+        mut each: impl FnMut(usize, usize, &kneel_knee::CalibrationPart, Option<&CalibratedPart>),
+    ) -> Result<Vec<CalibratedPart>> {
+        let plan = kneel_knee::calibration_parts(&self.thigh.t_s, windows, functional)?;
+        let n = plan.len();
+        let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
+        let mut parts = Vec::with_capacity(n);
+        for (k, p) in plan.into_iter().enumerate() {
+            each(k, n, &p, None);
+            let w = StaticWindow::Range(range(p.static_s));
+            let (calib, q) = self
+                .calibrate(w, Some(range(p.functional_s)), cfg)
+                .with_context(|| kneel_knee::part_label(k, n))?;
+            let part = CalibratedPart { range: p.range.clone(), calib, reference: Some(reference_window(w, &q)), made: Some((w, q)) };
+            each(k, n, &p, Some(&part));
+            parts.push(part);
+        }
+        Ok(parts)
+    }
+
+    /// The knee angle over every part, each on its own calibration (the estimator starts
+    /// afresh at each part).
+    pub fn knee_parts(&self, parts: &[CalibratedPart], method: Method, cfg: &Config, smooth: bool) -> Result<Vec<KneeSample>> {
+        let mut knee = Vec::with_capacity(self.thigh.len());
+        for p in parts {
+            knee.extend(self.knee_in(p.range.clone(), method, &p.calib, cfg, smooth, p.reference)?);
+        }
+        Ok(knee)
+    }
+
+    /// The mounting check's report of every part on its own calibration; with several parts
+    /// each report's warnings begin with its part's name (`kneel_knee::part_label`).
+    pub fn check_parts(&self, parts: &[CalibratedPart], cfg: &Config) -> Result<Vec<kneel_knee::MountingReport>> {
+        let n = parts.len();
+        parts
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let report = self.check_mounting_in(p.range.clone(), &p.calib, cfg)?.report(&cfg.calibrate);
+                Ok(if n > 1 { report.with_label(&kneel_knee::part_label(k, n)) } else { report })
+            })
+            .collect()
+    }
+
     /// The mounting check of `calib` over the recording (`kneel_knee::check_mounting`).
     pub fn check_mounting(&self, calib: &Calibration, cfg: &Config) -> Result<kneel_knee::MountingCheck> {
         self.check_mounting_in(0..self.thigh.len(), calib, cfg)
@@ -292,6 +359,20 @@ impl<'a> Pair<'a> {
             .run(&input.range(r), calib, reference.map(|w| [w.start_s, w.end_s]))
             .with_context(|| format!("knee angle ({} estimator)", estimator.name()))
     }
+}
+
+/// One stretch of a recording with its calibration.
+#[derive(Debug, Clone)]
+pub struct CalibratedPart {
+    /// Its samples.
+    pub range: Range<usize>,
+    /// Its calibration.
+    pub calib: Calibration,
+    /// The fusion's reference pose (the standing window calibrated on).
+    pub reference: Option<TimeRange>,
+    /// The standing window as asked and the calibration's quality, when it was made here
+    /// (None for a calibration file).
+    pub made: Option<(StaticWindow, CalibrationQuality)>,
 }
 
 /// Write the knee CSV of DESIGN §4 (`t,knee_deg,sigma_deg,observability,flags`).

@@ -880,13 +880,53 @@ fn angle_calibrates_again_at_each_static_window() {
         assert!(stderr.contains(says), "{extra:?}: {stderr}");
     }
     assert!(!d.join("x.csv").exists());
-    // A batch takes one window per recording, and says where several go.
+    // A batch takes several windows from a recording's manifest: the same knee angle as
+    // `kneel angle`, a calibration, its quality and its check per window.
     std::fs::create_dir_all(d.join("in/r")).unwrap();
     for unit in ["thigh", "shank"] {
         std::fs::copy(d.join(format!("sim/{unit}.csv")), d.join(format!("in/r/{unit}.csv"))).unwrap();
     }
-    std::fs::write(d.join("in/r/kneel.toml"), "thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = [[1.0, 9.5], [43.0, 69.0]]\n").unwrap();
+    let manifest = |statics: &str| format!("thigh = \"thigh.csv\"\nshank = \"shank.csv\"\nstatic = {statics}\n");
+    std::fs::write(d.join("in/r/kneel.toml"), manifest("[[1.0, 9.5], [43.0, 69.0]]")).unwrap();
     let (code, _, stderr) = run(&["batch", "in", "--out", "out"], d);
-    assert_eq!(code, 1, "{stderr}");
-    assert!(stderr.contains("one standing window per recording") && stderr.contains("kneel angle --static A:B --static C:D"), "{stderr}");
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+    let read = |f: &str| std::fs::read(d.join(f)).unwrap();
+    assert_eq!(read("out/r/knee.csv"), read("two.csv"));
+    let per_part = ["calib.json", "calib_2.json", "calib_quality.json", "calib_quality_2.json", "mounting.json", "mounting_2.json"];
+    for f in per_part {
+        assert!(d.join("out/r").join(f).is_file(), "{f}");
+    }
+    // Each part's calibration is `kneel calibrate`'s on its windows.
+    ok(&["calibrate", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv", "--static", "43:69", "--functional", "69:100", "-o", "c2.json", "-q"], d);
+    assert_eq!(read("out/r/calib_2.json"), read("c2.json"));
+    assert_ne!(read("out/r/calib.json"), read("c2.json"));
+    assert_eq!(json(&d.join("out/r/calib_quality_2.json"))["static_asked"], "43:69");
+    let second = json(&d.join("out/r/mounting_2.json"));
+    assert!(second["windows"].as_array().unwrap().iter().all(|w| w["window_s"][0].as_f64().unwrap() >= 43.0), "{second}");
+    // One window again (with --force): the second calibration's files go.
+    std::fs::write(d.join("in/r/kneel.toml"), manifest("[1.0, 9.5]")).unwrap();
+    let (code, _, stderr) = run(&["batch", "in", "--out", "out", "--force"], d);
+    assert_eq!(code, 0, "{stderr}");
+    // (One calibration over the twist: the check warns.)
+    assert!(stderr.contains("warning: r: the shank unit may have moved"), "{stderr}");
+    for f in per_part {
+        assert_eq!(d.join("out/r").join(f).is_file(), !f.contains("_2"), "{f}");
+    }
+    // Windows out of order, or movement windows in another count, fail before any work.
+    for (i, (statics, functional, says)) in [
+        ("[[43.0, 69.0], [1.0, 9.5]]", "", "follow one another"),
+        ("[[1.0, 9.5], [43.0, 69.0]]", "functional = [10.0, 40.0]\n", "one movement window per standing window"),
+        ("[1.0, 9.5]", "functional = [[10.0, 40.0], [70.0, 90.0]]\n", "several movement windows go with as many standing windows"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let bad = format!("bad{i}");
+        std::fs::write(d.join("in/r/kneel.toml"), manifest(statics) + functional).unwrap();
+        let (code, _, stderr) = run(&["batch", "in", "--out", &bad], d);
+        assert_eq!(code, 1, "{statics}: {stderr}");
+        assert!(stderr.contains("kneel.toml") && stderr.contains(says), "{statics}: {stderr}");
+        assert!(!d.join(&bad).join("r").exists(), "{statics}");
+    }
 }

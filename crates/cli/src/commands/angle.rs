@@ -8,14 +8,6 @@ use crate::cli::{AngleArgs, StaticWindow, TimeRange};
 use crate::exit::{Exit, usage};
 use crate::{out, pipeline};
 
-/// One stretch of the recording with its calibration: the samples, the calibration, and the
-/// fusion's reference pose.
-struct Part {
-    range: std::ops::Range<usize>,
-    calib: kneel_knee::Calibration,
-    reference: Option<TimeRange>,
-}
-
 pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     check_options(a)?;
     let mut outputs = vec![("-o", a.output.as_path())];
@@ -35,34 +27,31 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     let filters = Filters::for_one_recording();
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let all = 0..t.len();
     let parts = match (file_calib, a.static_s.as_slice()) {
-        (Some(calib), _) => vec![Part { range: all, calib, reference: None }],
-        (None, [w]) => {
-            let (c, q) = pair.calibrate(*w, a.functional.first().copied(), &ctx.cfg)?;
-            super::calibrate::report_calibration(ctx, *w, &q);
-            if let Some(p) = &a.save_calib {
-                write_calibration(p, ctx.force, &c)?;
-            }
-            if let Some(p) = &a.quality {
-                super::write_quality(p, ctx.force, *w, &q, &ctx.cfg)?;
-            }
-            vec![Part { range: all, calib: c, reference: Some(pipeline::reference_window(*w, &q)) }]
-        }
         (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
-        (None, _) => calibrate_parts(ctx, &pair, &t.t_s, a)?,
+        (None, [_, _, ..]) => calibrate_parts(ctx, &pair, &t.t_s, a)?,
+        (calib, w) => {
+            let part = pair.calibrate_whole(calib, w.first().copied(), a.functional.first().copied(), &ctx.cfg)?;
+            if let Some((w, q)) = &part.made {
+                super::calibrate::report_calibration(ctx, *w, q);
+                if let Some(p) = &a.save_calib {
+                    write_calibration(p, ctx.force, &part.calib)?;
+                }
+                if let Some(p) = &a.quality {
+                    super::write_quality(p, ctx.force, *w, q, &ctx.cfg)?;
+                }
+            }
+            vec![part]
+        }
     };
-    let mut knee = Vec::with_capacity(t.len());
-    for p in &parts {
-        knee.extend(pair.knee_in(p.range.clone(), a.method, &p.calib, &ctx.cfg, a.smoothing(), p.reference)?);
-    }
+    let knee = pair.knee_parts(&parts, a.method, &ctx.cfg, a.smoothing())?;
     out::write_with(&a.output, ctx.force, |w| {
         pipeline::write_knee_csv(w, &t.t_s, &knee)
     })?;
-    for (k, p) in parts.iter().enumerate() {
-        let check = pair.check_mounting_in(p.range.clone(), &p.calib, &ctx.cfg)?;
-        let label = (parts.len() > 1).then(|| kneel_knee::part_label(k, parts.len()));
-        super::check::report_mounting(ctx, check.report(&ctx.cfg.calibrate), label.as_deref());
+    let n = parts.len();
+    for (k, report) in pair.check_parts(&parts, &ctx.cfg)?.iter().enumerate() {
+        let label = (n > 1).then(|| kneel_knee::part_label(k, n));
+        super::check::report_mounting(ctx, report, label.as_deref());
     }
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }
@@ -115,27 +104,30 @@ fn windows_of(a: &AngleArgs) -> (Vec<[f64; 2]>, Option<Vec<[f64; 2]>>) {
     (windows, functional)
 }
 
-/// A calibration per standing window (`kneel_knee::calibration_parts`): each serves from its
-/// window's start (the first from the recording's) to the next window's start; its movement
-/// window is the one given, or the movement after its standing window up to the next.
-fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], a: &AngleArgs) -> Result<Vec<Part>> {
+/// A calibration per standing window ([`pipeline::Pair::calibrate_parts`]), each part
+/// announced and its calibration reported.
+fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], a: &AngleArgs) -> Result<Vec<pipeline::CalibratedPart>> {
     let (windows, functional) = windows_of(a);
-    let plan = kneel_knee::calibration_parts(t, &windows, functional.as_deref()).map_err(|e| usage(format!("--static, --functional: {e}")))?;
-    let n = plan.len();
-    let mut parts = Vec::new();
-    for (k, p) in plan.into_iter().enumerate() {
+    let parts = pair.calibrate_parts(&windows, functional.as_deref(), &ctx.cfg, |k, n, p, done| {
+        if let Some((w, q)) = done.and_then(|d| d.made.as_ref()) {
+            super::calibrate::report_calibration(ctx, *w, q);
+            return;
+        }
         let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
-        let (w, fw) = (StaticWindow::Range(range(p.static_s)), range(p.functional_s));
         let (from, to) = (p.range.start, p.range.end);
         ctx.ui.info(format!(
-            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {w}, movement {fw}",
+            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {}, movement {}",
             kneel_knee::part_label(k, n),
             t.get(from).copied().unwrap_or(f64::NAN),
             t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
+            range(p.static_s),
+            range(p.functional_s),
         ));
-        let (c, q) = pair.calibrate(w, Some(fw), &ctx.cfg)?;
-        super::calibrate::report_calibration(ctx, w, &q);
-        parts.push(Part { range: p.range, calib: c, reference: Some(pipeline::reference_window(w, &q)) });
-    }
+    });
+    // The planner's refusals are the options' (checked before any work where they can be).
+    let parts = parts.map_err(|e| match e.downcast_ref::<kneel_knee::Error>() {
+        Some(kneel_knee::Error::BadWindows(_)) => usage(format!("--static, --functional: {e}")),
+        _ => e,
+    })?;
     Ok(parts)
 }

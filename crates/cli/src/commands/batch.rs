@@ -23,11 +23,13 @@ pub struct Manifest {
     pub thigh: Option<PathBuf>,
     /// Shank log or IMU CSV.
     pub shank: Option<PathBuf>,
-    /// Still standing window `[A, B]`, s, or `"auto"`.
+    /// Still standing window `[A, B]`, s, or `"auto"`; or several, `[[A, B], [C, D], …]`, to
+    /// calibrate again at each (a unit strapped on again, or moved, while the subject stood).
     #[serde(rename = "static")]
     pub static_s: Option<ManifestStatic>,
-    /// Movement window `[C, D]`, s.
-    pub functional: Option<[f64; 2]>,
+    /// Movement window `[C, D]`, s; with several standing windows, one per standing window
+    /// (or none: each part's movement after its standing window).
+    pub functional: Option<ManifestFunctional>,
     /// A calibration file to use instead of calibrating from the static window.
     pub calib: Option<PathBuf>,
     /// `fused` or `paper`.
@@ -42,24 +44,125 @@ pub struct Manifest {
 pub enum ManifestStatic {
     /// `[A, B]`, s.
     Range([f64; 2]),
-    /// `[[A, B], [C, D], …]`: several windows, which a batch does not take (refused with why).
+    /// `[[A, B], [C, D], …]`: several windows, a calibration each.
     Several(Vec<[f64; 2]>),
     /// A word: `"auto"` (anything else is refused when the recording runs).
     Word(String),
 }
 
-impl ManifestStatic {
-    fn window(&self) -> Result<StaticWindow> {
+/// A manifest's `functional`: `[C, D]`, or one per standing window.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum ManifestFunctional {
+    /// `[C, D]`, s.
+    Range([f64; 2]),
+    /// `[[C, D], [E, F], …]`.
+    Several(Vec<[f64; 2]>),
+}
+
+/// How a recording of a batch is calibrated, from its manifest and the command line.
+#[derive(Debug, Clone)]
+enum Calibrate {
+    /// A calibration file.
+    File(PathBuf),
+    /// One standing window (and movement window) for the whole recording.
+    Once(StaticWindow, Option<TimeRange>),
+    /// A calibration per standing window (and per movement window, when given).
+    Parts(Vec<[f64; 2]>, Option<Vec<[f64; 2]>>),
+}
+
+impl Calibrate {
+    /// How many calibrations (and so sets of calibration files) it makes.
+    fn count(&self) -> usize {
         match self {
-            ManifestStatic::Range([a, b]) => Ok(StaticWindow::Range(TimeRange { start_s: *a, end_s: *b })),
-            ManifestStatic::Word(w) if w.trim().eq_ignore_ascii_case("auto") => Ok(StaticWindow::Auto),
-            ManifestStatic::Word(w) => bail!("{MANIFEST}: static = {w:?}: expected [A, B] (seconds) or \"auto\""),
-            ManifestStatic::Several(w) => bail!(
-                "{MANIFEST}: static = {w:?}: one standing window per recording in a batch; to calibrate again part-way through, run `kneel angle --static A:B --static C:D` on the recording"
-            ),
+            Calibrate::Parts(w, _) => w.len(),
+            _ => 1,
         }
     }
 }
+
+/// The manifest's calibration, else the command line's; the windows' order and count are
+/// checked here, before any work.
+fn calibration_of(m: &Manifest, calib_file: Option<PathBuf>, a: &BatchArgs) -> Result<Calibrate> {
+    let functional = match &m.functional {
+        Some(ManifestFunctional::Range([a, b])) => Some(vec![[*a, *b]]),
+        Some(ManifestFunctional::Several(w)) => Some(w.clone()),
+        None => None,
+    };
+    if let Some(p) = calib_file {
+        return Ok(Calibrate::File(p));
+    }
+    match &m.static_s {
+        Some(ManifestStatic::Several(w)) => {
+            kneel_knee::calibration_parts(&[], w, functional.as_deref())
+                .with_context(|| format!("{MANIFEST}: static = {w:?}, functional = {:?}", functional.as_deref().unwrap_or_default()))?;
+            Ok(Calibrate::Parts(w.clone(), functional))
+        }
+        other => {
+            let one = match functional.as_deref() {
+                None => a.functional,
+                Some([[c, d]]) => Some(TimeRange { start_s: *c, end_s: *d }),
+                Some(f) => bail!("{MANIFEST}: functional = {f:?}: several movement windows go with as many standing windows (static = [[A, B], [C, D], …])"),
+            };
+            let w = match other {
+                Some(ManifestStatic::Range([a, b])) => StaticWindow::Range(TimeRange { start_s: *a, end_s: *b }),
+                Some(ManifestStatic::Word(w)) if w.trim().eq_ignore_ascii_case("auto") => StaticWindow::Auto,
+                Some(ManifestStatic::Word(w)) => bail!("{MANIFEST}: static = {w:?}: expected [A, B] (seconds), \"auto\", or several [[A, B], [C, D], …]"),
+                Some(ManifestStatic::Several(_)) => unreachable!("matched above"),
+                None => match a.static_s {
+                    Some(w) => w,
+                    None => bail!("no calibration: pass --static A:B (or auto) or give `static` or `calib` in {MANIFEST}"),
+                },
+            };
+            Ok(Calibrate::Once(w, one))
+        }
+    }
+}
+
+/// The name of the `k`-th (from 0) calibration's file `name`: `calib.json` for the first,
+/// `calib_2.json` for the second, …
+fn part_file(name: &str, k: usize) -> String {
+    match (k, name.strip_suffix(".json")) {
+        (0, _) | (_, None) => name.to_string(),
+        (k, Some(stem)) => format!("{stem}_{}.json", k + 1),
+    }
+}
+
+/// The files of an earlier run that this one does not write: the quality reports when the
+/// calibration comes from a file, and the files of calibrations past this run's `count`
+/// (`calib_3.json`, …). Only there with --force.
+fn remove_stale(out_dir: &Path, count: usize, quality: bool) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(out_dir) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let stale = PER_PART.iter().any(|base| {
+            let stem = base.trim_end_matches(".json");
+            let k = if name == *base {
+                Some(1)
+            } else {
+                name.strip_prefix(stem)
+                    .and_then(|r| r.strip_prefix('_'))
+                    .and_then(|r| r.strip_suffix(".json"))
+                    .filter(|n| n.bytes().all(|b| b.is_ascii_digit()) && !n.starts_with('0'))
+                    .and_then(|n| n.parse::<usize>().ok())
+                    .filter(|&k| k >= 2)
+            };
+            k.is_some_and(|k| k > count || (!quality && *base == "calib_quality.json"))
+        });
+        if stale {
+            match std::fs::remove_file(e.path()) {
+                Err(err) if err.kind() != std::io::ErrorKind::NotFound => {
+                    return Err(anyhow::Error::new(err).context(format!("removing {}", e.path().display())));
+                }
+                _ => {}
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The files a recording gets once per calibration.
+const PER_PART: [&str; 3] = ["calib.json", "calib_quality.json", "mounting.json"];
 
 /// Name of the manifest file.
 pub const MANIFEST: &str = "kneel.toml";
@@ -233,13 +336,6 @@ struct Outcome {
     warnings: Vec<String>,
 }
 
-fn range(v: Option<[f64; 2]>) -> Option<TimeRange> {
-    v.map(|[a, b]| TimeRange {
-        start_s: a,
-        end_s: b,
-    })
-}
-
 /// What processing one recording gave: (samples, duration s, method, knee RMS vs a truth
 /// if there was one, what the decode lost, the mounting check's warnings).
 type Processed = (usize, f64, Method, Option<f64>, Vec<String>, Vec<String>);
@@ -263,27 +359,21 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         bail!("no thigh and shank inputs")
     };
     let method = m.method.unwrap_or(a.method);
-    let static_s = match &m.static_s {
-        Some(w) => Some(w.window()?),
-        None => a.static_s,
-    };
-    let functional = range(m.functional).or(a.functional);
-    let calib_file = rel(&m.calib);
-    if calib_file.is_none() && static_s.is_none() {
-        bail!("no calibration: pass --static A:B (or auto) or give `static` or `calib` in {MANIFEST}");
-    }
+    let how = calibration_of(m, rel(&m.calib), a)?;
+    let n = how.count();
     let names = [
         "thigh_inclination.csv",
         "shank_inclination.csv",
         "knee.csv",
-        "calib.json",
         "report.json",
         "eval.json",
-        "calib_quality.json",
-        "mounting.json",
     ];
-    let paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
+    let mut paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
+    for k in 0..n {
+        paths.extend(PER_PART.iter().map(|f| out_dir.join(part_file(f, k))));
+    }
     out::check_all_new(&paths, ctx.force)?;
+    let file = |name: &str| out_dir.join(name);
 
     // Quiet inside the workers: progress is per recording, messages are collected.
     let inner = super::Ctx {
@@ -293,44 +383,36 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
     let (t, s, inc_t, inc_s, report) =
         super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let (calib, reference, quality) = match (&calib_file, static_s) {
+    let parts = match &how {
         // The library's error names the file.
-        (Some(p), _) => (kneel_knee::Calibration::read(p)?, None, None),
-        (None, Some(w)) => {
-            let (c, q) = pair.calibrate(w, functional, &ctx.cfg)?;
-            (c, Some(pipeline::reference_window(w, &q)), Some((w, q)))
-        }
-        (None, None) => bail!("no calibration"),
+        Calibrate::File(p) => vec![pair.calibrate_whole(Some(kneel_knee::Calibration::read(p)?), None, None, &ctx.cfg)?],
+        Calibrate::Once(w, f) => vec![pair.calibrate_whole(None, Some(*w), *f, &ctx.cfg)?],
+        Calibrate::Parts(w, f) => pair.calibrate_parts(w, f.as_deref(), &ctx.cfg, |_, _, _, _| {})?,
     };
-    let knee = pair.knee(method, &calib, &ctx.cfg, !a.causal, reference)?;
-    let mounting = pair.check_mounting(&calib, &ctx.cfg)?.report(&ctx.cfg.calibrate);
+    let knee = pair.knee_parts(&parts, method, &ctx.cfg, !a.causal)?;
+    let mounting = pair.check_parts(&parts, &ctx.cfg)?;
     out::create_dir(out_dir)?;
-    out::write_with(&paths[0], ctx.force, |w| {
+    out::write_with(&file(names[0]), ctx.force, |w| {
         pipeline::write_inclination_csv(w, &t.t_s, &inc_t).map_err(Into::into)
     })?;
-    out::write_with(&paths[1], ctx.force, |w| {
+    out::write_with(&file(names[1]), ctx.force, |w| {
         pipeline::write_inclination_csv(w, &s.t_s, &inc_s).map_err(Into::into)
     })?;
-    out::write_with(&paths[2], ctx.force, |w| {
+    out::write_with(&file(names[2]), ctx.force, |w| {
         pipeline::write_knee_csv(w, &t.t_s, &knee)
     })?;
-    write_calibration(&paths[3], ctx.force, &calib)?;
-    match &quality {
-        Some((w, q)) => super::write_quality(&paths[6], ctx.force, *w, q, &ctx.cfg)?,
-        // An earlier run's, calibrated from a static window (only there with --force): not
-        // this run's output.
-        None => match std::fs::remove_file(&paths[6]) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(anyhow::Error::new(e).context(format!("removing {}", paths[6].display())));
-            }
-            _ => {}
-        },
+    remove_stale(out_dir, n, parts[0].made.is_some())?;
+    for (k, (p, m)) in parts.iter().zip(&mounting).enumerate() {
+        write_calibration(&file(&part_file("calib.json", k)), ctx.force, &p.calib)?;
+        if let Some((w, q)) = &p.made {
+            super::write_quality(&file(&part_file("calib_quality.json", k)), ctx.force, *w, q, &ctx.cfg)?;
+        }
+        out::write_bytes(&file(&part_file("mounting.json", k)), ctx.force, super::check::report_json(m)?.as_bytes())?;
     }
-    out::write_bytes(&paths[7], ctx.force, super::check::report_json(&mounting)?.as_bytes())?;
     let mut loss = Vec::new();
     if let Some(r) = &report {
         out::write_bytes(
-            &paths[4],
+            &file(names[3]),
             ctx.force,
             format!("{}\n", r.to_json()).as_bytes(),
         )?;
@@ -360,7 +442,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         );
         knee_rms = score.rows.first().map(|r| r.rms_deg);
         out::write_bytes(
-            &paths[5],
+            &file(names[4]),
             ctx.force,
             format!("{}\n", serde_json::to_string_pretty(&score)?).as_bytes(),
         )?;
@@ -369,7 +451,8 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
-    Ok((t.len(), duration_s, method, knee_rms, loss, mounting.warnings))
+    let warnings = mounting.into_iter().flat_map(|m| m.warnings).collect();
+    Ok((t.len(), duration_s, method, knee_rms, loss, warnings))
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {

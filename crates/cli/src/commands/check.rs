@@ -35,20 +35,18 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     if let Some(p) = &a.output {
         out::write_bytes(p, ctx.force, report_json(&mounting)?.as_bytes())?;
     }
-    report_mounting(ctx, mounting, None);
+    report_mounting(ctx, &mounting, None);
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }
 
 /// A check's summary line (info) and its warnings; `label` names one of several
-/// calibrations (`kneel_knee::part_label`), and its warnings begin with it.
-pub fn report_mounting(ctx: &Ctx, report: MountingReport, label: Option<&str>) {
-    let (of, report) = match label {
-        Some(l) => (format!(" ({l})"), report.with_label(l)),
-        None => (String::new(), report),
-    };
+/// calibrations (`kneel_knee::part_label`) in the summary line (the report's warnings begin
+/// with it already: `MountingReport::with_label`).
+pub fn report_mounting(ctx: &Ctx, report: &MountingReport, label: Option<&str>) {
+    let of = label.map(|l| format!(" ({l})")).unwrap_or_default();
     ctx.ui.info(format!("mounting{of}: {}", report.summary));
-    for w in report.warnings {
-        ctx.ui.warn(w);
+    for w in &report.warnings {
+        ctx.ui.warn(w.clone());
     }
 }
 

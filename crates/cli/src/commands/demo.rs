@@ -311,7 +311,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     // The units stayed put on the simulator: the check says so (`kneel check`).
     let mounting = pair.check_mounting(&calib, &ctx.cfg)?.report(&ctx.cfg.calibrate);
     out::write_bytes(&p("mounting.json"), ctx.force, super::check::report_json(&mounting)?.as_bytes())?;
-    super::check::report_mounting(ctx, mounting.clone(), None);
+    super::check::report_mounting(ctx, &mounting, None);
     lap("mounting check", &mut timings);
 
     // 5. Knee angle, both estimators.
