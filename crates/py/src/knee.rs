@@ -12,6 +12,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::convert::{Rows3, out1, rows3, vec1};
+use crate::ekf::Columns;
 use crate::{errors, json};
 
 /// Failures inside the GIL-free part, turned into exceptions afterwards.
@@ -399,9 +400,10 @@ type PartPlan = (std::ops::Range<usize>, Calibration, Option<CalibrationQuality>
 /// The knee angle, paper estimator or gyro-aided fusion. `static_windows` (with
 /// `functional_windows`, one per window, or None): several standing windows, each calibrating
 /// the part of the recording from its start to the next one's (`kneel angle --static A:B
-/// --static C:D`, kneel_knee::calibration_parts).
+/// --static C:D`, kneel_knee::calibration_parts). `inclinations`: also every column of both
+/// units' inclination outputs (`thigh`, `shank`), as `kneel batch` writes them.
 #[pyfunction]
-#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, smooth=true, *, static_windows=None, functional_windows=None))]
+#[pyo3(signature = (thigh_t, thigh_gyr, thigh_acc, shank_t, shank_gyr, shank_acc, calib=None, static_s=None, functional_s=None, method="fused", params=None, fusion_params=None, paper_params=None, calib_params=None, smooth=true, *, static_windows=None, functional_windows=None, inclinations=false))]
 #[allow(clippy::too_many_arguments)]
 pub fn knee_angle<'py>(
     py: Python<'py>,
@@ -422,6 +424,7 @@ pub fn knee_angle<'py>(
     smooth: bool,
     static_windows: Option<Vec<(f64, f64)>>,
     functional_windows: Option<Vec<(f64, f64)>>,
+    inclinations: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let static_s = static_arg(static_s, "static_s")?;
     let settings = knee_settings(method, params, fusion_params, paper_params, calib_params)?;
@@ -464,12 +467,18 @@ pub fn knee_angle<'py>(
         sh.gyro.rows(),
         sh.accel.rows(),
     );
-    let r = py.detach(|| -> Result<(Vec<KneeSample>, Vec<PartOut>), Failure> {
+    type Done = (Vec<KneeSample>, Vec<PartOut>, Option<(Columns, Columns)>);
+    let r = py.detach(|| -> Result<Done, Failure> {
         let plan = match &windows {
             Some(w) => Some(kneel_knee::calibration_parts(t1, w, functionals.as_deref()).map_err(Failure::Knee)?),
             None => None,
         };
-        let (i1, i2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
+        // Every column when asked for (the same filters, the same bits), else `up` and σ.
+        let columns = if inclinations { Some(crate::chunk::whole_columns((t1, g1, a1), (t2, g2, a2), &p, smooth)?) } else { None };
+        let (i1, i2) = match &columns {
+            Some((c1, c2)) => (crate::chunk::incl_of(c1), crate::chunk::incl_of(c2)),
+            None => incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?,
+        };
         // Both streams must be on one time base (resampled by read_logs when they are not).
         let (rec1, rec2) = (recording(t1, g1, a1, &i1), recording(t2, g2, a2, &i2));
         kneel_knee::check_pair(&rec1, &rec2).map_err(Failure::Knee)?;
@@ -506,11 +515,15 @@ pub fn knee_angle<'py>(
             let mounting = if n > 1 { report.with_label(&kneel_knee::part_label(k, n)) } else { report };
             out.push(PartOut { range: r, calib: c, quality: q, mounting });
         }
-        Ok((samples, out))
+        Ok((samples, out, columns))
     });
-    let (samples, parts) = r.map_err(Failure::into_py)?;
+    let (samples, parts, columns) = r.map_err(Failure::into_py)?;
     let d = PyDict::new(py);
     d.set_item("t_s", out1(py, th.t_s.clone()))?;
+    if let Some((c1, c2)) = columns {
+        d.set_item("thigh", c1.into_dict(py, None)?)?;
+        d.set_item("shank", c2.into_dict(py, None)?)?;
+    }
     knee_columns(py, &d, &samples)?;
     let list = pyo3::types::PyList::empty(py);
     for part in &parts {

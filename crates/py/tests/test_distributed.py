@@ -196,6 +196,48 @@ def test_outputs_equal_kneel_batch(client: Client, tmp_path: Path) -> None:
     assert (smoothed / "knee.csv").read_bytes() != (causal / "knee.csv").read_bytes()
 
 
+def test_several_windows_equal_kneel_batch(client: Client, tmp_path: Path) -> None:
+    """A recording whose manifest names two standing windows: a calibration each, the files
+    of `kneel batch` (each part's calibration, quality and check), on the cluster and in chunks
+    (which take such a recording whole)."""
+    cli = cli_binary()
+    if cli is None:
+        pytest.skip("the kneel CLI is not built (cargo build -p kneel-cli, or set KNEEL_CLI)")
+    root = tmp_path / "cohort"
+    d = root / "r"
+    d.mkdir(parents=True)
+    # 2 mph, standing 40–70 s (the shank unit twisted at 42 s), 3 mph to 100 s.
+    config = {"shank": {"slip": {"at_s": 42.0, "angle_deg": 10.0}}}
+    kneel.simulate(seed=2, speeds_mph=(2.0, 0.0, 3.0), segment_s=30.0, config=config, out_dir=d, format="imul")
+    (d / "kneel.toml").write_text('thigh = "thigh.imul"\nshank = "shank.imul"\nstatic = [[1.0, 9.5], [43.0, 69.0]]\n', encoding="utf-8")
+    cli_out = tmp_path / "cli"
+    p = subprocess.run([str(cli), "--quiet", "batch", str(root), "--out", str(cli_out)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    names = ["thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "calib_2.json"]
+    parsed = ["calib_quality.json", "calib_quality_2.json", "mounting.json", "mounting_2.json"]
+    for out, kwargs in ((tmp_path / "out", {}), (tmp_path / "chunked", {"chunk_s": 30.0, "smooth": False})):
+        if kwargs:
+            q = subprocess.run([str(cli), "--quiet", "batch", str(root), "--out", str(tmp_path / "cli-causal"), "--causal"],
+                               capture_output=True, text=True)
+            assert q.returncode == 0, q.stderr
+        ref = tmp_path / "cli-causal" if kwargs else cli_out
+        summary = kd.run(root, out, client, **kwargs)  # type: ignore[arg-type]
+        (row,) = summary.rows
+        assert row["status"] == "ok" and row["chunks"] == 1, row
+        for name in names:
+            assert (out / "r" / name).read_bytes() == (ref / "r" / name).read_bytes(), (kwargs, name)
+        for name in parsed:
+            assert json.loads((out / "r" / name).read_text(encoding="utf-8")) == json.loads((ref / "r" / name).read_text(encoding="utf-8")), (kwargs, name)
+        assert json.loads((out / "r" / "calib_quality_2.json").read_text(encoding="utf-8"))["static_asked"] == "43:69"
+        assert not (out / "r" / "calib_3.json").exists()
+    # One window again: the second part's files go, as in kneel batch.
+    (d / "kneel.toml").write_text('thigh = "thigh.imul"\nshank = "shank.imul"\nstatic = [1.0, 9.5]\n', encoding="utf-8")
+    (row,) = kd.run(root, tmp_path / "out", client).rows
+    assert row["status"] == "ok" and "calibration 1 of" not in row["message"] and "shank unit may have moved" in row["message"], row
+    left = sorted(p.name for p in (tmp_path / "out" / "r").iterdir() if p.name.endswith(".json"))
+    assert left == ["calib.json", "calib_quality.json", "eval.json", "mounting.json", "report.json", "summary.json"], left
+
+
 def long_recording(d: Path, fmt: Literal["csv", "imul"] = "imul") -> kneel.Simulation:
     d.mkdir(parents=True)
     return kneel.simulate(seed=5, segment_s=15.0, speeds_mph=(1.0, 3.0, 5.0), out_dir=d, format=fmt)  # 55 s

@@ -207,12 +207,24 @@ def test_several_windows_give_the_clis_bytes(tmp_path: Path) -> None:
     assert (tmp_path / "py.csv").read_bytes() == (tmp_path / "cli.csv").read_bytes()
 
 
-def test_a_manifest_with_several_windows_says_where_they_go(tmp_path: Path) -> None:
+def test_a_manifest_may_give_a_recording_several_windows(tmp_path: Path) -> None:
     kd = pytest.importorskip("kneel.distributed")
     manifest = tmp_path / "manifest.json"
-    manifest.write_text(json.dumps([{"thigh": "t.csv", "shank": "s.csv", "static": [[1.0, 9.5], [43.0, 69.0]]}]), encoding="utf-8")
-    (rec,) = kd.read_manifest(manifest, tmp_path / "out")
-    assert rec.problem is not None and "one standing window per recording" in rec.problem, rec
+    manifest.write_text(json.dumps([
+        {"thigh": "t.csv", "shank": "s.csv", "static": [[1.0, 9.5], [43.0, 69.0]], "functional": [[10, 40], [70, 90]]},
+        {"thigh": "t.csv", "shank": "s.csv", "static": [[1.0, 9.5], [43.0, "x"]]},
+    ]), encoding="utf-8")
+    one, bad = kd.read_manifest(manifest, tmp_path / "out")
+    assert one.problem is None and one.static_s == [(1.0, 9.5), (43.0, 69.0)] and one.functional_s == [(10.0, 40.0), (70.0, 90.0)], one
+    assert bad.problem is not None and "static[1]" in bad.problem, bad
+    # A CSV manifest's cell: A:B;C:D.
+    table = tmp_path / "manifest.csv"
+    table.write_text("thigh,shank,static\nt.csv,s.csv,1:9.5;43:69\n", encoding="utf-8")
+    (rec,) = kd.read_manifest(table, tmp_path / "out")
+    assert rec.problem is None and rec.static_s == [(1.0, 9.5), (43.0, 69.0)], rec
+    # The run's settings hold one window for every recording, and say where several go.
+    with pytest.raises(ValueError, match="one standing window for every recording here"):
+        kd.process(rec, static_s=[(1.0, 9.5), (43.0, 69.0)])
 
 
 def test_each_parts_warning_names_its_calibration() -> None:

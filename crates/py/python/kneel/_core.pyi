@@ -169,6 +169,7 @@ def knee_angle(
     *,
     static_windows: Optional[Sequence[Tuple[float, float]]] = None,
     functional_windows: Optional[Sequence[Tuple[float, float]]] = None,
+    inclinations: bool = False,
 ) -> Dict[str, Any]: ...
 def hinge_angle(
     up_thigh: npt.ArrayLike,

@@ -36,7 +36,7 @@ import shutil
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, cast
 
 import numpy as np
 
@@ -82,7 +82,9 @@ OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.
 """The outputs every processed recording gets (plus calib_quality.json when it is calibrated
 from a static window, mounting.json (the mounting check, as ``kneel batch`` writes it; a chain
 of chunks carries it along), report.json for raw logs, eval.json with a truth, and summary.json
-last)."""
+last). A recording with several standing windows gets the calibration's three files once per
+window: ``calib_2.json``, ``calib_quality_2.json`` and ``mounting_2.json`` for the second, and so
+on, as ``kneel batch`` writes them."""
 
 _DONE = "summary.json"
 _WORK = ".kneel-work"
@@ -105,10 +107,13 @@ class Recording:
     """Shank log or IMU CSV."""
     out_dir: str
     """The folder the outputs are written to."""
-    static_s: Optional[StaticWindow] = None
-    """Still standing window (start_s, end_s) for the IMU-only calibration, or ``"auto"``."""
-    functional_s: Optional[Window] = None
-    """Movement window for the hinge axis (default: everything after the static window)."""
+    static_s: Union[StaticWindow, List[Window], None] = None
+    """Still standing window (start_s, end_s) for the IMU-only calibration, or ``"auto"``; or
+    a list of them, in time order, to calibrate again at each (as ``kneel angle --static A:B
+    --static C:D``)."""
+    functional_s: Union[Window, List[Window], None] = None
+    """Movement window for the hinge axis (default: everything after the static window); with
+    several standing windows, a list of one per standing window (or None)."""
     calib: Optional[str] = None
     """A calibration JSON to use instead of calibrating."""
     method: Optional[str] = None
@@ -166,16 +171,35 @@ def _pick(files: Sequence[Path], word: str) -> Tuple[Optional[str], Optional[str
     return (pool[0].name if pool else None), None
 
 
-def _static(v: Any, what: str) -> Optional[StaticWindow]:
-    """A standing window: as :func:`_window`, or ``"auto"``."""
+def _several(v: Any, what: str) -> Optional[List[Window]]:
+    """Several windows: a list of windows (``[[A, B], [C, D]]``), or ``"A:B;C:D"`` (a CSV
+    manifest's cell); None when `v` is one window or none."""
+    if isinstance(v, str) and ";" in v:
+        return [cast(Window, _window(x.strip(), f"{what}[{i}]")) for i, x in enumerate(v.split(";"))]
+    if isinstance(v, (list, tuple)) and len(v) > 0 and all(isinstance(x, (list, tuple, str)) for x in v):
+        return [cast(Window, _window(x, f"{what}[{i}]")) for i, x in enumerate(v)]
+    return None
+
+
+def _static(v: Any, what: str, several: bool = False) -> Union[StaticWindow, List[Window], None]:
+    """A standing window: as :func:`_window`, or ``"auto"``; with `several`, also a list of
+    windows (one recording's, to calibrate again at each)."""
     if isinstance(v, str) and v.strip().lower() == "auto":
         return "auto"
-    if kneel._windows(what, v) is not None:
-        raise ValueError(
-            f"{what}: {v!r}: one standing window per recording here; to calibrate again part-way through, "
-            "give kneel.knee_angle a list of windows (or `kneel angle --static A:B --static C:D`)"
-        )
+    if kneel._windows(what, v) is not None or (isinstance(v, str) and ";" in v):
+        if not several:
+            raise ValueError(
+                f"{what}: {v!r}: one standing window for every recording here; give a recording's several windows "
+                f"in its {MANIFEST} or manifest entry (static = [[A, B], [C, D]])"
+            )
+        return _several(v, what)
     return _window(v, what)
+
+
+def _functional(v: Any, what: str) -> Union[Window, List[Window], None]:
+    """A movement window, or one per standing window."""
+    w = _several(v, what)
+    return w if w is not None else _window(v, what)
 
 
 def _window(v: Any, what: str) -> Optional[Window]:
@@ -231,8 +255,8 @@ def _from_entry(entry: Mapping[str, Any], base: Path, name: str, out_dir: Path, 
             raise ValueError(f"{where}: expected keys `thigh` and `shank`")
         return Recording(
             name, thigh, shank, str(out_dir),
-            static_s=_static(entry.get("static"), f"{where}: static"),
-            functional_s=_window(entry.get("functional"), f"{where}: functional"),
+            static_s=_static(entry.get("static"), f"{where}: static", several=True),
+            functional_s=_functional(entry.get("functional"), f"{where}: functional"),
             calib=rel(entry.get("calib")), method=_method(entry.get("method"), where), truth=rel(entry.get("truth")),
         )
     except (ValueError, TypeError) as e:
@@ -284,7 +308,8 @@ def discover(root: PathLike, out: PathLike) -> List[Recording]:
 def read_manifest(path: PathLike, out: PathLike) -> List[Recording]:
     """Recordings listed in a manifest file: a CSV with a header row, or a JSON list of
     objects, with the keys ``name`` (optional, default the row number), ``thigh``, ``shank``,
-    ``static``, ``functional`` (``A:B`` in a CSV, ``[A, B]`` in JSON), ``calib``, ``method``,
+    ``static``, ``functional`` (``A:B`` in a CSV, ``[A, B]`` in JSON; several standing windows,
+each calibrated on, as ``A:B;C:D`` or ``[[A, B], [C, D]]``), ``calib``, ``method``,
     ``truth`` and ``out`` (the output folder, default ``<out>/<name>``). Relative paths are
     relative to the manifest's folder (``out`` to `out`); empty cells are unset."""
     p = Path(path)
@@ -374,7 +399,8 @@ def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
     """The settings of one recording: its own entries win over the run's."""
     calib = rec.calib
     static = rec.static_s if rec.static_s is not None else (None if calib else s["static_s"])
-    functional = rec.functional_s if rec.functional_s is not None else s["functional_s"]
+    # A recording's several standing windows take its own movement windows only (as kneel batch).
+    functional = rec.functional_s if rec.functional_s is not None or isinstance(static, list) else s["functional_s"]
     truth = rec.truth
     if truth is None and rec.thigh:
         beside = Path(rec.thigh).parent / "truth.csv"
@@ -382,8 +408,9 @@ def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
     e = {
         "static_s": static, "functional_s": functional, "calib": calib, "method": rec.method or s["method"],
         "truth": truth, "config": s["config"], "smooth": s["smooth"], "chunk_s": s["chunk_s"],
-        # As kneel batch: the standing window calibrated on is the fusion's reference pose.
-        "reference_s": static if calib is None else None,
+        # As kneel batch: the standing window calibrated on is the fusion's reference pose
+        # (with several, each part's own, set where it is calibrated).
+        "reference_s": static if calib is None and not isinstance(static, list) else None,
     }
     # The CSV units are part of the settings (and so of the outputs' fingerprint) only when
     # they are not the defaults, so that outputs made before they existed stay current.
@@ -504,6 +531,10 @@ def _calib_arg(e: Mapping[str, Any]) -> Optional[Dict[str, Any]]:
 def _check_calibration(rec: Recording, e: Mapping[str, Any]) -> None:
     if e["calib"] is None and e["static_s"] is None:
         raise ValueError(f"no calibration: pass static_s=(A, B) or give `static` or `calib` in the recording's {MANIFEST} or manifest entry")
+    if e["calib"] is None and isinstance(e["functional_s"], list) and not isinstance(e["static_s"], list):
+        raise ValueError(
+            f"functional = {e['functional_s']!r}: several movement windows go with as many standing windows (static = [[A, B], [C, D], …])"
+        )
 
 
 def _write_inclination(path: Path, t: Any, c: Mapping[str, Any], header: bool = True) -> None:
@@ -583,35 +614,79 @@ def _range_text(w: Any) -> str:
     return f"{num(float(w[0]))}:{num(float(w[1]))}"
 
 
-def _quality_text(quality: Mapping[str, Any], e: Mapping[str, Any]) -> str:
+def _quality_text(quality: Mapping[str, Any], e: Mapping[str, Any], asked: Any = None) -> str:
     """calib_quality.json, as ``kneel batch`` writes it: the calibration's quality report, the
-    static window as asked and why its pose does not pass as standing (or null)."""
+    static window as asked (`asked`, else the recording's) and why its pose does not pass as
+    standing (or null)."""
     q = dict(quality)
-    q["static_asked"] = _range_text(e["static_s"])
+    q["static_asked"] = _range_text(e["static_s"] if asked is None else asked)
     q["not_standing"] = _core.not_standing(dict(quality), e["config"].get("calibrate"))
     return json.dumps(q, indent=2, sort_keys=True) + "\n"
 
 
+_PER_PART = ("calib.json", "calib_quality.json", "mounting.json")
+"""The files a recording gets once per calibration: with several standing windows, the
+second's are ``calib_2.json``, ``calib_quality_2.json`` and ``mounting_2.json``, and so on."""
+
+
+def _part_file(name: str, k: int) -> str:
+    """The name of the `k`-th (from 0) calibration's file `name`, as ``kneel batch`` names it."""
+    return name if k == 0 else f"{name[:-len('.json')]}_{k + 1}.json"
+
+
+def _remove_stale(out: Path, count: int, quality: bool) -> None:
+    """An earlier run's files that this one does not write (as ``kneel batch``): the quality
+    reports when the calibration comes from a file, the files of calibrations past `count`."""
+    try:
+        names = [p.name for p in out.iterdir()]
+    except OSError:
+        return
+    for name in names:
+        for base in _PER_PART:
+            stem = base[: -len(".json")]
+            if name == base:
+                k = 1
+            elif name.startswith(stem + "_") and name.endswith(".json"):
+                n = name[len(stem) + 1: -len(".json")]
+                if not (n.isascii() and n.isdigit() and not n.startswith("0") and int(n) >= 2):
+                    continue
+                k = int(n)
+            else:
+                continue
+            if k > count or (not quality and base == "calib_quality.json"):
+                (out / name).unlink(missing_ok=True)
+
+
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
             calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], report: Optional[Dict[str, Any]],
-            score: Optional[Dict[str, Any]], chunks: int, mounting: Optional[Mapping[str, Any]] = None) -> Dict[str, Any]:
+            score: Optional[Dict[str, Any]], chunks: int, mounting: Optional[Mapping[str, Any]] = None,
+            parts: Optional[Sequence[Mapping[str, Any]]] = None) -> Dict[str, Any]:
     """Write calib.json (and calib_quality.json when it was calibrated here), mounting.json,
-    report.json, eval.json and, last, summary.json; the
-    summary row (its message: what the decode lost, then the mounting check's warnings)."""
-    _atomic_text(out / "calib.json", kneel.Calibration.from_dict(calibration).to_json() + "\n")
-    files = list(OUTPUTS)
-    if quality is not None:
-        _atomic_text(out / "calib_quality.json", _quality_text(quality, e))
-        files.append("calib_quality.json")
-    else:
-        # An earlier run's, calibrated from a static window: not this run's output.
-        (out / "calib_quality.json").unlink(missing_ok=True)
-    if mounting is not None:
-        _atomic_text(out / "mounting.json", json.dumps(mounting, indent=2) + "\n")
-        files.append("mounting.json")
-    else:
-        # An earlier run's (a chain of chunks staged before the check carried it).
-        (out / "mounting.json").unlink(missing_ok=True)
+    with several calibrations (`parts`: each a dict with ``calibration``, ``quality``,
+    ``mounting``, ``static_s``) the same per part, then report.json, eval.json and, last,
+    summary.json; the summary row (its message: what the decode lost, then the mounting
+    check's warnings)."""
+    if parts is None:
+        parts = [{"calibration": calibration, "quality": quality, "mounting": mounting, "static_s": None}]
+    files = [f for f in OUTPUTS if f != "calib.json"]
+    _remove_stale(out, len(parts), parts[0]["quality"] is not None)
+    warned: List[str] = []
+    for k, part in enumerate(parts):
+        name = _part_file("calib.json", k)
+        _atomic_text(out / name, kneel.Calibration.from_dict(part["calibration"]).to_json() + "\n")
+        files.append(name)
+        if part["quality"] is not None:
+            name = _part_file("calib_quality.json", k)
+            _atomic_text(out / name, _quality_text(part["quality"], e, part["static_s"]))
+            files.append(name)
+        if part["mounting"] is not None:
+            name = _part_file("mounting.json", k)
+            _atomic_text(out / name, json.dumps(part["mounting"], indent=2) + "\n")
+            files.append(name)
+            warned.extend(part["mounting"]["warnings"])
+        elif k == 0:
+            # An earlier run's (a chain of chunks staged before the check carried it).
+            (out / "mounting.json").unlink(missing_ok=True)
     loss: List[str] = []
     if report is not None:
         _atomic_text(out / "report.json", json.dumps(report, indent=2) + "\n")
@@ -622,7 +697,6 @@ def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples:
         _atomic_text(out / "eval.json", json.dumps(score, indent=2) + "\n")
         files.append("eval.json")
         knee_rms = score["rows"][0]["rms_deg"]
-    warned = list(mounting["warnings"]) if mounting is not None else []
     row = _row(rec, "data_loss" if loss else "ok", e["method"], time.time() - t0, "; ".join(loss + warned),
                samples, duration_s, knee_rms, chunks)
     done = {
@@ -669,6 +743,8 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
             return reused
         thigh, shank, report = _load(rec, e)
         calib = _calib_arg(e)
+        if calib is None and isinstance(e["static_s"], list):
+            return _process_parts(rec, e, out, t0, thigh, shank, report)
         r = _core.knee_chunk(
             thigh.t_s, thigh.gyro_rad_s, thigh.accel_m_s2, shank.t_s, shank.gyro_rad_s, shank.accel_m_s2,
             None, calib, None if calib else e["static_s"], None if calib else e["functional_s"],
@@ -683,6 +759,27 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         return _finish(rec, e, out, t0, len(t), duration, r["calibration"], r["quality"], report, score, 1, r["mounting"])
     except Exception as err:  # a failure stays with its recording
         return _error(rec, e["method"], t0, err)
+
+
+def _process_parts(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, thigh: kneel.ImuData,
+                   shank: kneel.ImuData, report: Optional[Dict[str, Any]]) -> Dict[str, Any]:
+    """A recording with several standing windows, whole: a calibration per window, as
+    ``kneel batch`` (and ``kneel angle --static A:B --static C:D``) makes them."""
+    f = e["functional_s"]
+    r = _core.knee_angle(
+        thigh.t_s, thigh.gyro_rad_s, thigh.accel_m_s2, shank.t_s, shank.gyro_rad_s, shank.accel_m_s2,
+        smooth=e["smooth"], static_windows=e["static_s"], functional_windows=f if isinstance(f, list) or f is None else [f],
+        inclinations=True, **_core_args(e),
+    )
+    t = r["t_s"]
+    _atomic(out / "thigh_inclination.csv", lambda p: _write_inclination(p, t, r["thigh"]))
+    _atomic(out / "shank_inclination.csv", lambda p: _write_inclination(p, t, r["shank"]))
+    _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r))
+    score = _score_np(e["truth"], t, r["knee_deg"]) if e["truth"] else None
+    duration = float(t[-1] - t[0]) if len(t) else 0.0
+    parts = [dict(p, static_s=w) for p, w in zip(r["parts"], e["static_s"])]
+    return _finish(rec, e, out, t0, len(t), duration, parts[0]["calibration"], parts[0]["quality"], report, score, 1,
+                   parts[0]["mounting"], parts)
 
 
 def process(
@@ -721,6 +818,9 @@ def _stage(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any]:
         reused, out = _begin(rec, e, force)
         if reused is not None:
             return {"row": reused}
+        if e["calib"] is None and isinstance(e["static_s"], list):
+            # A calibration per standing window: the recording is processed whole.
+            return {"row": _process(rec, s, True)}
         fp = _fingerprint(e, rec)
         work = _work(out)
         plan_path = work / "plan.json"

@@ -36,8 +36,8 @@ class Recording:
     thigh: str
     shank: str
     out_dir: str
-    static_s: Optional[StaticWindow] = None
-    functional_s: Optional[Window] = None
+    static_s: Union[StaticWindow, List[Window], None] = None
+    functional_s: Union[Window, List[Window], None] = None
     calib: Optional[str] = None
     method: Optional[str] = None
     truth: Optional[str] = None
