@@ -94,6 +94,7 @@ fn quiet_on_the_protocol_as_recorded() {
         // The only standing pose is the calibration's, and it reads knee0 there.
         assert_eq!(c.standing.len(), 1, "seed {seed}: {:?}", c.standing);
         assert!(c.standing[0].change_deg.abs() < 0.5, "seed {seed}: {:?}", c.standing);
+        assert_eq!(c.recalibration_window(&cp), None, "seed {seed}");
     }
 }
 
@@ -120,6 +121,8 @@ fn a_unit_turned_across_the_axis_is_found() {
         assert!(from[0] == 60.0 || to[0] == 60.0, "seed {seed}: {from:?} → {to:?}");
         assert!(deg > 4.0 && deg < 11.0, "seed {seed}: largest turn {deg:.2}°");
         assert!(warnings[0].contains("it turns most, by"), "{}", warnings[0]);
+        // No standing pose after the turn to calibrate again on.
+        assert_eq!(c.recalibration_window(&cp), None, "seed {seed}");
         for w in &c.windows {
             let change = w.axis_change_deg.unwrap();
             // (The window that holds the turn fits neither pose.)
@@ -158,6 +161,8 @@ fn a_unit_turned_about_the_axis_shows_at_the_next_standing() {
         assert!((later.change_deg.abs() - 8.0).abs() < 1.0, "seed {seed}: {later:?}");
         assert_eq!(warnings.len(), 1, "seed {seed}: {warnings:?}");
         assert!(warnings[0].starts_with(&format!("standing still at {:.1}..", later.window_s[0])), "{}", warnings[0]);
+        // That pose, with the 3 mph after it, is where to calibrate again.
+        assert_eq!(c.recalibration_window(&cp), Some(later.window_s), "seed {seed}");
         let [a, b] = c.max_axis_change_deg().unwrap();
         assert!(a < 1.5 && b < 1.5, "seed {seed}: the axes do not show a turn about themselves: {a:.2}° / {b:.2}°");
     }

@@ -847,6 +847,16 @@ fn angle_calibrates_again_at_each_static_window() {
     let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
     assert_eq!(code, 0, "{stderr}");
     assert!(stderr.contains("warning: the shank unit may have moved"), "{stderr}");
+    // The check offers the standing pose after the twist; calibrated there too, it is quiet.
+    let hint = stderr.lines().find(|l| l.contains("to calibrate again there")).unwrap_or_else(|| panic!("{stderr}"));
+    let offered = hint.split("--static A:B --static ").nth(1).and_then(|r| r.split(')').next()).unwrap();
+    let (a, b) = offered.split_once(':').unwrap();
+    let (a, b): (f64, f64) = (a.parse().unwrap(), b.parse().unwrap());
+    assert!((42.5..45.0).contains(&a) && (68.0..70.0).contains(&b), "{hint}");
+    let args = with(&["--static", "1:9.5", "--static", offered, "-o", "offered.csv"]);
+    let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(!stderr.contains("warning"), "{offered}: {stderr}");
     let args = with(&["--static", "1:9.5", "--static", "43:69", "-o", "two.csv"]);
     let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
     assert_eq!(code, 0, "{stderr}");

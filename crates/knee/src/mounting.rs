@@ -32,6 +32,10 @@ use crate::imu_calib::{
 };
 use crate::paper::HingeModel;
 
+/// The movement a standing pose needs after it (within a fitted window of the axis check) to
+/// be offered for calibrating again ([`MountingCheck::recalibration_window`]), s.
+pub const RECALIBRATION_MOVEMENT_S: f64 = 10.0;
+
 /// At most this many samples of a window enter its axis fit (evenly spaced): every third
 /// sample of the default 30-s windows at 100 Hz, at a third of the cost of them all.
 const WINDOW_FIT_SAMPLES: usize = 1000;
@@ -91,6 +95,9 @@ pub struct MountingReport {
     pub warnings: Vec<String>,
     /// [`MountingCheck::summary`].
     pub summary: String,
+    /// [`MountingCheck::recalibration_window`]: a standing pose to calibrate again on (first
+    /// and last sample time, s), or None.
+    pub recalibrate_s: Option<[f64; 2]>,
 }
 
 impl MountingReport {
@@ -113,7 +120,33 @@ pub fn part_label(k: usize, n: usize) -> String {
 impl MountingCheck {
     /// The report of this check by the limits of `params`.
     pub fn report(&self, params: &ImuCalibParams) -> MountingReport {
-        MountingReport { windows: self.windows.clone(), standing: self.standing.clone(), warnings: self.warnings(params), summary: self.summary() }
+        MountingReport {
+            windows: self.windows.clone(),
+            standing: self.standing.clone(),
+            warnings: self.warnings(params),
+            summary: self.summary(),
+            recalibrate_s: self.recalibration_window(params),
+        }
+    }
+
+    /// Where to calibrate again when [`MountingCheck::warnings`] has something to say: the first
+    /// still standing pose after the earliest change beyond the limits — for a unit whose axis
+    /// moved, after the first of the two windows between which its axis turned most (the
+    /// slip lies after that window's start; it also bounds the slip when the calibration's own
+    /// movement spanned it and the first window named lies before it), or at the first
+    /// standing pose whose angle moved — with at least [`RECALIBRATION_MOVEMENT_S`] of a fitted
+    /// window of movement after it, for the new calibration's axes. None when all is well, or
+    /// no such pose exists. A suggestion: the check of the part calibrated there says whether
+    /// the slip lies before it.
+    pub fn recalibration_window(&self, params: &ImuCalibParams) -> Option<[f64; 2]> {
+        let axes = [Segment::Thigh, Segment::Shank].into_iter().filter_map(|segment| {
+            let first = self.moved(segment, params).first()?.0.window_s;
+            Some(self.largest_turn(segment).map_or(first[0], |(_, w1, _)| w1[1]))
+        });
+        let poses = self.standing.iter().filter(|p| p.change_deg.abs() > params.max_standing_change_deg).map(|p| p.window_s[0]);
+        let after = axes.chain(poses).reduce(f64::min)?;
+        let moves_after = |end: f64| self.windows.iter().any(|w| w.axis_change_deg.is_some() && w.window_s[1] >= end + RECALIBRATION_MOVEMENT_S);
+        self.standing.iter().map(|p| p.window_s).find(|w| w[0] >= after && moves_after(w[1]))
     }
 
     /// The windows whose axis moved by more than `params.max_axis_change_deg` in `segment`'s

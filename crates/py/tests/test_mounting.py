@@ -159,6 +159,8 @@ def test_a_simulated_slip_is_found() -> None:
     assert knee.mounting is not None
     after = [w for w in knee.mounting.windows if w["window_s"][0] > 46.0]
     assert after and all(abs(w["axis_change_deg"][1] - 10.0) < 1.5 for w in after), after
+    # No standing after the slip to calibrate again on.
+    assert knee.mounting.recalibrate_s is None
 
 
 def test_several_standing_windows_calibrate_again_part_way_through() -> None:
@@ -167,17 +169,29 @@ def test_several_standing_windows_calibrate_again_part_way_through() -> None:
     angle after it, and each part's check is quiet."""
     config = {"shank": {"slip": {"at_s": 42.0, "angle_deg": 10.0}}}
     sim = kneel.simulate(seed=2, speeds_mph=(2.0, 0.0, 3.0), segment_s=30.0, random_mountings=True, config=config)
-    with pytest.warns(kneel.MountingWarning, match="the shank unit may have moved"):
+    with pytest.warns(kneel.MountingWarning, match=r"the shank unit may have moved.*to calibrate again there, give that window too, static_s=\[\(A, B\), \(4\d\.\d, 6\d\.\d\)\]"):
         one = kneel.knee_angle(sim.thigh, sim.shank, static_s=(1.0, 9.5))
     with warnings.catch_warnings():
         warnings.simplefilter("error", kneel.MountingWarning)
         two = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (43.0, 69.0)])
     assert len(one.parts) == 1 and one.parts[0].calibration is one.calibration
+    # The check offers the standing pose after the twist, and calibrated there too the angle
+    # is as with the window given by hand.
+    assert one.mounting is not None and one.mounting.recalibrate_s is not None
+    a, b = one.mounting.recalibrate_s
+    assert 42.0 < a < 45.0 and 68.0 < b <= 70.0, (a, b)
+    assert one.mounting.to_dict()["recalibrate_s"] == [a, b]
+    assert kneel.MountingCheck.from_dict(one.mounting.to_dict()).recalibrate_s == (a, b)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", kneel.MountingWarning)
+        offered = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5), (a, b)])
+    assert all(p.mounting is not None and p.mounting.recalibrate_s is None for p in offered.parts)
     assert len(two.parts) == 2 and two.calibration is two.parts[0].calibration
     assert two.parts[1].start_s == 43.0 and two.parts[0].end_s < 43.0 and two.parts[1].end_s == float(sim.thigh.t_s[-1])
     after = sim.truth.t_s > 72.0
     rms = lambda k: float(np.sqrt(np.mean((k.knee_deg[after] - sim.truth.knee_deg[after]) ** 2)))
     assert rms(two) < 0.3 < rms(one), (rms(two), rms(one))
+    assert rms(offered) < 0.3, rms(offered)
     # A list of one window is that window; functional windows go one per standing window.
     with pytest.warns(kneel.MountingWarning):
         single = kneel.knee_angle(sim.thigh, sim.shank, static_s=[(1.0, 9.5)])

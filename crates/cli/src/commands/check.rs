@@ -48,6 +48,19 @@ pub fn report_mounting(ctx: &Ctx, report: &MountingReport, label: Option<&str>) 
     for w in &report.warnings {
         ctx.ui.warn(w.clone());
     }
+    if let Some(w) = report.recalibrate_s {
+        ctx.ui.warn(recalibration_hint(w));
+    }
+}
+
+/// Where to calibrate again (`MountingReport::recalibrate_s`), as the options that do it;
+/// the window rounded inwards to 0.1 s, so that it stays within the still samples.
+pub fn recalibration_hint([a, b]: [f64; 2]) -> String {
+    let (a, b) = ((a * 10.0).ceil() / 10.0, (b * 10.0).floor() / 10.0);
+    format!(
+        "the subject stands still at {a:.1}..{b:.1} s after it: to calibrate again there, give `kneel angle` that window too \
+         (--static A:B --static {a:.1}:{b:.1}), or a batch recording's kneel.toml `static = [[A, B], [{a:.1}, {b:.1}]]`"
+    )
 }
 
 /// The report as JSON: the check's windows and standing poses, its warnings and summary.

@@ -24,6 +24,7 @@ import dataclasses
 import enum
 import errno
 import json
+import math
 import numbers
 import os
 import tempfile
@@ -1012,10 +1013,16 @@ class MountingCheck:
     well); :func:`knee_angle` gives each as a :class:`MountingWarning`."""
     summary: str
     """One line: the axes' largest change and the standing poses' largest difference."""
+    recalibrate_s: Optional[Tuple[float, float]] = None
+    """Where to calibrate again after what the warnings found: the first still standing pose
+    after it with movement after that (first and last sample time, s), or None. Give it to
+    :func:`knee_angle` as a second standing window, ``static_s=[(a, b), recalibrate_s]``."""
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> "MountingCheck":
-        return cls(list(d["windows"]), list(d["standing"]), list(d["warnings"]), str(d["summary"]))
+        w = d.get("recalibrate_s")
+        return cls(list(d["windows"]), list(d["standing"]), list(d["warnings"]), str(d["summary"]),
+                   None if w is None else (float(w[0]), float(w[1])))
 
     @property
     def max_axis_change_deg(self) -> Optional[Tuple[float, float]]:
@@ -1028,7 +1035,9 @@ class MountingCheck:
 
     def to_dict(self) -> Dict[str, Any]:
         """The report as ``kneel check -o`` writes it."""
-        return {"windows": self.windows, "standing": self.standing, "warnings": self.warnings, "summary": self.summary}
+        w = self.recalibrate_s
+        return {"windows": self.windows, "standing": self.standing, "warnings": self.warnings, "summary": self.summary,
+                "recalibrate_s": None if w is None else [w[0], w[1]]}
 
     def to_json(self) -> str:
         """The report's JSON (as ``kneel check -o`` writes it, the same once parsed)."""
@@ -1061,8 +1070,16 @@ class MountingCheck:
 
 
 def _warn_mounting(check: Optional[MountingCheck], stacklevel: int) -> None:
-    """As ``kneel angle``: each of the mounting check's warnings."""
-    for message in check.warnings if check is not None else []:
+    """As ``kneel angle``: each of the mounting check's warnings, the last with where to
+    calibrate again when the check found a place (:attr:`MountingCheck.recalibrate_s`)."""
+    if check is None:
+        return
+    for k, message in enumerate(check.warnings):
+        if k == len(check.warnings) - 1 and check.recalibrate_s is not None:
+            a, b = check.recalibrate_s
+            a, b = math.ceil(a * 10.0) / 10.0, math.floor(b * 10.0) / 10.0
+            message += (f"; the subject stands still at {a:.1f}..{b:.1f} s after it: to calibrate again there, "
+                        f"give that window too, static_s=[(A, B), ({a:.1f}, {b:.1f})] (MountingCheck.recalibrate_s)")
         warnings.warn(message, MountingWarning, stacklevel=stacklevel)
 
 
