@@ -41,6 +41,11 @@ struct Piece {
     s_to_mph: f64,
     phase0: f64,
     dist0_m: f64,
+    /// The time stood so far since the gait started, s (at the piece's start).
+    paused0_s: f64,
+    /// Whether the subject stands, or stops or starts again around a stand, part-way
+    /// through: the turns' clock then runs at the gait amplitude's rate, `1 − paused'`.
+    paused: bool,
 }
 
 /// Schedule quantities at one instant.
@@ -54,6 +59,11 @@ pub struct ScheduleState {
     pub amplitude: Jet,
     /// Distance travelled, m.
     pub distance_m: Jet,
+    /// The time stood since the gait started (each stop and restart counted as `1 − a` of its
+    /// time), s: the turns of [`Path::Turns`] keep to the time walked, `t − gait start − paused`,
+    /// and wait while the subject stands part-way through. 0 on a schedule without a standing
+    /// segment.
+    pub paused_s: Jet,
 }
 
 /// The speed schedule of a [`SimConfig`], evaluated in closed form.
@@ -79,9 +89,11 @@ impl Schedule {
             s_to_mph: v1,
             phase0: 0.0,
             dist0_m: 0.0,
+            paused0_s: 0.0,
+            paused: false,
         }];
         let mut t = cfg.standing_s;
-        let (mut phase, mut dist) = (0.0, 0.0);
+        let (mut phase, mut dist, mut paused) = (0.0, 0.0, 0.0);
         let mut bounds_s = vec![0.0];
         let mut speeds_mph = vec![0.0];
         let mut prev = v1;
@@ -100,7 +112,14 @@ impl Schedule {
                 (true, false) => (PieceKind::Blend, cfg.transition_s, PieceKind::Steady),
             };
             let mut push =
-                |kind, len: f64, a: f64, b: f64, t: &mut f64, phase: &mut f64, dist: &mut f64| {
+                |kind, len: f64, a: f64, b: f64, t: &mut f64, phase: &mut f64, dist: &mut f64, paused: &mut f64| {
+                    // Every piece of a stand part-way through, but the gait's first onset
+                    // (straight after the standing window, whose time the clock starts at).
+                    let stand = match kind {
+                        PieceKind::Stop | PieceKind::Standing => true,
+                        PieceKind::Onset => pieces.len() > 1,
+                        PieceKind::Steady | PieceKind::Blend => false,
+                    };
                     let p = Piece {
                         kind,
                         t0_s: *t,
@@ -109,19 +128,22 @@ impl Schedule {
                         s_to_mph: b,
                         phase0: *phase,
                         dist0_m: *dist,
+                        paused0_s: *paused,
+                        paused: stand,
                     };
                     let end = eval_piece(&p, *t + len, c);
                     pieces.push(p);
                     *t += len;
                     *phase = end.phase.v;
                     *dist = end.distance_m.v;
+                    *paused = end.paused_s.v;
                 };
             // (A stop keeps the speed it stops from; standing keeps it too, at zero amplitude.)
             let to = if standing { prev } else { seg.speed_mph };
             if lead > 0.0 {
-                push(kind, lead, prev, to, &mut t, &mut phase, &mut dist);
+                push(kind, lead, prev, to, &mut t, &mut phase, &mut dist, &mut paused);
             }
-            push(steady, seg.duration_s - lead, to, to, &mut t, &mut phase, &mut dist);
+            push(steady, seg.duration_s - lead, to, to, &mut t, &mut phase, &mut dist, &mut paused);
             prev = to;
             moving = !standing;
         }
@@ -160,6 +182,26 @@ impl Schedule {
 }
 
 fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
+    let mut state = eval_motion(p, t_s, cadence_scale);
+    state.paused_s = if p.paused {
+        // ∫(1 − a) dt from the piece's start: all of a stand, the part of a stop or a
+        // restart that the amplitude is below 1.
+        let tau = (t_s - p.t0_s).max(0.0);
+        let a = state.amplitude;
+        let stood = match p.kind {
+            PieceKind::Stop => p.len_s * smootherstep_integral((tau / p.len_s).min(1.0)),
+            PieceKind::Onset => tau.min(p.len_s) - p.len_s * smootherstep_integral((tau / p.len_s).min(1.0)),
+            _ => tau,
+        };
+        Jet::new(p.paused0_s + stood, 1.0 - a.v, -a.d)
+    } else {
+        Jet::constant(p.paused0_s)
+    };
+    state
+}
+
+/// A piece's speed, phase, amplitude and distance (`paused_s` left at 0).
+fn eval_motion(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
     let f = |s: f64| cadence_scale * (STRIDE_HZ_AT_0 + STRIDE_HZ_PER_MPH * s);
     let tau = (t_s - p.t0_s).max(0.0);
     let k = M_S_PER_MPH;
@@ -169,6 +211,7 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
             phase: Jet::constant(p.phase0),
             amplitude: Jet::constant(0.0),
             distance_m: Jet::constant(p.dist0_m),
+            paused_s: Jet::constant(0.0),
         },
         PieceKind::Stop => {
             let x = (tau / p.len_s).min(1.0);
@@ -185,6 +228,7 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
                     k * v * amplitude.v,
                     k * v * amplitude.d,
                 ),
+                paused_s: Jet::constant(0.0),
             }
         }
         PieceKind::Steady => ScheduleState {
@@ -192,6 +236,7 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
             phase: Jet::new(p.phase0 + f(p.s_to_mph) * tau, f(p.s_to_mph), 0.0),
             amplitude: Jet::constant(1.0),
             distance_m: Jet::new(p.dist0_m + k * p.s_to_mph * tau, k * p.s_to_mph, 0.0),
+            paused_s: Jet::constant(0.0),
         },
         PieceKind::Onset => {
             let x = (tau / p.len_s).min(1.0);
@@ -208,6 +253,7 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
                     k * v * amplitude.v,
                     k * v * amplitude.d,
                 ),
+                paused_s: Jet::constant(0.0),
             }
         }
         PieceKind::Blend => {
@@ -233,6 +279,7 @@ fn eval_piece(p: &Piece, t_s: f64, cadence_scale: f64) -> ScheduleState {
                     k * speed.v,
                     k * speed.d,
                 ),
+                paused_s: Jet::constant(0.0),
             }
         }
     }
@@ -250,14 +297,15 @@ pub fn heading_rad(path: &Path, sched: &ScheduleState, t_s: f64, gait_start_s: f
             interval_s,
             turn_s,
         } => {
-            // Turn j (j ≥ 1) starts at gait_start + j·interval.
-            let since = t_s - gait_start_s;
-            if since < interval_s {
+            // Turn j (j ≥ 1) starts when the subject has walked j·interval since the gait
+            // started (the time stood part-way through not counted).
+            let since = Jet::new(t_s - gait_start_s, 1.0, 0.0) - sched.paused_s;
+            if since.v < interval_s {
                 return Jet::constant(0.0);
             }
-            let j = (since / interval_s).floor();
-            let into = since - j * interval_s;
-            let x = Jet::new(into / turn_s, 1.0 / turn_s, 0.0).smootherstep();
+            let j = (since.v / interval_s).floor();
+            let into = since.v - j * interval_s;
+            let x = Jet::new(into / turn_s, since.d / turn_s, since.dd / turn_s).smootherstep();
             (x + (j - 1.0)) * turn_deg.to_radians()
         }
     }
@@ -459,6 +507,60 @@ mod tests {
         // A stop needs onset_s within its segment.
         cfg.segments[1].duration_s = 1.0;
         assert!(cfg.validate().unwrap_err().to_string().contains("onset_s"));
+    }
+
+    /// The turns keep to the time walked: none while the subject stands part-way through, the
+    /// heading C² through the stop and the restart, and on a schedule without a stand the
+    /// clock is the time since the gait started, to the bit.
+    #[test]
+    fn turns_wait_while_the_subject_stands() {
+        let path = Path::Turns { turn_deg: 90.0, interval_s: 6.5, turn_s: 4.0 };
+        let mut cfg = SimConfig::paper_protocol(1);
+        cfg.segments = vec![
+            crate::SpeedSegment { speed_mph: 3.0, duration_s: 20.0 },
+            crate::SpeedSegment { speed_mph: 0.0, duration_s: 15.0 },
+            crate::SpeedSegment { speed_mph: 2.0, duration_s: 20.0 },
+        ];
+        cfg.validate().unwrap();
+        let sched = Schedule::new(&cfg);
+        let start = sched.standing_end_s();
+        let psi = |t: f64| heading_rad(&path, &sched.at(t), t, start);
+        // Stop 30–32 s, standing 32–45 s, onset 45–47 s: the third turn (walked 19.5–23.5 s)
+        // is under way when the stop comes (at walked 20 s), waits at walked 21 s while the
+        // subject stands, and finishes after the restart.
+        let standing = psi(33.0);
+        let quarter = std::f64::consts::FRAC_PI_2;
+        assert!(standing.v > 2.0 * quarter + 0.1 && standing.v < 3.0 * quarter - 0.1, "{standing:?}");
+        for t in [33.0, 38.0, 44.9] {
+            let h = psi(t);
+            assert_eq!((h.v, h.d, h.dd), (standing.v, 0.0, 0.0), "turning while standing at {t} s");
+        }
+        assert!(psi(46.5).d.abs() > 0.0, "the turn goes on after the restart");
+        for &t in &[29.0, 30.0005, 31.0, 31.9999, 32.0001, 44.9999, 45.0001, 46.0, 47.0001, 50.0] {
+            let h = 1e-4;
+            let (a, b, c) = (psi(t - h), psi(t), psi(t + h));
+            let d = (c.v - a.v) / (2.0 * h);
+            assert!((d - b.d).abs() < 1e-5 * (1.0 + b.d.abs()), "heading rate at {t}: {d} vs {}", b.d);
+            let dd = (c.d - a.d) / (2.0 * h);
+            assert!((dd - b.dd).abs() < 1e-3 * (1.0 + b.dd.abs()), "heading accel at {t}: {dd} vs {}", b.dd);
+        }
+        // The clock stood for the stand (stop and restart counted by their amplitude).
+        let stood = sched.at(50.0).paused_s;
+        assert!((stood.v - 15.0).abs() < 1e-9 && stood.d == 0.0, "{stood:?}");
+        // Without a stand: the time since the gait started, to the bit.
+        let plain = Schedule::new(&SimConfig::paper_protocol(1));
+        for t in [5.0, 11.0, 17.5, 19.0, 40.0, 123.456] {
+            let s = plain.at(t);
+            assert_eq!(s.paused_s, Jet::constant(0.0));
+            let since = t - start;
+            let expect = if since < 6.5 {
+                0.0
+            } else {
+                let j = (since / 6.5).floor();
+                (Jet::new((since - j * 6.5) / 4.0, 1.0 / 4.0, 0.0).smootherstep() + (j - 1.0)).v * 90f64.to_radians()
+            };
+            assert_eq!(heading_rad(&path, &s, t, start).v, expect, "{t}");
+        }
     }
 
     #[test]
