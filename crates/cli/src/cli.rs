@@ -140,10 +140,12 @@ pub enum Command {
     ///
     /// A recording is a folder holding a thigh and a shank log or IMU CSV: files whose names
     /// contain `thigh` and `shank` (.csv, .imul, .cwa), or the files named in a `kneel.toml`
-    /// manifest there (thigh, shank, static = [A, B], functional, calib, method). Writes one
-    /// result folder per recording under --out (inclination, calibration, knee CSV, decode and
-    /// eval reports) and summary.csv. A recording that fails is reported and the rest go on;
-    /// the exit code is then 1 (3 when some only lost data).
+    /// manifest there (thigh, shank, static = [A, B], functional, calib, method, truth; `static =
+    /// [[A, B], [C, D]]` calibrates again at each standing window, as `kneel angle --static A:B
+    /// --static C:D`). Writes one result folder per recording under --out (inclination,
+    /// calibration, knee CSV, mounting check, decode and eval reports) and summary.csv. A
+    /// recording that fails is reported and the rest go on; the exit code is then 1 (3 when
+    /// some only lost data).
     Batch(BatchArgs),
     /// Measure this machine's throughput (samples/s) per stage on simulated data.
     ///
@@ -580,12 +582,16 @@ pub struct CheckArgs {
     #[arg(long, value_name = "calib.json")]
     pub calib: Option<PathBuf>,
     /// Calibrate from this still standing window A:B, s, first (or `auto`), and check that.
+    /// Repeat it to check the parts of a recording calibrated again part-way through, as
+    /// `kneel angle --static A:B --static C:D` calibrates them.
     #[arg(long = "static", value_name = "A:B|auto", conflicts_with = "calib")]
-    pub static_s: Option<StaticWindow>,
-    /// Movement window C:D, s, for the hinge axis with --static (default: after it).
+    pub static_s: Vec<StaticWindow>,
+    /// Movement window C:D, s, for the hinge axis with --static (default: after it, up to the
+    /// next --static); one per --static when given with several.
     #[arg(long, value_name = "C:D", requires = "static_s")]
-    pub functional: Option<TimeRange>,
-    /// Also write the report here (JSON: every window, every standing pose, the warnings).
+    pub functional: Vec<TimeRange>,
+    /// Also write the report here (JSON: every window, every standing pose, the warnings);
+    /// with several --static windows, one file per part: check.json, check_2.json, …
     #[arg(short, long, value_name = "check.json")]
     pub output: Option<PathBuf>,
     /// Input options.

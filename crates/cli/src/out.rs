@@ -287,3 +287,17 @@ mod tests {
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }
+
+/// The file of the `k`-th (from 0) of several calibrations' outputs: `path` itself for the
+/// first, then `_2`, `_3`, … before its extension (`mounting.json`, `mounting_2.json`, …).
+pub fn part_path(path: &Path, k: usize) -> PathBuf {
+    if k == 0 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(e) => format!("{stem}_{}.{}", k + 1, e.to_string_lossy()),
+        None => format!("{stem}_{}", k + 1),
+    };
+    path.with_file_name(name)
+}

@@ -201,6 +201,11 @@ impl<'a> Pair<'a> {
         Ok(p)
     }
 
+    /// The sample times (the thigh's; the shank's are the same within half a sample).
+    pub fn t_s(&self) -> &[f64] {
+        &self.thigh.t_s
+    }
+
     fn recording_thigh(&self) -> ImuRecording<'_> {
         ImuRecording {
             t_s: &self.thigh.t_s,

@@ -857,6 +857,19 @@ fn angle_calibrates_again_at_each_static_window() {
     let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
     assert_eq!(code, 0, "{stderr}");
     assert!(!stderr.contains("warning"), "{offered}: {stderr}");
+    // `kneel check` checks each part on its own calibration, a report each.
+    let check = ["check", "--thigh", "sim/thigh.csv", "--shank", "sim/shank.csv", "--static", "1:9.5", "--static", offered];
+    let (code, stdout, stderr) = run(&[&check[..], &["-o", "parts.json"]].concat(), d);
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stdout.contains("calibration 1 of 2: 0.00..") && stdout.contains("calibration 2 of 2: "), "{stdout}");
+    for f in ["parts.json", "parts_2.json"] {
+        let r = json(&d.join(f));
+        assert!(r["warnings"].as_array().unwrap().is_empty() && r["recalibrate_s"].is_null(), "{f}: {r}");
+    }
+    assert!(json(&d.join("parts_2.json"))["standing"][0]["window_s"][0].as_f64().unwrap() >= a, "the second part's poses are its own");
+    let (code, _, stderr) = run(&[&check[..], &["-o", "-"]].concat(), d);
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("each part has its own report"), "{stderr}");
     let args = with(&["--static", "1:9.5", "--static", "43:69", "-o", "two.csv"]);
     let (code, _, stderr) = run(&args.iter().map(String::as_str).collect::<Vec<_>>(), d);
     assert_eq!(code, 0, "{stderr}");

@@ -4,7 +4,7 @@ use anyhow::Result;
 
 use super::calibrate::{Filters, load_pair};
 use super::{Ctx, data_loss_exit, write_calibration};
-use crate::cli::{AngleArgs, StaticWindow, TimeRange};
+use crate::cli::AngleArgs;
 use crate::exit::{Exit, usage};
 use crate::{out, pipeline};
 
@@ -29,7 +29,7 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let parts = match (file_calib, a.static_s.as_slice()) {
         (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
-        (None, [_, _, ..]) => calibrate_parts(ctx, &pair, &t.t_s, a)?,
+        (None, [_, _, ..]) => super::calibrate::calibrate_parts(ctx, &pair, &a.static_s, &a.functional)?,
         (calib, w) => {
             let part = pair.calibrate_whole(calib, w.first().copied(), a.functional.first().copied(), &ctx.cfg)?;
             if let Some((w, q)) = &part.made {
@@ -72,62 +72,12 @@ fn check_options(a: &AngleArgs) -> Result<()> {
         }
     }
     if several {
-        if a.static_s.contains(&StaticWindow::Auto) {
-            return Err(usage("--static auto finds one standing window: give several windows as A:B"));
-        }
         if a.save_calib.is_some() || a.quality.is_some() {
             return Err(usage(
                 "--save-calib and --quality write one calibration: with several --static windows write each with `kneel calibrate --static A:B --functional C:D`",
             ));
         }
     }
-    if several || a.functional.len() > 1 {
-        // The windows' order and count, checked by the planner of the parts before any work.
-        let (windows, functional) = windows_of(a);
-        kneel_knee::calibration_parts(&[], &windows, functional.as_deref()).map_err(|e| usage(format!("--static, --functional: {e}")))?;
-    }
+    super::calibrate::check_windows(&a.static_s, &a.functional)?;
     Ok(())
-}
-
-/// The --static ranges and the --functional ones (None when none is given), as the knee crate
-/// takes them (`auto` is refused before, with several).
-fn windows_of(a: &AngleArgs) -> (Vec<[f64; 2]>, Option<Vec<[f64; 2]>>) {
-    let windows = a
-        .static_s
-        .iter()
-        .filter_map(|w| match w {
-            StaticWindow::Range(r) => Some([r.start_s, r.end_s]),
-            StaticWindow::Auto => None,
-        })
-        .collect();
-    let functional = (!a.functional.is_empty()).then(|| a.functional.iter().map(|r| [r.start_s, r.end_s]).collect());
-    (windows, functional)
-}
-
-/// A calibration per standing window ([`pipeline::Pair::calibrate_parts`]), each part
-/// announced and its calibration reported.
-fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, t: &[f64], a: &AngleArgs) -> Result<Vec<pipeline::CalibratedPart>> {
-    let (windows, functional) = windows_of(a);
-    let parts = pair.calibrate_parts(&windows, functional.as_deref(), &ctx.cfg, |k, n, p, done| {
-        if let Some((w, q)) = done.and_then(|d| d.made.as_ref()) {
-            super::calibrate::report_calibration(ctx, *w, q);
-            return;
-        }
-        let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
-        let (from, to) = (p.range.start, p.range.end);
-        ctx.ui.info(format!(
-            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {}, movement {}",
-            kneel_knee::part_label(k, n),
-            t.get(from).copied().unwrap_or(f64::NAN),
-            t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
-            range(p.static_s),
-            range(p.functional_s),
-        ));
-    });
-    // The planner's refusals are the options' (checked before any work where they can be).
-    let parts = parts.map_err(|e| match e.downcast_ref::<kneel_knee::Error>() {
-        Some(kneel_knee::Error::BadWindows(_)) => usage(format!("--static, --functional: {e}")),
-        _ => e,
-    })?;
-    Ok(parts)
 }

@@ -120,12 +120,9 @@ fn calibration_of(m: &Manifest, calib_file: Option<PathBuf>, a: &BatchArgs) -> R
 }
 
 /// The name of the `k`-th (from 0) calibration's file `name`: `calib.json` for the first,
-/// `calib_2.json` for the second, …
+/// `calib_2.json` for the second, … ([`out::part_path`]).
 fn part_file(name: &str, k: usize) -> String {
-    match (k, name.strip_suffix(".json")) {
-        (0, _) | (_, None) => name.to_string(),
-        (k, Some(stem)) => format!("{stem}_{}.json", k + 1),
-    }
+    out::part_path(Path::new(name), k).to_string_lossy().into_owned()
 }
 
 /// The files of an earlier run that this one does not write: the quality reports when the

@@ -4,8 +4,8 @@ use anyhow::{Result, bail};
 use kneel_sdlog::ImuStream;
 
 use super::{Ctx, data_loss_exit, write_calibration};
-use crate::cli::{CalibrateArgs, InputArgs};
-use crate::exit::Exit;
+use crate::cli::{CalibrateArgs, InputArgs, StaticWindow, TimeRange};
+use crate::exit::{Exit, usage};
 use crate::{out, pipeline};
 
 /// A thigh and a shank stream, their inclinations, and the decode report of raw inputs.
@@ -113,4 +113,59 @@ pub fn report_calibration(ctx: &Ctx, static_s: crate::cli::StaticWindow, q: &kne
     if let Some(w) = q.standing_warning(&ctx.cfg.calibrate) {
         ctx.ui.warn(w);
     }
+}
+
+/// Several --static windows (and --functional ones) checked before any work: `auto` finds one
+/// window, and the planner of the parts checks the windows' order and count.
+pub fn check_windows(static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<()> {
+    if static_s.len() > 1 && static_s.contains(&StaticWindow::Auto) {
+        return Err(usage("--static auto finds one standing window: give several windows as A:B"));
+    }
+    if static_s.len() > 1 || functional.len() > 1 {
+        let (windows, functional) = windows_of(static_s, functional);
+        kneel_knee::calibration_parts(&[], &windows, functional.as_deref()).map_err(|e| usage(format!("--static, --functional: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The --static ranges and the --functional ones (None when none is given), as the knee crate
+/// takes them (`auto` is refused before, with several).
+fn windows_of(static_s: &[StaticWindow], functional: &[TimeRange]) -> (Vec<[f64; 2]>, Option<Vec<[f64; 2]>>) {
+    let windows = static_s
+        .iter()
+        .filter_map(|w| match w {
+            StaticWindow::Range(r) => Some([r.start_s, r.end_s]),
+            StaticWindow::Auto => None,
+        })
+        .collect();
+    let functional = (!functional.is_empty()).then(|| functional.iter().map(|r| [r.start_s, r.end_s]).collect());
+    (windows, functional)
+}
+
+/// A calibration per --static window ([`pipeline::Pair::calibrate_parts`]), each part
+/// announced and its calibration reported.
+pub fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<Vec<pipeline::CalibratedPart>> {
+    let (windows, functional) = windows_of(static_s, functional);
+    let t = pair.t_s();
+    let parts = pair.calibrate_parts(&windows, functional.as_deref(), &ctx.cfg, |k, n, p, done| {
+        if let Some((w, q)) = done.and_then(|d| d.made.as_ref()) {
+            report_calibration(ctx, *w, q);
+            return;
+        }
+        let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
+        let (from, to) = (p.range.start, p.range.end);
+        ctx.ui.info(format!(
+            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {}, movement {}",
+            kneel_knee::part_label(k, n),
+            t.get(from).copied().unwrap_or(f64::NAN),
+            t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
+            range(p.static_s),
+            range(p.functional_s),
+        ));
+    });
+    // The planner's refusals are the options' (checked before any work where they can be).
+    parts.map_err(|e| match e.downcast_ref::<kneel_knee::Error>() {
+        Some(kneel_knee::Error::BadWindows(_)) => usage(format!("--static, --functional: {e}")),
+        _ => e,
+    })
 }

@@ -1,7 +1,7 @@
 //! `kneel check`: whether the units stayed where they were calibrated.
 
 use anyhow::{Context, Result};
-use kneel_knee::{MountingCheck, MountingReport};
+use kneel_knee::MountingReport;
 
 use super::calibrate::{Filters, load_pair};
 use super::{Ctx, data_loss_exit};
@@ -10,32 +10,58 @@ use crate::exit::{Exit, usage};
 use crate::{out, pipeline};
 
 pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
-    if let Some(p) = &a.output {
+    super::calibrate::check_windows(&a.static_s, &a.functional)?;
+    if a.static_s.is_empty() && !a.functional.is_empty() {
+        return Err(usage("--functional: only with --static A:B"));
+    }
+    let several = a.static_s.len() > 1;
+    if several && a.output.as_deref().is_some_and(out::is_stdout) {
+        return Err(usage("-o -: with several --static windows each part has its own report: give a file name (check.json, check_2.json, …)"));
+    }
+    let outputs: Vec<std::path::PathBuf> = match &a.output {
+        Some(p) => (0..a.static_s.len().max(1)).map(|k| out::part_path(p, k)).collect(),
+        None => Vec::new(),
+    };
+    for p in &outputs {
         out::check_new_file(p, ctx.force)?;
     }
     let file_calib = a.calib.as_deref().map(kneel_knee::Calibration::read).transpose()?;
     // The causal filters: the check reads the inclinations only over still stretches.
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::for_one_recording())?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let calib = match (file_calib, a.static_s) {
-        (Some(c), _) => c,
-        (None, Some(w)) => {
-            let (c, q) = pair.calibrate(w, a.functional, &ctx.cfg)?;
-            super::calibrate::report_calibration(ctx, w, &q);
-            c
+    let parts = match (file_calib, a.static_s.as_slice()) {
+        (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
+        (None, [_, _, ..]) => super::calibrate::calibrate_parts(ctx, &pair, &a.static_s, &a.functional)?,
+        (calib, w) => {
+            let part = pair.calibrate_whole(calib, w.first().copied(), a.functional.first().copied(), &ctx.cfg)?;
+            if let Some((w, q)) = &part.made {
+                super::calibrate::report_calibration(ctx, *w, q);
+            }
+            vec![part]
         }
-        (None, None) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
     };
-    let check = pair.check_mounting(&calib, &ctx.cfg)?;
-    // The table on stdout, unless the JSON goes there.
+    let reports = pair.check_parts(&parts, &ctx.cfg)?;
+    let n = reports.len();
+    // The tables on stdout, unless the JSON goes there.
     if !a.output.as_deref().is_some_and(out::is_stdout) {
-        out::print(&table(&check))?;
+        let mut text = String::new();
+        for (k, (p, r)) in parts.iter().zip(&reports).enumerate() {
+            if n > 1 {
+                let (from, to) = (p.range.start, p.range.end);
+                let (a, b) = (t.t_s[from], t.t_s[to.saturating_sub(1).max(from)]);
+                text += &format!("{}{}: {a:.2}..{b:.2} s\n", if k > 0 { "\n" } else { "" }, kneel_knee::part_label(k, n));
+            }
+            text += &table(r);
+        }
+        out::print(&text)?;
     }
-    let mounting = check.report(&ctx.cfg.calibrate);
-    if let Some(p) = &a.output {
-        out::write_bytes(p, ctx.force, report_json(&mounting)?.as_bytes())?;
+    for (p, r) in outputs.iter().zip(&reports) {
+        out::write_bytes(p, ctx.force, report_json(r)?.as_bytes())?;
     }
-    report_mounting(ctx, &mounting, None);
+    for (k, r) in reports.iter().enumerate() {
+        let label = (n > 1).then(|| kneel_knee::part_label(k, n));
+        report_mounting(ctx, r, label.as_deref());
+    }
     Ok(data_loss_exit(&ctx.ui, report.as_ref()))
 }
 
@@ -72,7 +98,7 @@ pub fn report_json(report: &MountingReport) -> Result<String> {
 
 /// One line per window (the axes' change in each frame, the residual, or why it was
 /// skipped), then the standing poses.
-fn table(check: &MountingCheck) -> String {
+fn table(check: &MountingReport) -> String {
     let mut s = String::from("window_s          thigh_axis_deg  shank_axis_deg  residual_rad_s\n");
     for w in &check.windows {
         let span = format!("{:.1}..{:.1}", w.window_s[0], w.window_s[1]);
