@@ -224,6 +224,20 @@ pub fn print(text: &str) -> Result<()> {
     Ok(())
 }
 
+/// The file of the `k`-th (from 0) of several calibrations' outputs: `path` itself for the
+/// first, then `_2`, `_3`, … before its extension (`mounting.json`, `mounting_2.json`, …).
+pub fn part_path(path: &Path, k: usize) -> PathBuf {
+    if k == 0 {
+        return path.to_path_buf();
+    }
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = match path.extension() {
+        Some(e) => format!("{stem}_{}.{}", k + 1, e.to_string_lossy()),
+        None => format!("{stem}_{}", k + 1),
+    };
+    path.with_file_name(name)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used)]
 mod tests {
@@ -286,18 +300,12 @@ mod tests {
         assert_eq!(std::fs::read(&p).unwrap(), b"two");
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
-}
 
-/// The file of the `k`-th (from 0) of several calibrations' outputs: `path` itself for the
-/// first, then `_2`, `_3`, … before its extension (`mounting.json`, `mounting_2.json`, …).
-pub fn part_path(path: &Path, k: usize) -> PathBuf {
-    if k == 0 {
-        return path.to_path_buf();
+    #[test]
+    fn a_parts_file_takes_its_number_before_the_extension() {
+        let p = Path::new("out/mounting.json");
+        assert_eq!(part_path(p, 0), p);
+        assert_eq!(part_path(p, 1), Path::new("out/mounting_2.json"));
+        assert_eq!(part_path(Path::new("check"), 2), Path::new("check_3"));
     }
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let name = match path.extension() {
-        Some(e) => format!("{stem}_{}.{}", k + 1, e.to_string_lossy()),
-        None => format!("{stem}_{}", k + 1),
-    };
-    path.with_file_name(name)
 }

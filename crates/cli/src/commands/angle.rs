@@ -71,12 +71,10 @@ fn check_options(a: &AngleArgs) -> Result<()> {
             return Err(usage("--quality: only with --static A:B (a calibration file has no quality report)"));
         }
     }
-    if several {
-        if a.save_calib.is_some() || a.quality.is_some() {
-            return Err(usage(
-                "--save-calib and --quality write one calibration: with several --static windows write each with `kneel calibrate --static A:B --functional C:D`",
-            ));
-        }
+    if several && (a.save_calib.is_some() || a.quality.is_some()) {
+        return Err(usage(
+            "--save-calib and --quality write one calibration: with several --static windows write each with `kneel calibrate --static A:B --functional C:D`",
+        ));
     }
     super::calibrate::check_windows(&a.static_s, &a.functional)?;
     Ok(())
