@@ -466,11 +466,9 @@ mod tests {
         assert!((sched.at(300.0).phase.d - 1.35).abs() < 1e-12);
     }
 
-    /// A standing segment between two speeds: the gait dies down over a stop, stands (knee 0,
-    /// no movement) and starts again; the joint angles stay C² through it (the stride phase's
-    /// own rate jumps where the amplitude is 0).
-    #[test]
-    fn a_standing_segment_stops_stands_and_starts_again() {
+    /// The paper's protocol as 3 mph for 20 s, standing for 15 s, 2 mph for 20 s: stop 30–32 s,
+    /// standing 32–45 s, onset 45–47 s.
+    fn with_a_stand() -> SimConfig {
         let mut cfg = SimConfig::paper_protocol(1);
         cfg.segments = vec![
             crate::SpeedSegment { speed_mph: 3.0, duration_s: 20.0 },
@@ -478,6 +476,15 @@ mod tests {
             crate::SpeedSegment { speed_mph: 2.0, duration_s: 20.0 },
         ];
         cfg.validate().unwrap();
+        cfg
+    }
+
+    /// A standing segment between two speeds: the gait dies down over a stop, stands (knee 0,
+    /// no movement) and starts again; the joint angles stay C² through it (the stride phase's
+    /// own rate jumps where the amplitude is 0).
+    #[test]
+    fn a_standing_segment_stops_stands_and_starts_again() {
+        let mut cfg = with_a_stand();
         let sched = Schedule::new(&cfg);
         // Stop 30–32 s, standing 32–45 s, onset 45–47 s.
         for &t in &[29.999, 30.0005, 31.0, 31.9999, 32.0001, 40.0, 44.9999, 45.0001, 46.0, 47.0001, 55.0] {
@@ -515,13 +522,7 @@ mod tests {
     #[test]
     fn turns_wait_while_the_subject_stands() {
         let path = Path::Turns { turn_deg: 90.0, interval_s: 6.5, turn_s: 4.0 };
-        let mut cfg = SimConfig::paper_protocol(1);
-        cfg.segments = vec![
-            crate::SpeedSegment { speed_mph: 3.0, duration_s: 20.0 },
-            crate::SpeedSegment { speed_mph: 0.0, duration_s: 15.0 },
-            crate::SpeedSegment { speed_mph: 2.0, duration_s: 20.0 },
-        ];
-        cfg.validate().unwrap();
+        let cfg = with_a_stand();
         let sched = Schedule::new(&cfg);
         let start = sched.standing_end_s();
         let psi = |t: f64| heading_rad(&path, &sched.at(t), t, start);

@@ -27,23 +27,16 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
     let filters = Filters::for_one_recording();
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let parts = match (file_calib, a.static_s.as_slice()) {
-        (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
-        (None, [_, _, ..]) => super::calibrate::calibrate_parts(ctx, &pair, &a.static_s, &a.functional)?,
-        (calib, w) => {
-            let part = pair.calibrate_whole(calib, w.first().copied(), a.functional.first().copied(), &ctx.cfg)?;
-            if let Some((w, q)) = &part.made {
-                super::calibrate::report_calibration(ctx, *w, q);
-                if let Some(p) = &a.save_calib {
-                    write_calibration(p, ctx.force, &part.calib)?;
-                }
-                if let Some(p) = &a.quality {
-                    super::write_quality(p, ctx.force, *w, q, &ctx.cfg)?;
-                }
-            }
-            vec![part]
+    let parts = super::calibrate::calibrated_parts(ctx, &pair, file_calib, &a.static_s, &a.functional)?;
+    // (--save-calib and --quality go with one --static window, checked before.)
+    if let [part @ pipeline::CalibratedPart { made: Some((w, q)), .. }] = parts.as_slice() {
+        if let Some(p) = &a.save_calib {
+            write_calibration(p, ctx.force, &part.calib)?;
         }
-    };
+        if let Some(p) = &a.quality {
+            super::write_quality(p, ctx.force, *w, q, &ctx.cfg)?;
+        }
+    }
     let knee = pair.knee_parts(&parts, a.method, &ctx.cfg, a.smoothing())?;
     out::write_with(&a.output, ctx.force, |w| {
         pipeline::write_knee_csv(w, &t.t_s, &knee)

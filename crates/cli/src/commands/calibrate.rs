@@ -142,9 +142,31 @@ fn windows_of(static_s: &[StaticWindow], functional: &[TimeRange]) -> (Vec<[f64;
     (windows, functional)
 }
 
+/// The parts of a recording and their calibrations: the file's (`calib`), one made on the
+/// --static window, or one per --static window; each calibration made here reported.
+pub fn calibrated_parts(
+    ctx: &Ctx,
+    pair: &pipeline::Pair<'_>,
+    calib: Option<kneel_knee::Calibration>,
+    static_s: &[StaticWindow],
+    functional: &[TimeRange],
+) -> Result<Vec<pipeline::CalibratedPart>> {
+    match (calib, static_s) {
+        (None, []) => Err(usage("give --calib FILE or --static A:B (or --static auto)")),
+        (None, [_, _, ..]) => calibrate_parts(ctx, pair, static_s, functional),
+        (calib, w) => {
+            let part = pair.calibrate_whole(calib, w.first().copied(), functional.first().copied(), &ctx.cfg)?;
+            if let Some((w, q)) = &part.made {
+                report_calibration(ctx, *w, q);
+            }
+            Ok(vec![part])
+        }
+    }
+}
+
 /// A calibration per --static window ([`pipeline::Pair::calibrate_parts`]), each part
 /// announced and its calibration reported.
-pub fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<Vec<pipeline::CalibratedPart>> {
+fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<Vec<pipeline::CalibratedPart>> {
     let (windows, functional) = windows_of(static_s, functional);
     let t = pair.t_s();
     let parts = pair.calibrate_parts(&windows, functional.as_deref(), &ctx.cfg, |k, n, p, done| {

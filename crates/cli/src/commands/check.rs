@@ -29,17 +29,7 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     // The causal filters: the check reads the inclinations only over still stretches.
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::for_one_recording())?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    let parts = match (file_calib, a.static_s.as_slice()) {
-        (None, []) => return Err(usage("give --calib FILE or --static A:B (or --static auto)")),
-        (None, [_, _, ..]) => super::calibrate::calibrate_parts(ctx, &pair, &a.static_s, &a.functional)?,
-        (calib, w) => {
-            let part = pair.calibrate_whole(calib, w.first().copied(), a.functional.first().copied(), &ctx.cfg)?;
-            if let Some((w, q)) = &part.made {
-                super::calibrate::report_calibration(ctx, *w, q);
-            }
-            vec![part]
-        }
-    };
+    let parts = super::calibrate::calibrated_parts(ctx, &pair, file_calib, &a.static_s, &a.functional)?;
     let reports = pair.check_parts(&parts, &ctx.cfg)?;
     let n = reports.len();
     // The tables on stdout, unless the JSON goes there.
