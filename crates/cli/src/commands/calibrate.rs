@@ -93,6 +93,9 @@ pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     }
     let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
+    // The pair keeps what it needs of the inclinations (`up`, σ): the rest, 120 bytes a
+    // sample and unit, goes now rather than at the end.
+    drop((inc_t, inc_s));
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
     if let Some(p) = &a.quality {
