@@ -933,6 +933,9 @@ fn angle_calibrates_again_at_each_static_window() {
     assert_eq!(code, 0, "{stderr}");
     // (One calibration over the twist: the check warns.)
     assert!(stderr.contains("warning: r: the shank unit may have moved"), "{stderr}");
+    // And offers the standing pose that `kneel angle` offered, on stderr.
+    let (oa, ob) = offered.split_once(':').unwrap();
+    assert!(stderr.contains(&format!("warning: r: the subject stands still at {oa}..{ob} s after it")), "{stderr}");
     for f in per_part {
         assert_eq!(d.join("out/r").join(f).is_file(), !f.contains("_2"), "{f}");
     }

@@ -331,11 +331,14 @@ struct Outcome {
     message: String,
     /// The mounting check's warnings (in the summary's message, after what the decode lost).
     warnings: Vec<String>,
+    /// Where the check offers to calibrate again (stderr only).
+    hints: Vec<String>,
 }
 
 /// What processing one recording gave: (samples, duration s, method, knee RMS vs a truth
-/// if there was one, what the decode lost, the mounting check's warnings).
-type Processed = (usize, f64, Method, Option<f64>, Vec<String>, Vec<String>);
+/// if there was one, what the decode lost, the mounting check's warnings, where it offers to
+/// calibrate again).
+type Processed = (usize, f64, Method, Option<f64>, Vec<String>, Vec<String>, Vec<String>);
 
 /// Process one recording into `out_dir`.
 fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: Filters) -> Result<Processed> {
@@ -448,8 +451,9 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         (Some(a), Some(b)) => b - a,
         _ => 0.0,
     };
+    let hints = mounting.iter().filter_map(|m| m.recalibrate_s).map(super::check::recalibration_hint).collect();
     let warnings = mounting.into_iter().flat_map(|m| m.warnings).collect();
-    Ok((t.len(), duration_s, method, knee_rms, loss, warnings))
+    Ok((t.len(), duration_s, method, knee_rms, loss, warnings, hints))
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
@@ -495,7 +499,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {
-                    Ok((samples, duration_s, method, knee_rms_deg, loss, warnings)) => Outcome {
+                    Ok((samples, duration_s, method, knee_rms_deg, loss, warnings, hints)) => Outcome {
                         name: rec.name.clone(),
                         status: if loss.is_empty() {
                             Exit::Success
@@ -509,6 +513,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                         wall_s,
                         message: loss.join("; "),
                         warnings,
+                        hints,
                     },
                     Err(e) => Outcome {
                         name: rec.name.clone(),
@@ -520,6 +525,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                         wall_s,
                         message: crate::exit::describe(&e),
                         warnings: Vec::new(),
+                        hints: Vec::new(),
                     },
                 }
             })
@@ -568,7 +574,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
             Exit::DataLoss => ctx.ui.warn(format!("{}: data loss: {}", o.name, o.message)),
             _ => {}
         }
-        for w in &o.warnings {
+        for w in o.warnings.iter().chain(&o.hints) {
             ctx.ui.warn(format!("{}: {w}", o.name));
         }
         exit = exit.worst(o.status);
