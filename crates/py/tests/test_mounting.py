@@ -239,6 +239,10 @@ def test_a_manifest_may_give_a_recording_several_windows(tmp_path: Path) -> None
     # The run's settings hold one window for every recording, and say where several go.
     with pytest.raises(ValueError, match="one standing window for every recording here"):
         kd.process(rec, static_s=[(1.0, 9.5), (43.0, 69.0)])
+    sim = kneel.simulate(seed=1, segment_s=5.0, speeds_mph=(1.0,))
+    with pytest.raises(ValueError, match="a chain of chunks takes one standing window"):
+        kd.knee_angle_chunked(sim.thigh, sim.shank, chunk_samples=500, static_s=[(1.0, 9.5), (12.0, 14.0)],  # type: ignore[arg-type]
+                              functional_s=(10.0, 12.0))
 
 
 def test_each_parts_warning_names_its_calibration() -> None:

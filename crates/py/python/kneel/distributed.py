@@ -993,6 +993,11 @@ def knee_angle_chunked(
     fusion (what :func:`run` gives it, as ``kneel batch`` does; ``kneel.knee_angle`` has none)."""
     if chunk_samples < 1:
         raise ValueError(f"chunk_samples: expected at least 1, found {chunk_samples}")
+    if kneel._windows("static_s", static_s) is not None:
+        raise ValueError(
+            f"static_s: {static_s!r}: a chain of chunks takes one standing window; to calibrate again at several, "
+            "use kneel.knee_angle(static_s=[(A, B), (C, D)]) on the whole recording"
+        )
     s = _settings(static_s, functional_s, method, params, False, 1.0)
     e = {"config": s["config"], "method": method}
     t = np.asarray(thigh.t_s)
