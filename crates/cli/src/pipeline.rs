@@ -13,6 +13,62 @@ use kneel_sdlog::ImuStream;
 use crate::cli::{Method, StaticWindow, TimeRange};
 use crate::config::Config;
 
+/// What is kept of a filter's outputs, sample by sample: every field ([`Output`], for the
+/// inclination CSVs), or only what the knee needs ([`Ups`], 32 bytes a sample instead of 120).
+pub trait Collect: Send {
+    /// Room for `n` samples.
+    fn with_capacity(n: usize) -> Self;
+    /// One sample's output.
+    fn push(&mut self, o: Output);
+    /// How many samples so far.
+    fn len(&self) -> usize;
+}
+
+impl Collect for Vec<Output> {
+    fn with_capacity(n: usize) -> Self {
+        Vec::with_capacity(n)
+    }
+    fn push(&mut self, o: Output) {
+        Vec::push(self, o);
+    }
+    fn len(&self) -> usize {
+        Vec::len(self)
+    }
+}
+
+/// The `up` vectors and their 1-σ of a filter run: all the knee estimators and the
+/// calibration take from it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Ups {
+    /// `up`, per sample.
+    pub up: Vec<[f64; 3]>,
+    /// Its 1-σ, degrees.
+    pub sigma_deg: Vec<f64>,
+}
+
+impl Collect for Ups {
+    fn with_capacity(n: usize) -> Self {
+        Ups { up: Vec::with_capacity(n), sigma_deg: Vec::with_capacity(n) }
+    }
+    fn push(&mut self, o: Output) {
+        self.up.push(o.up);
+        self.sigma_deg.push(o.sigma_deg);
+    }
+    fn len(&self) -> usize {
+        self.up.len()
+    }
+}
+
+impl From<&[Output]> for Ups {
+    fn from(out: &[Output]) -> Ups {
+        let mut u = Ups::with_capacity(out.len());
+        for o in out {
+            u.push(*o);
+        }
+        u
+    }
+}
+
 /// Run the inclination filter over a stream (DESIGN §2), ticking `bar` as it goes. `smooth`:
 /// the offline smoother (forward and time-reversed filters combined, then the gyro stage) instead of the
 /// causal filter.
@@ -32,15 +88,16 @@ pub fn smoother_threads(share: usize) -> usize {
     kneel_ekf::smoother_threads(rayon::current_num_threads(), share)
 }
 
-/// [`incline`] with `threads` (1 or 2) for the smoother; the same outputs either way.
-pub fn incline_on(
+/// [`incline`] with `threads` (1 or 2) for the smoother, keeping what `C` keeps of the
+/// outputs; the same outputs either way.
+pub fn incline_on<C: Collect>(
     stream: &ImuStream,
     cfg: &Config,
     smooth: bool,
     threads: usize,
     bar: &ProgressBar,
-) -> Result<Vec<Output>> {
-    let mut out = Vec::with_capacity(stream.len());
+) -> Result<C> {
+    let mut out = C::with_capacity(stream.len());
     const TICK: usize = 4096;
     let sink = |o| {
         out.push(o);
@@ -71,20 +128,20 @@ pub fn incline_on(
 /// run one after the other (`kneel_ekf::incline_many` does so for two recordings, which would
 /// leave half the lanes empty). The same outputs, bit for bit. For a thread whose neighbours are
 /// busy with other recordings; on idle cores a thread per unit is faster.
-pub fn incline_pair_in_lanes(
+pub fn incline_pair_in_lanes<C: Collect>(
     thigh: &ImuStream,
     shank: &ImuStream,
     cfg: &Config,
     smooth: bool,
     bar: &ProgressBar,
-) -> Result<(Vec<Output>, Vec<Output>)> {
+) -> Result<(C, C)> {
     let streams = [thigh, shank];
     let recs = streams.map(|s| kneel_ekf::Recording {
         t_s: &s.t_s,
         gyro_rad_s: &s.gyro_rad_s,
         accel_m_s2: &s.accel_m_s2,
     });
-    let mut out = streams.map(|s| Vec::with_capacity(s.len()));
+    let mut out = streams.map(|s| C::with_capacity(s.len()));
     const TICK: usize = 4096;
     let mut n = 0usize;
     let sink = |k: usize, o| {
@@ -146,14 +203,6 @@ pub fn write_inclination_csv(
     w.write_all(&block)
 }
 
-/// The `up` vectors and their 1-σ of a filter run.
-pub fn ups(out: &[Output]) -> (Vec<[f64; 3]>, Vec<f64>) {
-    (
-        out.iter().map(|o| o.up).collect(),
-        out.iter().map(|o| o.sigma_deg).collect(),
-    )
-}
-
 /// A thigh and a shank stream with their inclinations, sample-aligned.
 #[derive(Debug)]
 pub struct Pair<'a> {
@@ -179,8 +228,13 @@ impl<'a> Pair<'a> {
         inc_thigh: &[Output],
         inc_shank: &[Output],
     ) -> Result<Pair<'a>> {
-        let (up_thigh, sigma_thigh_deg) = ups(inc_thigh);
-        let (up_shank, sigma_shank_deg) = ups(inc_shank);
+        Pair::from_ups(thigh, shank, inc_thigh.into(), inc_shank.into())
+    }
+
+    /// [`Pair::new`] from what the knee takes of the outputs.
+    pub fn from_ups(thigh: &'a ImuStream, shank: &'a ImuStream, inc_thigh: Ups, inc_shank: Ups) -> Result<Pair<'a>> {
+        let Ups { up: up_thigh, sigma_deg: sigma_thigh_deg } = inc_thigh;
+        let Ups { up: up_shank, sigma_deg: sigma_shank_deg } = inc_shank;
         let p = Pair {
             thigh,
             shank,
@@ -426,12 +480,17 @@ mod tests {
         let bar = ProgressBar::hidden();
         let (t, s) = (swinging("THIGH", 3000, 0.0), swinging("SHANK", 2500, 1.0));
         for smooth in [false, true] {
-            let (lt, ls) = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap();
-            for (lanes, stream) in [(&lt, &t), (&ls, &s)] {
+            let (lt, ls): (Vec<Output>, Vec<Output>) = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap();
+            // What the knee takes of them, collected as they come: the same.
+            let (ut, us): (Ups, Ups) = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap();
+            for (lanes, ups, stream) in [(&lt, &ut, &t), (&ls, &us, &s)] {
                 let alone = incline(stream, &cfg, smooth, &bar).unwrap();
                 assert_eq!(lanes.len(), stream.len());
                 // Debug text: the same numbers to the last bit, NaN fields included.
                 assert_eq!(format!("{lanes:?}"), format!("{alone:?}"), "{} smooth={smooth}", stream.label);
+                assert_eq!(format!("{ups:?}"), format!("{:?}", Ups::from(&alone[..])), "{} smooth={smooth}", stream.label);
+                let alone_ups: Ups = incline_on(stream, &cfg, smooth, 1, &bar).unwrap();
+                assert_eq!(format!("{alone_ups:?}"), format!("{ups:?}"));
             }
         }
     }
@@ -441,12 +500,12 @@ mod tests {
         let cfg = Config::default();
         let bar = ProgressBar::hidden();
         let s = swinging("THIGH", 3000, 0.0);
-        let one = incline_on(&s, &cfg, true, 1, &bar).unwrap();
-        let two = incline_on(&s, &cfg, true, 2, &bar).unwrap();
+        let one: Vec<Output> = incline_on(&s, &cfg, true, 1, &bar).unwrap();
+        let two: Vec<Output> = incline_on(&s, &cfg, true, 2, &bar).unwrap();
         assert_eq!(format!("{one:?}"), format!("{two:?}"));
         let mut bad = s.clone();
         bad.t_s[300] = bad.t_s[299];
-        let e = incline_on(&bad, &cfg, true, 2, &bar).unwrap_err();
+        let e = incline_on::<Ups>(&bad, &cfg, true, 2, &bar).unwrap_err();
         assert!(format!("{e:#}").contains("`THIGH`") && format!("{e:#}").contains("sample 300"), "{e:#}");
     }
 
@@ -458,7 +517,7 @@ mod tests {
         let mut s = swinging("SHANK", 500, 1.0);
         s.t_s[300] = s.t_s[299];
         for smooth in [false, true] {
-            let e = incline_pair_in_lanes(&t, &s, &cfg, smooth, &bar).unwrap_err();
+            let e = incline_pair_in_lanes::<Ups>(&t, &s, &cfg, smooth, &bar).unwrap_err();
             let text = format!("{e:#}");
             assert!(text.contains("`SHANK`") && text.contains("sample 300"), "{text}");
             assert!(!text.contains("recording 1"), "{text}");

@@ -25,11 +25,8 @@ pub fn run(ctx: &Ctx, a: &AngleArgs) -> Result<Exit> {
         None => None,
     };
     let filters = Filters::for_one_recording();
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
-    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    // The pair keeps what it needs of the inclinations (`up`, σ): the rest, 120 bytes a
-    // sample and unit, goes now rather than at the end.
-    drop((inc_t, inc_s));
+    let (t, s, inc_t, inc_s, report) = load_pair::<pipeline::Ups>(ctx, &a.thigh, &a.shank, &a.input, a.smoothing(), filters)?;
+    let pair = pipeline::Pair::from_ups(&t, &s, inc_t, inc_s)?;
     let parts = super::calibrate::calibrated_parts(ctx, &pair, file_calib, &a.static_s, &a.functional)?;
     // (--save-calib and --quality go with one --static window, checked before.)
     if let [part @ pipeline::CalibratedPart { made: Some((w, q)), .. }] = parts.as_slice() {

@@ -381,7 +381,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         ..ctx.clone()
     };
     let (t, s, inc_t, inc_s, report) =
-        super::calibrate::load_pair(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
+        super::calibrate::load_pair::<Vec<kneel_ekf::Output>>(&inner, &thigh, &shank, &a.input, !a.causal, filters)?;
     let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
     let parts = match &how {
         // The library's error names the file.

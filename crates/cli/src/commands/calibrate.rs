@@ -8,14 +8,9 @@ use crate::cli::{CalibrateArgs, InputArgs, StaticWindow, TimeRange};
 use crate::exit::{Exit, usage};
 use crate::{out, pipeline};
 
-/// A thigh and a shank stream, their inclinations, and the decode report of raw inputs.
-pub type LoadedPair = (
-    ImuStream,
-    ImuStream,
-    Vec<kneel_ekf::Output>,
-    Vec<kneel_ekf::Output>,
-    Option<kneel_sdlog::DecodeReport>,
-);
+/// A thigh and a shank stream, their inclinations (what `C` keeps of them), and the decode
+/// report of raw inputs.
+pub type LoadedPair<C = Vec<kneel_ekf::Output>> = (ImuStream, ImuStream, C, C, Option<kneel_sdlog::DecodeReport>);
 
 /// How the two units' filters share the machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,14 +39,14 @@ impl Filters {
 }
 
 /// Read the thigh and shank inputs (decoded together when raw) and run both filters.
-pub fn load_pair(
+pub fn load_pair<C: pipeline::Collect>(
     ctx: &Ctx,
     thigh: &std::path::Path,
     shank: &std::path::Path,
     input: &InputArgs,
     smooth: bool,
     filters: Filters,
-) -> Result<LoadedPair> {
+) -> Result<LoadedPair<C>> {
     if matches!((thigh.canonicalize(), shank.canonicalize()), (Ok(a), Ok(b)) if a == b) {
         bail!(
             "{}: given as both the thigh and the shank: each unit has its own log or CSV",
@@ -91,11 +86,8 @@ pub fn run(ctx: &Ctx, a: &CalibrateArgs) -> Result<Exit> {
     for (_, p) in &outputs {
         out::check_new_file(p, ctx.force)?;
     }
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
-    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    // The pair keeps what it needs of the inclinations (`up`, σ): the rest, 120 bytes a
-    // sample and unit, goes now rather than at the end.
-    drop((inc_t, inc_s));
+    let (t, s, inc_t, inc_s, report) = load_pair::<pipeline::Ups>(ctx, &a.thigh, &a.shank, &a.input, false, Filters::Threads { smoother: 1 })?;
+    let pair = pipeline::Pair::from_ups(&t, &s, inc_t, inc_s)?;
     let (calib, quality) = pair.calibrate(a.static_s, a.functional, &ctx.cfg)?;
     write_calibration(&a.output, ctx.force, &calib)?;
     if let Some(p) = &a.quality {

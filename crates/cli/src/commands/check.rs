@@ -27,11 +27,8 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     }
     let file_calib = a.calib.as_deref().map(kneel_knee::Calibration::read).transpose()?;
     // The causal filters: the check reads the inclinations only over still stretches.
-    let (t, s, inc_t, inc_s, report) = load_pair(ctx, &a.thigh, &a.shank, &a.input, false, Filters::for_one_recording())?;
-    let pair = pipeline::Pair::new(&t, &s, &inc_t, &inc_s)?;
-    // The pair keeps what it needs of the inclinations (`up`, σ): the rest, 120 bytes a
-    // sample and unit, goes now rather than at the end.
-    drop((inc_t, inc_s));
+    let (t, s, inc_t, inc_s, report) = load_pair::<pipeline::Ups>(ctx, &a.thigh, &a.shank, &a.input, false, Filters::for_one_recording())?;
+    let pair = pipeline::Pair::from_ups(&t, &s, inc_t, inc_s)?;
     let parts = super::calibrate::calibrated_parts(ctx, &pair, file_calib, &a.static_s, &a.functional)?;
     let reports = pair.check_parts(&parts, &ctx.cfg)?;
     let n = reports.len();

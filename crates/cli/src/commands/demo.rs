@@ -332,7 +332,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let inc_t_sm = pipeline::incline_on(&thigh, &ctx.cfg, true, threads, &bar)?;
     let inc_s_sm = pipeline::incline_on(&shank, &ctx.cfg, true, threads, &bar)?;
     bar.finish_and_clear();
-    let pair_sm = pipeline::Pair::new(&thigh, &shank, &inc_t_sm, &inc_s_sm)?;
+    let pair_sm = pipeline::Pair::from_ups(&thigh, &shank, inc_t_sm, inc_s_sm)?;
     let knee_smoothed = pair_sm.knee(Method::Fused, &calib, &ctx.cfg, true, Some(static_s))?;
     out::write_with(&p("knee_smoothed.csv"), ctx.force, |w| {
         pipeline::write_knee_csv(w, &thigh.t_s, &knee_smoothed)

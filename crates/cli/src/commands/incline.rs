@@ -14,7 +14,7 @@ pub fn run(ctx: &Ctx, a: &InclineArgs) -> Result<Exit> {
         bail!("{}: no IMU stream found", a.input.display());
     };
     let bar = ctx.ui.bar(stream.len() as u64, "incline");
-    let inc = pipeline::incline_on(stream, &ctx.cfg, a.smooth, pipeline::smoother_threads(1), &bar)?;
+    let inc: Vec<kneel_ekf::Output> = pipeline::incline_on(stream, &ctx.cfg, a.smooth, pipeline::smoother_threads(1), &bar)?;
     bar.finish_and_clear();
     out::write_with(&a.output, ctx.force, |w| {
         pipeline::write_inclination_csv(w, &stream.t_s, &inc).map_err(Into::into)
