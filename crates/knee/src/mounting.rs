@@ -131,10 +131,10 @@ impl MountingCheck {
 
     /// Where to calibrate again when [`MountingCheck::warnings`] has something to say: the first
     /// still standing pose after the earliest change beyond the limits — for a unit whose axis
-    /// moved, after the first of the two windows between which its axis turned most (the
-    /// slip lies after that window's start; it also bounds the slip when the calibration's own
-    /// movement spanned it and the first window named lies before it), or at the first
-    /// standing pose whose angle moved — with at least [`RECALIBRATION_MOVEMENT_S`] of a fitted
+    /// moved, after the end of the earlier of the two windows between which its axis turned
+    /// most (that window reads the mounting before the slip; it bounds the slip also when the
+    /// calibration's own movement spanned it and the first window the warning names lies
+    /// before the slip), or at the first standing pose whose angle moved — with at least [`RECALIBRATION_MOVEMENT_S`] of a fitted
     /// window of movement after it, for the new calibration's axes. None when all is well, or
     /// no such pose exists. A suggestion: the check of the part calibrated there says whether
     /// the slip lies before it.
