@@ -38,7 +38,8 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
         for (k, (p, r)) in parts.iter().zip(&reports).enumerate() {
             if n > 1 {
                 let (from, to) = (p.range.start, p.range.end);
-                let (a, b) = (t.t_s[from], t.t_s[to.saturating_sub(1).max(from)]);
+                let at = |i: usize| t.t_s.get(i).copied().unwrap_or(f64::NAN);
+                let (a, b) = (at(from), at(to.saturating_sub(1).max(from)));
                 text += &format!("{}{}: {a:.2}..{b:.2} s\n", if k > 0 { "\n" } else { "" }, kneel_knee::part_label(k, n));
             }
             text += &table(r);
