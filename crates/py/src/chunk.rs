@@ -23,7 +23,7 @@ use crate::convert::{out1, rows3, vec1};
 use crate::ekf::Columns;
 use crate::knee::{
     Failure, Incl, KneeSettings, calib_dict, calibration_from, imu, knee_columns, knee_settings,
-    fusion_input, pair_on_threads, recording, run_calibration, smooth_pair_in_lanes, smoothers_in_lanes, static_arg, window, Unit,
+    fusion_input, incl_pair, recording, run_calibration, static_arg, window,
 };
 use crate::{errors, json};
 
@@ -121,27 +121,6 @@ fn run_knee(
             }
         })
         .collect()
-}
-
-/// Both units' filters (or smoothers) over a whole recording, every output column: a thread
-/// each, or, with a budget of one thread, the smoothers in its vector lanes (the same bits).
-pub(crate) fn whole_columns(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(Columns, Columns), Failure> {
-    let (mut c1, mut c2) = (Columns::with_capacity(thigh.0.len()), Columns::with_capacity(shank.0.len()));
-    if smoothers_in_lanes(smooth) {
-        let cols = [&mut c1, &mut c2];
-        smooth_pair_in_lanes(thigh, shank, p, |k, o| cols[k].push(&o))?;
-        return Ok((c1, c2));
-    }
-    let filter = |seg: &'static str, (t, g, a): Unit<'_>, c: &mut Columns| {
-        let r = if smooth {
-            kneel_ekf::smooth_into(t, g, a, p, |o| c.push(&o))
-        } else {
-            kneel_ekf::incline_into(t, g, a, p, |o| c.push(&o))
-        };
-        r.map_err(|e| Failure::Ekf(seg, e))
-    };
-    pair_on_threads(|| filter("thigh", thigh, &mut c1), || filter("shank", shank, &mut c2))?;
-    Ok((c1, c2))
 }
 
 pub(crate) fn incl_of(c: &Columns) -> Incl {
@@ -365,7 +344,7 @@ pub fn knee_chunk<'py>(
             None => {
                 let (run1, run2) = if whole {
                     // The batch filter (or smoother) over the whole recording, as `knee_angle`.
-                    (c1, c2) = whole_columns((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
+                    (c1, c2) = incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?;
                     (None, None)
                 } else {
                     let run1 = ChunkedRun::first(t1, g1, a1, &p, |o| c1.push(&o))

@@ -64,21 +64,45 @@ pub(crate) struct Incl {
     pub(crate) sigma_deg: Vec<f64>,
 }
 
+/// What is kept of a filter's outputs, sample by sample: `up` and σ ([`Incl`], what the knee
+/// takes), or every column ([`Columns`], what the inclination CSVs hold).
+pub(crate) trait Keep: Send {
+    fn with_capacity(n: usize) -> Self;
+    fn keep(&mut self, o: &kneel_ekf::Output);
+}
+
+impl Keep for Incl {
+    fn with_capacity(n: usize) -> Self {
+        Incl { up: Vec::with_capacity(n), sigma_deg: Vec::with_capacity(n) }
+    }
+    fn keep(&mut self, o: &kneel_ekf::Output) {
+        self.up.push(o.up);
+        self.sigma_deg.push(o.sigma_deg);
+    }
+}
+
+impl Keep for Columns {
+    fn with_capacity(n: usize) -> Self {
+        Columns::with_capacity(n)
+    }
+    fn keep(&mut self, o: &kneel_ekf::Output) {
+        self.push(o);
+    }
+}
+
 /// One unit's samples: time, gyro, accelerometer.
 pub(crate) type Unit<'a> = (&'a [f64], &'a [[f64; 3]], &'a [[f64; 3]]);
 
 /// [`incl_with`] on the thigh and the shank, one thread each (the two filters are independent,
-/// as in the CLI). With both refused, the thigh's error is the one reported, as when they ran
-/// one after the other. The smoothers with a thread budget of one run in one thread's vector
-/// lanes instead ([`smooth_pair_in_lanes`]).
-pub(crate) fn incl_pair(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(Incl, Incl), Failure> {
+/// as in the CLI), keeping what `K` keeps of the outputs. With both refused, the thigh's error
+/// is the one reported, as when they ran one after the other. The smoothers with a thread
+/// budget of one run in one thread's vector lanes instead ([`smooth_pair_in_lanes`]). The
+/// same outputs, bit for bit, whichever way they run.
+pub(crate) fn incl_pair<K: Keep>(thigh: Unit<'_>, shank: Unit<'_>, p: &Params, smooth: bool) -> Result<(K, K), Failure> {
     if smoothers_in_lanes(smooth) {
-        let mut incl = [thigh, shank].map(|u| Incl { up: Vec::with_capacity(u.0.len()), sigma_deg: Vec::with_capacity(u.0.len()) });
-        smooth_pair_in_lanes(thigh, shank, p, |k, o| {
-            incl[k].up.push(o.up);
-            incl[k].sigma_deg.push(o.sigma_deg);
-        })?;
-        let [i1, i2] = incl;
+        let mut kept = [thigh, shank].map(|u| K::with_capacity(u.0.len()));
+        smooth_pair_in_lanes(thigh, shank, p, |k, o| kept[k].keep(&o))?;
+        let [i1, i2] = kept;
         return Ok((i1, i2));
     }
     pair_on_threads(
@@ -155,21 +179,17 @@ pub(crate) fn smooth_into(
     }
 }
 
-/// The inclination filter, or with `smooth` the offline smoother, reduced to `up` and σ.
-fn incl_with(
+/// The inclination filter, or with `smooth` the offline smoother, reduced to what `K` keeps.
+fn incl_with<K: Keep>(
     seg: &'static str,
     t_s: &[f64],
     g: &[[f64; 3]],
     a: &[[f64; 3]],
     p: &Params,
     smooth: bool,
-) -> Result<Incl, Failure> {
-    let mut up = Vec::with_capacity(t_s.len());
-    let mut sigma_deg = Vec::with_capacity(t_s.len());
-    let sink = |o: kneel_ekf::Output| {
-        up.push(o.up);
-        sigma_deg.push(o.sigma_deg);
-    };
+) -> Result<K, Failure> {
+    let mut kept = K::with_capacity(t_s.len());
+    let sink = |o: kneel_ekf::Output| kept.keep(&o);
     let r = if smooth {
         // Thigh and shank side by side (`incl_pair`).
         smooth_into(t_s, g, a, p, 2, sink)
@@ -177,7 +197,7 @@ fn incl_with(
         kneel_ekf::incline_into(t_s, g, a, p, sink)
     };
     r.map_err(|e| Failure::Ekf(seg, e))?;
-    Ok(Incl { up, sigma_deg })
+    Ok(kept)
 }
 
 /// The settings of the knee functions, parsed from their Python arguments.
@@ -474,8 +494,8 @@ pub fn knee_angle<'py>(
             None => None,
         };
         // Every column when asked for (the same filters, the same bits), else `up` and σ.
-        let columns = if inclinations { Some(crate::chunk::whole_columns((t1, g1, a1), (t2, g2, a2), &p, smooth)?) } else { None };
-        let (i1, i2) = match &columns {
+        let columns: Option<(Columns, Columns)> = if inclinations { Some(incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?) } else { None };
+        let (i1, i2): (Incl, Incl) = match &columns {
             Some((c1, c2)) => (crate::chunk::incl_of(c1), crate::chunk::incl_of(c2)),
             None => incl_pair((t1, g1, a1), (t2, g2, a2), &p, smooth)?,
         };
