@@ -309,7 +309,7 @@ def read_manifest(path: PathLike, out: PathLike) -> List[Recording]:
     """Recordings listed in a manifest file: a CSV with a header row, or a JSON list of
     objects, with the keys ``name`` (optional, default the row number), ``thigh``, ``shank``,
     ``static``, ``functional`` (``A:B`` in a CSV, ``[A, B]`` in JSON; several standing windows,
-each calibrated on, as ``A:B;C:D`` or ``[[A, B], [C, D]]``), ``calib``, ``method``,
+    each calibrated on, as ``A:B;C:D`` or ``[[A, B], [C, D]]``), ``calib``, ``method``,
     ``truth`` and ``out`` (the output folder, default ``<out>/<name>``). Relative paths are
     relative to the manifest's folder (``out`` to `out`); empty cells are unset."""
     p = Path(path)
@@ -657,17 +657,21 @@ def _remove_stale(out: Path, count: int, quality: bool) -> None:
                 (out / name).unlink(missing_ok=True)
 
 
+def _part(calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], mounting: Optional[Mapping[str, Any]],
+          static_s: Any = None) -> Dict[str, Any]:
+    """One calibration's outputs, as :func:`_finish` writes them: its calibration, its quality
+    (None from a file), its mounting check (None when a chain carried none) and the standing
+    window asked for (None: the recording's)."""
+    return {"calibration": calibration, "quality": quality, "mounting": mounting, "static_s": static_s}
+
+
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
-            calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], report: Optional[Dict[str, Any]],
-            score: Optional[Dict[str, Any]], chunks: int, mounting: Optional[Mapping[str, Any]] = None,
-            parts: Optional[Sequence[Mapping[str, Any]]] = None) -> Dict[str, Any]:
-    """Write calib.json (and calib_quality.json when it was calibrated here), mounting.json,
-    with several calibrations (`parts`: each a dict with ``calibration``, ``quality``,
-    ``mounting``, ``static_s``) the same per part, then report.json, eval.json and, last,
-    summary.json; the summary row (its message: what the decode lost, then the mounting
-    check's warnings)."""
-    if parts is None:
-        parts = [{"calibration": calibration, "quality": quality, "mounting": mounting, "static_s": None}]
+            parts: Sequence[Mapping[str, Any]], report: Optional[Dict[str, Any]],
+            score: Optional[Dict[str, Any]], chunks: int) -> Dict[str, Any]:
+    """Write each calibration's files (`parts`, from :func:`_part`): calib.json, calib_quality.json
+    when it was calibrated here, mounting.json (``_2``, ``_3``, … for the later parts), then
+    report.json, eval.json and, last, summary.json; the summary row (its message: what the
+    decode lost, then the mounting checks' warnings)."""
     files = [f for f in OUTPUTS if f != "calib.json"]
     _remove_stale(out, len(parts), parts[0]["quality"] is not None)
     warned: List[str] = []
@@ -756,7 +760,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r["knee"]))
         score = _score_np(e["truth"], t, r["knee"]["knee_deg"]) if e["truth"] else None
         duration = float(t[-1] - t[0]) if len(t) else 0.0
-        return _finish(rec, e, out, t0, len(t), duration, r["calibration"], r["quality"], report, score, 1, r["mounting"])
+        return _finish(rec, e, out, t0, len(t), duration, [_part(r["calibration"], r["quality"], r["mounting"])], report, score, 1)
     except Exception as err:  # a failure stays with its recording
         return _error(rec, e["method"], t0, err)
 
@@ -777,9 +781,8 @@ def _process_parts(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, t
     _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r))
     score = _score_np(e["truth"], t, r["knee_deg"]) if e["truth"] else None
     duration = float(t[-1] - t[0]) if len(t) else 0.0
-    parts = [dict(p, static_s=w) for p, w in zip(r["parts"], e["static_s"])]
-    return _finish(rec, e, out, t0, len(t), duration, parts[0]["calibration"], parts[0]["quality"], report, score, 1,
-                   parts[0]["mounting"], parts)
+    parts = [_part(p["calibration"], p["quality"], p["mounting"], w) for p, w in zip(r["parts"], e["static_s"])]
+    return _finish(rec, e, out, t0, len(t), duration, parts, report, score, 1)
 
 
 def process(
@@ -965,7 +968,8 @@ def _assemble(rec: Recording, s: Mapping[str, Any], staged: Mapping[str, Any], l
             score = _score_np(e["truth"], np.asarray(t), knee_deg)
         # wall_s of a chunked recording: from its staging to here, on whichever workers.
         mounting = _core.mounting_report(last["state"])
-        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), last["calibration"], last.get("quality"), plan["report"], score, n, mounting)
+        row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), [_part(last["calibration"], last.get("quality"), mounting)],
+                      plan["report"], score, n)
         shutil.rmtree(work, ignore_errors=True)
         return row
     except Exception as err:
