@@ -103,15 +103,21 @@ pub fn read_one(path: &Path, args: &InputArgs, ui: &Ui) -> Result<Loaded> {
 }
 
 /// Refuse a file given twice: it would decode as two units that agree exactly, and fail later
-/// with a message about sync trains or hinge axes that does not say why.
-pub fn check_distinct_inputs(paths: &[PathBuf]) -> Result<()> {
+/// with a message about sync trains or hinge axes that does not say why. `twice(i, j)` says
+/// how inputs `i` and `j` (from 0) were given.
+pub fn check_distinct_inputs(paths: &[PathBuf], twice: impl Fn(usize, usize) -> String) -> Result<()> {
     let real: Vec<Option<PathBuf>> = paths.iter().map(|p| p.canonicalize().ok()).collect();
     for (j, b) in real.iter().enumerate() {
         if let Some(i) = real[..j].iter().position(|a| a.is_some() && a == b) {
-            bail!("{}: given twice (inputs {} and {}): each unit has its own log or CSV", paths[j].display(), i + 1, j + 1);
+            bail!("{}: {}: each unit has its own log or CSV", paths[j].display(), twice(i, j));
         }
     }
     Ok(())
+}
+
+/// How [`check_distinct_inputs`] names a file given twice among numbered inputs.
+pub fn given_twice(i: usize, j: usize) -> String {
+    format!("given twice (inputs {} and {})", i + 1, j + 1)
 }
 
 /// Read inputs that belong together: all CSVs are read as they are (they must already share
@@ -119,7 +125,7 @@ pub fn check_distinct_inputs(paths: &[PathBuf]) -> Result<()> {
 /// one's clock by the sync pulses.
 pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded> {
     args.check()?;
-    check_distinct_inputs(paths)?;
+    check_distinct_inputs(paths, given_twice)?;
     let bytes: Vec<FileBytes> = paths.iter().map(|p| open(p)).collect::<Result<_>>()?;
     let all_csv = bytes.iter().all(|b| Format::detect(b) == Format::Csv);
     let loaded = if all_csv {

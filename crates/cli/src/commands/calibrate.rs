@@ -47,14 +47,9 @@ pub fn load_pair<C: pipeline::Collect>(
     smooth: bool,
     filters: Filters,
 ) -> Result<LoadedPair<C>> {
-    if matches!((thigh.canonicalize(), shank.canonicalize()), (Ok(a), Ok(b)) if a == b) {
-        bail!(
-            "{}: given as both the thigh and the shank: each unit has its own log or CSV",
-            thigh.display()
-        );
-    }
-    let loaded =
-        crate::input::read_many(&[thigh.to_path_buf(), shank.to_path_buf()], input, &ctx.ui)?;
+    let paths = [thigh.to_path_buf(), shank.to_path_buf()];
+    crate::input::check_distinct_inputs(&paths, |_, _| "given as both the thigh and the shank".into())?;
+    let loaded = crate::input::read_many(&paths, input, &ctx.ui)?;
     let mut it = loaded.streams.into_iter();
     let (Some(t), Some(s)) = (it.next(), it.next()) else {
         bail!(
@@ -110,9 +105,14 @@ pub fn report_calibration(ctx: &Ctx, static_s: crate::cli::StaticWindow, q: &kne
     }
 }
 
-/// Several --static windows (and --functional ones) checked before any work: `auto` finds one
-/// window, and the planner of the parts checks the windows' order and count.
+/// The --static windows and --functional ones checked before any work: a movement window goes
+/// with a standing one, `auto` finds one window, and the planner of the parts checks the
+/// windows' order and count.
 pub fn check_windows(static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<()> {
+    // (clap's `requires` does not see a field renamed by `long = "static"`.)
+    if static_s.is_empty() && !functional.is_empty() {
+        return Err(usage("--functional: only with --static A:B"));
+    }
     if static_s.len() > 1 && static_s.contains(&StaticWindow::Auto) {
         return Err(usage("--static auto finds one standing window: give several windows as A:B"));
     }
@@ -163,7 +163,6 @@ pub fn calibrated_parts(
 /// announced and its calibration reported.
 fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, static_s: &[StaticWindow], functional: &[TimeRange]) -> Result<Vec<pipeline::CalibratedPart>> {
     let (windows, functional) = windows_of(static_s, functional);
-    let t = pair.t_s();
     let parts = pair.calibrate_parts(&windows, functional.as_deref(), &ctx.cfg, |k, n, p, done| {
         if let Some((w, q)) = done.and_then(|d| d.made.as_ref()) {
             report_calibration(ctx, *w, q);
@@ -171,11 +170,10 @@ fn calibrate_parts(ctx: &Ctx, pair: &pipeline::Pair<'_>, static_s: &[StaticWindo
         }
         let range = |[start_s, end_s]: [f64; 2]| TimeRange { start_s, end_s };
         let (from, to) = (p.range.start, p.range.end);
+        let [a, b] = pair.span_s(&p.range);
         ctx.ui.info(format!(
-            "{}: samples {from}..{to} ({:.2}..{:.2} s), standing {}, movement {}",
+            "{}: samples {from}..{to} ({a:.2}..{b:.2} s), standing {}, movement {}",
             kneel_knee::part_label(k, n),
-            t.get(from).copied().unwrap_or(f64::NAN),
-            t.get(to.saturating_sub(1)).copied().unwrap_or(f64::NAN),
             range(p.static_s),
             range(p.functional_s),
         ));

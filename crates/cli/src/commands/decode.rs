@@ -41,7 +41,7 @@ pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
         bail!("{}: is a file, expected a folder", a.out.display());
     }
     a.input.check()?;
-    crate::input::check_distinct_inputs(&a.logs)?;
+    crate::input::check_distinct_inputs(&a.logs, crate::input::given_twice)?;
     let aligned = kneel_sdlog::decode_files(&a.logs, &a.input.decode_options())
         .map_err(anyhow::Error::new)?;
     for w in crate::input::decode_warnings(&aligned.report) {
