@@ -255,9 +255,10 @@ impl<'a> Pair<'a> {
         Ok(p)
     }
 
-    /// The sample times (the thigh's; the shank's are the same within half a sample).
-    pub fn t_s(&self) -> &[f64] {
-        &self.thigh.t_s
+    /// The first and last sample time of the samples `r`, s (NaN where there is none).
+    pub fn span_s(&self, r: &Range<usize>) -> [f64; 2] {
+        let at = |i: usize| self.thigh.t_s.get(i).copied().unwrap_or(f64::NAN);
+        [at(r.start), at(r.end.saturating_sub(1).max(r.start))]
     }
 
     fn recording_thigh(&self) -> ImuRecording<'_> {

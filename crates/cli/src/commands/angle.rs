@@ -57,9 +57,6 @@ fn check_options(a: &AngleArgs) -> Result<()> {
         if a.save_calib.is_some() {
             return Err(usage("--save-calib: only with --static A:B (with --calib the calibration is the file's)"));
         }
-        if !a.functional.is_empty() {
-            return Err(usage("--functional: only with --static A:B"));
-        }
         if a.quality.is_some() {
             return Err(usage("--quality: only with --static A:B (a calibration file has no quality report)"));
         }
@@ -69,6 +66,6 @@ fn check_options(a: &AngleArgs) -> Result<()> {
             "--save-calib and --quality write one calibration: with several --static windows write each with `kneel calibrate --static A:B --functional C:D`",
         ));
     }
-    super::calibrate::check_windows(&a.static_s, &a.functional)?;
-    Ok(())
+    // --functional without --static, and the windows' order and count.
+    super::calibrate::check_windows(&a.static_s, &a.functional)
 }

@@ -11,9 +11,6 @@ use crate::{out, pipeline};
 
 pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
     super::calibrate::check_windows(&a.static_s, &a.functional)?;
-    if a.static_s.is_empty() && !a.functional.is_empty() {
-        return Err(usage("--functional: only with --static A:B"));
-    }
     let several = a.static_s.len() > 1;
     if several && a.output.as_deref().is_some_and(out::is_stdout) {
         return Err(usage("-o -: with several --static windows each part has its own report: give a file name (check.json, check_2.json, …)"));
@@ -37,9 +34,7 @@ pub fn run(ctx: &Ctx, a: &CheckArgs) -> Result<Exit> {
         let mut text = String::new();
         for (k, (p, r)) in parts.iter().zip(&reports).enumerate() {
             if n > 1 {
-                let (from, to) = (p.range.start, p.range.end);
-                let at = |i: usize| t.t_s.get(i).copied().unwrap_or(f64::NAN);
-                let (a, b) = (at(from), at(to.saturating_sub(1).max(from)));
+                let [a, b] = pair.span_s(&p.range);
                 text += &format!("{}{}: {a:.2}..{b:.2} s\n", if k > 0 { "\n" } else { "" }, kneel_knee::part_label(k, n));
             }
             text += &table(r);
