@@ -335,10 +335,20 @@ struct Outcome {
     hints: Vec<String>,
 }
 
-/// What processing one recording gave: (samples, duration s, method, knee RMS vs a truth
-/// if there was one, what the decode lost, the mounting check's warnings, where it offers to
-/// calibrate again).
-type Processed = (usize, f64, Method, Option<f64>, Vec<String>, Vec<String>, Vec<String>);
+/// What processing one recording gave.
+struct Processed {
+    samples: usize,
+    duration_s: f64,
+    method: Method,
+    /// Against a truth, if there was one.
+    knee_rms_deg: Option<f64>,
+    /// What the decode lost.
+    loss: Vec<String>,
+    /// The mounting checks' warnings.
+    warnings: Vec<String>,
+    /// Where the checks offer to calibrate again.
+    hints: Vec<String>,
+}
 
 /// Process one recording into `out_dir`.
 fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: Filters) -> Result<Processed> {
@@ -453,7 +463,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
     };
     let hints = mounting.iter().filter_map(|m| m.recalibrate_s).map(super::check::recalibration_hint).collect();
     let warnings = mounting.into_iter().flat_map(|m| m.warnings).collect();
-    Ok((t.len(), duration_s, method, knee_rms, loss, warnings, hints))
+    Ok(Processed { samples: t.len(), duration_s, method, knee_rms_deg: knee_rms, loss, warnings, hints })
 }
 
 pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
@@ -499,7 +509,7 @@ pub fn run(ctx: &Ctx, a: &BatchArgs) -> Result<Exit> {
                 bar.inc(1);
                 let wall_s = t0.elapsed().as_secs_f64();
                 match r {
-                    Ok((samples, duration_s, method, knee_rms_deg, loss, warnings, hints)) => Outcome {
+                    Ok(Processed { samples, duration_s, method, knee_rms_deg, loss, warnings, hints }) => Outcome {
                         name: rec.name.clone(),
                         status: if loss.is_empty() {
                             Exit::Success
