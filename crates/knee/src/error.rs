@@ -134,6 +134,13 @@ pub enum Error {
         /// What was measured against which limit.
         message: String,
     },
+    /// The two units' samples could not be aligned in time by their motion
+    /// ([`crate::motion_clock`]).
+    #[error("the units could not be aligned by their motion: {message}")]
+    NoMotionSync {
+        /// What was looked for and what was found.
+        message: String,
+    },
     /// The geometry leaves the calibration undetermined (gravity along the hinge axis).
     #[error("degenerate geometry: {message}")]
     DegenerateGeometry {

@@ -11,6 +11,8 @@
 //!   again over the recording, the knee of later standing poses).
 //! - [`KneeFusion`] / [`knee_fused`]: the gyro-aided estimator (knee rate `h2·ω2 − h1·ω1`
 //!   fused with the inclination angle).
+//! - [`motion_clock`]: how the shank unit's samples lag the thigh unit's, from the knee's motion
+//!   (for units that saw no common sync pulse).
 //! - [`Estimator`]: either estimator, chosen at run time, over a recording or a part of it.
 //!
 //! ```
@@ -42,6 +44,7 @@ mod fixed;
 mod fusion;
 pub mod hinge;
 mod imu_calib;
+mod motion_sync;
 mod mounting;
 mod paper;
 pub mod snapshot;
@@ -55,6 +58,7 @@ pub use fixed::Fixed;
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
 pub use imu_calib::{AxisFit, CalibrationPart, CalibrationQuality, calibration_parts, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, find_standing, fit_hinge_axes, still_block, m12_from_gravity_and_hinge, still_windows, StaticWindow};
+pub use motion_sync::{LagWindow, MotionClock, MotionSyncParams, motion_clock};
 pub use mounting::{AxisWindow, MountingCheck, MountingChecker, MountingReport, MountingState, StandingPose, check_mounting, part_label};
 pub use snapshot::{KneeEstimatorState, KneeFusionState};
 pub use paper::{KneeEstimator, KneeFlags, KneeSample, PaperParams, knee_paper, knee_paper_with, write_knee_csv, write_knee_rows, KNEE_CSV_HEADER};

@@ -42,6 +42,12 @@ pub(crate) struct SynthOptions {
     pub gyro_bias_rad_s: f64,
     /// Roll the whole leg 90° onto its side (hinge vertical) between these times, s.
     pub lie_on_side_s: Option<(f64, f64)>,
+    /// Slow variation of the stride frequency, as a fraction of it (two slow sinusoids); 0:
+    /// strictly periodic.
+    pub stride_variation: f64,
+    /// Amplitude of an internal-rotation term at the stride frequency, deg (0: the out-of-plane
+    /// rates repeat every half stride up to sign).
+    pub odd_rotation_deg: f64,
 }
 
 impl Default for SynthOptions {
@@ -59,6 +65,8 @@ impl Default for SynthOptions {
             gyro_noise_rad_s: 0.01,
             gyro_bias_rad_s: 0.02,
             lie_on_side_s: None,
+            stride_variation: 0.0,
+            odd_rotation_deg: 0.0,
         }
     }
 }
@@ -82,11 +90,13 @@ pub(crate) fn synth(o: &SynthOptions) -> Synth {
     let pose = |t: f64| -> (Mat3, Mat3, f64) {
         let tm = (t - o.standing_s).max(0.0);
         let ramp = (tm / 1.0).min(1.0); // ease into the movement
-        let ph = two_pi * f * tm;
+        let (n1, n2) = (two_pi * 0.071, two_pi * 0.023);
+        let wobble = o.stride_variation * (((n1 * tm + 0.4).sin() - 0.4f64.sin()) / n1 + ((n2 * tm + 1.3).sin() - 1.3f64.sin()) / n2);
+        let ph = two_pi * f * (tm + wobble);
         let knee = o.knee_amp_deg.to_radians() * ramp * (1.0 - (ph - 0.8).cos()); // ≥ 0
         let hip = 25f64.to_radians() * ramp * ph.sin();
         let abd = o.out_of_plane_deg.to_radians() * ramp * (ph + 0.5).sin();
-        let int = o.out_of_plane_deg.to_radians() * ramp * (2.0 * ph).sin();
+        let int = o.out_of_plane_deg.to_radians() * ramp * (2.0 * ph).sin() + o.odd_rotation_deg.to_radians() * ramp * (ph + 1.1).sin();
         let yaw = o.turn_rad_s * tm;
         let side = match o.lie_on_side_s {
             Some((a, b)) if t > a - 1.0 && t < b + 1.0 => {

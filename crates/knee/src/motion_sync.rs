@@ -1,0 +1,596 @@
+//! Time alignment of a thigh and a shank unit that saw no common sync pulse (two Axivity
+//! loggers, two CSV exports), by the knee's own motion.
+//!
+//! On a hinge the two segments' rotation rates off the axis are one physical rate, so
+//! `|ω1 × j1| = |ω2 × j2|` at every instant (the constraint of [`crate::fit_hinge_axes`]). With
+//! the shank's samples shifted against the thigh's by the wrong lag the two sides no longer
+//! agree, and the mean square of their difference grows with the square of the lag's error.
+//! The lag is the one that minimises it: first over a long span of the recording at a coarse
+//! step and over the whole search range (the non-periodic parts of the movement — starts, stops,
+//! turns, changes of speed — tell the right lag from one a stride away), then in short windows
+//! spread over the recording at the full rate, each to a fraction of a sample (a parabola
+//! through the mean squares of the best lag and its two neighbours). A straight line through the
+//! windows' lags gives the offset and the drift of the shank's clock against the thigh's.
+
+use crate::error::{Error, Result};
+use crate::hinge::Vec3;
+use crate::imu_calib::{ImuCalibParams, fit_hinge_axes, median_dt};
+
+/// How [`motion_clock`] searches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionSyncParams {
+    /// The largest lag looked for, either way, s (how far the units' start times may be off).
+    pub max_lag_s: f64,
+    /// The span of the recording searched first over the whole range, s (from its start; the
+    /// whole recording when shorter).
+    pub coarse_span_s: f64,
+    /// The coarse search's step, s (its gyro samples are block means over one step).
+    pub coarse_step_s: f64,
+    /// The length of each window in which the lag is measured to a fraction of a sample, s.
+    pub window_s: f64,
+    /// At most this many windows, spread evenly over the recording.
+    pub max_windows: usize,
+    /// The largest clock drift between the units, ppm: how far from the coarse lag a window's
+    /// search goes.
+    pub max_drift_ppm: f64,
+    /// The coarse search's best lag must beat every lag more than [`Self::exclusion_s`] from it
+    /// by this factor in mean square, else the movement is ambiguous (steady periodic gait).
+    pub min_sharpness: f64,
+    /// What "away from the best lag" means for the sharpness, s.
+    pub exclusion_s: f64,
+    /// Windows whose lag lies further than this from the line through the others are dropped,
+    /// ms.
+    pub max_scatter_ms: f64,
+}
+
+impl Default for MotionSyncParams {
+    fn default() -> Self {
+        MotionSyncParams {
+            max_lag_s: 5.0,
+            coarse_span_s: 600.0,
+            coarse_step_s: 0.02,
+            window_s: 20.0,
+            max_windows: 12,
+            max_drift_ppm: 500.0,
+            min_sharpness: 1.5,
+            exclusion_s: 0.15,
+            max_scatter_ms: 3.0,
+        }
+    }
+}
+
+/// The lag measured in one window.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagWindow {
+    /// The window on the common time axis, s.
+    pub window_s: [f64; 2],
+    /// The shank's lag behind the thigh there, s.
+    pub lag_s: f64,
+    /// The hinge residual RMS at that lag, rad/s.
+    pub residual_rms_rad_s: f64,
+}
+
+/// The shank's clock against the thigh's, found from the motion: the shank's sample at time
+/// `t + lag(t)` of the common axis was taken at the same instant as the thigh's at `t`, with
+/// `lag(t) = lag_s + drift_ppm · 10⁻⁶ · t`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionClock {
+    /// The lag at time 0 of the common axis, s.
+    pub lag_s: f64,
+    /// How fast the lag grows, ppm (10⁻⁶ s per s); 0 when only one window could be measured.
+    pub drift_ppm: f64,
+    /// RMS of the windows' lags about the line, ms (NaN with one window).
+    pub residual_rms_ms: f64,
+    /// The coarse search's sharpness: the least mean square more than
+    /// [`MotionSyncParams::exclusion_s`] from the best lag over the best one's.
+    pub sharpness: f64,
+    /// The windows the line goes through.
+    pub windows: Vec<LagWindow>,
+    /// Windows left out: too little movement, a failed axis fit, the best lag at the edge of
+    /// their search, or off the line.
+    pub windows_dropped: usize,
+}
+
+impl MotionClock {
+    /// The lag at time `t_s` of the common axis, s.
+    pub fn lag_at(&self, t_s: f64) -> f64 {
+        self.lag_s + self.drift_ppm * 1e-6 * t_s
+    }
+}
+
+fn no_sync(message: String) -> Error {
+    Error::NoMotionSync { message }
+}
+
+/// The thigh's and the shank's gyro on one uniform time axis (the decoder's common grid, the
+/// shank aligned by whatever was known, e.g. the units' start times), and how the shank's
+/// samples lag the thigh's, found from the knee's motion (module docs). Samples with a
+/// non-finite gyro value (gaps) are left out. Errors when the movement does not determine the
+/// lag: too short or too still, no hinge fit, or a movement so regular that a lag a stride away
+/// fits nearly as well.
+pub fn motion_clock(
+    t_s: &[f64],
+    gyro_thigh_rad_s: &[[f64; 3]],
+    gyro_shank_rad_s: &[[f64; 3]],
+    calib: &ImuCalibParams,
+    params: &MotionSyncParams,
+) -> Result<MotionClock> {
+    let p = params;
+    crate::error::check_ranges(&[
+        ("max_lag_s", p.max_lag_s, p.max_lag_s.is_finite() && p.max_lag_s > 0.0, "a finite time > 0 s"),
+        ("coarse_span_s", p.coarse_span_s, p.coarse_span_s > 0.0, "> 0 s"),
+        ("coarse_step_s", p.coarse_step_s, p.coarse_step_s.is_finite() && p.coarse_step_s > 0.0, "a finite time > 0 s"),
+        ("window_s", p.window_s, p.window_s.is_finite() && p.window_s > 0.0, "a finite time > 0 s"),
+        ("max_windows", p.max_windows as f64, p.max_windows >= 1, "at least 1"),
+        ("max_drift_ppm", p.max_drift_ppm, p.max_drift_ppm.is_finite() && p.max_drift_ppm >= 0.0, "a finite rate ≥ 0 ppm"),
+        ("min_sharpness", p.min_sharpness, p.min_sharpness.is_finite() && p.min_sharpness >= 1.0, "≥ 1"),
+        ("exclusion_s", p.exclusion_s, p.exclusion_s.is_finite() && p.exclusion_s > 0.0, "a finite time > 0 s"),
+        ("max_scatter_ms", p.max_scatter_ms, p.max_scatter_ms.is_finite() && p.max_scatter_ms > 0.0, "a finite time > 0 ms"),
+    ])?;
+    let n = t_s.len();
+    crate::paper::check_len("thigh gyro", n, gyro_thigh_rad_s.len())?;
+    crate::paper::check_len("shank gyro", n, gyro_shank_rad_s.len())?;
+    let dt = median_dt(t_s);
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(no_sync(format!("{n} samples: too few for a time axis")));
+    }
+    let w1: Vec<Vec3> = gyro_thigh_rad_s.iter().map(|&g| Vec3::from(g)).collect();
+    let w2: Vec<Vec3> = gyro_shank_rad_s.iter().map(|&g| Vec3::from(g)).collect();
+    let t0 = t_s[0];
+
+    // Coarse: block means over one step, the whole lag range, over the first span.
+    let m = ((p.coarse_step_s / dt).round() as usize).max(1);
+    let span = ((p.coarse_span_s / dt).ceil() as usize).min(n);
+    let (c1, c2) = (block_means(&w1[..span], m), block_means(&w2[..span], m));
+    let step_s = m as f64 * dt;
+    let kmax = (p.max_lag_s / step_s).ceil() as i64;
+    if c1.len() as i64 <= 4 * kmax {
+        return Err(no_sync(format!(
+            "{:.1} s of data, too short to search lags of ±{} s (give a smaller largest lag, or a longer recording)",
+            span as f64 * dt,
+            p.max_lag_s
+        )));
+    }
+    let (a1, a2) = (principal_axis(&c1), principal_axis(&c2));
+    let first = lag_curve(&c1, &c2, &a1, &a2, -kmax..=kmax);
+    // The few deepest local minima with the segments' own main axes (which only approximate
+    // the hinge), each then judged at the full rate with the hinge axes fitted at it, to a
+    // fraction of a sample: the coarse step alone cannot tell two near-equal minima apart.
+    let mut found: Vec<(f64, f64, Vec<f64>)> = Vec::new(); // (lag in samples, mean square, curve)
+    for k in deepest_minima(&first, 3) {
+        let lag = k as i64 - kmax;
+        let Ok((j1, j2)) = fit_at(&c1, &c2, lag, calib) else { continue };
+        let curve = lag_curve(&c1, &c2, &j1, &j2, -kmax..=kmax);
+        let (kb, _) = argmin(&curve);
+        let around = (kb as i64 - kmax) * m as i64;
+        if let Some((l, ms)) = fine_lag(&w1, &w2, 0, span, around, m as i64 + 1, calib) {
+            found.push((l, ms, curve));
+        }
+    }
+    found.sort_by(|a, b| a.1.total_cmp(&b.1));
+    let Some((best_lag, best_ms, curve)) = found.first().cloned() else {
+        return Err(no_sync(format!(
+            "no hinge fit at any candidate lag over the first {:.0} s: the knee must bend (walking, knee bends) while both units record",
+            span as f64 * dt
+        )));
+    };
+    // The best rival: another candidate more than the exclusion away, else the least of the
+    // coarse curve there.
+    let excl_samples = p.exclusion_s / dt;
+    let (far_ms, far_at) = match found.iter().skip(1).find(|f| (f.0 - best_lag).abs() > excl_samples) {
+        Some(f) => (f.1, (f.0 - best_lag) * dt),
+        None => {
+            let coarse_best = (best_lag / m as f64).round() as i64;
+            let excl = (p.exclusion_s / step_s).ceil() as i64;
+            let lo = far_lag(&curve, kmax, coarse_best, excl);
+            let v = curve[(lo + coarse_best + kmax) as usize];
+            // The coarse curve's values carry the step's discretisation: compare like with like.
+            (v / curve[(coarse_best + kmax) as usize].max(1e-300) * best_ms, lo as f64 * step_s)
+        }
+    };
+    let sharpness = far_ms / best_ms;
+    if sharpness.is_nan() || sharpness < p.min_sharpness {
+        return Err(no_sync(format!(
+            "the movement does not tell the lag apart: a lag {far_at:.2} s away fits nearly as well (mean square ratio {sharpness:.2}, need ≥ {}); include a start, a stop or a turn, or give a smaller largest lag",
+            p.min_sharpness
+        )));
+    }
+    if (best_lag * dt).abs() >= p.max_lag_s - step_s {
+        return Err(no_sync(format!(
+            "the best lag is at the edge of the search (±{} s): the units' clocks may be further apart",
+            p.max_lag_s
+        )));
+    }
+    // The coarse lag on the full-rate axis, in samples, and where it holds (the span's middle,
+    // as a fraction of the lag that a drift adds).
+    let coarse_samples = best_lag.round() as i64;
+    let coarse_t = t_s[span / 2];
+
+    // Fine: windows spread over the recording.
+    let win = ((p.window_s / dt).round() as usize).max(8);
+    let segments = (n / (2 * win)).clamp(1, p.max_windows);
+    let mut windows = Vec::new();
+    let mut dropped = 0usize;
+    for s in 0..segments {
+        let (lo, hi) = (s * n / segments, ((s + 1) * n / segments).min(n));
+        let Some(start) = most_moving(&w1, &w2, lo, hi, win, calib.min_gyro_rms_rad_s) else {
+            dropped += 1;
+            continue;
+        };
+        let mid_t = t_s[start + win / 2];
+        let reach = p.max_drift_ppm * 1e-6 * (mid_t - coarse_t).abs() + dt;
+        let r = (reach / dt).ceil() as i64 + 2;
+        match fine_lag(&w1, &w2, start, win, coarse_samples, r, calib) {
+            Some((k, ms)) => windows.push(LagWindow {
+                window_s: [t_s[start], t_s[(start + win - 1).min(n - 1)]],
+                lag_s: k * dt,
+                residual_rms_rad_s: ms.sqrt(),
+            }),
+            None => dropped += 1,
+        }
+    }
+    if windows.is_empty() {
+        return Err(no_sync(format!(
+            "none of {segments} windows of {} s moved enough to measure the lag in",
+            p.window_s
+        )));
+    }
+    let (lag_s, slope, rms, kept, off) = fit_line(&windows, t0, p.max_scatter_ms * 1e-3);
+    Ok(MotionClock {
+        lag_s,
+        drift_ppm: slope * 1e6,
+        residual_rms_ms: rms * 1e3,
+        sharpness,
+        windows: kept,
+        windows_dropped: dropped + off,
+    })
+}
+
+/// Means over consecutive blocks of `m` samples (blocks with a non-finite value give NaN).
+fn block_means(w: &[Vec3], m: usize) -> Vec<Vec3> {
+    w.chunks_exact(m)
+        .map(|c| c.iter().fold(Vec3::zeros(), |s, v| s + v) / m as f64)
+        .collect()
+}
+
+/// The dominant eigenvector of `Σ ω ωᵀ` over the finite samples.
+fn principal_axis(w: &[Vec3]) -> Vec3 {
+    let mut s = nalgebra::Matrix3::<f64>::zeros();
+    for v in w.iter().filter(|v| v.iter().all(|x| x.is_finite())) {
+        s += v * v.transpose();
+    }
+    let e = nalgebra::SymmetricEigen::new(s);
+    let i = e.eigenvalues.imax();
+    e.eigenvectors.column(i).into_owned()
+}
+
+/// The mean square of `|ω1[i]×j1| − |ω2[i+k]×j2|` over the pairs that exist and are finite,
+/// for each lag `k` of `lags` (NaN for a lag with too few pairs).
+fn lag_curve(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, lags: std::ops::RangeInclusive<i64>) -> Vec<f64> {
+    let s1: Vec<f64> = w1.iter().map(|v| v.cross(j1).norm()).collect();
+    let s2: Vec<f64> = w2.iter().map(|v| v.cross(j2).norm()).collect();
+    lags.map(|k| mean_square_at(&s1, &s2, k)).collect()
+}
+
+fn mean_square_at(s1: &[f64], s2: &[f64], k: i64) -> f64 {
+    let n = s1.len() as i64;
+    let (lo, hi) = ((-k).max(0), (n - k).min(n));
+    let (mut sum, mut count) = (0.0, 0usize);
+    for i in lo..hi {
+        let d = s1[i as usize] - s2[(i + k) as usize];
+        if d.is_finite() {
+            sum += d * d;
+            count += 1;
+        }
+    }
+    if count * 2 < s1.len() { f64::NAN } else { sum / count as f64 }
+}
+
+fn argmin(v: &[f64]) -> (usize, f64) {
+    v.iter()
+        .enumerate()
+        .filter(|(_, x)| x.is_finite())
+        .fold((0, f64::INFINITY), |b, (i, &x)| if x < b.1 { (i, x) } else { b })
+}
+
+/// The indices of up to `count` deepest local minima of `v`.
+fn deepest_minima(v: &[f64], count: usize) -> Vec<usize> {
+    let mut mins: Vec<usize> = (0..v.len())
+        .filter(|&i| {
+            v[i].is_finite()
+                && (i == 0 || v[i - 1].partial_cmp(&v[i]) != Some(std::cmp::Ordering::Less))
+                && (i + 1 == v.len() || v[i + 1].partial_cmp(&v[i]) != Some(std::cmp::Ordering::Less))
+        })
+        .collect();
+    mins.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    mins.truncate(count);
+    mins
+}
+
+/// Where the least mean square away from the best lag lies, in steps from lag 0.
+fn far_lag(curve: &[f64], kmax: i64, best: i64, excl: i64) -> i64 {
+    curve
+        .iter()
+        .enumerate()
+        .filter(|(k, v)| (*k as i64 - kmax - best).abs() > excl && v.is_finite())
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(k, _)| k as i64 - kmax - best)
+}
+
+/// The hinge axes fitted to the pairs `(ω1[i], ω2[i+k])`.
+fn fit_at(w1: &[Vec3], w2: &[Vec3], k: i64, calib: &ImuCalibParams) -> Result<(Vec3, Vec3)> {
+    let (a, b) = pairs(w1, w2, 0, w1.len(), k);
+    let fit = fit_hinge_axes(&a, &b, calib)?;
+    Ok((Vec3::from(fit.hinge_thigh), Vec3::from(fit.hinge_shank)))
+}
+
+/// The pairs `(ω1[i], ω2[i+k])` for `i` in `start..start+len` where both exist.
+fn pairs(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, k: i64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let (mut a, mut b) = (Vec::with_capacity(len), Vec::with_capacity(len));
+    for (i, w) in w1.iter().enumerate().skip(start).take(len) {
+        let j = i as i64 + k;
+        if j >= 0 && (j as usize) < w2.len() {
+            a.push((*w).into());
+            b.push(w2[j as usize].into());
+        }
+    }
+    (a, b)
+}
+
+/// The start of the `len`-sample window in `lo..hi` (steps of a quarter window) where the
+/// lesser of the two gyros' RMS is largest, if it reaches `min_rms`.
+fn most_moving(w1: &[Vec3], w2: &[Vec3], lo: usize, hi: usize, len: usize, min_rms: f64) -> Option<usize> {
+    if hi < lo + len {
+        return None;
+    }
+    let ms = |w: &[Vec3], s: usize| {
+        let (sum, c) = w[s..s + len]
+            .iter()
+            .filter(|v| v.iter().all(|x| x.is_finite()))
+            .fold((0.0, 0usize), |(a, c), v| (a + v.norm_squared(), c + 1));
+        if c * 2 < len { 0.0 } else { sum / c as f64 }
+    };
+    let step = (len / 4).max(1);
+    (lo..=hi - len)
+        .step_by(step)
+        .map(|s| (s, ms(w1, s).min(ms(w2, s)).sqrt()))
+        .filter(|&(_, r)| r >= min_rms)
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(s, _)| s)
+}
+
+/// The lag in the window `start..start+len`, in (fractional) samples, searched within `r`
+/// samples of `around`, with its mean square; None when the axes cannot be fitted there or the
+/// best lag is at the search's edge. The integer lag first, with the axes fitted at `around`;
+/// then the axes fitted again there and the fraction of a sample by a golden-section search,
+/// the shank's rates interpolated (Catmull–Rom) between its samples.
+fn fine_lag(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, around: i64, r: i64, calib: &ImuCalibParams) -> Option<(f64, f64)> {
+    let end = (start + len).min(w1.len());
+    // The axes fitted to the pairs at a (fractional) lag.
+    let fit = |lag: f64| -> Option<(Vec3, Vec3)> {
+        let (mut a, mut b) = (Vec::with_capacity(end - start), Vec::with_capacity(end - start));
+        for (i, w) in w1.iter().enumerate().take(end).skip(start) {
+            if let Some(v) = interpolate(w2, i as f64 + lag) {
+                a.push((*w).into());
+                b.push(v.into());
+            }
+        }
+        let f = fit_hinge_axes(&a, &b, calib).ok()?;
+        Some((Vec3::from(f.hinge_thigh), Vec3::from(f.hinge_shank)))
+    };
+    let (j1, j2) = fit(around as f64)?;
+    let curve: Vec<f64> = (around - r..=around + r).map(|k| ms_at(w1, w2, &j1, &j2, start, end, k as f64)).collect();
+    let (i, _) = argmin(&curve);
+    if i == 0 || i + 1 == curve.len() {
+        return None;
+    }
+    let k = (around - r + i as i64) as f64;
+    let (lo, hi) = (k - 1.5, k + 1.5);
+    // Axes fitted at a lag favour that lag: fit them again at each new estimate.
+    let mut x = k;
+    let mut axes = if k == around as f64 { (j1, j2) } else { fit(k)? };
+    for _ in 0..4 {
+        let f = |l: f64| ms_at(w1, w2, &axes.0, &axes.1, start, end, l);
+        let next = golden_min(&f, lo, hi, 1e-4);
+        let moved = (next - x).abs();
+        x = next;
+        if moved < 1e-3 {
+            break;
+        }
+        axes = fit(x)?;
+    }
+    if !(x > lo + 1e-3 && x < hi - 1e-3) {
+        return None;
+    }
+    let v = ms_at(w1, w2, &axes.0, &axes.1, start, end, x);
+    v.is_finite().then_some((x, v))
+}
+
+/// `ω2` at the (fractional) sample position `x`: Catmull–Rom between its samples; None beyond
+/// its ends.
+fn interpolate(w2: &[Vec3], x: f64) -> Option<Vec3> {
+    let j = x.floor();
+    let u = x - j;
+    if !(j >= 1.0 && j + 2.0 < w2.len() as f64) {
+        return None;
+    }
+    let j = j as usize;
+    if u == 0.0 {
+        return Some(w2[j]);
+    }
+    let (u2, u3) = (u * u, u * u * u);
+    Some(
+        w2[j - 1] * (0.5 * (-u3 + 2.0 * u2 - u))
+            + w2[j] * (0.5 * (3.0 * u3 - 5.0 * u2 + 2.0))
+            + w2[j + 1] * (0.5 * (-3.0 * u3 + 4.0 * u2 + u))
+            + w2[j + 2] * (0.5 * (u3 - u2)),
+    )
+}
+
+/// The mean square of `|ω1(i)×j1| − |ω2(i + lag)×j2|` for `i` in `start..end`, `ω2` between its
+/// samples by Catmull–Rom interpolation; NaN when fewer than half the pairs exist.
+fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usize, lag: f64) -> f64 {
+    let (mut sum, mut count) = (0.0, 0usize);
+    for (i, a) in w1.iter().enumerate().take(end).skip(start) {
+        let Some(b) = interpolate(w2, i as f64 + lag) else { continue };
+        let d = a.cross(j1).norm() - b.cross(j2).norm();
+        if d.is_finite() {
+            sum += d * d;
+            count += 1;
+        }
+    }
+    if count * 2 < end - start { f64::NAN } else { sum / count as f64 }
+}
+
+/// The minimum of `f` on `[lo, hi]` by golden-section search, to `tol`.
+fn golden_min(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, tol: f64) -> f64 {
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    while hi - lo > tol {
+        if f1 < f2 || f2.is_nan() {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - g * (hi - lo);
+            f1 = f(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + g * (hi - lo);
+            f2 = f(x2);
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The line `lag = a + b·(t − t0)` through the windows' lags (at their middles), least
+/// squares, dropping the window furthest off it while one lies more than `max_off` off;
+/// returns `(lag at t = 0, b, RMS about the line, the windows kept, how many dropped)`.
+fn fit_line(w: &[LagWindow], t0: f64, max_off: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
+    let mut kept: Vec<LagWindow> = w.to_vec();
+    loop {
+        let x: Vec<f64> = kept.iter().map(|w| 0.5 * (w.window_s[0] + w.window_s[1]) - t0).collect();
+        let y: Vec<f64> = kept.iter().map(|w| w.lag_s).collect();
+        let n = x.len() as f64;
+        let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
+        let sxx: f64 = x.iter().map(|v| (v - mx) * (v - mx)).sum();
+        let sxy: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+        let b = if kept.len() >= 2 && sxx > 0.0 { sxy / sxx } else { 0.0 };
+        let a = my - b * mx;
+        let res: Vec<f64> = x.iter().zip(&y).map(|(xi, yi)| yi - (a + b * xi)).collect();
+        let rms = if kept.len() >= 2 { (res.iter().map(|r| r * r).sum::<f64>() / n).sqrt() } else { f64::NAN };
+        let (worst, off) = res
+            .iter()
+            .enumerate()
+            .map(|(i, r)| (i, r.abs()))
+            .fold((0, 0.0), |b, c| if c.1 > b.1 { c } else { b });
+        if off > max_off && kept.len() > 2 {
+            kept.remove(worst);
+            continue;
+        }
+        return (a - b * t0, b, rms, kept.clone(), w.len() - kept.len());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{SynthOptions, synth};
+
+    /// The shank's gyro as the shank unit would have logged it with its samples `lag(t)` late:
+    /// sample `i` of the common axis holds the shank's rate at `t_i − lag(t_i)` (linear
+    /// interpolation of a finely sampled truth).
+    fn delayed(t: &[f64], g: &[[f64; 3]], lag: impl Fn(f64) -> f64) -> Vec<[f64; 3]> {
+        let dt = t[1] - t[0];
+        t.iter()
+            .map(|&ti| {
+                let x = (ti - lag(ti) - t[0]) / dt;
+                if x < 0.0 || x >= (t.len() - 1) as f64 {
+                    return [f64::NAN; 3];
+                }
+                let (i, f) = (x.floor() as usize, x - x.floor());
+                std::array::from_fn(|k| g[i][k] * (1.0 - f) + g[i + 1][k] * f)
+            })
+            .collect()
+    }
+
+    /// Gait-like movement, at 400 Hz for the delays between samples, its stride frequency
+    /// varying slowly by a few per cent, and the thigh's rotation out of the plane not
+    /// repeating every half stride: as in real gait, no other lag fits as well as the right one.
+    fn recording(seed: u64, moving_s: f64) -> crate::synth::Synth {
+        synth(&SynthOptions {
+            seed,
+            fs_hz: 400.0,
+            moving_s,
+            stride_variation: 0.03,
+            odd_rotation_deg: 3.0,
+            ..SynthOptions::default()
+        })
+    }
+
+    /// Every fourth sample: 100 Hz from the 400-Hz truth.
+    fn decimate<T: Copy>(v: &[T]) -> Vec<T> {
+        v.iter().step_by(4).copied().collect()
+    }
+
+    #[test]
+    fn finds_an_offset_and_a_drift_to_a_fraction_of_a_sample() {
+        let s = recording(3, 240.0);
+        let (lag0, drift) = (0.4137, 80e-6);
+        let g2 = delayed(&s.t_s, &s.gyro2, |t| lag0 + drift * t);
+        let (t, g1, g2) = (decimate(&s.t_s), decimate(&s.gyro1), decimate(&g2));
+        let c = motion_clock(&t, &g1, &g2, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!((c.lag_s - lag0).abs() < 1e-3, "{c:?}");
+        assert!((c.drift_ppm - drift * 1e6).abs() < 15.0, "{c:?}");
+        assert!(c.windows.len() >= 3, "{c:?}");
+        assert!(c.sharpness > 2.0, "{c:?}");
+        // A shank ahead of the thigh, and no drift.
+        let s2 = delayed(&s.t_s, &s.gyro2, |_| -1.2345);
+        let c = motion_clock(&t, &decimate(&s.gyro1), &decimate(&s2), &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!((c.lag_s + 1.2345).abs() < 1e-3, "{c:?}");
+        assert!(c.drift_ppm.abs() < 15.0, "{c:?}");
+    }
+
+    #[test]
+    fn in_step_units_give_no_lag() {
+        let s = recording(5, 120.0);
+        let (t, g1, g2) = (decimate(&s.t_s), decimate(&s.gyro1), decimate(&s.gyro2));
+        let c = motion_clock(&t, &g1, &g2, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!(c.lag_s.abs() < 1e-3 && c.drift_ppm.abs() < 15.0, "{c:?}");
+        assert!(c.lag_at(60.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn refuses_a_lag_beyond_the_search_and_a_leg_that_does_not_bend() {
+        let s = recording(3, 120.0);
+        let g2 = delayed(&s.t_s, &s.gyro2, |_| 2.5);
+        let (t, g1, g2) = (decimate(&s.t_s), decimate(&s.gyro1), decimate(&g2));
+        let p = MotionSyncParams { max_lag_s: 1.0, ..MotionSyncParams::default() };
+        let e = motion_clock(&t, &g1, &g2, &ImuCalibParams::default(), &p).unwrap_err();
+        assert!(matches!(e, Error::NoMotionSync { .. }), "{e}");
+        // Standing still: nothing to align by.
+        let still = vec![[0.001, -0.002, 0.0005]; t.len()];
+        let e = motion_clock(&t, &still, &still, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap_err();
+        assert!(e.to_string().contains("aligned by their motion"), "{e}");
+        // Bad parameters name themselves.
+        let p = MotionSyncParams { max_lag_s: f64::NAN, ..MotionSyncParams::default() };
+        let e = motion_clock(&t, &g1, &g1, &ImuCalibParams::default(), &p).unwrap_err();
+        assert!(e.to_string().contains("max_lag_s"), "{e}");
+    }
+
+    #[test]
+    fn refuses_a_strictly_periodic_movement_as_ambiguous() {
+        // Every stride alike, and the rates off the axis alike every half stride: without the
+        // start (standing, then the first strides), a lag half a stride off fits as well as
+        // the right one.
+        let s = synth(&SynthOptions { seed: 5, fs_hz: 100.0, moving_s: 120.0, ..SynthOptions::default() });
+        let cut = 1000; // 10 s
+        let e = motion_clock(&s.t_s[cut..], &s.gyro1[cut..], &s.gyro2[cut..], &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap_err();
+        assert!(e.to_string().contains("does not tell the lag apart"), "{e}");
+        // With the start it is told apart.
+        let c = motion_clock(&s.t_s, &s.gyro1, &s.gyro2, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!(c.lag_s.abs() < 1e-3, "{c:?}");
+    }
+}
