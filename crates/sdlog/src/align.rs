@@ -64,6 +64,12 @@ pub struct DecodeOptions {
     /// Header names of CSV inputs' columns (absent: the standard `t,gx,gy,gz,ax,ay,az`).
     #[serde(default, skip_serializing_if = "CsvColumns::is_standard")]
     pub csv_columns: CsvColumns,
+    /// Clock maps found outside the decoder, by input (empty, or one entry per input: `None`
+    /// for the reference and for units aligned as usual). A given map is used as it is,
+    /// instead of the sync trains or the start times (the CLI's `--align-by-motion`: see
+    /// [`ClockMap::corrected_by_lag`]).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub clock_maps: Vec<Option<ClockMap>>,
 }
 
 impl Default for DecodeOptions {
@@ -74,6 +80,7 @@ impl Default for DecodeOptions {
             align_by_start_time: false,
             csv_units: CsvUnits::default(),
             csv_columns: CsvColumns::default(),
+            clock_maps: Vec::new(),
         }
     }
 }
@@ -492,8 +499,33 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
             }
         }
     }
+    if !opts.clock_maps.is_empty() && opts.clock_maps.len() != units.len() {
+        return Err(Error::Option {
+            option: "clock_maps".into(),
+            expected: format!("none, or one entry per input ({})", units.len()),
+            found: opts.clock_maps.len().to_string(),
+        });
+    }
+    if opts.clock_maps.first().is_some_and(Option::is_some) {
+        return Err(Error::Option {
+            option: "clock_maps".into(),
+            expected: "no map for the first input, the reference".into(),
+            found: "a map".into(),
+        });
+    }
     let mut maps = vec![ClockMap::reference()];
-    for u in units.iter().skip(1) {
+    for (i, u) in units.iter().enumerate().skip(1) {
+        if let Some(m) = opts.clock_maps.get(i).copied().flatten() {
+            if !(m.a.is_finite() && m.a > 0.0 && m.b.is_finite()) {
+                return Err(Error::Option {
+                    option: "clock_maps".into(),
+                    expected: "a finite rate factor a > 0 and a finite offset b".into(),
+                    found: format!("a = {}, b = {} for {}", m.a, m.b, who(u)),
+                });
+            }
+            maps.push(m);
+            continue;
+        }
         let duration_s = match (u.stream.t_s.first(), u.stream.t_s.last()) {
             (Some(a), Some(b)) => b - a,
             _ => 0.0,

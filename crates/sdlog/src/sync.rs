@@ -306,6 +306,9 @@ pub enum ClockMethod {
     OffsetOnly,
     /// No sync: aligned by the units' start times (a warning is given).
     StartTime,
+    /// Found from the data outside the decoder and given in [`crate::DecodeOptions`]'s
+    /// `clock_maps` (the CLI's `--align-by-motion`: the knee's motion, `kneel_knee::motion_clock`).
+    Motion,
 }
 
 /// `t_ref = a · t_local + b`, with its quality.
@@ -352,6 +355,27 @@ impl ClockMap {
     /// `a · t_local_s + b`.
     pub fn apply(&self, t_local_s: f64) -> f64 {
         self.a * t_local_s + self.b
+    }
+
+    /// This map corrected by a lag found on its output: when the unit's sample that this map
+    /// puts at reference time `u` was in truth taken at `t`, with `u = t + lag_s + drift_ppm ·
+    /// 10⁻⁶ · t`, the corrected map gives `t`: `(a·t_local + b − lag_s) / (1 + drift_ppm ·
+    /// 10⁻⁶)`. Its method is [`ClockMethod::Motion`], its residual the one given (ms, of the lag
+    /// measurements about their line).
+    pub fn corrected_by_lag(&self, lag_s: f64, drift_ppm: f64, residual_rms_ms: f64) -> ClockMap {
+        let k = 1.0 + drift_ppm * 1e-6;
+        let a = self.a / k;
+        ClockMap {
+            a,
+            b: (self.b - lag_s) / k,
+            drift_ppm: (a - 1.0) * 1e6,
+            residual_rms_ms,
+            method: ClockMethod::Motion,
+            edges_used: 0,
+            edges_outliers: 0,
+            trains_matched: 0,
+            error_bound_ms: None,
+        }
     }
 }
 

@@ -381,3 +381,52 @@ fn a_different_session_is_warned_about() {
     let m = al.report.units[1].clock_map;
     assert!((m.a - 1.0).abs() < 1e-9 && m.b.abs() < 1e-4, "{m:?}");
 }
+
+#[test]
+fn a_given_clock_map_replaces_the_start_time_alignment() {
+    // The map the sync trains give, and the start-time map of the same units without trains:
+    // the lag between them, given back through `clock_maps`, aligns the trainless logs as well
+    // as the trains did.
+    let synced = setup(true, start_end(), vec![]);
+    let (_, _, al) = errors(&synced, &DecodeOptions::default());
+    let ms = al.report.units[1].clock_map;
+    let bare = setup(true, vec![], vec![]);
+    let by_start = DecodeOptions {
+        align_by_start_time: true,
+        ..DecodeOptions::default()
+    };
+    let (start_err_ms, _, al0) = errors(&bare, &by_start);
+    let m0 = al0.report.units[1].clock_map;
+    assert!(start_err_ms > 1000.0, "{start_err_ms} ms");
+    // u = m0(t_local), t = ms(t_local): u = t + lag + d·t.
+    let d = m0.a / ms.a - 1.0;
+    let lag = m0.b - m0.a * ms.b / ms.a;
+    let m = m0.corrected_by_lag(lag, d * 1e6, 0.05);
+    assert!((m.a - ms.a).abs() < 1e-12 && (m.b - ms.b).abs() < 1e-9, "{m:?} vs {ms:?}");
+    assert_eq!(m.method, ClockMethod::Motion);
+    let given = DecodeOptions {
+        clock_maps: vec![None, Some(m)],
+        ..by_start.clone()
+    };
+    let (err_ms, drift_err_ppm, al) = errors(&bare, &given);
+    assert!(err_ms <= 1.0 && drift_err_ppm.abs() <= 1.0, "{err_ms} ms, {drift_err_ppm} ppm");
+    let u = &al.report.units[1];
+    assert_eq!(u.clock_map.method, ClockMethod::Motion);
+    assert_eq!(u.clock_map.residual_rms_ms, 0.05);
+    // No start-time warning for the unit that got a map.
+    assert!(!al.report.warnings.iter().any(|w| w.contains("start time")), "{:?}", al.report.warnings);
+    // A map for the reference, or a list of the wrong length, is refused by name.
+    let inputs = [
+        LogInput { file: "a.imul", bytes: &bare.a.bytes },
+        LogInput { file: "b.imul", bytes: &bare.b.bytes },
+    ];
+    for maps in [vec![Some(m), None], vec![None]] {
+        let o = DecodeOptions { clock_maps: maps, ..by_start.clone() };
+        let e = decode_logs(&inputs, &o).unwrap_err().to_string();
+        assert!(e.contains("clock_maps"), "{e}");
+    }
+    let nan = kneel_sdlog::sync::ClockMap { b: f64::NAN, ..m };
+    let o = DecodeOptions { clock_maps: vec![None, Some(nan)], ..by_start };
+    let e = decode_logs(&inputs, &o).unwrap_err().to_string();
+    assert!(e.contains("clock_maps") && e.contains("R_SHANK"), "{e}");
+}
