@@ -349,6 +349,17 @@ pub struct InputArgs {
     /// warning) instead of failing.
     #[arg(long)]
     pub align_by_start_time: bool,
+    /// Two units that saw no common sync pulse (two Axivity logs, or CSVs each on its own
+    /// clock): align the second (the shank) to the first (the thigh) by the knee's own motion,
+    /// to a fraction of a sample, with the clocks' drift. The recording needs the knee to move
+    /// with some start, stop or turn in it (steady strides alone repeat). Units whose sync
+    /// pulses match keep the pulses' alignment.
+    #[arg(long)]
+    pub align_by_motion: bool,
+    /// With --align-by-motion: the largest lag looked for either way, s (how far the units'
+    /// start times may be apart).
+    #[arg(long, value_name = "S", default_value_t = 5.0, requires = "align_by_motion")]
+    pub max_lag: f64,
 }
 
 /// The knee estimator.
@@ -427,6 +438,11 @@ pub struct SimulateArgs {
     /// IMU CSVs or IMUL logs.
     #[arg(long, value_enum, default_value_t = SimFormat::Csv)]
     pub format: SimFormat,
+    /// IMUL logs without sync pulses, as two loggers that never saw a common pulse write them
+    /// (their clocks still drift, and the shank's starts 4.2 s before the thigh's): to be
+    /// aligned with `--align-by-motion`.
+    #[arg(long)]
+    pub no_sync: bool,
     /// Treadmill speeds after standing, mph (comma separated; running from about 4.5 mph; 0
     /// stands still for the segment, e.g. `2,0,3`).
     #[arg(long, value_delimiter = ',', default_value = "1,2,3,4,5", value_name = "MPH")]

@@ -38,6 +38,12 @@ impl InputArgs {
     /// Check the option values clap cannot: a bad value is a usage error (exit 2) naming the
     /// option.
     pub fn check(&self) -> Result<()> {
+        if !(self.max_lag.is_finite() && self.max_lag > 0.0) {
+            return Err(crate::exit::usage(format!(
+                "invalid value `{}` for `--max-lag`: expected a finite time > 0 s",
+                self.max_lag
+            )));
+        }
         if let Some(r) = self.rate {
             if !(r.is_finite() && r > 0.0) {
                 return Err(crate::exit::usage(format!(
@@ -60,6 +66,7 @@ impl InputArgs {
             align_by_start_time: self.align_by_start_time,
             csv_units: self.csv_units(),
             csv_columns: self.csv_columns(),
+            clock_maps: Vec::new(),
         }
     }
 
@@ -128,7 +135,9 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
     check_distinct_inputs(paths, given_twice)?;
     let bytes: Vec<FileBytes> = paths.iter().map(|p| open(p)).collect::<Result<_>>()?;
     let all_csv = bytes.iter().all(|b| Format::detect(b) == Format::Csv);
-    let loaded = if all_csv {
+    let loaded = if args.align_by_motion {
+        by_motion(paths, &bytes, args, ui)?
+    } else if all_csv {
         // One file per core; the first file's error (in the order given) is the one reported.
         let columns = args.csv_columns();
         let parsed: Vec<Result<ImuStream>> = paths
@@ -173,6 +182,68 @@ pub fn read_many(paths: &[PathBuf], args: &InputArgs, ui: &Ui) -> Result<Loaded>
         }
     }
     Ok(loaded)
+}
+
+/// `--align-by-motion`: the two inputs through the decoder, the second aligned to the first
+/// by their sync pulses or else by the knee's motion ([`kneel_sdlog::decode_logs_realigned`]
+/// with [`kneel_knee::motion_clock`]).
+fn by_motion(paths: &[PathBuf], bytes: &[FileBytes], args: &InputArgs, ui: &Ui) -> Result<Loaded> {
+    if paths.len() != 2 {
+        return Err(crate::exit::usage(format!(
+            "--align-by-motion aligns two units joined by a knee (the thigh, then the shank): {} input{} given",
+            paths.len(),
+            if paths.len() == 1 { "" } else { "s" }
+        )));
+    }
+    let names: Vec<String> = paths.iter().map(|p| p.display().to_string()).collect();
+    let inputs: Vec<LogInput<'_>> =
+        names.iter().zip(bytes).map(|(file, b)| LogInput { file, bytes: &b[..] }).collect();
+    let params = kneel_knee::MotionSyncParams { max_lag_s: args.max_lag, ..Default::default() };
+    let mut found = None;
+    let (aligned, lag) = kneel_sdlog::decode_logs_realigned(&inputs, &args.decode_options(), |thigh, shank| {
+        let clock = kneel_knee::motion_clock(
+            &thigh.t_s,
+            &thigh.gyro_rad_s,
+            &shank.gyro_rad_s,
+            &kneel_knee::ImuCalibParams::default(),
+            &params,
+        )
+        .map_err(|e| format!("aligning it to {} by the knee's motion: {e}", names[0]))?;
+        let line = kneel_sdlog::LagLine {
+            lag_s: clock.lag_s,
+            drift_ppm: clock.drift_ppm,
+            residual_rms_ms: clock.residual_rms_ms,
+        };
+        found = Some((clock, thigh.t_s.first().copied().unwrap_or(0.0)));
+        Ok(line)
+    })
+    .map_err(anyhow::Error::new)?;
+    match (lag, found) {
+        (Some(_), Some((clock, t0))) => ui.info(motion_line(&names, &clock, t0, params.window_s)),
+        _ => ui.info(format!("{}: its sync pulses match {}'s: aligned by them, not by the motion", names[1], names[0])),
+    }
+    for w in decode_warnings(&aligned.report) {
+        ui.warn(w);
+    }
+    Ok(Loaded { streams: aligned.streams, report: Some(aligned.report) })
+}
+
+/// What `--align-by-motion` found, for the terminal.
+fn motion_line(names: &[String], clock: &kneel_knee::MotionClock, t0: f64, window_s: f64) -> String {
+    let n = clock.windows.len();
+    format!(
+        "{}: aligned to {} by the knee's motion: {:+.1} ms from the start times at the start, drift {:+.1} ppm ({n} window{} of {window_s} s, {}); sync pulses align to a fraction of a millisecond, the motion to a few",
+        names[1],
+        names[0],
+        clock.lag_at(t0) * 1e3,
+        clock.drift_ppm,
+        if n == 1 { "" } else { "s" },
+        if clock.residual_rms_ms.is_finite() {
+            format!("{:.1} ms RMS about their line", clock.residual_rms_ms)
+        } else {
+            "drift unknown with one window: taken as 0".into()
+        },
+    )
 }
 
 /// The decode's warnings for the terminal: those about the whole decode as they are (they

@@ -14,7 +14,7 @@
 
 use crate::error::{Error, Result};
 use crate::hinge::Vec3;
-use crate::imu_calib::{ImuCalibParams, fit_hinge_axes, median_dt};
+use crate::imu_calib::{ImuCalibParams, fit_from, fit_hinge_axes, median_dt};
 
 /// How [`motion_clock`] searches.
 #[derive(Debug, Clone, PartialEq)]
@@ -68,6 +68,11 @@ pub struct LagWindow {
     pub lag_s: f64,
     /// The hinge residual RMS at that lag, rad/s.
     pub residual_rms_rad_s: f64,
+    /// How sharply the mean square grows away from that lag: its curvature, per sample²,
+    /// over its least value. The line through the windows weights each by it (a window of slow
+    /// walking, whose rates barely leave the knee's plane, tells the lag less well than one of
+    /// running or turning).
+    pub sharpness: f64,
 }
 
 /// The shank's clock against the thigh's, found from the motion: the shank's sample at time
@@ -163,7 +168,7 @@ pub fn motion_clock(
         let curve = lag_curve(&c1, &c2, &j1, &j2, -kmax..=kmax);
         let (kb, _) = argmin(&curve);
         let around = (kb as i64 - kmax) * m as i64;
-        if let Some((l, ms)) = fine_lag(&w1, &w2, 0, span, around, m as i64 + 1, calib) {
+        if let Some((l, ms, _)) = fine_lag(&w1, &w2, 0, span, around, m as i64 + 1, calib) {
             found.push((l, ms, curve));
         }
     }
@@ -180,15 +185,16 @@ pub fn motion_clock(
     let (far_ms, far_at) = match found.iter().skip(1).find(|f| (f.0 - best_lag).abs() > excl_samples) {
         Some(f) => (f.1, (f.0 - best_lag) * dt),
         None => {
+            // The coarse curve's least value away from the best lag, judged at the full rate
+            // as the best one was.
             let coarse_best = (best_lag / m as f64).round() as i64;
             let excl = (p.exclusion_s / step_s).ceil() as i64;
-            let lo = far_lag(&curve, kmax, coarse_best, excl);
-            let v = curve[(lo + coarse_best + kmax) as usize];
-            // The coarse curve's values carry the step's discretisation: compare like with like.
-            (v / curve[(coarse_best + kmax) as usize].max(1e-300) * best_ms, lo as f64 * step_s)
+            let lo = far_lag(&curve, kmax, coarse_best, excl) + coarse_best;
+            let v = fine_lag(&w1, &w2, 0, span, lo * m as i64, m as i64 + 1, calib).map_or(f64::NAN, |f| f.1);
+            (v, (lo - coarse_best) as f64 * step_s)
         }
     };
-    let sharpness = far_ms / best_ms;
+    let sharpness = far_ms / best_ms.max(f64::MIN_POSITIVE);
     if sharpness.is_nan() || sharpness < p.min_sharpness {
         return Err(no_sync(format!(
             "the movement does not tell the lag apart: a lag {far_at:.2} s away fits nearly as well (mean square ratio {sharpness:.2}, need ≥ {}); include a start, a stop or a turn, or give a smaller largest lag",
@@ -221,10 +227,11 @@ pub fn motion_clock(
         let reach = p.max_drift_ppm * 1e-6 * (mid_t - coarse_t).abs() + dt;
         let r = (reach / dt).ceil() as i64 + 2;
         match fine_lag(&w1, &w2, start, win, coarse_samples, r, calib) {
-            Some((k, ms)) => windows.push(LagWindow {
+            Some((k, ms, c2)) => windows.push(LagWindow {
                 window_s: [t_s[start], t_s[(start + win - 1).min(n - 1)]],
                 lag_s: k * dt,
                 residual_rms_rad_s: ms.sqrt(),
+                sharpness: c2 / ms.max(f64::MIN_POSITIVE),
             }),
             None => dropped += 1,
         }
@@ -361,79 +368,114 @@ fn most_moving(w1: &[Vec3], w2: &[Vec3], lo: usize, hi: usize, len: usize, min_r
 
 /// The lag in the window `start..start+len`, in (fractional) samples, searched within `r`
 /// samples of `around`, with its mean square; None when the axes cannot be fitted there or the
-/// best lag is at the search's edge. The integer lag first, with the axes fitted at `around`;
-/// then the axes fitted again there and the fraction of a sample by a golden-section search,
-/// the shank's rates interpolated (Catmull–Rom) between its samples.
-fn fine_lag(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, around: i64, r: i64, calib: &ImuCalibParams) -> Option<(f64, f64)> {
+/// best lag lies further than the search reaches. Axes fitted at one lag favour that lag (they
+/// absorb part of the mismatch), so each lag is judged by its profile: the mean square with the
+/// axes fitted again at that lag (Levenberg–Marquardt from the axes fitted at `around`). The
+/// integer lag first, then the fraction of a sample from a parabola. Returns the lag, the least
+/// mean square and the parabola's curvature (per sample²).
+fn fine_lag(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, around: i64, r: i64, calib: &ImuCalibParams) -> Option<(f64, f64, f64)> {
     let end = (start + len).min(w1.len());
-    // The axes fitted to the pairs at a (fractional) lag.
-    let fit = |lag: f64| -> Option<(Vec3, Vec3)> {
-        let (mut a, mut b) = (Vec::with_capacity(end - start), Vec::with_capacity(end - start));
-        for (i, w) in w1.iter().enumerate().take(end).skip(start) {
-            if let Some(v) = interpolate(w2, i as f64 + lag) {
-                a.push((*w).into());
-                b.push(v.into());
+    let stride = (end - start).div_ceil(calib.max_fit_samples.max(1)).max(1);
+    // The pairs (ω1[i], ω2[i+k]), evenly thinned to at most `max_fit_samples`.
+    let pairs_at = |k: i64| -> (Vec<Vec3>, Vec<Vec3>) {
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for (i, w) in w1.iter().enumerate().take(end).skip(start).step_by(stride) {
+            let j = i as i64 + k;
+            if j < 0 || j as usize >= w2.len() {
+                continue;
+            }
+            let v = w2[j as usize];
+            if w.iter().chain(v.iter()).all(|x| x.is_finite()) {
+                a.push(*w);
+                b.push(v);
             }
         }
-        let f = fit_hinge_axes(&a, &b, calib).ok()?;
-        Some((Vec3::from(f.hinge_thigh), Vec3::from(f.hinge_shank)))
+        (a, b)
     };
-    let (j1, j2) = fit(around as f64)?;
-    let curve: Vec<f64> = (around - r..=around + r).map(|k| ms_at(w1, w2, &j1, &j2, start, end, k as f64)).collect();
-    let (i, _) = argmin(&curve);
-    if i == 0 || i + 1 == curve.len() {
-        return None;
-    }
-    let k = (around - r + i as i64) as f64;
-    let (lo, hi) = (k - 1.5, k + 1.5);
-    // Axes fitted at a lag favour that lag: fit them again at each new estimate.
-    let mut x = k;
-    let mut axes = if k == around as f64 { (j1, j2) } else { fit(k)? };
-    for _ in 0..4 {
-        let f = |l: f64| ms_at(w1, w2, &axes.0, &axes.1, start, end, l);
-        let next = golden_min(&f, lo, hi, 1e-4);
-        let moved = (next - x).abs();
-        x = next;
-        if moved < 1e-3 {
+    let (a, b) = pairs_at(around);
+    let a3: Vec<[f64; 3]> = a.iter().map(|&v| v.into()).collect();
+    let b3: Vec<[f64; 3]> = b.iter().map(|&v| v.into()).collect();
+    let f = fit_hinge_axes(&a3, &b3, calib).ok()?;
+    let warm = (Vec3::from(f.hinge_thigh), Vec3::from(f.hinge_shank));
+    let profile = |k: i64| -> f64 {
+        let (a, b) = pairs_at(k);
+        if a.len() < calib.min_functional_samples.max(4) {
+            return f64::NAN;
+        }
+        let (j1, j2, _) = fit_from(&a, &b, warm.0, warm.1, calib);
+        ms_at(w1, w2, &j1, &j2, start, end, k)
+    };
+    // The profile at integer lags, each computed once.
+    let mut memo: std::collections::BTreeMap<i64, f64> = std::collections::BTreeMap::new();
+    let mut at = |k: i64| *memo.entry(k).or_insert_with(|| profile(k));
+    let scan: Vec<f64> = (around - r..=around + r).map(&mut at).collect();
+    let (i, _) = argmin(&scan);
+    let mut k = around - r + i as i64;
+    // Downhill from there, as far again as the search reached: a coarse start may be a few
+    // samples off.
+    let limit = 2 * r + 4;
+    loop {
+        let (v, l, h) = (at(k), at(k - 1), at(k + 1));
+        if !v.is_finite() {
+            return None;
+        }
+        let step = if l < v && l <= h { -1 } else if h < v { 1 } else { 0 };
+        if step == 0 {
             break;
         }
-        axes = fit(x)?;
+        k += step;
+        if (k - around).abs() > limit {
+            return None;
+        }
     }
-    if !(x > lo + 1e-3 && x < hi - 1e-3) {
+    // The fraction of a sample: the least-squares parabola through the profile at the best
+    // lag and its two neighbours on either side (no interpolation between samples, which would
+    // smooth the shank's signal by an amount that depends on the fraction, and so favour half
+    // samples where the movement leaves the curve flat).
+    let near: Vec<(f64, f64)> = (-2i64..=2)
+        .filter_map(|d| {
+            let v = at(k + d);
+            v.is_finite().then_some((d as f64, v))
+        })
+        .collect();
+    let (c2, c1, c0) = parabola(&near)?;
+    if c2.is_nan() || c2 <= 0.0 {
         return None;
     }
-    let v = ms_at(w1, w2, &axes.0, &axes.1, start, end, x);
-    v.is_finite().then_some((x, v))
-}
-
-/// `ω2` at the (fractional) sample position `x`: Catmull–Rom between its samples; None beyond
-/// its ends.
-fn interpolate(w2: &[Vec3], x: f64) -> Option<Vec3> {
-    let j = x.floor();
-    let u = x - j;
-    if !(j >= 1.0 && j + 2.0 < w2.len() as f64) {
+    let x = -c1 / (2.0 * c2);
+    if x.is_nan() || x.abs() > 1.0 {
         return None;
     }
-    let j = j as usize;
-    if u == 0.0 {
-        return Some(w2[j]);
-    }
-    let (u2, u3) = (u * u, u * u * u);
-    Some(
-        w2[j - 1] * (0.5 * (-u3 + 2.0 * u2 - u))
-            + w2[j] * (0.5 * (3.0 * u3 - 5.0 * u2 + 2.0))
-            + w2[j + 1] * (0.5 * (-3.0 * u3 + 4.0 * u2 + u))
-            + w2[j + 2] * (0.5 * (u3 - u2)),
-    )
+    let floor = (c0 - c1 * c1 / (4.0 * c2)).max(0.0);
+    Some((k as f64 + x, floor, c2))
 }
 
-/// The mean square of `|ω1(i)×j1| − |ω2(i + lag)×j2|` for `i` in `start..end`, `ω2` between its
-/// samples by Catmull–Rom interpolation; NaN when fewer than half the pairs exist.
-fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usize, lag: f64) -> f64 {
+/// The least-squares parabola `c2·x² + c1·x + c0` through the points; None with fewer than 3.
+fn parabola(p: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    if p.len() < 3 {
+        return None;
+    }
+    let mut a = nalgebra::Matrix3::<f64>::zeros();
+    let mut y = nalgebra::Vector3::<f64>::zeros();
+    for &(x, v) in p {
+        let row = nalgebra::Vector3::new(x * x, x, 1.0);
+        a += row * row.transpose();
+        y += row * v;
+    }
+    let c = a.lu().solve(&y)?;
+    Some((c[0], c[1], c[2]))
+}
+
+/// The mean square of `|ω1[i]×j1| − |ω2[i+k]×j2|` for `i` in `start..end`; NaN when fewer
+/// than half the pairs exist.
+fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usize, k: i64) -> f64 {
     let (mut sum, mut count) = (0.0, 0usize);
     for (i, a) in w1.iter().enumerate().take(end).skip(start) {
-        let Some(b) = interpolate(w2, i as f64 + lag) else { continue };
-        let d = a.cross(j1).norm() - b.cross(j2).norm();
+        let j = i as i64 + k;
+        if j < 0 || j as usize >= w2.len() {
+            continue;
+        }
+        let d = a.cross(j1).norm() - w2[j as usize].cross(j2).norm();
         if d.is_finite() {
             sum += d * d;
             count += 1;
@@ -442,45 +484,28 @@ fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usiz
     if count * 2 < end - start { f64::NAN } else { sum / count as f64 }
 }
 
-/// The minimum of `f` on `[lo, hi]` by golden-section search, to `tol`.
-fn golden_min(f: &impl Fn(f64) -> f64, mut lo: f64, mut hi: f64, tol: f64) -> f64 {
-    let g = 0.5 * (5f64.sqrt() - 1.0);
-    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
-    let (mut f1, mut f2) = (f(x1), f(x2));
-    while hi - lo > tol {
-        if f1 < f2 || f2.is_nan() {
-            hi = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = hi - g * (hi - lo);
-            f1 = f(x1);
-        } else {
-            lo = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = lo + g * (hi - lo);
-            f2 = f(x2);
-        }
-    }
-    0.5 * (lo + hi)
-}
-
 /// The line `lag = a + b·(t − t0)` through the windows' lags (at their middles), least
-/// squares, dropping the window furthest off it while one lies more than `max_off` off;
+/// squares weighted by the windows' sharpness, dropping the window furthest off it while one lies more than `max_off` off;
 /// returns `(lag at t = 0, b, RMS about the line, the windows kept, how many dropped)`.
 fn fit_line(w: &[LagWindow], t0: f64, max_off: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
     let mut kept: Vec<LagWindow> = w.to_vec();
     loop {
         let x: Vec<f64> = kept.iter().map(|w| 0.5 * (w.window_s[0] + w.window_s[1]) - t0).collect();
         let y: Vec<f64> = kept.iter().map(|w| w.lag_s).collect();
-        let n = x.len() as f64;
-        let (mx, my) = (x.iter().sum::<f64>() / n, y.iter().sum::<f64>() / n);
-        let sxx: f64 = x.iter().map(|v| (v - mx) * (v - mx)).sum();
-        let sxy: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+        let wt: Vec<f64> = kept.iter().map(|w| w.sharpness.max(f64::MIN_POSITIVE)).collect();
+        let sw: f64 = wt.iter().sum();
+        let mx = x.iter().zip(&wt).map(|(a, w)| a * w).sum::<f64>() / sw;
+        let my = y.iter().zip(&wt).map(|(a, w)| a * w).sum::<f64>() / sw;
+        let sxx: f64 = x.iter().zip(&wt).map(|(v, w)| w * (v - mx) * (v - mx)).sum();
+        let sxy: f64 = x.iter().zip(&y).zip(&wt).map(|((a, b), w)| w * (a - mx) * (b - my)).sum();
         let b = if kept.len() >= 2 && sxx > 0.0 { sxy / sxx } else { 0.0 };
         let a = my - b * mx;
         let res: Vec<f64> = x.iter().zip(&y).map(|(xi, yi)| yi - (a + b * xi)).collect();
-        let rms = if kept.len() >= 2 { (res.iter().map(|r| r * r).sum::<f64>() / n).sqrt() } else { f64::NAN };
+        let rms = if kept.len() >= 2 {
+            (res.iter().zip(&wt).map(|(r, w)| w * r * r).sum::<f64>() / sw).sqrt()
+        } else {
+            f64::NAN
+        };
         let (worst, off) = res
             .iter()
             .enumerate()

@@ -91,18 +91,21 @@ fn options(
         align_by_start_time,
         csv_units,
         csv_columns,
+        clock_maps: Vec::new(),
     })
 }
 
 /// Decode logs (any mix of IMUL, CWA and CSV) and align them on the first one's clock.
 #[pyfunction]
-#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, strict=false, gyro_unit="rad", acc_unit="ms2", time_unit="s", columns=None))]
+#[pyo3(signature = (paths, *, rate_hz=None, align_by_start_time=false, align_by_motion=false, max_lag_s=5.0, strict=false, gyro_unit="rad", acc_unit="ms2", time_unit="s", columns=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn read_logs<'py>(
     py: Python<'py>,
     paths: Vec<PathBuf>,
     rate_hz: Option<f64>,
     align_by_start_time: bool,
+    align_by_motion: bool,
+    max_lag_s: f64,
     strict: bool,
     gyro_unit: &str,
     acc_unit: &str,
@@ -115,14 +118,42 @@ pub fn read_logs<'py>(
         ));
     }
     let opts = options(strict, rate_hz, align_by_start_time, gyro_unit, acc_unit, time_unit, columns)?;
-    let aligned = py
-        .detach(|| kneel_sdlog::decode_files(&paths, &opts))
-        .map_err(errors::sdlog)?;
+    let aligned = if align_by_motion {
+        if paths.len() != 2 {
+            return Err(PyValueError::new_err(format!(
+                "align_by_motion: aligns two units joined by a knee (the thigh, then the shank), found {} path{}",
+                paths.len(),
+                if paths.len() == 1 { "" } else { "s" }
+            )));
+        }
+        if !(max_lag_s.is_finite() && max_lag_s > 0.0) {
+            return Err(PyValueError::new_err(format!("max_lag_s: expected a finite time > 0 s, found {max_lag_s}")));
+        }
+        py.detach(|| by_motion(&paths, &opts, max_lag_s)).map_err(errors::sdlog)?
+    } else {
+        py.detach(|| kneel_sdlog::decode_files(&paths, &opts)).map_err(errors::sdlog)?
+    };
     let list = PyList::empty(py);
     for s in aligned.streams {
         list.append(stream_dict(py, s)?)?;
     }
     Ok((list, json::struct_to_py(py, &aligned.report)?))
+}
+
+/// Two logs, the second aligned to the first by their sync pulses or else by the knee's
+/// motion (`kneel_knee::motion_clock`), as the CLI's `--align-by-motion`.
+fn by_motion(paths: &[PathBuf], opts: &DecodeOptions, max_lag_s: f64) -> kneel_sdlog::Result<kneel_sdlog::Aligned> {
+    let bytes = paths.iter().map(|p| kneel_sdlog::FileBytes::open(p)).collect::<kneel_sdlog::Result<Vec<_>>>()?;
+    let names: Vec<String> = paths.iter().map(|p| p.to_string_lossy().into_owned()).collect();
+    let inputs: Vec<kneel_sdlog::LogInput<'_>> =
+        names.iter().zip(&bytes).map(|(file, b)| kneel_sdlog::LogInput { file, bytes: &b[..] }).collect();
+    let params = kneel_knee::MotionSyncParams { max_lag_s, ..Default::default() };
+    let (aligned, _) = kneel_sdlog::decode_logs_realigned(&inputs, opts, |thigh, shank| {
+        let c = kneel_knee::motion_clock(&thigh.t_s, &thigh.gyro_rad_s, &shank.gyro_rad_s, &kneel_knee::ImuCalibParams::default(), &params)
+            .map_err(|e| format!("aligning it to {} by the knee's motion: {e}", names[0]))?;
+        Ok(kneel_sdlog::LagLine { lag_s: c.lag_s, drift_ppm: c.drift_ppm, residual_rms_ms: c.residual_rms_ms })
+    })?;
+    Ok(aligned)
 }
 
 /// Write an IMU CSV (DESIGN §4; SI units, with a `flags` column).

@@ -442,6 +442,55 @@ pub fn decode_logs(inputs: &[LogInput<'_>], opts: &DecodeOptions) -> Result<Alig
     align_units(units, opts)
 }
 
+/// The shank unit's lag behind the thigh unit's, as a line in reference time, found from the
+/// data by the caller of [`decode_logs_realigned`] (`kneel_knee::motion_clock`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LagLine {
+    /// The lag at reference time 0, s: the second unit's sample that the first alignment puts
+    /// at reference time `u` was taken at `t`, with `u = t + lag_s + drift_ppm · 10⁻⁶ · t`.
+    pub lag_s: f64,
+    /// How fast the lag grows, ppm.
+    pub drift_ppm: f64,
+    /// The scatter of the measurements about the line, ms (NaN when unknown).
+    pub residual_rms_ms: f64,
+}
+
+/// Two logs that may share no sync pulse, aligned by what `find` sees in their data: first
+/// [`decode_logs`] with the second aligned to the first by their sync trains, or else by their
+/// start times; when it was the start times, `find` gets both streams on that alignment and
+/// returns the second's lag behind the first ([`LagLine`]), and the two are decoded again with
+/// the clock map that the lag corrects ([`ClockMap::corrected_by_lag`], method `motion`).
+/// Returns the alignment and the lag found (None when the sync trains matched). `find`'s error
+/// becomes an [`Error::Align`] that names the second unit.
+pub fn decode_logs_realigned(
+    inputs: &[LogInput<'_>],
+    opts: &DecodeOptions,
+    find: impl FnOnce(&ImuStream, &ImuStream) -> std::result::Result<LagLine, String>,
+) -> Result<(Aligned, Option<LagLine>)> {
+    if inputs.len() != 2 {
+        return Err(Error::Option {
+            option: "inputs".into(),
+            expected: "two logs, to align the second to the first by their data".into(),
+            found: inputs.len().to_string(),
+        });
+    }
+    let opts = DecodeOptions { align_by_start_time: true, clock_maps: Vec::new(), ..opts.clone() };
+    let first = decode_logs(inputs, &opts)?;
+    let unit = &first.report.units[1];
+    let m0 = unit.clock_map;
+    if m0.method != ClockMethod::StartTime {
+        return Ok((first, None));
+    }
+    let (label, file) = (unit.label.clone(), unit.file.clone());
+    let lag = find(&first.streams[0], &first.streams[1]).map_err(|message| Error::Align { unit: label, file, message })?;
+    drop(first);
+    let opts = DecodeOptions {
+        clock_maps: vec![None, Some(m0.corrected_by_lag(lag.lag_s, lag.drift_ppm, lag.residual_rms_ms))],
+        ..opts
+    };
+    Ok((decode_logs(inputs, &opts)?, Some(lag)))
+}
+
 /// [`decode_logs`] on files (memory-mapped when large).
 pub fn decode_files<P: AsRef<Path> + Sync>(paths: &[P], opts: &DecodeOptions) -> Result<Aligned> {
     let units = read_units(paths.len(), |k| {

@@ -30,6 +30,7 @@ pub mod sync;
 pub mod units;
 
 pub use align::{
+    LagLine, decode_logs_realigned,
     Aligned, DecodeOptions, FileBytes, Format, LogInput, UnitLog, decode_files, decode_logs,
     read_unit, resample,
 };

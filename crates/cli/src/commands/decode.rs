@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 
 use super::{Ctx, data_loss_exit};
@@ -41,6 +41,12 @@ pub fn run(ctx: &Ctx, a: &DecodeArgs) -> Result<Exit> {
         bail!("{}: is a file, expected a folder", a.out.display());
     }
     a.input.check()?;
+    if a.input.align_by_motion {
+        // Read (and warned about) as `kneel angle` reads its two units.
+        let loaded = crate::input::read_many(&a.logs, &a.input, &ctx.ui)?;
+        let report = loaded.report.context("inputs aligned by motion go through the decoder")?;
+        return write_all(ctx, a, loaded.streams, report);
+    }
     crate::input::check_distinct_inputs(&a.logs, crate::input::given_twice)?;
     let aligned = kneel_sdlog::decode_files(&a.logs, &a.input.decode_options())
         .map_err(anyhow::Error::new)?;

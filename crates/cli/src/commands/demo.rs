@@ -243,6 +243,8 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         strict: false,
         rate: None,
         align_by_start_time: false,
+        align_by_motion: false,
+        max_lag: 5.0,
     };
     let loaded = crate::input::read_many(&logs, &input, &ctx.ui)?;
     let report = loaded.report.context("the demo's logs were not decoded")?;

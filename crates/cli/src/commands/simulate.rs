@@ -116,6 +116,9 @@ pub fn write_imul(
 
 pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
     let cfg = sim_config(a)?;
+    if a.no_sync && a.format != SimFormat::Imul {
+        return Err(crate::exit::usage("--no-sync is for IMUL logs (--format imul): CSVs carry no sync pulses anyway"));
+    }
     let names: &[&str] = match a.format {
         SimFormat::Csv => &["thigh.csv", "shank.csv"],
         SimFormat::Imul => &["thigh.imul", "shank.imul"],
@@ -143,7 +146,7 @@ pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
             write_truth(&a.out, ctx.force, &rec.truth, &rec)
         }
         SimFormat::Imul => {
-            let opts = ImulOptions::default();
+            let opts = ImulOptions { sync: a.no_sync.then(Vec::new), ..ImulOptions::default() };
             write_imul(&a.out, ctx.force, &rec, &opts)?;
             write_truth(&a.out, ctx.force, &truth_on_clock(&rec, &opts), &rec)
         }

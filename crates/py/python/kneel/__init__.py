@@ -1322,6 +1322,8 @@ def read_logs(
     *,
     rate_hz: Optional[float] = None,
     align_by_start_time: bool = False,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
     strict: bool = False,
     gyro_unit: GyroUnit = "rad",
     acc_unit: AccelUnit = "ms2",
@@ -1330,6 +1332,13 @@ def read_logs(
 ) -> Decoded:
     """Decode logs (IMUL v1, Axivity CWA or IMU CSV, detected by content) and align them on
     the first one's clock by their sync pulses (``kneel decode``).
+
+    Two units that saw no common sync pulse (two Axivity logs, CSVs each on its own clock):
+    ``align_by_motion=True`` aligns the second (the shank) to the first (the thigh) by the
+    knee's own motion, with the clocks' drift (``kneel decode --align-by-motion``); the report's
+    clock map then has the method ``"motion"``. ``max_lag_s`` is the largest lag looked for
+    either way. Sync pulses align to a fraction of a millisecond, the motion to a few (the
+    movement must include some start, stop or turn; steady strides alone repeat).
 
     Several logs are resampled onto one grid (``rate_hz``, default the first log's nominal
     rate); a single log keeps its own samples unless ``rate_hz`` is given. ``strict`` fails on
@@ -1342,10 +1351,10 @@ def read_logs(
     Warns (:class:`UnitWarning`) when a stream's magnitudes look like the wrong unit, or a
     CSV's sample times like another time unit.
     """
-    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, time_unit, columns, stacklevel=3)
+    return _read_logs(paths, rate_hz, align_by_start_time, strict, gyro_unit, acc_unit, time_unit, columns, stacklevel=3, align_by_motion=align_by_motion, max_lag_s=max_lag_s)
 
 
-def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, time_unit: Any, columns: Any, stacklevel: int) -> Decoded:
+def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, gyro_unit: Any, acc_unit: Any, time_unit: Any, columns: Any, stacklevel: int, align_by_motion: Any = False, max_lag_s: Any = 5.0) -> Decoded:
     """read_logs; ``stacklevel`` points the unit warnings at the caller of the public function."""
     if isinstance(paths, (str, bytes, os.PathLike)):
         raise TypeError(f"paths: expected a list of paths, found a single path {_found(paths)}: pass [path], or use read_log for one log")
@@ -1355,6 +1364,7 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
     units, report = _core.read_logs(
         names, rate_hz=_real("rate_hz", rate_hz, "a sample rate in Hz", optional=True),
         align_by_start_time=_bool("align_by_start_time", align_by_start_time), strict=_bool("strict", strict),
+        align_by_motion=_bool("align_by_motion", align_by_motion), max_lag_s=_real("max_lag_s", max_lag_s, "a time in s"),
         gyro_unit=gyro_unit, acc_unit=acc_unit, time_unit=time_unit, columns=_columns(columns),
     )
     # As the CLI after decoding (the units of an IMU CSV are the caller's to say).

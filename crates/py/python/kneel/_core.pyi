@@ -202,6 +202,8 @@ def read_logs(
     *,
     rate_hz: Optional[float] = None,
     align_by_start_time: bool = False,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
     strict: bool = False,
     gyro_unit: str = "rad",
     acc_unit: str = "ms2",
