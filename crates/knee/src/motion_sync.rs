@@ -41,6 +41,13 @@ pub struct MotionSyncParams {
     /// Windows whose lag lies further than this from the line through the others are dropped,
     /// ms.
     pub max_scatter_ms: f64,
+    /// How far one window's lag may be off, ms: with [`Self::drift_prior_ppm`] it sets how
+    /// much a short recording's windows are trusted for the drift.
+    pub window_error_ms: f64,
+    /// The drift expected between two loggers' clocks, ppm (1σ): the line's slope is drawn
+    /// towards zero by as much as the windows leave it uncertain (ridge regression), so that a
+    /// few minutes of windows a few milliseconds off do not make a drift of hundreds of ppm.
+    pub drift_prior_ppm: f64,
 }
 
 impl Default for MotionSyncParams {
@@ -54,7 +61,9 @@ impl Default for MotionSyncParams {
             max_drift_ppm: 500.0,
             min_sharpness: 1.5,
             exclusion_s: 0.15,
-            max_scatter_ms: 3.0,
+            max_scatter_ms: 8.0,
+            window_error_ms: 3.0,
+            drift_prior_ppm: 50.0,
         }
     }
 }
@@ -131,6 +140,8 @@ pub fn motion_clock(
         ("min_sharpness", p.min_sharpness, p.min_sharpness.is_finite() && p.min_sharpness >= 1.0, "≥ 1"),
         ("exclusion_s", p.exclusion_s, p.exclusion_s.is_finite() && p.exclusion_s > 0.0, "a finite time > 0 s"),
         ("max_scatter_ms", p.max_scatter_ms, p.max_scatter_ms.is_finite() && p.max_scatter_ms > 0.0, "a finite time > 0 ms"),
+        ("window_error_ms", p.window_error_ms, p.window_error_ms.is_finite() && p.window_error_ms > 0.0, "a finite time > 0 ms"),
+        ("drift_prior_ppm", p.drift_prior_ppm, p.drift_prior_ppm > 0.0, "> 0 ppm (infinite: no prior)"),
     ])?;
     let n = t_s.len();
     crate::paper::check_len("thigh gyro", n, gyro_thigh_rad_s.len())?;
@@ -242,7 +253,8 @@ pub fn motion_clock(
             p.window_s
         )));
     }
-    let (lag_s, slope, rms, kept, off) = fit_line(&windows, t0, p.max_scatter_ms * 1e-3);
+    let ridge = (p.window_error_ms * 1e-3 / (p.drift_prior_ppm * 1e-6)).powi(2);
+    let (lag_s, slope, rms, kept, off) = fit_line(&windows, t0, p.max_scatter_ms * 1e-3, ridge);
     Ok(MotionClock {
         lag_s,
         drift_ppm: slope * 1e6,
@@ -485,20 +497,24 @@ fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usiz
 }
 
 /// The line `lag = a + b·(t − t0)` through the windows' lags (at their middles), least
-/// squares weighted by the windows' sharpness, dropping the window furthest off it while one lies more than `max_off` off;
+/// squares weighted by the windows' sharpness, the slope drawn towards 0 by `ridge` (s², the
+/// windows' error over the drift's prior, squared), dropping the window furthest off it while one lies more than `max_off` off;
 /// returns `(lag at t = 0, b, RMS about the line, the windows kept, how many dropped)`.
-fn fit_line(w: &[LagWindow], t0: f64, max_off: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
+fn fit_line(w: &[LagWindow], t0: f64, max_off: f64, ridge: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
     let mut kept: Vec<LagWindow> = w.to_vec();
     loop {
         let x: Vec<f64> = kept.iter().map(|w| 0.5 * (w.window_s[0] + w.window_s[1]) - t0).collect();
         let y: Vec<f64> = kept.iter().map(|w| w.lag_s).collect();
-        let wt: Vec<f64> = kept.iter().map(|w| w.sharpness.max(f64::MIN_POSITIVE)).collect();
+        let raw: Vec<f64> = kept.iter().map(|w| w.sharpness.max(f64::MIN_POSITIVE)).collect();
+        // Weights of mean 1: each window counts as one measurement of the window error's size.
+        let mean_w = raw.iter().sum::<f64>() / raw.len() as f64;
+        let wt: Vec<f64> = raw.iter().map(|w| w / mean_w).collect();
         let sw: f64 = wt.iter().sum();
         let mx = x.iter().zip(&wt).map(|(a, w)| a * w).sum::<f64>() / sw;
         let my = y.iter().zip(&wt).map(|(a, w)| a * w).sum::<f64>() / sw;
         let sxx: f64 = x.iter().zip(&wt).map(|(v, w)| w * (v - mx) * (v - mx)).sum();
         let sxy: f64 = x.iter().zip(&y).zip(&wt).map(|((a, b), w)| w * (a - mx) * (b - my)).sum();
-        let b = if kept.len() >= 2 && sxx > 0.0 { sxy / sxx } else { 0.0 };
+        let b = if kept.len() >= 2 && sxx > 0.0 { sxy / (sxx + ridge) } else { 0.0 };
         let a = my - b * mx;
         let res: Vec<f64> = x.iter().zip(&y).map(|(xi, yi)| yi - (a + b * xi)).collect();
         let rms = if kept.len() >= 2 {
