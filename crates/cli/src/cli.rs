@@ -351,13 +351,14 @@ pub struct InputArgs {
     pub align_by_start_time: bool,
     /// Two units that saw no common sync pulse (two Axivity logs, or CSVs each on its own
     /// clock): align the second (the shank) to the first (the thigh) by the knee's own motion,
-    /// to a fraction of a sample, with the clocks' drift. The recording needs the knee to move
-    /// with some start, stop or turn in it (steady strides alone repeat). Units whose sync
-    /// pulses match keep the pulses' alignment.
+    /// with the clocks' drift. Sync pulses align to a fraction of a millisecond, the motion to a
+    /// few (on simulated gait the knee angle's error grows from 0.1–0.4° to 0.5–1.5° RMS). The
+    /// recording needs the knee to move with some start, stop or turn in it (steady strides
+    /// alone repeat). Units whose sync pulses match keep the pulses' alignment.
     #[arg(long)]
     pub align_by_motion: bool,
-    /// With --align-by-motion: the largest lag looked for either way, s (how far the units'
-    /// start times may be apart).
+    /// With --align-by-motion: the largest lag looked for either way, s (how far apart the
+    /// units' start times, or their first samples when the start times are unknown, may be).
     #[arg(long, value_name = "S", default_value_t = 5.0, requires = "align_by_motion")]
     pub max_lag: f64,
 }

@@ -956,3 +956,63 @@ fn angle_calibrates_again_at_each_static_window() {
         assert!(!d.join(&bad).join("r").exists(), "{statics}");
     }
 }
+
+#[test]
+fn units_without_a_common_sync_pulse_align_by_the_knees_motion() {
+    // Two IMUL logs that saw no common pulse: the shank unit switched on 4.2 s before the
+    // thigh unit, its clock 27 ppm off, and neither knows its start time. The same recording
+    // with pulses gives the reference alignment.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    for (name, extra) in [("bare", Some("--no-sync")), ("pulsed", None)] {
+        let mut args = vec!["simulate", "--out", name, "--format", "imul", "--seed", "5", "--speeds", "1,3,5", "--segment-s", "60", "-q"];
+        args.extend(extra);
+        ok(&args, d);
+    }
+    ok(&["decode", "pulsed/thigh.imul", "pulsed/shank.imul", "--out", "dp", "-q"], d);
+    let (code, _, err) = run(&["decode", "bare/thigh.imul", "bare/shank.imul", "--out", "dm", "--align-by-motion"], d);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("bare/shank.imul: aligned to bare/thigh.imul by the knee's motion"), "{err}");
+    let map = |p: &str| json(&d.join(p).join("report.json"))["units"][1]["clock_map"].clone();
+    let (m, p) = (map("dm"), map("dp"));
+    assert_eq!(m["method"], "motion");
+    assert_eq!(p["method"], "edges_lsq");
+    // t_ref = a·t + b: within 10 ms over the recording's 190 s.
+    for t in [0.0, 190.0] {
+        let at = |x: &serde_json::Value| x["a"].as_f64().unwrap() * t + x["b"].as_f64().unwrap();
+        assert!((at(&m) - at(&p)).abs() < 0.010, "at {t} s: {m} against {p}");
+    }
+    // The knee against the truth: by the start times the units are 4.2 s apart and the angle
+    // meaningless; by the motion it is within about a degree.
+    let score = |knee: &str, flag: &str| {
+        let (code, _, err) = run(&["angle", "--thigh", "bare/thigh.imul", "--shank", "bare/shank.imul", "--static", "1:9.5", flag, "-o", knee, "-q"], d);
+        assert_eq!(code, 0, "{err}");
+        ok(&["eval", "--estimate", knee, "--reference", "bare/truth.csv", "--json", &format!("{knee}.json"), "-q"], d);
+        rms(&json(&d.join(format!("{knee}.json"))), "all")
+    };
+    let by_start = score("start.csv", "--align-by-start-time");
+    let by_motion = score("motion.csv", "--align-by-motion");
+    assert!(by_start > 10.0, "by start time {by_start}°");
+    assert!(by_motion < 1.2, "by motion {by_motion}°");
+    // Units whose pulses match keep the pulses' alignment, and say so.
+    let (code, _, err) = run(&["angle", "--thigh", "pulsed/thigh.imul", "--shank", "pulsed/shank.imul", "--static", "1:9.5", "--align-by-motion", "-o", "p1.csv"], d);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("its sync pulses match"), "{err}");
+    ok(&["angle", "--thigh", "pulsed/thigh.imul", "--shank", "pulsed/shank.imul", "--static", "1:9.5", "-o", "p0.csv", "-q"], d);
+    assert_eq!(std::fs::read(d.join("p1.csv")).unwrap(), std::fs::read(d.join("p0.csv")).unwrap());
+    // Refusals that name what is wrong.
+    let (code, _, err) = run(&["decode", "bare/thigh.imul", "--out", "one", "--align-by-motion"], d);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--align-by-motion aligns two units") && err.contains("1 input given"), "{err}");
+    let (code, _, err) = run(&["simulate", "--out", "c", "--no-sync"], d);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--no-sync is for IMUL logs"), "{err}");
+    let (code, _, err) = run(&["decode", "bare/thigh.imul", "bare/shank.imul", "--out", "x", "--align-by-motion", "--max-lag", "0"], d);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--max-lag"), "{err}");
+    // A lag beyond the search: the error names the unit and the option.
+    let (code, _, err) = run(&["decode", "bare/thigh.imul", "bare/shank.imul", "--out", "y", "--align-by-motion", "--max-lag", "2"], d);
+    assert_ne!(code, 0);
+    assert!(err.contains("SHANK") && err.contains("bare/shank.imul") && err.contains("aligned by their motion"), "{err}");
+    assert!(!d.join("y").join("report.json").exists());
+}

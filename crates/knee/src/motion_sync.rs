@@ -41,12 +41,14 @@ pub struct MotionSyncParams {
     /// Windows whose lag lies further than this from the line through the others are dropped,
     /// ms.
     pub max_scatter_ms: f64,
-    /// How far one window's lag may be off, ms: with [`Self::drift_prior_ppm`] it sets how
-    /// much a short recording's windows are trusted for the drift.
+    /// How far one window's lag may be off, ms (on simulated gait 2–10 ms, depending on the
+    /// speed): with [`Self::drift_prior_ppm`] it sets how much the windows are trusted for the
+    /// drift.
     pub window_error_ms: f64,
     /// The drift expected between two loggers' clocks, ppm (1σ): the line's slope is drawn
     /// towards zero by as much as the windows leave it uncertain (ridge regression), so that a
     /// few minutes of windows a few milliseconds off do not make a drift of hundreds of ppm.
+    /// Over an hour the windows decide.
     pub drift_prior_ppm: f64,
 }
 
@@ -62,7 +64,7 @@ impl Default for MotionSyncParams {
             min_sharpness: 1.5,
             exclusion_s: 0.15,
             max_scatter_ms: 8.0,
-            window_error_ms: 3.0,
+            window_error_ms: 6.0,
             drift_prior_ppm: 50.0,
         }
     }
@@ -208,8 +210,9 @@ pub fn motion_clock(
     let sharpness = far_ms / best_ms.max(f64::MIN_POSITIVE);
     if sharpness.is_nan() || sharpness < p.min_sharpness {
         return Err(no_sync(format!(
-            "the movement does not tell the lag apart: a lag {far_at:.2} s away fits nearly as well (mean square ratio {sharpness:.2}, need ≥ {}); include a start, a stop or a turn, or give a smaller largest lag",
-            p.min_sharpness
+            "the movement does not tell the lag apart: a lag {far_at:.2} s away fits nearly as well (mean square ratio {sharpness:.2}, need ≥ {}); the recording needs a start, a stop or a turn (steady strides repeat), and the lag must lie within the search (±{} s)",
+            p.min_sharpness,
+            p.max_lag_s
         )));
     }
     if (best_lag * dt).abs() >= p.max_lag_s - step_s {
@@ -253,8 +256,8 @@ pub fn motion_clock(
             p.window_s
         )));
     }
-    let ridge = (p.window_error_ms * 1e-3 / (p.drift_prior_ppm * 1e-6)).powi(2);
-    let (lag_s, slope, rms, kept, off) = fit_line(&windows, t0, p.max_scatter_ms * 1e-3, ridge);
+    let (lag_s, slope, rms, kept, off) =
+        fit_line(&windows, t0, p.max_scatter_ms * 1e-3, p.window_error_ms * 1e-3, p.drift_prior_ppm * 1e-6);
     Ok(MotionClock {
         lag_s,
         drift_ppm: slope * 1e6,
@@ -440,11 +443,11 @@ fn fine_lag(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, around: i64, r: 
             return None;
         }
     }
-    // The fraction of a sample: the least-squares parabola through the profile at the best
-    // lag and its two neighbours on either side (no interpolation between samples, which would
-    // smooth the shank's signal by an amount that depends on the fraction, and so favour half
-    // samples where the movement leaves the curve flat).
-    let near: Vec<(f64, f64)> = (-2i64..=2)
+    // The fraction of a sample: the parabola through the profile at the best lag and its two
+    // neighbours (no interpolation between samples, which would smooth the shank's signal by an
+    // amount that depends on the fraction, and so favour half samples where the movement leaves
+    // the curve flat; five points would let the curve's quartic term pull the vertex).
+    let near: Vec<(f64, f64)> = (-1i64..=1)
         .filter_map(|d| {
             let v = at(k + d);
             v.is_finite().then_some((d as f64, v))
@@ -462,7 +465,7 @@ fn fine_lag(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, around: i64, r: 
     Some((k as f64 + x, floor, c2))
 }
 
-/// The least-squares parabola `c2·x² + c1·x + c0` through the points; None with fewer than 3.
+/// The (least-squares) parabola `c2·x² + c1·x + c0` through the points; None with fewer than 3.
 fn parabola(p: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     if p.len() < 3 {
         return None;
@@ -497,16 +500,18 @@ fn ms_at(w1: &[Vec3], w2: &[Vec3], j1: &Vec3, j2: &Vec3, start: usize, end: usiz
 }
 
 /// The line `lag = a + b·(t − t0)` through the windows' lags (at their middles), least
-/// squares weighted by the windows' sharpness, the slope drawn towards 0 by `ridge` (s², the
-/// windows' error over the drift's prior, squared), dropping the window furthest off it while one lies more than `max_off` off;
-/// returns `(lag at t = 0, b, RMS about the line, the windows kept, how many dropped)`.
-fn fit_line(w: &[LagWindow], t0: f64, max_off: f64, ridge: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
+/// squares weighted by the windows' sharpness, its slope drawn towards 0 by the prior
+/// `drift_prior` (ridge regression: by a window's error `window_error`, s, over the prior,
+/// squared; the windows' scatter about the line would not do, since a window's error depends
+/// on the movement, and a run of speeds makes a slope of it). Drops the window furthest off the line while one lies more than `max_off`
+/// off. Returns `(lag at t = 0, b, RMS about the line, the windows kept, how many dropped)`.
+fn fit_line(w: &[LagWindow], t0: f64, max_off: f64, window_error: f64, drift_prior: f64) -> (f64, f64, f64, Vec<LagWindow>, usize) {
     let mut kept: Vec<LagWindow> = w.to_vec();
     loop {
         let x: Vec<f64> = kept.iter().map(|w| 0.5 * (w.window_s[0] + w.window_s[1]) - t0).collect();
         let y: Vec<f64> = kept.iter().map(|w| w.lag_s).collect();
         let raw: Vec<f64> = kept.iter().map(|w| w.sharpness.max(f64::MIN_POSITIVE)).collect();
-        // Weights of mean 1: each window counts as one measurement of the window error's size.
+        // Weights of mean 1: each window counts as one measurement.
         let mean_w = raw.iter().sum::<f64>() / raw.len() as f64;
         let wt: Vec<f64> = raw.iter().map(|w| w / mean_w).collect();
         let sw: f64 = wt.iter().sum();
@@ -514,10 +519,15 @@ fn fit_line(w: &[LagWindow], t0: f64, max_off: f64, ridge: f64) -> (f64, f64, f6
         let my = y.iter().zip(&wt).map(|(a, w)| a * w).sum::<f64>() / sw;
         let sxx: f64 = x.iter().zip(&wt).map(|(v, w)| w * (v - mx) * (v - mx)).sum();
         let sxy: f64 = x.iter().zip(&y).zip(&wt).map(|((a, b), w)| w * (a - mx) * (b - my)).sum();
-        let b = if kept.len() >= 2 && sxx > 0.0 { sxy / (sxx + ridge) } else { 0.0 };
-        let a = my - b * mx;
-        let res: Vec<f64> = x.iter().zip(&y).map(|(xi, yi)| yi - (a + b * xi)).collect();
-        let rms = if kept.len() >= 2 {
+        let line = |ridge: f64| {
+            let b = if kept.len() >= 2 && sxx > 0.0 { sxy / (sxx + ridge) } else { 0.0 };
+            let a = my - b * mx;
+            let res: Vec<f64> = x.iter().zip(&y).map(|(xi, yi)| yi - (a + b * xi)).collect();
+            (a, b, res)
+        };
+        let n = kept.len();
+        let (a, b, res) = line((window_error / drift_prior).powi(2));
+        let rms = if n >= 2 {
             (res.iter().zip(&wt).map(|(r, w)| w * r * r).sum::<f64>() / sw).sqrt()
         } else {
             f64::NAN
@@ -527,7 +537,7 @@ fn fit_line(w: &[LagWindow], t0: f64, max_off: f64, ridge: f64) -> (f64, f64, f6
             .enumerate()
             .map(|(i, r)| (i, r.abs()))
             .fold((0, 0.0), |b, c| if c.1 > b.1 { c } else { b });
-        if off > max_off && kept.len() > 2 {
+        if off > max_off && n > 2 {
             kept.remove(worst);
             continue;
         }
@@ -578,15 +588,22 @@ mod tests {
 
     #[test]
     fn finds_an_offset_and_a_drift_to_a_fraction_of_a_sample() {
-        let s = recording(3, 240.0);
+        // Twenty minutes: the windows, not the drift's prior, decide the drift.
+        let s = recording(3, 1200.0);
         let (lag0, drift) = (0.4137, 80e-6);
         let g2 = delayed(&s.t_s, &s.gyro2, |t| lag0 + drift * t);
         let (t, g1, g2) = (decimate(&s.t_s), decimate(&s.gyro1), decimate(&g2));
         let c = motion_clock(&t, &g1, &g2, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
         assert!((c.lag_s - lag0).abs() < 1e-3, "{c:?}");
-        assert!((c.drift_ppm - drift * 1e6).abs() < 15.0, "{c:?}");
-        assert!(c.windows.len() >= 3, "{c:?}");
+        assert!((c.drift_ppm - drift * 1e6).abs() < 5.0, "{c:?}");
+        assert!(c.windows.len() >= 10, "{c:?}");
         assert!(c.sharpness > 2.0, "{c:?}");
+        // Four minutes of it: the prior (50 ppm) draws the drift towards 0, the lag stays right
+        // where the windows are.
+        let m = t.partition_point(|&x| x < 240.0);
+        let c = motion_clock(&t[..m], &g1[..m], &g2[..m], &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!(c.drift_ppm > 20.0 && c.drift_ppm < drift * 1e6 + 5.0, "{c:?}");
+        assert!((c.lag_at(120.0) - (lag0 + drift * 120.0)).abs() < 1e-3, "{c:?}");
         // A shank ahead of the thigh, and no drift.
         let s2 = delayed(&s.t_s, &s.gyro2, |_| -1.2345);
         let c = motion_clock(&t, &decimate(&s.gyro1), &decimate(&s2), &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
