@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from pathlib import Path
+from typing import Any, Dict
 
 import numpy as np
 import pytest
@@ -320,6 +322,42 @@ def test_simulated_logs_decode_align_and_give_the_knee(tmp: Path) -> None:
     assert rms < 1.0, rms
     with pytest.raises(ValueError, match="format"):
         kneel.simulate(segment_s=1.0, out_dir=tmp, format="mp4")  # type: ignore[arg-type]
+
+
+def test_logs_without_a_common_sync_pulse_align_by_the_knees_motion(tmp: Path) -> None:
+    # The same recording logged with and without sync pulses: the shank unit's clock 4.2 s and
+    # 27 ppm off the thigh's, neither start time known.
+    kw: Dict[str, Any] = dict(seed=5, speeds_mph=(1.0, 3.0, 5.0), segment_s=60.0, format="imul")
+    s = kneel.simulate(out_dir=tmp / "bare", imul_options={"sync": []}, **kw)
+    kneel.simulate(out_dir=tmp / "pulsed", **kw)
+    bare = [tmp / "bare" / "thigh.imul", tmp / "bare" / "shank.imul"]
+    pulsed = kneel.read_logs([tmp / "pulsed" / "thigh.imul", tmp / "pulsed" / "shank.imul"])
+    moved = kneel.read_logs(bare, align_by_motion=True)
+    m, p = moved.report["units"][1]["clock_map"], pulsed.report["units"][1]["clock_map"]
+    assert m["method"] == "motion" and p["method"] == "edges_lsq"
+    for t in (0.0, 190.0):
+        assert abs((m["a"] * t + m["b"]) - (p["a"] * t + p["b"])) < 0.010, (t, m, p)
+
+    def knee_rms(dec: kneel.Decoded) -> float:
+        knee = kneel.knee_angle(dec[0], dec[1], static_s=(1.0, 9.5))
+        truth = np.interp(knee.t_s, s.truth.t_s, s.truth.knee_deg)
+        return float(np.sqrt(np.mean((knee.knee_deg - truth) ** 2)))
+
+    assert knee_rms(moved) < 1.2
+    # By the start times the units are 4.2 s apart: the calibration and the mounting check
+    # see that something is wrong.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert knee_rms(kneel.read_logs(bare, align_by_start_time=True)) > 10.0
+    assert any(issubclass(w.category, kneel.CalibrationWarning) for w in caught), caught
+    with pytest.raises(ValueError, match="align_by_motion.*two units.*1 path"):
+        kneel.read_logs(bare[:1], align_by_motion=True)
+    with pytest.raises(ValueError, match="max_lag_s"):
+        kneel.read_logs(bare, align_by_motion=True, max_lag_s=0.0)
+    with pytest.raises(TypeError, match="align_by_motion"):
+        kneel.read_logs(bare, align_by_motion="yes")  # type: ignore[arg-type]
+    with pytest.raises(kneel.DecodeError, match="SHANK.*aligned by their motion"):
+        kneel.read_logs(bare, align_by_motion=True, max_lag_s=2.0)
 
 
 def test_hinge_angle_on_given_inclinations_is_the_paper_estimator(short_sim: kneel.Simulation) -> None:

@@ -1364,7 +1364,7 @@ def _read_logs(paths: Any, rate_hz: Any, align_by_start_time: Any, strict: Any, 
     units, report = _core.read_logs(
         names, rate_hz=_real("rate_hz", rate_hz, "a sample rate in Hz", optional=True),
         align_by_start_time=_bool("align_by_start_time", align_by_start_time), strict=_bool("strict", strict),
-        align_by_motion=_bool("align_by_motion", align_by_motion), max_lag_s=_real("max_lag_s", max_lag_s, "a time in s"),
+        align_by_motion=_bool("align_by_motion", align_by_motion), max_lag_s=cast(float, _real("max_lag_s", max_lag_s, "a time in s")),
         gyro_unit=gyro_unit, acc_unit=acc_unit, time_unit=time_unit, columns=_columns(columns),
     )
     # As the CLI after decoding (the units of an IMU CSV are the caller's to say).
