@@ -41,6 +41,12 @@ pub struct MotionSyncParams {
     /// Windows whose lag lies further than this from the line through the others are dropped,
     /// ms.
     pub max_scatter_ms: f64,
+    /// Blocks of this length, s, in which both gyros stay below [`Self::still_rad_s`] are
+    /// still: the gyros' means over them are their biases, taken off before the lag is sought
+    /// (a bias is a rate off the knee's axis that the other unit does not see).
+    pub still_block_s: f64,
+    /// The largest rate of a still block, rad/s.
+    pub still_rad_s: f64,
     /// How far one window's lag may be off, ms (on simulated gait 2–10 ms, depending on the
     /// speed): with [`Self::drift_prior_ppm`] it sets how much the windows are trusted for the
     /// drift.
@@ -64,6 +70,8 @@ impl Default for MotionSyncParams {
             min_sharpness: 1.5,
             exclusion_s: 0.15,
             max_scatter_ms: 8.0,
+            still_block_s: 2.0,
+            still_rad_s: 0.1,
             window_error_ms: 6.0,
             drift_prior_ppm: 50.0,
         }
@@ -105,6 +113,9 @@ pub struct MotionClock {
     /// Windows left out: too little movement, a failed axis fit, the best lag at the edge of
     /// their search, or off the line.
     pub windows_dropped: usize,
+    /// The thigh's and the shank's gyro bias, rad/s, from the still stretches, taken off before
+    /// the lag was sought (None without a still stretch).
+    pub gyro_bias_rad_s: Option<[[f64; 3]; 2]>,
 }
 
 impl MotionClock {
@@ -142,6 +153,8 @@ pub fn motion_clock(
         ("min_sharpness", p.min_sharpness, p.min_sharpness.is_finite() && p.min_sharpness >= 1.0, "≥ 1"),
         ("exclusion_s", p.exclusion_s, p.exclusion_s.is_finite() && p.exclusion_s > 0.0, "a finite time > 0 s"),
         ("max_scatter_ms", p.max_scatter_ms, p.max_scatter_ms.is_finite() && p.max_scatter_ms > 0.0, "a finite time > 0 ms"),
+        ("still_block_s", p.still_block_s, p.still_block_s.is_finite() && p.still_block_s > 0.0, "a finite time > 0 s"),
+        ("still_rad_s", p.still_rad_s, p.still_rad_s.is_finite() && p.still_rad_s > 0.0, "a finite rate > 0 rad/s"),
         ("window_error_ms", p.window_error_ms, p.window_error_ms.is_finite() && p.window_error_ms > 0.0, "a finite time > 0 ms"),
         ("drift_prior_ppm", p.drift_prior_ppm, p.drift_prior_ppm > 0.0, "> 0 ppm (infinite: no prior)"),
     ])?;
@@ -152,8 +165,13 @@ pub fn motion_clock(
     if !(dt.is_finite() && dt > 0.0) {
         return Err(no_sync(format!("{n} samples: too few for a time axis")));
     }
-    let w1: Vec<Vec3> = gyro_thigh_rad_s.iter().map(|&g| Vec3::from(g)).collect();
-    let w2: Vec<Vec3> = gyro_shank_rad_s.iter().map(|&g| Vec3::from(g)).collect();
+    let mut w1: Vec<Vec3> = gyro_thigh_rad_s.iter().map(|&g| Vec3::from(g)).collect();
+    let mut w2: Vec<Vec3> = gyro_shank_rad_s.iter().map(|&g| Vec3::from(g)).collect();
+    let biases = still_biases(&w1, &w2, dt, p);
+    if let Some((b1, b2)) = biases {
+        w1.iter_mut().for_each(|v| *v -= b1);
+        w2.iter_mut().for_each(|v| *v -= b2);
+    }
     let t0 = t_s[0];
 
     // Coarse: block means over one step, the whole lag range, over the first span.
@@ -259,6 +277,7 @@ pub fn motion_clock(
     let (lag_s, slope, rms, kept, off) =
         fit_line(&windows, t0, p.max_scatter_ms * 1e-3, p.window_error_ms * 1e-3, p.drift_prior_ppm * 1e-6);
     Ok(MotionClock {
+        gyro_bias_rad_s: biases.map(|(b1, b2)| [b1.into(), b2.into()]),
         lag_s,
         drift_ppm: slope * 1e6,
         residual_rms_ms: rms * 1e3,
@@ -266,6 +285,21 @@ pub fn motion_clock(
         windows: kept,
         windows_dropped: dropped + off,
     })
+}
+
+/// The two gyros' means over the blocks of [`MotionSyncParams::still_block_s`] in which both
+/// stay below [`MotionSyncParams::still_rad_s`] (None without such a block).
+fn still_biases(w1: &[Vec3], w2: &[Vec3], dt: f64, p: &MotionSyncParams) -> Option<(Vec3, Vec3)> {
+    let b = ((p.still_block_s / dt).round() as usize).max(1);
+    let (mut s1, mut s2, mut c) = (Vec3::zeros(), Vec3::zeros(), 0usize);
+    for (c1, c2) in w1.chunks_exact(b).zip(w2.chunks_exact(b)) {
+        if c1.iter().chain(c2).all(|v| v.norm() < p.still_rad_s) {
+            s1 += c1.iter().fold(Vec3::zeros(), |a, v| a + v);
+            s2 += c2.iter().fold(Vec3::zeros(), |a, v| a + v);
+            c += b;
+        }
+    }
+    (c > 0).then(|| (s1 / c as f64, s2 / c as f64))
 }
 
 /// Means over consecutive blocks of `m` samples (blocks with a non-finite value give NaN).
@@ -618,6 +652,15 @@ mod tests {
         let c = motion_clock(&t, &g1, &g2, &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
         assert!(c.lag_s.abs() < 1e-3 && c.drift_ppm.abs() < 15.0, "{c:?}");
         assert!(c.lag_at(60.0).abs() < 1e-3);
+        // The biases, from the standing seconds at the start (the synthetic units' own).
+        let [b1, b2] = c.gyro_bias_rad_s.unwrap();
+        let want1 = Vec3::new(1.0, -0.5, 0.7).normalize() * 0.02;
+        let want2 = Vec3::new(-0.3, 0.8, 0.4).normalize() * 0.02;
+        assert!((Vec3::from(b1) - want1).norm() < 2e-3 && (Vec3::from(b2) - want2).norm() < 2e-3, "{b1:?} {b2:?}");
+        // Without the standing start there is nothing to take them from.
+        let cut = t.partition_point(|&x| x < 5.0);
+        let c = motion_clock(&t[cut..], &g1[cut..], &g2[cut..], &ImuCalibParams::default(), &MotionSyncParams::default()).unwrap();
+        assert!(c.gyro_bias_rad_s.is_none(), "{c:?}");
     }
 
     #[test]
