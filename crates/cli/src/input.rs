@@ -219,7 +219,7 @@ fn by_motion(paths: &[PathBuf], bytes: &[FileBytes], args: &InputArgs, ui: &Ui) 
     })
     .map_err(anyhow::Error::new)?;
     match (lag, found) {
-        (Some(_), Some((clock, t0))) => ui.info(motion_line(&names, &clock, t0, params.window_s)),
+        (Some(_), Some((clock, t0))) => ui.info(motion_line(&names, &clock, t0, aligned.report.units[1].clock_map.drift_ppm)),
         _ => ui.info(format!("{}: its sync pulses match {}'s: aligned by them, not by the motion", names[1], names[0])),
     }
     for w in decode_warnings(&aligned.report) {
@@ -229,14 +229,16 @@ fn by_motion(paths: &[PathBuf], bytes: &[FileBytes], args: &InputArgs, ui: &Ui) 
 }
 
 /// What `--align-by-motion` found, for the terminal.
-fn motion_line(names: &[String], clock: &kneel_knee::MotionClock, t0: f64, window_s: f64) -> String {
+/// `drift_ppm` is the clock map's (the report's sign: positive when the shank's clock runs
+/// slow against the thigh's).
+fn motion_line(names: &[String], clock: &kneel_knee::MotionClock, t0: f64, drift_ppm: f64) -> String {
     let n = clock.windows.len();
     format!(
-        "{}: aligned to {} by the knee's motion: {:+.1} ms from the start times at the start, drift {:+.1} ppm ({n} window{} of {window_s} s, {}); sync pulses align to a fraction of a millisecond, the motion to a few",
+        "{}: aligned to {} by the knee's motion: {:+.1} ms from the start times at the start, drift {:+.1} ppm ({n} window{}, {}); sync pulses align to a fraction of a millisecond, the motion to a few",
         names[1],
         names[0],
         clock.lag_at(t0) * 1e3,
-        clock.drift_ppm,
+        drift_ppm,
         if n == 1 { "" } else { "s" },
         if clock.residual_rms_ms.is_finite() {
             format!("{:.1} ms RMS about their line", clock.residual_rms_ms)

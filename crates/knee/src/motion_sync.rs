@@ -26,9 +26,11 @@ pub struct MotionSyncParams {
     pub coarse_span_s: f64,
     /// The coarse search's step, s (its gyro samples are block means over one step).
     pub coarse_step_s: f64,
-    /// The length of each window in which the lag is measured to a fraction of a sample, s.
+    /// The shortest window in which the lag is measured to a fraction of a sample, s: the
+    /// recording is cut into equal windows at least this long, at most
+    /// [`Self::max_windows`] of them.
     pub window_s: f64,
-    /// At most this many windows, spread evenly over the recording.
+    /// At most this many windows.
     pub max_windows: usize,
     /// The largest clock drift between the units, ppm: how far from the coarse lag a window's
     /// search goes.
@@ -64,7 +66,7 @@ impl Default for MotionSyncParams {
             max_lag_s: 5.0,
             coarse_span_s: 600.0,
             coarse_step_s: 0.02,
-            window_s: 20.0,
+            window_s: 40.0,
             max_windows: 12,
             max_drift_ppm: 500.0,
             min_sharpness: 1.5,
@@ -246,15 +248,19 @@ pub fn motion_clock(
 
     // Fine: windows spread over the recording.
     let win = ((p.window_s / dt).round() as usize).max(8);
-    let segments = (n / (2 * win)).clamp(1, p.max_windows);
+    let segments = (n / win).clamp(1, p.max_windows);
     let mut windows = Vec::new();
     let mut dropped = 0usize;
     for s in 0..segments {
+        // Each window is a whole segment: every sample counts (a window's error is mostly
+        // noise once the biases are off).
         let (lo, hi) = (s * n / segments, ((s + 1) * n / segments).min(n));
-        let Some(start) = most_moving(&w1, &w2, lo, hi, win, calib.min_gyro_rms_rad_s) else {
+        let win = hi - lo;
+        if !moves(&w1[lo..hi], &w2[lo..hi], calib.min_gyro_rms_rad_s) {
             dropped += 1;
             continue;
-        };
+        }
+        let start = lo;
         let mid_t = t_s[start + win / 2];
         let reach = p.max_drift_ppm * 1e-6 * (mid_t - coarse_t).abs() + dt;
         let r = (reach / dt).ceil() as i64 + 2;
@@ -270,8 +276,8 @@ pub fn motion_clock(
     }
     if windows.is_empty() {
         return Err(no_sync(format!(
-            "none of {segments} windows of {} s moved enough to measure the lag in",
-            p.window_s
+            "none of {segments} windows of {:.0} s moved enough to measure the lag in",
+            n as f64 * dt / segments as f64
         )));
     }
     let (lag_s, slope, rms, kept, off) =
@@ -393,26 +399,17 @@ fn pairs(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, k: i64) -> (Vec<[f6
     (a, b)
 }
 
-/// The start of the `len`-sample window in `lo..hi` (steps of a quarter window) where the
-/// lesser of the two gyros' RMS is largest, if it reaches `min_rms`.
-fn most_moving(w1: &[Vec3], w2: &[Vec3], lo: usize, hi: usize, len: usize, min_rms: f64) -> Option<usize> {
-    if hi < lo + len {
-        return None;
-    }
-    let ms = |w: &[Vec3], s: usize| {
-        let (sum, c) = w[s..s + len]
+/// Whether both gyros' RMS over the finite samples reaches `min_rms` (and half the samples
+/// are finite).
+fn moves(w1: &[Vec3], w2: &[Vec3], min_rms: f64) -> bool {
+    let rms = |w: &[Vec3]| {
+        let (sum, c) = w
             .iter()
             .filter(|v| v.iter().all(|x| x.is_finite()))
             .fold((0.0, 0usize), |(a, c), v| (a + v.norm_squared(), c + 1));
-        if c * 2 < len { 0.0 } else { sum / c as f64 }
+        if c * 2 < w.len() { 0.0 } else { (sum / c as f64).sqrt() }
     };
-    let step = (len / 4).max(1);
-    (lo..=hi - len)
-        .step_by(step)
-        .map(|s| (s, ms(w1, s).min(ms(w2, s)).sqrt()))
-        .filter(|&(_, r)| r >= min_rms)
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .map(|(s, _)| s)
+    rms(w1) >= min_rms && rms(w2) >= min_rms
 }
 
 /// The lag in the window `start..start+len`, in (fractional) samples, searched within `r`
