@@ -325,18 +325,24 @@ pub fn motion_clock(
 }
 
 /// The two gyros' means over the blocks of [`MotionSyncParams::still_block_s`] in which both
-/// stay below [`MotionSyncParams::still_rad_s`] (None without such a block).
+/// stay below [`MotionSyncParams::still_rad_s`], their gaps left out (None without such a
+/// block).
 fn still_biases(w1: &[Vec3], w2: &[Vec3], dt: f64, p: &MotionSyncParams) -> Option<(Vec3, Vec3)> {
     let b = ((p.still_block_s / dt).round() as usize).max(1);
-    let (mut s1, mut s2, mut c) = (Vec3::zeros(), Vec3::zeros(), 0usize);
+    let (mut s1, mut s2, mut n1, mut n2) = (Vec3::zeros(), Vec3::zeros(), 0usize, 0usize);
     for (c1, c2) in w1.chunks_exact(b).zip(w2.chunks_exact(b)) {
-        if c1.iter().chain(c2).all(|v| v.norm() < p.still_rad_s) {
-            s1 += c1.iter().fold(Vec3::zeros(), |a, v| a + v);
-            s2 += c2.iter().fold(Vec3::zeros(), |a, v| a + v);
-            c += b;
+        // Gaps (NaN, or the ends where the other unit has no samples) left out; a block needs
+        // both units in at least half of it.
+        let f1: Vec<&Vec3> = c1.iter().filter(|v| v.iter().all(|x| x.is_finite())).collect();
+        let f2: Vec<&Vec3> = c2.iter().filter(|v| v.iter().all(|x| x.is_finite())).collect();
+        if f1.len() * 2 >= b && f2.len() * 2 >= b && f1.iter().chain(&f2).all(|v| v.norm() < p.still_rad_s) {
+            s1 += f1.iter().fold(Vec3::zeros(), |a, v| a + **v);
+            s2 += f2.iter().fold(Vec3::zeros(), |a, v| a + **v);
+            n1 += f1.len();
+            n2 += f2.len();
         }
     }
-    (c > 0).then(|| (s1 / c as f64, s2 / c as f64))
+    (n1 > 0 && n2 > 0).then(|| (s1 / n1 as f64, s2 / n2 as f64))
 }
 
 /// Means over consecutive blocks of `m` samples (blocks with a non-finite value give NaN).
@@ -677,6 +683,8 @@ mod tests {
         assert!((c.drift_ppm - drift * 1e6).abs() < 5.0, "{c:?}");
         assert!(c.windows.len() >= 10, "{c:?}");
         assert!(c.sharpness >= MotionSyncParams::default().min_sharpness, "{c:?}");
+        // The shank's first 0.41 s have no samples: the standing start still gives the biases.
+        assert!(c.gyro_bias_rad_s.is_some(), "{c:?}");
         // Four minutes of it: the prior (50 ppm) draws the drift towards 0, the lag stays right
         // where the windows are.
         let m = t.partition_point(|&x| x < 240.0);
