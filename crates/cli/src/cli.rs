@@ -352,7 +352,7 @@ pub struct InputArgs {
     /// Two units that saw no common sync pulse (two Axivity logs, or CSVs each on its own
     /// clock): align the second (the shank) to the first (the thigh) by the knee's own motion,
     /// with the clocks' drift. Sync pulses align to a fraction of a millisecond, the motion to a
-    /// few (on simulated gait the knee angle's RMS error grows from 0.1–0.4° to 0.3–1.1°). The
+    /// few (on five simulated minutes the knee angle's RMS error grows from 0.1–0.4° to 0.2–0.8°). The
     /// recording needs the knee to move with some start, stop or turn in it (steady strides
     /// alone repeat). Units whose sync pulses match keep the pulses' alignment.
     #[arg(long)]
