@@ -993,6 +993,10 @@ fn units_without_a_common_sync_pulse_align_by_the_knees_motion() {
     let by_start = score("start.csv", "--align-by-start-time");
     let by_motion = score("motion.csv", "--align-by-motion");
     assert!(by_start > 10.0, "by start time {by_start}°");
+    // Aligned by the start times, the warning says what else there is.
+    let (code, _, err) = run(&["decode", "bare/thigh.imul", "bare/shank.imul", "--out", "ds", "--align-by-start-time"], d);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("start time") && err.contains("--align-by-motion aligns the shank to the thigh"), "{err}");
     assert!(by_motion < 1.2, "by motion {by_motion}°");
     // Units whose pulses match keep the pulses' alignment, and say so.
     let (code, _, err) = run(&["angle", "--thigh", "pulsed/thigh.imul", "--shank", "pulsed/shank.imul", "--static", "1:9.5", "--align-by-motion", "-o", "p1.csv"], d);
