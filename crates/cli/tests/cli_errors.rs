@@ -376,7 +376,8 @@ fn missing_sync_pulse_fails_unless_aligned_by_start_time() {
         stderr.contains("sync")
             && stderr.contains("SHANK")
             && stderr.contains("shank.imul")
-            && stderr.contains("--align-by-start-time"),
+            && stderr.contains("--align-by-start-time")
+            && stderr.contains("--align-by-motion"),
         "{stderr}"
     );
     assert!(!stderr.contains("pass the option"), "{stderr}");

@@ -639,7 +639,7 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
                     unit: u.report.label.clone(),
                     file: u.report.file.clone(),
                     message: format!(
-                        "no sync train matches the reference `{ref_label}` ({ref_file}) ({} trains there, {} here): set align_by_start_time (CLI: --align-by-start-time) to align the units by their start times instead",
+                        "no sync train matches the reference `{ref_label}` ({ref_file}) ({} trains there, {} here): set align_by_start_time (CLI: --align-by-start-time) to align the units by their start times instead, or, for a thigh and a shank unit, align_by_motion (CLI: --align-by-motion) to align them by the knee's motion",
                         reference.sync.trains.len(),
                         u.sync.trains.len()
                     ),
