@@ -468,3 +468,34 @@ def test_static_auto_per_recording(tmp_path: Path) -> None:
     chunked = kd.run([rec], tmp_path / "chunked", None, static_s="auto", functional_s=FUNCTIONAL, chunk_s=10.0)
     (r,) = chunked.rows
     assert r["status"] == "error" and 'static "auto"' in r["message"] and "chain of chunks" in r["message"], r
+
+
+def test_align_by_motion_equals_kneel_batch(client: Client, tmp_path: Path) -> None:
+    """Two loggers without a common sync pulse: aligned by the knee's motion on the cluster
+    (whole and in chunks) as ``kneel batch --align-by-motion`` aligns them."""
+    cli = cli_binary()
+    if cli is None:
+        pytest.skip("the kneel CLI is not built (cargo build -p kneel-cli, or set KNEEL_CLI)")
+    root = tmp_path / "cohort"
+    kneel.simulate(seed=5, speeds_mph=(1.0, 3.0, 5.0), segment_s=60.0, out_dir=root / "r", format="imul", imul_options={"sync": []})
+    cli_out = tmp_path / "cli"
+    p = subprocess.run([str(cli), "--quiet", "batch", str(root), "--out", str(cli_out), "--static", "1:9.5", "--causal", "--align-by-motion"], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    for chunk_s in (None, 60.0):
+        out = tmp_path / f"out-{chunk_s}"
+        summary = kd.run(root, out, client, static_s=STATIC, smooth=False, chunk_s=chunk_s, functional_s=(10.0, 70.0) if chunk_s else None, align_by_motion=True)
+        (row,) = summary.rows
+        assert row["status"] == "ok", row
+        report = json.loads((out / "r" / "report.json").read_text(encoding="utf-8"))
+        assert report["units"][1]["clock_map"]["method"] == "motion"
+        if chunk_s is None:
+            assert report == json.loads((cli_out / "r" / "report.json").read_text(encoding="utf-8"))
+            for name in ("knee.csv", "calib.json"):
+                assert (out / "r" / name).read_bytes() == (cli_out / "r" / name).read_bytes(), name
+    # Without it the units share no pulse, and the recording fails by name.
+    bare = kd.run(root, tmp_path / "bare", client, static_s=STATIC, smooth=False)
+    assert bare.rows[0]["status"] == "error" and "align_by_motion" in bare.rows[0]["message"], bare.rows[0]
+    with pytest.raises(ValueError, match="max_lag_s"):
+        kd.run(root, tmp_path / "x", client, static_s=STATIC, align_by_motion=True, max_lag_s=-1.0)
+    with pytest.raises(TypeError, match="align_by_motion"):
+        kd.run(root, tmp_path / "x", client, static_s=STATIC, align_by_motion="yes")  # type: ignore[arg-type]

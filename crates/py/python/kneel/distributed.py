@@ -373,6 +373,7 @@ def _settings(
     static_s: Optional[StaticWindow], functional_s: Optional[Window], method: str,
     params: Union[kneel.Params, kneel.Config, Mapping[str, Any], None], smooth: Optional[bool], chunk_s: Optional[float],
     units: Optional[Dict[str, Any]] = None,
+    align: Optional[Dict[str, Any]] = None,
 ) -> Dict[str, Any]:
     if method not in ("fused", "paper"):
         raise ValueError(f"method: expected \"fused\" or \"paper\", found {method!r}")
@@ -392,7 +393,17 @@ def _settings(
         "static_s": _static(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
         "method": method, "config": cfg.to_dict(), "smooth": bool(smooth), "chunk_s": chunk_s,
         "units": dict(_DEFAULT_UNITS) if units is None else units,
+        "align": align,
     }
+
+
+def _align(align_by_motion: Any, max_lag_s: Any) -> Optional[Dict[str, Any]]:
+    """The motion alignment's settings, checked (None when not asked for)."""
+    if not isinstance(align_by_motion, bool):
+        raise TypeError(f"align_by_motion: expected True or False, found {type(align_by_motion).__name__} {align_by_motion!r}")
+    if not (isinstance(max_lag_s, (int, float)) and not isinstance(max_lag_s, bool) and math.isfinite(max_lag_s) and max_lag_s > 0):
+        raise ValueError(f"max_lag_s: expected a finite time > 0 s, found {max_lag_s!r}")
+    return {"align_by_motion": True, "max_lag_s": float(max_lag_s)} if align_by_motion else None
 
 
 def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
@@ -416,6 +427,9 @@ def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
     # they are not the defaults, so that outputs made before they existed stay current.
     if s["units"] != _DEFAULT_UNITS:
         e["units"] = s["units"]
+    # The same for the alignment by the knee's motion.
+    if s.get("align") is not None:
+        e["align"] = s["align"]
     return e
 
 
@@ -484,11 +498,13 @@ def _is_csv(path: str) -> bool:
 
 def _load(rec: Recording, e: Mapping[str, Any]) -> Tuple[kneel.ImuData, kneel.ImuData, Optional[Dict[str, Any]]]:
     """Both streams: two IMU CSVs as they are, otherwise the logs decoded together and aligned
-    by their sync pulses (as ``kneel batch``); CSVs in the units of the settings."""
+    by their sync pulses, or with ``align_by_motion`` by the knee's motion where they have none
+    (as ``kneel batch``); CSVs in the units of the settings."""
     units = e.get("units", _DEFAULT_UNITS)
-    if _is_csv(rec.thigh) and _is_csv(rec.shank):
+    align = e.get("align") or {}
+    if _is_csv(rec.thigh) and _is_csv(rec.shank) and not align:
         return kneel.read_log(rec.thigh, **units), kneel.read_log(rec.shank, **units), None
-    dec = kneel.read_logs([rec.thigh, rec.shank], **units)
+    dec = kneel.read_logs([rec.thigh, rec.shank], **units, **align)
     if len(dec) != 2:
         raise kneel.DecodeError(f"expected two IMU streams from {rec.thigh} and {rec.shank}, found {len(dec)}")
     return dec[0], dec[1], dec.report
@@ -798,11 +814,14 @@ def process(
     acc_unit: str = "ms2",
     time_unit: str = "s",
     columns: Optional[Mapping[str, str]] = None,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
 ) -> Dict[str, Any]:
     """Process one recording in this process, without Dask, as one task of :func:`run` does:
     the summary row (errors are rows too, never raised)."""
     units = _units(gyro_unit, acc_unit, time_unit, columns)
-    return _process(recording, _settings(static_s, functional_s, method, params, smooth, None, units), force)
+    align = _align(align_by_motion, max_lag_s)
+    return _process(recording, _settings(static_s, functional_s, method, params, smooth, None, units, align), force)
 
 
 # ---------------------------------------------------------------- one recording in chunks
@@ -1086,6 +1105,8 @@ def run(
     acc_unit: str = "ms2",
     time_unit: str = "s",
     columns: Optional[Mapping[str, str]] = None,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
 ) -> Summary:
     """Process every recording of `source` on the Dask cluster of `client` and write
     ``out/summary.csv``.
@@ -1114,11 +1135,14 @@ def run(
             :func:`kneel.read_log` (``kneel batch --gyro-unit/--acc-unit/--time-unit``).
         columns: the header names of IMU CSV inputs' columns, as for :func:`kneel.read_log`
             (``kneel batch --columns``).
+        align_by_motion, max_lag_s: align each recording's two units by the knee's motion
+            where their sync pulses do not match (``kneel batch --align-by-motion --max-lag``,
+            :func:`kneel.read_logs`); the pairs of CSVs go through the decoder then too.
 
     Every task catches its recording's failure: the row has status ``error`` and the message;
     nothing is left that looks complete. Rows of reused outputs have ``reused`` True.
     """
-    s = _settings(static_s, functional_s, method, params, smooth, chunk_s, _units(gyro_unit, acc_unit, time_unit, columns))
+    s = _settings(static_s, functional_s, method, params, smooth, chunk_s, _units(gyro_unit, acc_unit, time_unit, columns), _align(align_by_motion, max_lag_s))
     recs = recordings(source, out)
     out_p = Path(out)
     out_p.mkdir(parents=True, exist_ok=True)

@@ -69,6 +69,8 @@ def process(
     acc_unit: str = "ms2",
     time_unit: str = "s",
     columns: Optional[Mapping[str, str]] = None,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
 ) -> Dict[str, Any]: ...
 def knee_angle_chunked(
     thigh: kneel.ImuData,
@@ -99,4 +101,6 @@ def run(
     acc_unit: str = "ms2",
     time_unit: str = "s",
     columns: Optional[Mapping[str, str]] = None,
+    align_by_motion: bool = False,
+    max_lag_s: float = 5.0,
 ) -> Summary: ...
