@@ -78,9 +78,10 @@ pub enum Command {
     Simulate(SimulateArgs),
     /// Decode raw logs (IMUL, Axivity CWA, or IMU CSV) into aligned IMU CSVs.
     ///
-    /// Several logs are put on the first log's clock by their sync pulses and resampled onto
-    /// one grid (--rate, default the first log's nominal rate); a single log keeps its own
-    /// samples. Writes DIR/<label>.csv per unit (t s, gyro rad/s, accelerometer m/s², flags)
+    /// Several logs are put on the first log's clock by their sync pulses (two without a
+    /// common pulse by the knee's motion, with --align-by-motion) and resampled onto one grid
+    /// (--rate, default the first log's nominal rate); a single log keeps its own samples.
+    /// Writes DIR/<label>.csv per unit (t s, gyro rad/s, accelerometer m/s², flags)
     /// and DIR/report.json (records, CRC failures, gaps, sync, clock maps). Exits 3 when data
     /// was lost or repaired, listing what.
     Decode(DecodeArgs),
