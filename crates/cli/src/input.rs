@@ -252,19 +252,10 @@ fn motion_line(names: &[String], clock: &kneel_knee::MotionClock, t0: f64, drift
 /// name the unit and file), then each unit's prefixed with its file, since with several logs a
 /// bare "header CRC mismatch" would not say which.
 pub fn decode_warnings(report: &DecodeReport) -> Vec<String> {
-    // Two units aligned by their start times only: the way out, if their clocks were not set
-    // together.
-    let by_start = report.units.len() == 2 && report.units[1].clock_map.method == kneel_sdlog::sync::ClockMethod::StartTime;
     report
         .warnings
         .iter()
-        .map(|w| {
-            if by_start && (w.contains("aligned by start time") || w.contains("taken as reference time 0")) {
-                format!("{w}; if the two clocks were not set together, --align-by-motion aligns the shank to the thigh by the knee's motion")
-            } else {
-                w.clone()
-            }
-        })
+        .cloned()
         .chain(
             report
                 .units

@@ -606,17 +606,24 @@ pub fn align_units(units: Vec<UnitLog>, opts: &DecodeOptions) -> Result<Aligned>
                 m
             }
             None if opts.align_by_start_time => {
+                // Two units (a thigh and a shank): the way out, if their clocks were not set
+                // together.
+                let hint = if units.len() == 2 {
+                    "; if the two clocks were not set together, --align-by-motion aligns the shank to the thigh by the knee's motion (align_by_motion in Python)"
+                } else {
+                    ""
+                };
                 let b = match (u.start_unix_s, reference.start_unix_s) {
                     (Some(su), Some(sr)) => {
                         warnings.push(format!(
-                            "{}: no sync train matched the reference: aligned by start time",
+                            "{}: no sync train matched the reference: aligned by start time{hint}",
                             who(u)
                         ));
                         su - sr
                     }
                     _ => {
                         warnings.push(format!(
-                            "{}: no sync train matched the reference and a start time is unknown: local time 0 taken as reference time 0",
+                            "{}: no sync train matched the reference and a start time is unknown: local time 0 taken as reference time 0{hint}",
                             who(u)
                         ));
                         0.0
