@@ -199,8 +199,9 @@ fn by_motion(paths: &[PathBuf], bytes: &[FileBytes], args: &InputArgs, ui: &Ui) 
     let inputs: Vec<LogInput<'_>> =
         names.iter().zip(bytes).map(|(file, b)| LogInput { file, bytes: &b[..] }).collect();
     let params = kneel_knee::MotionSyncParams { max_lag_s: args.max_lag, ..Default::default() };
+    // What the motion gave, when it was asked (the sync pulses did not match).
     let mut found = None;
-    let (aligned, lag) = kneel_sdlog::decode_logs_realigned(&inputs, &args.decode_options(), |thigh, shank| {
+    let (aligned, _) = kneel_sdlog::decode_logs_realigned(&inputs, &args.decode_options(), |thigh, shank| {
         let clock = kneel_knee::motion_clock(
             &thigh.t_s,
             &thigh.gyro_rad_s,
@@ -218,9 +219,9 @@ fn by_motion(paths: &[PathBuf], bytes: &[FileBytes], args: &InputArgs, ui: &Ui) 
         Ok(line)
     })
     .map_err(anyhow::Error::new)?;
-    match (lag, found) {
-        (Some(_), Some((clock, t0))) => ui.info(motion_line(&names, &clock, t0, aligned.report.units[1].clock_map.drift_ppm)),
-        _ => ui.info(format!("{}: its sync pulses match {}'s: aligned by them, not by the motion", names[1], names[0])),
+    match found {
+        Some((clock, t0)) => ui.info(motion_line(&names, &clock, t0, aligned.report.units[1].clock_map.drift_ppm)),
+        None => ui.info(format!("{}: its sync pulses match {}'s: aligned by them, not by the motion", names[1], names[0])),
     }
     for w in decode_warnings(&aligned.report) {
         ui.warn(w);
