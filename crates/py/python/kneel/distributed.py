@@ -399,11 +399,11 @@ def _settings(
 
 def _align(align_by_motion: Any, max_lag_s: Any) -> Optional[Dict[str, Any]]:
     """The motion alignment's settings, checked (None when not asked for)."""
-    if not isinstance(align_by_motion, bool):
-        raise TypeError(f"align_by_motion: expected True or False, found {type(align_by_motion).__name__} {align_by_motion!r}")
-    if not (isinstance(max_lag_s, (int, float)) and not isinstance(max_lag_s, bool) and math.isfinite(max_lag_s) and max_lag_s > 0):
+    on = kneel._bool("align_by_motion", align_by_motion)
+    lag = kneel._real("max_lag_s", max_lag_s, "a time in s")
+    if not (lag is not None and math.isfinite(lag) and lag > 0):
         raise ValueError(f"max_lag_s: expected a finite time > 0 s, found {max_lag_s!r}")
-    return {"align_by_motion": True, "max_lag_s": float(max_lag_s)} if align_by_motion else None
+    return {"align_by_motion": True, "max_lag_s": lag} if on else None
 
 
 def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
@@ -428,7 +428,7 @@ def _effective(rec: Recording, s: Mapping[str, Any]) -> Dict[str, Any]:
     if s["units"] != _DEFAULT_UNITS:
         e["units"] = s["units"]
     # The same for the alignment by the knee's motion.
-    if s.get("align") is not None:
+    if s["align"] is not None:
         e["align"] = s["align"]
     return e
 
