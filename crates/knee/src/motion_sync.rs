@@ -425,24 +425,18 @@ fn far_lag(curve: &[f64], kmax: i64, best: i64, excl: i64) -> i64 {
         .map_or(0, |(k, _)| k as i64 - kmax - best)
 }
 
-/// The hinge axes fitted to the pairs `(ω1[i], ω2[i+k])`.
+/// The hinge axes fitted to the pairs `(ω1[i], ω2[i+k])` where both exist.
 fn fit_at(w1: &[Vec3], w2: &[Vec3], k: i64, calib: &ImuCalibParams) -> Result<(Vec3, Vec3)> {
-    let (a, b) = pairs(w1, w2, 0, w1.len(), k);
+    let (a, b): (Vec<[f64; 3]>, Vec<[f64; 3]>) = w1
+        .iter()
+        .enumerate()
+        .filter_map(|(i, w)| {
+            let j = usize::try_from(i as i64 + k).ok()?;
+            Some((<[f64; 3]>::from(*w), <[f64; 3]>::from(*w2.get(j)?)))
+        })
+        .unzip();
     let fit = fit_hinge_axes(&a, &b, calib)?;
     Ok((Vec3::from(fit.hinge_thigh), Vec3::from(fit.hinge_shank)))
-}
-
-/// The pairs `(ω1[i], ω2[i+k])` for `i` in `start..start+len` where both exist.
-fn pairs(w1: &[Vec3], w2: &[Vec3], start: usize, len: usize, k: i64) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
-    let (mut a, mut b) = (Vec::with_capacity(len), Vec::with_capacity(len));
-    for (i, w) in w1.iter().enumerate().skip(start).take(len) {
-        let j = i as i64 + k;
-        if j >= 0 && (j as usize) < w2.len() {
-            a.push((*w).into());
-            b.push(w2[j as usize].into());
-        }
-    }
-    (a, b)
 }
 
 /// Whether both gyros' RMS over the finite samples reaches `min_rms` (and half the samples
@@ -458,9 +452,9 @@ fn moves(w1: &[Vec3], w2: &[Vec3], min_rms: f64) -> bool {
     rms(w1) >= min_rms && rms(w2) >= min_rms
 }
 
-/// The lag in the window `range`, in (fractional) samples, searched within `r`
-/// samples of `around`, with its mean square (over the smallest share `keep` of the squares); None when the axes cannot be fitted there or the
-/// best lag lies further than the search reaches. Axes fitted at one lag favour that lag (they
+/// The lag in the window `range`, in (fractional) samples, searched within `r` samples of
+/// `around`, with its mean square (over the smallest share `keep` of the squares); None when
+/// the axes cannot be fitted there or the best lag lies further than the search reaches. Axes fitted at one lag favour that lag (they
 /// absorb part of the mismatch), so each lag is judged by its profile: the mean square with the
 /// axes fitted again at that lag (Levenberg–Marquardt from the axes fitted at `around`). The
 /// integer lag first, then the fraction of a sample from a parabola. Returns the lag, the least
