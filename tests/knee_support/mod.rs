@@ -270,3 +270,5 @@ pub fn short_window_calibration(seed: u64, functional_s: f64) -> Result<([f64; 2
         rotation_angle_deg(&cal.m12_0, &truth.m12_0),
     ))
 }
+
+pub mod gait;

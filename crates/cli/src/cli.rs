@@ -117,6 +117,17 @@ pub enum Command {
     /// -o writes the whole report as JSON. `kneel angle` runs the same check and warns.
     #[command(group(ArgGroup::new("calibration").required(true).args(["calib", "static_s"])))]
     Check(CheckArgs),
+    /// Gait cycles: the instrumented leg's strides and the knee over each one.
+    ///
+    /// Finds each initial contact in the shank unit's gyro (--shank, with the calibration whose
+    /// hinge axis tells the swing's direction) or takes them from a file (--contacts: a foot
+    /// switch, a force plate), cuts the knee CSV into strides from contact to contact, and
+    /// writes one row per stride: duration, cadence, the knee at contact, the peak and least
+    /// flexion of stance, the peak of swing and its timing, the range of motion. Prints the
+    /// mean ± SD of each; strides left out (a pause, a gap, a missed swing) are listed on
+    /// stderr. --cycles writes each stride's knee at 0–100 % of the cycle.
+    #[command(group(ArgGroup::new("events").required(true).args(["shank", "contacts"])))]
+    Gait(GaitArgs),
     /// Score an estimate against a reference: RMS error overall and per group.
     ///
     /// The estimate is a knee CSV (knee_deg) or an inclination CSV (up_x,up_y,up_z, with
@@ -631,6 +642,47 @@ pub enum SegmentArg {
     Thigh,
     /// IMU 2 (truth columns up2_*).
     Shank,
+}
+
+/// `kneel gait`.
+#[derive(Debug, Clone, Args)]
+pub struct GaitArgs {
+    /// The knee CSV (t, knee_deg and, as `kneel angle` writes it, flags: samples held over an
+    /// invalid input leave their stride out).
+    #[arg(long, value_name = "knee.csv")]
+    pub knee: PathBuf,
+    /// The shank IMU CSV the knee was computed from, on the knee CSV's time base (as `kneel
+    /// decode` writes it): its gyro gives the initial contacts. Needs --calib.
+    #[arg(long, value_name = "S", requires = "calib")]
+    pub shank: Option<PathBuf>,
+    /// The knee's calibration (as `kneel calibrate` or `kneel angle --save-calib` writes it):
+    /// its hinge axis in the shank frame gives the shank's forward rate.
+    #[arg(long, value_name = "calib.json")]
+    pub calib: Option<PathBuf>,
+    /// Initial contacts of the instrumented leg measured otherwise (a foot switch, a force
+    /// plate): a CSV with a column t, s, on the knee CSV's time base, one row per contact.
+    /// Instead of --shank.
+    #[arg(long, value_name = "contacts.csv", conflicts_with_all = ["shank", "calib"])]
+    pub contacts: Option<PathBuf>,
+    /// Only the strides wholly inside this time range A:B, s.
+    #[arg(long, value_name = "A:B")]
+    pub window: Option<TimeRange>,
+    /// The strides CSV to write (`-` for stdout): stride, start_s, end_s, duration_s,
+    /// cadence_spm, knee_contact_deg, stance_peak_deg, stance_peak_pct, stance_min_deg,
+    /// stance_min_pct, swing_peak_deg, swing_peak_pct, rom_deg, swing_rate_rad_s.
+    #[arg(short, long, value_name = "strides.csv")]
+    pub output: PathBuf,
+    /// Also write each stride's knee at 0–100 % of its cycle (gait.cycle_points points, 101 by
+    /// default: columns p0 … p100), a row per stride.
+    #[arg(long, value_name = "cycles.csv")]
+    pub cycles: Option<PathBuf>,
+    /// Also write a JSON report: the mean ± SD of every parameter and the mean cycle, every
+    /// stride, the strides left out and why, the events.
+    #[arg(long, value_name = "gait.json")]
+    pub json: Option<PathBuf>,
+    /// Input options (for --shank).
+    #[command(flatten)]
+    pub input_opts: InputArgs,
 }
 
 /// `kneel eval`.

@@ -22,6 +22,8 @@ pub struct Config {
     pub fusion: kneel_knee::FusionParams,
     /// The IMU-only calibration.
     pub calibrate: kneel_knee::ImuCalibParams,
+    /// The gait cycles (`kneel gait`).
+    pub gait: kneel_knee::GaitParams,
 }
 
 /// Printed above the defaults by `kneel config`.
@@ -71,6 +73,7 @@ impl Config {
         cfg.knee.validate().map_err(|e| bad(e.into(), "[knee]"))?;
         cfg.fusion.validate().map_err(|e| bad(e.into(), "[fusion]"))?;
         cfg.calibrate.validate().map_err(|e| bad(e.into(), "[calibrate]"))?;
+        cfg.gait.validate().map_err(|e| bad(e.into(), "[gait]"))?;
         // The fusion's gyro range is the inclination filter's (not a key of its own).
         cfg.fusion.gyro_range_dps = cfg.ekf.gyro_range_dps;
         // ... and so is what a gyro sample is.

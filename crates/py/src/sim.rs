@@ -79,6 +79,7 @@ pub fn simulate<'py>(
     d.set_item("truth", truth)?;
     d.set_item("calibration", json::struct_to_py(py, &rec.calibration)?)?;
     d.set_item("standing_window_s", rec.standing_window_s)?;
+    d.set_item("heel_strikes_s", out1(py, rec.heel_strikes_s))?;
     d.set_item("config", json::struct_to_py(py, &rec.config)?)?;
     Ok(d)
 }

@@ -37,5 +37,6 @@ pub use error::{Error, Result};
 pub use imul::{ImulOptions, ImulRecording, to_imul, write_imul};
 pub use model::{LegModel, LegState, SensorState, TrueCalibration};
 pub use recording::{
-    Recording, Truth, simulate, write_calibration_json, write_recording, write_truth_csv,
+    Recording, Truth, simulate, write_calibration_json, write_heel_strikes_csv, write_recording,
+    write_truth_csv,
 };

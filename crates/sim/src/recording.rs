@@ -269,6 +269,17 @@ pub fn write_truth_csv<W: Write>(truth: &Truth, writer: W) -> std::io::Result<()
     w.flush()
 }
 
+/// Write the heel strikes CSV: a column `t`, one row per true heel strike of the instrumented
+/// leg, s (the contacts that `kneel gait --contacts` takes).
+pub fn write_heel_strikes_csv<W: Write>(times_s: &[f64], writer: W) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(writer);
+    writeln!(w, "t")?;
+    for t in times_s {
+        writeln!(w, "{t}")?;
+    }
+    w.flush()
+}
+
 /// Write the calibration JSON of DESIGN §3 (`hinge_thigh`, `hinge_shank`, `m12_0` row-major,
 /// `knee0_deg`).
 pub fn write_calibration_json<W: Write>(cal: &TrueCalibration, writer: W) -> Result<()> {
@@ -279,7 +290,8 @@ pub fn write_calibration_json<W: Write>(cal: &TrueCalibration, writer: W) -> Res
 }
 
 /// Write a recording into `dir` (created if needed): `thigh.csv`, `shank.csv` (IMU CSV),
-/// `truth.csv`, `calibration.json`, and `config.json` (the config that made it).
+/// `truth.csv`, `heel_strikes.csv`, `calibration.json`, and `config.json` (the config that
+/// made it).
 pub fn write_recording(rec: &Recording, dir: &FsPath) -> Result<()> {
     let io = |path: &FsPath| {
         let path = path.to_path_buf();
@@ -301,6 +313,8 @@ pub fn write_recording(rec: &Recording, dir: &FsPath) -> Result<()> {
     }
     let (f, path) = create("truth.csv")?;
     write_truth_csv(&rec.truth, f).map_err(io(&path))?;
+    let (f, path) = create("heel_strikes.csv")?;
+    write_heel_strikes_csv(&rec.heel_strikes_s, f).map_err(io(&path))?;
     let (f, _) = create("calibration.json")?;
     write_calibration_json(&rec.calibration, f)?;
     let (f, _) = create("config.json")?;

@@ -17,6 +17,7 @@ fn recording_files_round_trip() {
         "thigh.csv",
         "shank.csv",
         "truth.csv",
+        "heel_strikes.csv",
         "calibration.json",
         "config.json",
     ] {

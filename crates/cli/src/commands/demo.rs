@@ -231,7 +231,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let opts = kneel_sim::ImulOptions::default();
     let logs = super::simulate::write_imul(&dir, ctx.force, &rec, &opts)?;
     let truth = super::simulate::truth_on_clock(&rec, &opts);
-    super::simulate::write_truth(&dir, ctx.force, &truth, &rec)?;
+    super::simulate::write_truth(&dir, ctx.force, &truth, &rec, |t| opts.thigh_clock.local_s(t))?;
     lap("simulate + log", &mut timings);
 
     // 2. Decode and align the two logs on the thigh unit's clock.
@@ -487,7 +487,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
          Mounting check (`kneel check`): {}.\n\n\
          Files: thigh.imul, shank.imul (raw logs), thigh.csv, shank.csv (decoded, aligned), decode_report.json,\n\
          thigh_inclination.csv, shank_inclination.csv, calib.json, mounting.json, knee_paper.csv, knee_fused.csv, knee_smoothed.csv,\n\
-         truth.csv, calibration.json (true), config.json, table.csv, report.json, report.md, knee.png, knee_full.png.\n\n\
+         truth.csv, heel_strikes.csv, calibration.json (true), config.json, table.csv, report.json, report.md, knee.png, knee_full.png.\n\n\
          Wall time: {total_s:.2} s.\n",
         table_text(&table, true),
         hinge_axis_error_deg[0],

@@ -17,6 +17,7 @@ mod check;
 mod decode;
 mod demo;
 mod evaluate;
+mod gait;
 mod incline;
 mod plot;
 mod simulate;
@@ -50,6 +51,7 @@ pub fn run(cli: Cli) -> Result<Exit> {
         Command::Calibrate(a) => calibrate::run(&ctx, &a),
         Command::Angle(a) => angle::run(&ctx, &a),
         Command::Check(a) => check::run(&ctx, &a),
+        Command::Gait(a) => gait::run(&ctx, &a),
         Command::Eval(a) => evaluate::run(&ctx, &a),
         Command::Plot(a) => plot::run(&ctx, &a),
         Command::Config => {

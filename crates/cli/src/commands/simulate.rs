@@ -78,15 +78,21 @@ pub fn truth_on_clock(rec: &Recording, opts: &ImulOptions) -> kneel_sim::Truth {
     truth
 }
 
-/// Write the truth CSV and the true calibration into `dir`.
+/// Write the truth CSV, the true heel strikes and the true calibration into `dir`; `clock`
+/// maps the simulator's times onto the truth's (the thigh unit's clock for IMUL logs).
 pub fn write_truth(
     dir: &Path,
     force: bool,
     truth: &kneel_sim::Truth,
     rec: &Recording,
+    clock: impl Fn(f64) -> f64,
 ) -> Result<()> {
     out::write_with(&dir.join("truth.csv"), force, |w| {
         kneel_sim::write_truth_csv(truth, w).map_err(Into::into)
+    })?;
+    let strikes: Vec<f64> = rec.heel_strikes_s.iter().map(|&t| clock(t)).collect();
+    out::write_with(&dir.join("heel_strikes.csv"), force, |w| {
+        kneel_sim::write_heel_strikes_csv(&strikes, w).map_err(Into::into)
     })?;
     out::write_with(&dir.join("calibration.json"), force, |w| {
         kneel_sim::write_calibration_json(&rec.calibration, &mut *w)?;
@@ -125,7 +131,7 @@ pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
     };
     let targets: Vec<PathBuf> = names
         .iter()
-        .chain(&["truth.csv", "calibration.json", "config.json"])
+        .chain(&["truth.csv", "heel_strikes.csv", "calibration.json", "config.json"])
         .map(|n| a.out.join(n))
         .collect();
     out::check_all_new(&targets, ctx.force)?;
@@ -143,12 +149,12 @@ pub fn run(ctx: &Ctx, a: &SimulateArgs) -> Result<Exit> {
             out::write_with(&targets[1], ctx.force, |w| {
                 rec.shank.write_csv_to(w).map_err(Into::into)
             })?;
-            write_truth(&a.out, ctx.force, &rec.truth, &rec)
+            write_truth(&a.out, ctx.force, &rec.truth, &rec, |t| t)
         }
         SimFormat::Imul => {
             let opts = ImulOptions { sync: a.no_sync.then(Vec::new), ..ImulOptions::default() };
             write_imul(&a.out, ctx.force, &rec, &opts)?;
-            write_truth(&a.out, ctx.force, &truth_on_clock(&rec, &opts), &rec)
+            write_truth(&a.out, ctx.force, &truth_on_clock(&rec, &opts), &rec, |t| opts.thigh_clock.local_s(t))
         }
     })?;
     let (s0, s1) = rec.standing_window_s;
