@@ -36,6 +36,8 @@ pub struct SpeedGait {
     pub errors: Vec<[f64; 8]>,
     /// The same with the true heel strikes cutting the estimated knee: the knee's own share.
     pub errors_true_events: Vec<[f64; 8]>,
+    /// [`knee::implausible_cycle`] of the strides kept at this speed.
+    pub implausible: Option<String>,
 }
 
 fn diff(e: &Stride, t: &Stride) -> [f64; 8] {
@@ -127,6 +129,11 @@ pub fn gait_seed(seed: u64, segment_s: f64) -> Result<Vec<SpeedGait>, Box<dyn st
             out[k].strides += 1;
             out[k].errors.push(diff(e, ts));
         }
+    }
+    for g in &mut out {
+        let v = g.speed_mph;
+        let here: Vec<Stride> = found.strides.iter().filter(|s| speed_at(s.start_s) == Some(v)).cloned().collect();
+        g.implausible = knee::implausible_cycle(&here);
     }
     Ok(out)
 }

@@ -245,6 +245,22 @@ pub fn summarize_strides(strides: &[Stride]) -> Option<GaitSummary> {
     })
 }
 
+/// Whether strides look like gait cut at its initial contacts: in walking and running the
+/// knee's largest flexion comes in swing, at 60–80 % of the cycle, above the stance's peak.
+/// When fewer than half the strides have their largest flexion within 50–90 % of the cycle,
+/// the contacts are elsewhere: most often a hinge axis of the wrong sign (a calibration from
+/// another unit, or edited by hand), or a movement that is not gait. `None` when they look
+/// right (or there are none), else what is wrong.
+pub fn implausible_cycle(strides: &[Stride]) -> Option<String> {
+    let inside = strides.iter().filter(|s| (50.0..=90.0).contains(&s.swing_peak_pct) && s.swing_peak_deg > s.stance_peak_deg).count();
+    (2 * inside < strides.len()).then(|| {
+        format!(
+            "the knee's largest flexion comes within 50–90 % of the cycle in {inside} of {} strides, where gait has it at 60–80 %: the contacts are not at the heel strikes (is the calibration this shank unit's, its hinge axis pointing to the subject's left? is the movement gait?)",
+            strides.len()
+        )
+    })
+}
+
 /// The knee series that [`gait_cycles`] cuts into strides.
 #[derive(Debug, Clone, Copy)]
 pub struct KneeSeries<'a> {
@@ -734,6 +750,14 @@ mod tests {
         let flipped = gait_cycles(&g.t, &g.gyro, [0.0, -1.0, 0.0], &series(&g), &p).unwrap();
         let ok = flipped.events.initial_contacts_s().iter().filter(|&&a| g.contacts.iter().any(|b| (a - b).abs() < 0.02)).count();
         assert_eq!(ok, 0, "{:?}", flipped.events);
+        // Contacts half a stride off put the swing's peak at 22 % of the cycle: the strides
+        // say so.
+        assert!(implausible_cycle(&unit.strides).is_none());
+        let off: Vec<f64> = g.contacts.iter().map(|c| c + 0.5).collect();
+        let (wrong, _) = strides_from_contacts(&off, &series(&g), &p).unwrap();
+        assert!(wrong.len() >= 9);
+        let w = implausible_cycle(&wrong).unwrap();
+        assert!(w.contains(&format!("in 0 of {} strides", wrong.len())), "{w}");
     }
 
     #[test]
@@ -821,6 +845,34 @@ mod tests {
         ] {
             assert!(matches!(gait_events(&g.t, &g.gyro, h, &q), Err(Error::InvalidParameter { .. })), "{q:?}");
         }
+    }
+
+    #[test]
+    fn strides_from_given_contacts_follow_the_same_rules() {
+        let h = [0.0, 1.0, 0.0];
+        let g = gait(1.1, 100.0, 30.0, h);
+        let p = GaitParams::default();
+        let found = gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap();
+        let (strides, rejected) = strides_from_contacts(&found.events.initial_contacts_s(), &series(&g), &p).unwrap();
+        assert_eq!(strides.len(), found.strides.len());
+        for (a, b) in strides.iter().zip(&found.strides) {
+            assert_eq!(a.cycle_deg, b.cycle_deg);
+            assert_eq!((a.start_s, a.swing_peak_deg, a.rom_deg), (b.start_s, b.swing_peak_deg, b.rom_deg));
+            assert!(a.swing_rate_rad_s.is_nan());
+        }
+        assert!(rejected.is_empty(), "{rejected:?}");
+        // The true contacts, one left out (a stride twice as long) and a pause.
+        let mut c: Vec<f64> = g.contacts.iter().copied().filter(|&x| (x - 11.0).abs() > 0.01).collect();
+        c.push(40.0);
+        let (strides, rejected) = strides_from_contacts(&c, &series(&g), &p).unwrap();
+        assert!(strides.iter().all(|s| (s.duration_s - 1.1).abs() < 1e-9));
+        let reasons: Vec<&str> = rejected.iter().map(|r| r.reason.as_str()).collect();
+        assert_eq!(reasons.len(), 2, "{reasons:?}");
+        assert!(reasons[0].contains("far from its neighbours"), "{reasons:?}");
+        assert!(reasons[1].contains("longer than max_stride_s"), "{reasons:?}");
+        let e = strides_from_contacts(&[1.0, 2.0, 2.0], &series(&g), &p).unwrap_err().to_string();
+        assert!(e.contains("contact 2") && e.contains("after contact 1"), "{e}");
+        assert!(strides_from_contacts(&[1.0, f64::NAN], &series(&g), &p).is_err());
     }
 
     #[test]

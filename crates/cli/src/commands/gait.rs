@@ -79,6 +79,9 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
     if !out::is_stdout(&a.output) && !a.cycles.as_deref().is_some_and(out::is_stdout) && !a.json.as_deref().is_some_and(out::is_stdout) {
         out::print(&summary_table(&summary, cycles.rejected.len()))?;
     }
+    if let Some(w) = kneel_knee::implausible_cycle(&cycles.strides) {
+        ctx.ui.warn(w);
+    }
     for r in cycles.rejected.iter().take(LISTED) {
         ctx.ui.warn(format!("stride {:.2}–{:.2} s left out: {}", r.start_s, r.end_s, r.reason));
     }
