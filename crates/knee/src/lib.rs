@@ -13,6 +13,8 @@
 //!   fused with the inclination angle).
 //! - [`motion_clock`]: how the shank unit's samples lag the thigh unit's, from the knee's motion
 //!   (for units that saw no common sync pulse).
+//! - [`gait_cycles`]: the instrumented leg's initial contacts from the shank's gyro, the
+//!   strides between them and the knee over each (normalised cycle, peak flexions, range).
 //! - [`Estimator`]: either estimator, chosen at run time, over a recording or a part of it.
 //!
 //! ```
