@@ -720,12 +720,14 @@ pub struct EvalArgs {
 #[derive(Debug, Clone, Args)]
 pub struct PlotArgs {
     /// The knee CSV (t, knee_deg) or inclination CSV (t, roll_deg, pitch_deg, seq, up_x,
-    /// up_y, up_z) to plot, or a mounting report (`kneel check -o`, a batch's mounting.json:
+    /// up_y, up_z) to plot, a cycles CSV (`kneel gait --cycles`: every stride over its cycle
+    /// and their mean ± SD), or a mounting report (`kneel check -o`, a batch's mounting.json:
     /// each window's hinge-axis change against the warning limit).
     #[arg(value_name = "knee.csv")]
     pub input: PathBuf,
     /// A reference to draw beside it, with the error beneath: a truth CSV (t, knee_deg, and
-    /// up1_*/up2_* for inclinations) or one IMU's t,up_x,up_y,up_z, as for `kneel eval`.
+    /// up1_*/up2_* for inclinations) or one IMU's t,up_x,up_y,up_z, as for `kneel eval`; for
+    /// a cycles CSV, another one (its mean ± SD is drawn).
     #[arg(long, value_name = "truth.csv")]
     pub reference: Option<PathBuf>,
     /// For an inclination against a two-IMU truth: which IMU it is (as for `kneel eval`).

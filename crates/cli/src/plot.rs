@@ -190,8 +190,7 @@ pub fn plot_figure(
     captions: &[String],
 ) -> Result<()> {
     crate::out::check_new_file(path, force)?;
-    let format = format_of(path)?;
-    register_font()?;
+    format_of(path)?;
     let (Some(&t0), Some(&t1)) = (series.t_s.first(), series.t_s.last()) else {
         bail!("{}: nothing to plot: the series is empty", path.display());
     };
@@ -213,12 +212,43 @@ pub fn plot_figure(
         )));
     }
     let windows: Vec<TimeRange> = asked.iter().map(clamp).collect();
+    render(path, force, size, &FigureScene { title, figure: series, windows: &windows, captions })
+}
+
+/// Something drawn on a whole image, by any backend.
+trait Scene {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+struct FigureScene<'a> {
+    title: &'a str,
+    figure: &'a Figure<'a>,
+    windows: &'a [TimeRange],
+    captions: &'a [String],
+}
+
+impl Scene for FigureScene<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        draw(root, self.title, self.figure, self.windows, self.captions)
+    }
+}
+
+/// Draw `scene` into `path` (.png or .svg), atomically.
+fn render(path: &Path, force: bool, size: (u32, u32), scene: &impl Scene) -> Result<()> {
+    crate::out::check_new_file(path, force)?;
+    let format = format_of(path)?;
+    register_font()?;
     match format {
         ImageFormat::Svg => {
             let mut text = String::new();
             {
                 let root = SVGBackend::with_string(&mut text, size).into_drawing_area();
-                draw(&root, title, series, &windows, captions)?;
+                scene.draw_on(&root)?;
                 root.present().map_err(|e| anyhow!("{e:?}"))?;
             }
             crate::out::write_bytes(path, force, text.as_bytes())
@@ -237,7 +267,7 @@ pub fn plot_figure(
             let tmp = dir.join(format!(".{name}.{}.tmp.png", std::process::id()));
             let result = (|| -> Result<()> {
                 let root = BitMapBackend::new(&tmp, size).into_drawing_area();
-                draw(&root, title, series, &windows, captions)?;
+                scene.draw_on(&root)?;
                 root.present()
                     .map_err(|e| anyhow!("{}: cannot write the image: {e:?}", path.display()))?;
                 Ok(())
@@ -254,6 +284,117 @@ pub fn plot_figure(
             })
         }
     }
+}
+
+/// Gait cycles to draw (`kneel gait --cycles`): every stride's knee over its cycle, and their
+/// mean ± SD; optionally a reference set's mean ± SD.
+#[derive(Debug, Clone, Copy)]
+pub struct Cycles<'a> {
+    /// The cycle's points, % of the stride.
+    pub percent: &'a [f64],
+    /// Each stride's knee at those points, degrees.
+    pub strides: &'a [Vec<f64>],
+    /// A reference set of strides on the same points (NaN-free rows), degrees.
+    pub reference: Option<&'a [Vec<f64>]>,
+}
+
+/// Point-by-point mean and SD (n − 1) of a set of curves.
+pub fn mean_sd_curve(curves: &[Vec<f64>], points: usize) -> (Vec<f64>, Vec<f64>) {
+    (0..points)
+        .map(|k| {
+            let v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
+            let n = v.len() as f64;
+            let m = v.iter().sum::<f64>() / n;
+            let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
+            (m, sd)
+        })
+        .unzip()
+}
+
+struct CyclesScene<'a> {
+    title: &'a str,
+    cycles: &'a Cycles<'a>,
+}
+
+impl Scene for CyclesScene<'_> {
+    fn draw_on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let e = |err: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("plotting: {err:?}");
+        let c = self.cycles;
+        root.fill(&WHITE).map_err(e)?;
+        let root = root.titled(self.title, ("sans-serif", 28)).map_err(e)?;
+        let points = c.percent.len();
+        let all = c.strides.iter().chain(c.reference.into_iter().flatten());
+        let (lo, hi) = range_of(all.flat_map(|v| v.iter().copied())).unwrap_or((0.0, 1.0));
+        let pad = ((hi - lo) * 0.05).max(1.0);
+        let pad_top = ((hi - lo) * 0.25).max(2.0);
+        let mut chart = ChartBuilder::on(&root)
+            .margin(12)
+            .x_label_area_size(40)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0.0..100.0, (lo - pad)..(hi + pad_top))
+            .map_err(e)?;
+        chart
+            .configure_mesh()
+            .x_desc("gait cycle (% of the stride, from initial contact)")
+            .y_desc("knee flexion (deg)")
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .label_style(("sans-serif", 16))
+            .axis_desc_style(("sans-serif", 18))
+            .light_line_style(WHITE.mix(0.0))
+            .draw()
+            .map_err(e)?;
+        let curve = |v: &[f64]| -> Vec<(f64, f64)> { c.percent.iter().copied().zip(v.iter().copied()).filter(|p| p.1.is_finite()).collect() };
+        let band = |m: &[f64], sd: &[f64]| -> Vec<(f64, f64)> {
+            let upper = (0..points).map(|k| (c.percent[k], m[k] + sd[k]));
+            let lower = (0..points).rev().map(|k| (c.percent[k], m[k] - sd[k]));
+            upper.chain(lower).filter(|p| p.1.is_finite()).collect()
+        };
+        let light = ESTIMATE_COLOR.mix(0.18);
+        for (n, s) in c.strides.iter().enumerate() {
+            let drawn = chart.draw_series(LineSeries::new(curve(s), light.stroke_width(1))).map_err(e)?;
+            if n == 0 {
+                let label = format!("strides ({})", c.strides.len());
+                drawn.label(label).legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], light.stroke_width(2)));
+            }
+        }
+        if let Some(r) = c.reference {
+            let (m, sd) = mean_sd_curve(r, points);
+            chart.draw_series(std::iter::once(Polygon::new(band(&m, &sd), REFERENCE_COLOR.mix(0.12)))).map_err(e)?;
+            chart
+                .draw_series(LineSeries::new(curve(&m), REFERENCE_COLOR.stroke_width(2)))
+                .map_err(e)?
+                .label(format!("reference mean ± SD ({})", r.len()))
+                .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], REFERENCE_COLOR.stroke_width(2)));
+        }
+        let (m, sd) = mean_sd_curve(c.strides, points);
+        chart.draw_series(std::iter::once(Polygon::new(band(&m, &sd), ESTIMATE_COLOR.mix(0.2)))).map_err(e)?;
+        chart
+            .draw_series(LineSeries::new(curve(&m), ESTIMATE_COLOR.stroke_width(3)))
+            .map_err(e)?
+            .label("mean ± SD")
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], ESTIMATE_COLOR.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 16))
+            .draw()
+            .map_err(e)?;
+        Ok(())
+    }
+}
+
+/// Draw gait cycles into `path` (.png or .svg).
+pub fn plot_cycles(path: &Path, force: bool, size: (u32, u32), title: &str, cycles: &Cycles<'_>) -> Result<()> {
+    if cycles.strides.is_empty() || cycles.percent.len() < 2 {
+        bail!("{}: nothing to plot: no strides", path.display());
+    }
+    render(path, force, size, &CyclesScene { title, cycles })
 }
 
 fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {

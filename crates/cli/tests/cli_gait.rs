@@ -72,6 +72,14 @@ fn strides_from_the_shank_gyro_match_those_at_the_true_heel_strikes() {
     assert_eq!(report["strides"].as_array().unwrap().len(), est.len());
     assert_eq!(report["summary"]["cycle_mean_deg"].as_array().unwrap().len(), 101);
     assert!(report["params"]["min_swing_rate_rad_s"].as_f64().unwrap() > 0.0);
+    // The cycles drawn: every stride, the mean ± SD, and the truth's cut at its heel strikes.
+    ok(&["gait", "--knee", &s("truth.csv"), "--contacts", &s("heel_strikes.csv"), "-o", "true2.csv", "--cycles", "true_cycles.csv", "-q"], d);
+    ok(&["plot", "cycles.csv", "--reference", "true_cycles.csv", "-o", "cycles.svg", "-q"], d);
+    let svg = std::fs::read_to_string(d.join("cycles.svg")).unwrap();
+    assert!(svg.contains(&format!("strides ({})", est.len())) && svg.contains("reference mean ± SD") && svg.contains("gait cycle"), "{}", &svg[..svg.len().min(400)]);
+    let (code, _, err) = run(&["plot", "cycles.csv", "--window", "0:10", "-o", "bad.svg"], d);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--window") && !d.join("bad.svg").exists(), "{err}");
     // Only the 4-mph part.
     ok(&["gait", "--knee", "knee.csv", "--shank", &s("shank.csv"), "--calib", "calib.json", "--window", "24:", "-o", "fast.csv", "-q"], d);
     let (_, fast) = table(&d.join("fast.csv"));

@@ -9,8 +9,8 @@ use crate::cli::PlotArgs;
 use crate::eval::Table;
 use crate::exit::{Exit, usage};
 use crate::plot::{
-    ESTIMATE_COLOR, ErrorPanel, Figure, KneeSeries, Line, REFERENCE_COLOR, SECOND_COLOR,
-    parse_size, plot_figure, plot_knee,
+    Cycles, ESTIMATE_COLOR, ErrorPanel, Figure, KneeSeries, Line, REFERENCE_COLOR, SECOND_COLOR,
+    parse_size, plot_cycles, plot_figure, plot_knee,
 };
 
 pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
@@ -21,6 +21,9 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
         return plot_mounting(ctx, a, size);
     }
     let est = Table::read(&a.input)?;
+    if est.has("stride") && est.has("p0") {
+        return plot_gait_cycles(ctx, a, size, &est);
+    }
     let t = est.time()?;
     let knee = is_knee(&est, &a.input)?;
     if a.reference.is_none() && (a.segment.is_some() || a.zero.is_some()) {
@@ -104,6 +107,47 @@ pub fn run(ctx: &Ctx, a: &PlotArgs) -> Result<Exit> {
         let e = e.context(format!("{}", a.input.display()));
         if usage { crate::exit::usage(crate::exit::describe(&e)) } else { e }
     })?;
+    ctx.ui.info(format!("wrote {}", a.output.display()));
+    Ok(Exit::Success)
+}
+
+/// A cycles CSV's points (`p0` … `p100`: % of the cycle) and each stride's row of them.
+fn cycles_of(t: &Table) -> Result<(Vec<f64>, Vec<Vec<f64>>)> {
+    let cols: Vec<(usize, f64)> = t
+        .headers
+        .iter()
+        .enumerate()
+        .filter_map(|(k, h)| h.strip_prefix('p').and_then(|v| v.parse::<f64>().ok()).map(|pct| (k, pct)))
+        .collect();
+    if cols.len() < 2 || cols.windows(2).any(|w| w[1].1 <= w[0].1) {
+        anyhow::bail!("{}: line 1: expected the cycle's points p0 … p100 in increasing order (as `kneel gait --cycles` writes them), found `{}`", t.path.display(), t.headers.join(","));
+    }
+    let rows = (0..t.columns[0].len()).map(|i| cols.iter().map(|&(k, _)| t.columns[k][i]).collect()).collect();
+    Ok((cols.iter().map(|c| c.1).collect(), rows))
+}
+
+/// Gait cycles (`kneel gait --cycles`) drawn: every stride over its cycle and their mean ±
+/// SD, and a reference set's (another cycles CSV, e.g. the true knee cut at the true heel
+/// strikes) mean ± SD.
+fn plot_gait_cycles(ctx: &Ctx, a: &PlotArgs, size: (u32, u32), est: &Table) -> Result<Exit> {
+    if a.segment.is_some() || a.zero.is_some() || !a.window.is_empty() {
+        return Err(usage(format!("{}: gait cycles are drawn over the cycle: --segment, --zero and --window do not apply", a.input.display())));
+    }
+    let (percent, strides) = cycles_of(est)?;
+    let reference = match &a.reference {
+        Some(p) => {
+            let r = Table::read(p)?;
+            let (rp, rows) = cycles_of(&r)?;
+            if rp != percent {
+                anyhow::bail!("{}: its cycle has {} points, {} has {}: write both with the same gait.cycle_points", p.display(), rp.len(), a.input.display(), percent.len());
+            }
+            Some(rows)
+        }
+        None => None,
+    };
+    let title = a.title.clone().unwrap_or_else(|| format!("gait cycles: {}", a.input.display()));
+    let cycles = Cycles { percent: &percent, strides: &strides, reference: reference.as_deref() };
+    plot_cycles(&a.output, ctx.force, size, &title, &cycles).map_err(|e| e.context(format!("{}", a.input.display())))?;
     ctx.ui.info(format!("wrote {}", a.output.display()));
     Ok(Exit::Success)
 }
