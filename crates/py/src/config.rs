@@ -1,7 +1,7 @@
 //! The parameter file of the command line (`kneel config`, `--config`): one TOML document with
 //! a section per library. Same layout and defaults as the CLI's, so that one file serves both.
 
-use kneel_knee::{FusionParams, ImuCalibParams, PaperParams};
+use kneel_knee::{FusionParams, GaitParams, ImuCalibParams, PaperParams};
 use pyo3::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -20,6 +20,8 @@ pub struct Config {
     pub fusion: FusionParams,
     /// The IMU-only calibration.
     pub calibrate: ImuCalibParams,
+    /// The gait cycles (`kneel gait`).
+    pub gait: GaitParams,
 }
 
 fn checked(c: Config) -> PyResult<Config> {

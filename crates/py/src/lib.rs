@@ -11,6 +11,7 @@ pub mod config;
 pub mod convert;
 pub mod ekf;
 pub mod errors;
+pub mod gait;
 pub mod json;
 pub mod knee;
 pub mod sdlog;
@@ -37,6 +38,9 @@ mod _core {
 
     #[pymodule_export]
     use crate::config::{check_config, config_from_toml, config_to_toml, default_config};
+
+    #[pymodule_export]
+    use crate::gait::{default_gait_params, gait_cycles, strides_from_contacts};
 
     #[pymodule_export]
     use crate::knee::{

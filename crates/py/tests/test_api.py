@@ -162,8 +162,11 @@ def test_params_toml_round_trip_and_replace(tmp: Path) -> None:
     assert p.replace(gyro_range_dps=2000.0).gyro_range_dps == 2000.0
     # The CLI's parameter file: a section per library.
     text = kneel.default_config_toml()
-    for section in ("[ekf]", "[knee]", "[fusion]", "[calibrate]"):
+    for section in ("[ekf]", "[knee]", "[fusion]", "[calibrate]", "[gait]"):
         assert section in text
+    assert kneel.Config.from_toml(text) == kneel.Config()
+    gait = kneel.Config.from_toml("[gait]\ncycle_points = 51\nmin_stride_s = 0.6\n").gait
+    assert gait["cycle_points"] == 51 and gait["min_stride_s"] == 0.6 and gait["max_stride_s"] == kneel.Config().gait["max_stride_s"]
     cfg = kneel.Config.from_toml("[ekf]\ngyro_range_dps = 2000.0\n[fusion]\ngate_sigma = 4.0\n")
     assert cfg.ekf.gyro_range_dps == 2000.0 and cfg.fusion["gate_sigma"] == 4.0
     assert cfg.knee == kneel.Config().knee

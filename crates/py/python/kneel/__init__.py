@@ -63,6 +63,8 @@ __all__ = [
     "Ekf",
     "EkfFlags",
     "FilterError",
+    "GaitCycles",
+    "GaitWarning",
     "ImuData",
     "Inclination",
     "InclinationSample",
@@ -83,6 +85,7 @@ __all__ = [
     "calibrate",
     "check_mounting",
     "default_config_toml",
+    "gait_cycles",
     "hinge_angle",
     "incline",
     "incline_many",
@@ -458,15 +461,18 @@ class Params:
 
 
 _CONFIG_DEFAULTS: Dict[str, Any] = _core.default_config()
+# The sections of a Config besides [ekf] (a Params), in the parameter file's order.
+_CONFIG_SECTIONS = ("knee", "fusion", "calibrate", "gait")
 
 
 @dataclass(frozen=True)
 class Config:
     """The parameter file of the command line (``kneel config``, ``--config FILE``): one
     section per library — ``[ekf]`` (:class:`Params`), ``[knee]`` (the paper estimator),
-    ``[fusion]`` (the gyro-aided fusion) and ``[calibrate]`` (the IMU-only calibration).
-    Missing sections and keys take their defaults; unknown ones are a :class:`ParameterError`.
-    Pass it as ``params=`` to :func:`incline`, :func:`calibrate` or :func:`knee_angle`.
+    ``[fusion]`` (the gyro-aided fusion), ``[calibrate]`` (the IMU-only calibration) and
+    ``[gait]`` (the gait cycles). Missing sections and keys take their defaults; unknown ones
+    are a :class:`ParameterError`. Pass it as ``params=`` to :func:`incline`,
+    :func:`calibrate`, :func:`knee_angle` or :func:`gait_cycles`.
     """
 
     ekf: Params = field(default_factory=Params)
@@ -477,22 +483,24 @@ class Config:
     """The fusion filter's settings."""
     calibrate: Dict[str, Any] = field(default_factory=lambda: dict(_CONFIG_DEFAULTS["calibrate"]))
     """The IMU-only calibration's settings and acceptance limits."""
+    gait: Dict[str, Any] = field(default_factory=lambda: dict(_CONFIG_DEFAULTS["gait"]))
+    """The gait cycles' settings (:func:`gait_cycles`, ``kneel gait``)."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.ekf, (Params, Mapping)):
             raise TypeError(f"ekf: expected a Params or a mapping of parameter names to values, found {_found(self.ekf)}")
-        for k in ("knee", "fusion", "calibrate"):
+        for k in _CONFIG_SECTIONS:
             if not isinstance(getattr(self, k), Mapping):
                 raise TypeError(f"{k}: expected a mapping of the [{k}] settings' names to values, found {_found(getattr(self, k))}")
         ekf = self.ekf if isinstance(self.ekf, Params) else Params.from_dict(self.ekf)
-        full = _core.check_config({"ekf": ekf.to_dict(), "knee": self.knee, "fusion": self.fusion, "calibrate": self.calibrate})
+        full = _core.check_config({"ekf": ekf.to_dict(), **{k: getattr(self, k) for k in _CONFIG_SECTIONS}})
         object.__setattr__(self, "ekf", ekf)
-        for k in ("knee", "fusion", "calibrate"):
+        for k in _CONFIG_SECTIONS:
             object.__setattr__(self, k, full[k])
 
     def to_dict(self) -> Dict[str, Any]:
         """The sections as plain dicts."""
-        return {"ekf": self.ekf.to_dict(), "knee": dict(self.knee), "fusion": dict(self.fusion), "calibrate": dict(self.calibrate)}
+        return {"ekf": self.ekf.to_dict(), **{k: dict(getattr(self, k)) for k in _CONFIG_SECTIONS}}
 
     def to_toml(self) -> str:
         """The parameter file's TOML text (readable by ``kneel ... --config``)."""
@@ -502,7 +510,7 @@ class Config:
     def from_toml(cls, text: str) -> "Config":
         """Parse the parameter file's TOML text."""
         d = _core.config_from_toml(_text("text", text, "the parameter file's TOML text", "Config.read"))
-        return cls(Params(**d["ekf"]), d["knee"], d["fusion"], d["calibrate"])
+        return cls(Params(**d["ekf"]), d["knee"], d["fusion"], d["calibrate"], d["gait"])
 
     @classmethod
     def read(cls, path: PathLike) -> "Config":
@@ -990,6 +998,10 @@ def _warn_not_standing(q: Optional[Mapping[str, Any]], calib_params: Optional[Ma
         warnings.warn(message, CalibrationWarning, stacklevel=stacklevel)
 
 
+class GaitWarning(UserWarning):
+    """Strides that do not look like gait cut at its initial contacts (:attr:`GaitCycles.warning`)."""
+
+
 class MountingWarning(UserWarning):
     """A unit may have moved on its segment since the calibration (:func:`check_mounting`)."""
 
@@ -1283,6 +1295,158 @@ def hinge_angle(
 
 
 @dataclass(frozen=True, eq=False)
+class GaitCycles:
+    """The instrumented leg's strides and the knee angle over each (:func:`gait_cycles`,
+    ``kneel gait``): a stride runs from one initial contact to the next; angles are the knee's
+    (flexion positive), degrees; percentages are of the stride's duration from its first
+    contact."""
+
+    strides: Dict[str, FloatArray]
+    """The strides kept, in time order: one array per column of the strides CSV of ``kneel
+    gait`` (``start_s``, ``end_s``, ``duration_s``, ``cadence_spm`` (steps per minute,
+    ``120 / duration_s``), ``knee_contact_deg`` (at the initial contact), ``stance_peak_deg``
+    and ``stance_peak_pct`` (the loading response's peak flexion, in the first
+    ``stance_split_pct`` of the cycle), ``stance_min_deg`` and ``stance_min_pct`` (the least
+    flexion between it and the swing's peak), ``swing_peak_deg`` and ``swing_peak_pct``,
+    ``rom_deg`` (largest less least flexion), ``swing_rate_rad_s`` (the shank's peak forward
+    rate in the stride's swing; NaN for strides between given contacts))."""
+    cycles: FloatArray
+    """The knee over each stride at the points of :attr:`percent`, degrees, shape (strides,
+    cycle_points) (linear interpolation between the knee's samples)."""
+    percent: FloatArray
+    """The percent of the cycle of each point of :attr:`cycles` (0 to 100 inclusive)."""
+    rejected: List[Dict[str, Any]]
+    """The strides left out, in time order: ``start_s``, ``end_s`` and ``reason`` (too short
+    or too long, far from its neighbours' length, over a gap or a missing gyro sample, the knee
+    not covering it or held over an invalid input)."""
+    events: Dict[str, FloatArray]
+    """The events the strides were cut at: ``mid_swing_s`` (the swings' peaks),
+    ``swing_rate_rad_s`` (the smoothed forward rate there) and ``contact_s`` (the initial
+    contact after each swing; NaN where none was found). With ``contacts_s``, ``contact_s`` is
+    the contacts given and the other two are empty."""
+    summary: Optional[Dict[str, Any]]
+    """Mean ± SD of the strides' parameters (``{"mean": …, "sd": …}`` each: ``duration_s``,
+    ``cadence_spm``, ``knee_contact_deg``, ``stance_peak_deg``, ``stance_min_deg``,
+    ``swing_peak_deg``, ``swing_peak_pct``, ``rom_deg``), ``strides`` (their number) and the
+    mean cycle and its SD point by point (``cycle_mean_deg``, ``cycle_sd_deg``), as the
+    ``summary`` of ``kneel gait --json``; None when no stride was kept."""
+    warning: Optional[str] = None
+    """Why the strides do not look like gait cut at its initial contacts (fewer than half have
+    the knee's largest flexion at 50–90 % of the cycle: a hinge axis of the wrong sign, a
+    calibration of another unit, a movement that is not gait), as ``kneel gait`` warns; None
+    when they do. :func:`gait_cycles` also gives it as a :class:`GaitWarning`."""
+
+    def __len__(self) -> int:
+        """The number of strides kept."""
+        return len(self.strides["start_s"])
+
+    def to_dict(self) -> Dict[str, Any]:
+        """Columns of the strides CSV of ``kneel gait``: ``stride`` (numbered from 1), then
+        those of :attr:`strides`."""
+        return {"stride": np.arange(1, len(self) + 1), **self.strides}
+
+    def to_pandas(self) -> "pandas.DataFrame":
+        """A DataFrame with the strides CSV's columns, a row per stride (needs pandas)."""
+        return _frame(self.to_dict())
+
+    def __repr__(self) -> str:
+        return f"GaitCycles(strides={len(self)}, rejected={len(self.rejected)})"
+
+
+def _gait_params(params: Any) -> Optional[Dict[str, Any]]:
+    """The gait settings argument: a mapping of their names to values, or a Config's ``[gait]``."""
+    if params is None:
+        return None
+    if isinstance(params, Config):
+        return dict(params.gait)
+    if isinstance(params, Mapping):
+        return dict(params)
+    if isinstance(params, Params):
+        hint = " (a Params is the inclination filter's; the gait settings are a Config's [gait] section)"
+    elif isinstance(params, (str, os.PathLike)):
+        hint = " (read a parameter file with kneel.Config.read(path))"
+    else:
+        hint = ""
+    raise TypeError(
+        "params: expected a mapping of gait settings (kneel._core.default_gait_params() lists them) "
+        f"or a Config (its [gait] section), found {_found(params)}{hint}"
+    )
+
+
+def gait_cycles(
+    knee: Any,
+    shank: Optional[ImuData] = None,
+    calib: Optional[Calibration] = None,
+    *,
+    contacts_s: Optional[npt.ArrayLike] = None,
+    params: Union[Config, Mapping[str, Any], None] = None,
+) -> GaitCycles:
+    """The instrumented leg's strides and the knee angle over each (``kneel gait``).
+
+    The initial contacts come from the shank unit's gyro: its forward rate about the hinge
+    axis (``-hinge_shank · ω``) peaks once per stride in mid-swing and falls through zero as
+    the leg lands (the first downward zero crossing after each swing, interpolated between
+    samples). Consecutive contacts make a stride; strides too short or too long, far from
+    their neighbours' length, over a gap or a missing gyro sample, or where the knee is not
+    covered or was held over an invalid input (:attr:`KneeFlags.INVALID_INPUT`) are left out,
+    each with the reason (:attr:`GaitCycles.rejected`). A recording without swings gives no
+    strides (and ``summary`` None), not an error.
+
+    Args:
+        knee: the knee angle, a :class:`Knee` (:func:`knee_angle`'s result) — or any object
+            with ``t_s`` (s, strictly increasing) and ``knee_deg`` arrays and optionally
+            ``flags`` (:class:`KneeFlags`), such as :attr:`Simulation.truth` or the columns of
+            a knee CSV.
+        shank: the shank unit's stream (an :class:`ImuData`: its ``t_s`` and ``gyro_rad_s``)
+            on the knee's time base, the one the knee was computed from. Or give ``contacts_s``.
+        calib: the :class:`Calibration` whose hinge axis in the shank frame gives the forward
+            rate; default ``knee.calibration`` (with several standing windows, the first
+            part's). Only with ``shank``.
+        contacts_s: initial contacts measured otherwise (a foot switch, a force plate,
+            :attr:`Simulation.heel_strikes_s`), s, increasing, on the knee's time base
+            (``kneel gait --contacts``); instead of ``shank``.
+        params: the gait settings by name (``kneel._core.default_gait_params()`` lists them:
+            ``min_swing_rate_rad_s``, ``min_stride_s``, ``max_stride_s``, ``cycle_points``,
+            …), or a :class:`Config` whose ``[gait]`` section is used.
+
+    Raises TypeError for arguments of the wrong kind (both or neither of ``shank`` and
+    ``contacts_s``, no calibration), ValueError for arrays of the wrong shape or length, times
+    that do not increase, or a knee and a shank stream that are not on one time base, and
+    :class:`ParameterError` for an unknown setting or one out of range.
+    """
+    if not (hasattr(knee, "t_s") and hasattr(knee, "knee_deg")):
+        raise TypeError(f"knee: expected a Knee (knee_angle's result) or an object with t_s and knee_deg arrays, found {_found(knee)}")
+    flags = getattr(knee, "flags", None)
+    gp = _gait_params(params)
+    if shank is not None and contacts_s is not None:
+        raise TypeError("give either shank (initial contacts from its gyro) or contacts_s (initial contacts measured otherwise, s), not both")
+    if contacts_s is not None:
+        if calib is not None:
+            raise TypeError("calib: only with shank (its hinge axis gives the shank's forward rate); strides between contacts_s need none")
+        if isinstance(contacts_s, (str, bytes, Mapping)):
+            raise TypeError(f"contacts_s: expected an array of contact times, s, found {_found(contacts_s)}")
+        d = _core.strides_from_contacts(contacts_s, knee.t_s, knee.knee_deg, flags, gp)
+    elif shank is not None:
+        if not all(hasattr(shank, a) for a in ("t_s", "gyro_rad_s")):
+            raise TypeError(f"shank: expected an ImuData (t_s, gyro_rad_s), found {_found(shank)}")
+        cal = _calibration("calib", calib, optional=True)
+        if cal is None:
+            cal = getattr(knee, "calibration", None)
+            if not isinstance(cal, Calibration):
+                raise TypeError(
+                    "calib: expected a Calibration (its hinge axis in the shank frame gives the shank's forward rate); "
+                    f"the knee given has none ({_found(knee)}): pass calib="
+                )
+        d = _core.gait_cycles(shank.t_s, shank.gyro_rad_s, cal.hinge_shank, knee.t_s, knee.knee_deg, flags, gp)
+    else:
+        raise TypeError("give shank (an ImuData: the initial contacts from its gyro) or contacts_s (initial contacts measured otherwise, s)")
+    g = GaitCycles(d["strides"], d["cycles"], d["percent"], d["rejected"], d["events"], d["summary"], d["warning"])
+    if g.warning is not None:
+        warnings.warn(g.warning, GaitWarning, stacklevel=2)
+    return g
+
+
+@dataclass(frozen=True, eq=False)
 class Decoded:
     """Logs decoded onto one time base: the units in input order and the decode report."""
 
@@ -1455,6 +1619,9 @@ class Simulation:
     """The still standing window at the start, s."""
     config: Dict[str, Any]
     """The full simulator config used."""
+    heel_strikes_s: FloatArray
+    """True heel strikes of the instrumented leg (the instants the stride phase reaches 1, 2,
+    3, …), s: the reference for :func:`gait_cycles` (``contacts_s=``); ``heel_strikes.csv``."""
 
 
 def simulate(
@@ -1482,7 +1649,8 @@ def simulate(
     name is a TypeError: load the file into a dict first).
 
     With ``out_dir`` the files of ``kneel simulate --out`` are written too: ``thigh.csv``,
-    ``shank.csv``, ``truth.csv``, ``calibration.json``, ``config.json``, and with
+    ``shank.csv``, ``truth.csv``, ``heel_strikes.csv`` (column ``t``, s), ``calibration.json``,
+    ``config.json``, and with
     ``format="imul"`` the two units' raw logs ``thigh.imul`` and ``shank.imul`` (each on its
     own drifting clock, with sync pulses; ``imul_options`` sets the clocks, the sync trains
     and injected faults) for :func:`read_logs` to decode and align.
@@ -1515,7 +1683,10 @@ def simulate(
         tr["gyro_thigh_rad_s"], tr["gyro_shank_rad_s"], tr["accel_thigh_m_s2"], tr["accel_shank_m_s2"],
     )
     w = d["standing_window_s"]
-    return Simulation(_imu_from(d["thigh"]), _imu_from(d["shank"]), truth, Calibration.from_dict(d["calibration"]), (float(w[0]), float(w[1])), d["config"])
+    return Simulation(
+        _imu_from(d["thigh"]), _imu_from(d["shank"]), truth, Calibration.from_dict(d["calibration"]), (float(w[0]), float(w[1])), d["config"],
+        d["heel_strikes_s"],
+    )
 
 
 def _merge(base: Dict[str, Any], over: Mapping[str, Any]) -> Dict[str, Any]:

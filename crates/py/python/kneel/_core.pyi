@@ -32,6 +32,9 @@ __all__ = [
     "check_calibration",
     "check_mounting",
     "default_knee_params",
+    "default_gait_params",
+    "gait_cycles",
+    "strides_from_contacts",
     "hinge_angle",
     "knee_angle",
     "csv_columns",
@@ -194,6 +197,23 @@ def check_mounting(
 def calibration_from_json(text: str) -> Dict[str, Any]: ...
 def calibration_to_json(calib: Mapping[str, Any]) -> str: ...
 def default_knee_params() -> Dict[str, Dict[str, Any]]: ...
+def gait_cycles(
+    shank_t: npt.ArrayLike,
+    shank_gyr: npt.ArrayLike,
+    hinge_shank: npt.ArrayLike,
+    knee_t: npt.ArrayLike,
+    knee_deg: npt.ArrayLike,
+    knee_flags: Optional[npt.ArrayLike] = None,
+    params: Optional[Mapping[str, Any]] = None,
+) -> Dict[str, Any]: ...
+def strides_from_contacts(
+    contacts_t: npt.ArrayLike,
+    knee_t: npt.ArrayLike,
+    knee_deg: npt.ArrayLike,
+    knee_flags: Optional[npt.ArrayLike] = None,
+    params: Optional[Mapping[str, Any]] = None,
+) -> Dict[str, Any]: ...
+def default_gait_params() -> Dict[str, Any]: ...
 def csv_columns(columns: Mapping[str, str]) -> Dict[str, str]: ...
 def not_standing(quality: Mapping[str, Any], calib_params: Optional[Mapping[str, Any]] = None) -> Optional[str]: ...
 def standing_warning(quality: Mapping[str, Any], calib_params: Optional[Mapping[str, Any]] = None) -> Optional[str]: ...

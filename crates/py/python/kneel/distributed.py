@@ -389,9 +389,12 @@ def _settings(
     if smooth is None:
         # As kneel batch: the offline smoothers on whole recordings; chunks are causal.
         smooth = chunk_s is None
+    # The pipeline cuts no gait cycles: its settings (and so the outputs' fingerprint) leave the
+    # [gait] section out, so that outputs made before the section existed stay current.
+    config = {k: v for k, v in cfg.to_dict().items() if k != "gait"}
     return {
         "static_s": _static(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
-        "method": method, "config": cfg.to_dict(), "smooth": bool(smooth), "chunk_s": chunk_s,
+        "method": method, "config": config, "smooth": bool(smooth), "chunk_s": chunk_s,
         "units": dict(_DEFAULT_UNITS) if units is None else units,
         "align": align,
     }

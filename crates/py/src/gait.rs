@@ -1,0 +1,206 @@
+//! `gait_cycles` and `strides_from_contacts` (kneel-knee's gait cycles, `kneel gait`): the
+//! instrumented leg's strides and the knee angle over each.
+
+use kneel_knee::{GaitCycles, GaitEvents, GaitParams, KneeFlags, KneeSeries, RejectedStride, Stride};
+use numpy::PyArray2;
+use numpy::ndarray::Array2;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::convert::{out1, rows3, vec1, vec3};
+use crate::{errors, json};
+
+/// The knee series as given: times, angle and, from the knee's flags, which samples are
+/// measurements.
+struct Knee {
+    t_s: Vec<f64>,
+    knee_deg: Vec<f64>,
+    valid: Option<Vec<bool>>,
+}
+
+impl Knee {
+    fn series(&self) -> KneeSeries<'_> {
+        KneeSeries { t_s: &self.t_s, knee_deg: &self.knee_deg, valid: self.valid.as_deref() }
+    }
+}
+
+fn same_length(name: &str, n: usize, of: &str, found: usize) -> PyResult<()> {
+    if found != n {
+        return Err(PyValueError::new_err(format!("{name}: expected {n} samples (the length of {of}), found {found}")));
+    }
+    Ok(())
+}
+
+/// Times that must be finite and strictly increasing, checked here so that the error names the
+/// argument (a `ValueError`, as for every other time axis). Arguments are named as the Python
+/// API has them (`knee.t_s`, `shank.gyro_rad_s`, `contacts_s`), as `knee_angle`'s are.
+fn increasing(name: &str, what: &str, t: &[f64]) -> PyResult<()> {
+    if let Some(i) = t.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{name}: expected finite, strictly increasing {what}, found {} at index {i}", t[i])));
+    }
+    for (i, w) in t.windows(2).enumerate() {
+        if w[1] <= w[0] {
+            return Err(PyValueError::new_err(format!(
+                "{name}: expected strictly increasing {what}, found {} s at index {} after {} s at index {i}",
+                w[1],
+                i + 1,
+                w[0]
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn knee_arg(knee_t: &Bound<'_, PyAny>, knee_deg: &Bound<'_, PyAny>, knee_flags: Option<&Bound<'_, PyAny>>) -> PyResult<Knee> {
+    let t_s = vec1(knee_t, "knee.t_s")?;
+    let deg = vec1(knee_deg, "knee.knee_deg")?;
+    same_length("knee.knee_deg", t_s.len(), "knee.t_s", deg.len())?;
+    let valid = match knee_flags.filter(|f| !f.is_none()) {
+        Some(f) => {
+            let flags = vec1(f, "knee.flags")?;
+            same_length("knee.flags", t_s.len(), "knee.t_s", flags.len())?;
+            // As `kneel gait` reads the knee CSV's flags column.
+            Some(flags.iter().map(|v| !(v.is_finite() && (*v as u32) & KneeFlags::INVALID_INPUT.0 != 0)).collect())
+        }
+        None => None,
+    };
+    increasing("knee.t_s", "sample times", &t_s)?;
+    Ok(Knee { t_s, knee_deg: deg, valid })
+}
+
+/// The gait settings from a mapping of [`GaitParams`] fields (unknown keys and values out of
+/// range are a `ParameterError`).
+fn params_arg(params: Option<&Bound<'_, PyAny>>) -> PyResult<GaitParams> {
+    let p: GaitParams = json::build(&GaitParams::default(), params, None, "params")?;
+    p.validate().map_err(|e| errors::ParameterError::new_err(format!("params: {e}")))?;
+    Ok(p)
+}
+
+/// As `kneel gait`: the knee series and the shank stream must share their time base.
+fn check_overlap(knee_t: &[f64], shank_t: &[f64]) -> PyResult<()> {
+    let (Some(&a0), Some(&a1), Some(&b0), Some(&b1)) = (knee_t.first(), knee_t.last(), shank_t.first(), shank_t.last()) else {
+        return Ok(());
+    };
+    let overlap = (a1.min(b1) - a0.max(b0)).max(0.0);
+    if overlap < 0.5 * (a1 - a0) {
+        return Err(PyValueError::new_err(format!(
+            "knee.t_s spans {a0:.2}–{a1:.2} s and shank.t_s spans {b0:.2}–{b1:.2} s: they are not on one time base (give the shank stream the knee was computed from)"
+        )));
+    }
+    Ok(())
+}
+
+/// A column of the strides table: its name (the strides CSV's, `kneel gait -o`) and value.
+type Column = (&'static str, fn(&Stride) -> f64);
+
+/// The strides CSV's columns but `stride` (the row number).
+const STRIDE_COLUMNS: [Column; 13] = [
+    ("start_s", |s| s.start_s),
+    ("end_s", |s| s.end_s),
+    ("duration_s", |s| s.duration_s),
+    ("cadence_spm", |s| 120.0 / s.duration_s),
+    ("knee_contact_deg", |s| s.knee_contact_deg),
+    ("stance_peak_deg", |s| s.stance_peak_deg),
+    ("stance_peak_pct", |s| s.stance_peak_pct),
+    ("stance_min_deg", |s| s.stance_min_deg),
+    ("stance_min_pct", |s| s.stance_min_pct),
+    ("swing_peak_deg", |s| s.swing_peak_deg),
+    ("swing_peak_pct", |s| s.swing_peak_pct),
+    ("rom_deg", |s| s.rom_deg),
+    ("swing_rate_rad_s", |s| s.swing_rate_rad_s),
+];
+
+/// The strides, the events and the summary as a dict of NumPy arrays (see `kneel.GaitCycles`).
+fn cycles_dict<'py>(py: Python<'py>, c: &GaitCycles, p: &GaitParams) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let strides = PyDict::new(py);
+    for (name, f) in STRIDE_COLUMNS {
+        strides.set_item(name, out1(py, c.strides.iter().map(f).collect()))?;
+    }
+    d.set_item("strides", strides)?;
+    let n = p.cycle_points;
+    let flat: Vec<f64> = c.strides.iter().flat_map(|s| s.cycle_deg.iter().copied()).collect();
+    let cycles = Array2::from_shape_vec((c.strides.len(), n), flat).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    d.set_item("cycles", PyArray2::from_owned_array(py, cycles))?;
+    d.set_item("percent", out1(py, (0..n).map(|q| 100.0 * q as f64 / (n - 1) as f64).collect()))?;
+    let rejected = PyList::empty(py);
+    for RejectedStride { start_s, end_s, reason } in &c.rejected {
+        let r = PyDict::new(py);
+        r.set_item("start_s", start_s)?;
+        r.set_item("end_s", end_s)?;
+        r.set_item("reason", reason)?;
+        rejected.append(r)?;
+    }
+    d.set_item("rejected", rejected)?;
+    let events = PyDict::new(py);
+    let GaitEvents { mid_swing_s, swing_rate_rad_s, contact_s } = &c.events;
+    events.set_item("mid_swing_s", out1(py, mid_swing_s.clone()))?;
+    events.set_item("swing_rate_rad_s", out1(py, swing_rate_rad_s.clone()))?;
+    events.set_item("contact_s", out1(py, contact_s.clone()))?;
+    d.set_item("events", events)?;
+    let summary = kneel_knee::summarize_strides(&c.strides).map(|s| json::struct_to_py(py, &s)).transpose()?;
+    d.set_item("summary", summary)?;
+    d.set_item("warning", kneel_knee::implausible_cycle(&c.strides))?;
+    Ok(d)
+}
+
+/// The instrumented leg's strides and the knee over each (`kneel gait --shank --calib`):
+/// initial contacts from the shank unit's gyro (`shank_t`, `shank_gyr`, rad/s) and the
+/// calibration's hinge axis in the shank frame (`hinge_shank`), the knee series (`knee_t`,
+/// `knee_deg`; `knee_flags`, the knee's flags: samples held over an invalid input leave their
+/// stride out) cut at them. `params`: a mapping of `GaitParams` fields.
+#[pyfunction]
+#[pyo3(signature = (shank_t, shank_gyr, hinge_shank, knee_t, knee_deg, knee_flags=None, params=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn gait_cycles<'py>(
+    py: Python<'py>,
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    hinge_shank: &Bound<'py, PyAny>,
+    knee_t: &Bound<'py, PyAny>,
+    knee_deg: &Bound<'py, PyAny>,
+    knee_flags: Option<&Bound<'py, PyAny>>,
+    params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = params_arg(params)?;
+    let t_s = vec1(shank_t, "shank.t_s")?;
+    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
+    same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
+    let h = vec3(hinge_shank, "calib.hinge_shank")?;
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    check_overlap(&knee.t_s, &t_s)?;
+    let g = gyro.rows();
+    let c = py.detach(|| kneel_knee::gait_cycles(&t_s, g, h, &knee.series(), &p)).map_err(errors::knee)?;
+    cycles_dict(py, &c, &p)
+}
+
+/// The strides between initial contacts found otherwise (`kneel gait --contacts`): `contacts_t`
+/// (s, increasing, on the knee's time base; a foot switch's, a force plate's), the knee series
+/// as in [`gait_cycles`]. The strides' `swing_rate_rad_s` is NaN; `events` has the contacts
+/// only.
+#[pyfunction]
+#[pyo3(signature = (contacts_t, knee_t, knee_deg, knee_flags=None, params=None))]
+pub fn strides_from_contacts<'py>(
+    py: Python<'py>,
+    contacts_t: &Bound<'py, PyAny>,
+    knee_t: &Bound<'py, PyAny>,
+    knee_deg: &Bound<'py, PyAny>,
+    knee_flags: Option<&Bound<'py, PyAny>>,
+    params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = params_arg(params)?;
+    let contacts = vec1(contacts_t, "contacts_s")?;
+    increasing("contacts_s", "contact times", &contacts)?;
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    let (strides, rejected) = py.detach(|| kneel_knee::strides_from_contacts(&contacts, &knee.series(), &p)).map_err(errors::knee)?;
+    // As `kneel gait --contacts`: the events are the contacts given.
+    let events = GaitEvents { contact_s: contacts, ..GaitEvents::default() };
+    cycles_dict(py, &GaitCycles { events, strides, rejected }, &p)
+}
+
+/// The default gait settings (`[gait]` of the parameter file) as a dict.
+#[pyfunction]
+pub fn default_gait_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
+    json::struct_to_py(py, &GaitParams::default())
+}
