@@ -343,15 +343,29 @@ fn demo_prints_the_table_and_writes_its_files() {
         "table.csv",
         "knee.png",
         "knee_full.png",
+        "heel_strikes.csv",
+        "strides.csv",
+        "cycles.csv",
     ] {
         assert!(d.join("demo").join(f).is_file(), "demo did not write {f}");
     }
+    // The gait cycles per speed against the simulator's strides.
+    assert!(stdout.contains("Gait cycles (kneel gait)"), "{stdout}");
     let report = json(&d.join("demo/report.json"));
     let rows = report["rows"].as_array().unwrap();
     let all = rows.iter().find(|r| r["speed"] == "all").unwrap();
     let fused = all["knee_fused_rms_deg"].as_f64().unwrap();
     assert!(fused > 0.0 && fused < 2.0, "demo fused knee RMS {fused}°");
     assert!(report["hinge_axis_error_deg"][0].as_f64().unwrap() < 3.0);
+    let gait = report["gait"].as_array().unwrap();
+    assert_eq!(gait.len(), 5, "{gait:?}");
+    for g in gait {
+        let (n, truth) = (g["strides"].as_u64().unwrap(), g["true_strides"].as_u64().unwrap());
+        assert!(n >= 1 && n + 1 >= truth, "{g}");
+        assert!(g["contact_offset_ms"].as_f64().unwrap().abs() < 60.0, "{g}");
+        let swing = &g["swing_peak_deg"];
+        assert!((swing[0].as_f64().unwrap() - swing[1].as_f64().unwrap()).abs() < 2.0, "{g}");
+    }
     // A second run into the same folder needs --force.
     let (code, _, stderr) = run(&["demo", "--out", "demo", "--segment-s", "6", "-q"], d);
     assert_eq!(code, 1);

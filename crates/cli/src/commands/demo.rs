@@ -64,6 +64,79 @@ pub struct DemoReport {
     pub timings_s: Vec<(String, f64)>,
     /// Whether the decode reported data loss.
     pub data_loss: bool,
+    /// The gait cycles per speed (`kneel gait` on the offline knee) against the truth's.
+    pub gait: Vec<GaitRow>,
+}
+
+/// One speed's strides (`kneel gait` on the offline knee, contacts from the shank's gyro)
+/// against the simulator's (its true knee cut at its true heel strikes).
+#[derive(Debug, Clone, Serialize)]
+pub struct GaitRow {
+    /// Treadmill speed, mph.
+    pub speed_mph: f64,
+    /// Strides found at this speed.
+    pub strides: usize,
+    /// The truth's strides at this speed.
+    pub true_strides: usize,
+    /// Mean of contact − true heel strike, ms (strides matched within 0.15 s).
+    pub contact_offset_ms: f64,
+    /// Mean peak flexion in swing, estimated and true, degrees.
+    pub swing_peak_deg: [f64; 2],
+    /// Mean range of motion, estimated and true, degrees.
+    pub rom_deg: [f64; 2],
+}
+
+/// The strides per speed, against the truth's.
+fn gait_rows(found: &[kneel_knee::Stride], truth: &[kneel_knee::Stride], speed_at: impl Fn(f64) -> f64) -> Vec<GaitRow> {
+    let mut speeds: Vec<f64> = truth.iter().map(|s| speed_at(s.start_s)).filter(|v| *v > 0.0).collect();
+    speeds.sort_by(f64::total_cmp);
+    speeds.dedup();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    speeds
+        .into_iter()
+        .map(|v| {
+            let est: Vec<&kneel_knee::Stride> = found.iter().filter(|s| speed_at(s.start_s) == v).collect();
+            let tru: Vec<&kneel_knee::Stride> = truth.iter().filter(|s| speed_at(s.start_s) == v).collect();
+            let offsets: Vec<f64> = est
+                .iter()
+                .filter_map(|e| tru.iter().map(|t| e.start_s - t.start_s).find(|d| d.abs() < 0.15))
+                .map(|d| d * 1e3)
+                .collect();
+            let pick = |set: &[&kneel_knee::Stride], f: fn(&kneel_knee::Stride) -> f64| mean(&set.iter().map(|s| f(s)).collect::<Vec<_>>());
+            GaitRow {
+                speed_mph: v,
+                strides: est.len(),
+                true_strides: tru.len(),
+                contact_offset_ms: mean(&offsets),
+                swing_peak_deg: [pick(&est, |s| s.swing_peak_deg), pick(&tru, |s| s.swing_peak_deg)],
+                rom_deg: [pick(&est, |s| s.rom_deg), pick(&tru, |s| s.rom_deg)],
+            }
+        })
+        .collect()
+}
+
+fn gait_text(rows: &[GaitRow], markdown: bool) -> String {
+    let head = ["speed", "strides", "contact − heel strike", "swing peak est / true", "ROM est / true"];
+    let mut s = if markdown {
+        format!("| {} |\n|{}\n", head.join(" | "), "---|".repeat(head.len()))
+    } else {
+        format!("{:>10} {:>9} {:>22} {:>22} {:>18}\n", head[0], head[1], head[2], head[3], head[4])
+    };
+    for r in rows {
+        let cells = [
+            format!("{} mph", r.speed_mph),
+            format!("{} / {}", r.strides, r.true_strides),
+            format!("{:+.0} ms", r.contact_offset_ms),
+            format!("{:.1} / {:.1}°", r.swing_peak_deg[0], r.swing_peak_deg[1]),
+            format!("{:.1} / {:.1}°", r.rom_deg[0], r.rom_deg[1]),
+        ];
+        if markdown {
+            s += &format!("| {} |\n", cells.join(" | "));
+        } else {
+            s += &format!("{:>10} {:>9} {:>22} {:>22} {:>18}\n", cells[0], cells[1], cells[2], cells[3], cells[4]);
+        }
+    }
+    s
 }
 
 fn rotation_angle_deg(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> f64 {
@@ -341,6 +414,22 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     })?;
     lap("offline: smoothed inclinations + knee", &mut timings);
 
+    // 5c. Gait cycles on the offline knee, as `kneel gait` finds them, and the truth's: its
+    //     knee cut at its heel strikes (both on the thigh unit's clock).
+    let ks_deg: Vec<f64> = knee_smoothed.iter().map(|k| k.knee_deg).collect();
+    let knee_series = kneel_knee::KneeSeries { t_s: &thigh.t_s, knee_deg: &ks_deg, valid: None };
+    let cycles = kneel_knee::gait_cycles(&shank.t_s, &shank.gyro_rad_s, calib.hinge_shank, &knee_series, &ctx.cfg.gait)?;
+    let true_knee: Vec<f64> = truth.knee_deg.iter().map(|k| k - rec.calibration.knee0_deg).collect();
+    let strikes: Vec<f64> = rec.heel_strikes_s.iter().map(|&t| opts.thigh_clock.local_s(t)).collect();
+    let (true_strides, _) = kneel_knee::strides_from_contacts(&strikes, &kneel_knee::KneeSeries { t_s: &truth.t_s, knee_deg: &true_knee, valid: None }, &ctx.cfg.gait)?;
+    out::write_with(&p("strides.csv"), ctx.force, |w| super::gait::write_strides(w, &cycles.strides).map_err(Into::into))?;
+    out::write_with(&p("cycles.csv"), ctx.force, |w| super::gait::write_cycles(w, &cycles.strides).map_err(Into::into))?;
+    let gait = gait_rows(&cycles.strides, &true_strides, |t| {
+        let i = truth.t_s.partition_point(|&x| x < t).min(truth.t_s.len().saturating_sub(1));
+        truth.speed_mph.get(i).copied().unwrap_or(f64::NAN)
+    });
+    lap("gait cycles", &mut timings);
+
     // 6. Score against the truth (interpolated onto the decoded grid), per speed.
     let t = &thigh.t_s;
     let ref_knee = eval::interp(&truth.t_s, &truth.knee_deg, t);
@@ -447,6 +536,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
         rows: table.clone(),
         timings_s: timings.clone(),
         data_loss: report.data_loss,
+        gait: gait.clone(),
     };
     out::write_bytes(
         &p("report.json"),
@@ -485,18 +575,21 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
          Cooper 2009 is the paper's Table 2 (7 subjects, camera calibration).\n\n\
          IMU-only calibration: hinge axis error thigh {:.2}°, shank {:.2}°; M12_0 error {:.2}°.\n\n\
          Mounting check (`kneel check`): {}.\n\n\
+         Gait cycles (`kneel gait` on the offline knee, contacts from the shank's gyro) against the truth's (its knee cut at its heel strikes):\n\n{}\n\
          Files: thigh.imul, shank.imul (raw logs), thigh.csv, shank.csv (decoded, aligned), decode_report.json,\n\
          thigh_inclination.csv, shank_inclination.csv, calib.json, mounting.json, knee_paper.csv, knee_fused.csv, knee_smoothed.csv,\n\
+         strides.csv, cycles.csv,\n\
          truth.csv, heel_strikes.csv, calibration.json (true), config.json, table.csv, report.json, report.md, knee.png, knee_full.png.\n\n\
          Wall time: {total_s:.2} s.\n",
         table_text(&table, true),
         hinge_axis_error_deg[0],
         hinge_axis_error_deg[1],
         m12_error_deg,
-        mounting.summary
+        mounting.summary,
+        gait_text(&gait, true)
     );
     out::write_bytes(&p("report.md"), ctx.force, md.as_bytes())?;
-    out::print(&format!("{heading}\n{}", table_text(&table, false)))?;
+    out::print(&format!("{heading}\n{}\nGait cycles (kneel gait) against the simulator's strides:\n{}", table_text(&table, false), gait_text(&gait, false)))?;
     ctx.ui
         .info(format!("wrote {} in {total_s:.2} s", display_dir(&dir)));
     Ok(data_loss_exit(&ctx.ui, Some(&report)))

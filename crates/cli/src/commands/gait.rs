@@ -170,7 +170,7 @@ fn num(x: f64, decimals: usize) -> String {
 }
 
 /// The strides CSV ([`STRIDES_HEADER`]): one row per stride, numbered from 1.
-pub fn write_strides(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
+pub(crate) fn write_strides(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
     let mut text = format!("{STRIDES_HEADER}\n");
     for (k, s) in strides.iter().enumerate() {
         let cells = [
@@ -209,7 +209,7 @@ fn point_name(q: usize, n: usize) -> String {
 
 /// The cycles CSV: `stride,start_s,duration_s` and the knee at each point of the normalised
 /// cycle, one row per stride.
-pub fn write_cycles(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
+pub(crate) fn write_cycles(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
     let n = strides.first().map_or(0, |s| s.cycle_deg.len());
     let mut text = String::from("stride,start_s,duration_s");
     for q in 0..n {
