@@ -261,6 +261,75 @@ pub fn implausible_cycle(strides: &[Stride]) -> Option<String> {
     })
 }
 
+/// The strides CSV's header (`kneel gait -o`), without its newline.
+pub const STRIDES_CSV_HEADER: &str = "stride,start_s,end_s,duration_s,cadence_spm,knee_contact_deg,stance_peak_deg,stance_peak_pct,stance_min_deg,stance_min_pct,swing_peak_deg,swing_peak_pct,rom_deg,swing_rate_rad_s";
+
+fn num(x: f64, decimals: usize) -> String {
+    if x.is_finite() { crate::Fixed(x, decimals).to_string() } else { String::new() }
+}
+
+/// The strides CSV ([`STRIDES_CSV_HEADER`]): one row per stride, numbered from 1; times to the
+/// microsecond, angles to 4 decimals, percentages to 2, cadence (`120 / duration_s`, steps per
+/// minute) to 3; a NaN is an empty cell.
+pub fn write_strides_csv(w: &mut dyn std::io::Write, strides: &[Stride]) -> std::io::Result<()> {
+    let mut text = format!("{STRIDES_CSV_HEADER}\n");
+    for (k, s) in strides.iter().enumerate() {
+        let cells = [
+            num(s.start_s, 6),
+            num(s.end_s, 6),
+            num(s.duration_s, 6),
+            num(120.0 / s.duration_s, 3),
+            num(s.knee_contact_deg, 4),
+            num(s.stance_peak_deg, 4),
+            num(s.stance_peak_pct, 2),
+            num(s.stance_min_deg, 4),
+            num(s.stance_min_pct, 2),
+            num(s.swing_peak_deg, 4),
+            num(s.swing_peak_pct, 2),
+            num(s.rom_deg, 4),
+            num(s.swing_rate_rad_s, 4),
+        ];
+        text += &format!("{},{}\n", k + 1, cells.join(","));
+    }
+    w.write_all(text.as_bytes())
+}
+
+/// The column name of point `q` of `n` of the cycle: `p` and its percent (`p0` … `p100` for
+/// 101 points; `p2.5` where it falls between whole percents).
+fn point_name(q: usize, n: usize) -> String {
+    let pct = 100.0 * q as f64 / (n - 1) as f64;
+    let mut s = format!("{pct:.3}");
+    while s.ends_with('0') {
+        s.pop();
+    }
+    if s.ends_with('.') {
+        s.pop();
+    }
+    format!("p{s}")
+}
+
+/// The cycles CSV (`kneel gait --cycles`): `stride,start_s,duration_s` and the knee at each
+/// point of the stride's normalised cycle (`p0` … `p100`), degrees to 4 decimals, a row per
+/// stride.
+pub fn write_cycles_csv(w: &mut dyn std::io::Write, strides: &[Stride]) -> std::io::Result<()> {
+    let n = strides.first().map_or(0, |s| s.cycle_deg.len());
+    let mut text = String::from("stride,start_s,duration_s");
+    for q in 0..n {
+        text += ",";
+        text += &point_name(q, n);
+    }
+    text.push('\n');
+    for (k, s) in strides.iter().enumerate() {
+        text += &format!("{},{},{}", k + 1, num(s.start_s, 6), num(s.duration_s, 6));
+        for v in &s.cycle_deg {
+            text.push(',');
+            text += &num(*v, 4);
+        }
+        text.push('\n');
+    }
+    w.write_all(text.as_bytes())
+}
+
 /// The knee series that [`gait_cycles`] cuts into strides.
 #[derive(Debug, Clone, Copy)]
 pub struct KneeSeries<'a> {
@@ -891,6 +960,36 @@ mod tests {
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 0.0075, "{x} vs {y}");
         }
+    }
+
+    #[test]
+    fn the_csv_files() {
+        let h = [0.0, 1.0, 0.0];
+        let g = gait(1.1, 100.0, 8.0, h);
+        let c = gait_cycles(&g.t, &g.gyro, h, &series(&g), &GaitParams::default()).unwrap();
+        let mut out = Vec::new();
+        write_strides_csv(&mut out, &c.strides).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], STRIDES_CSV_HEADER);
+        assert_eq!(lines.len(), c.strides.len() + 1);
+        let cells: Vec<&str> = lines[1].split(',').collect();
+        assert_eq!(cells.len(), 14);
+        assert_eq!(cells[0], "1");
+        assert_eq!(cells[1], format!("{:.6}", c.strides[0].start_s));
+        assert_eq!(cells[4], format!("{:.3}", 120.0 / c.strides[0].duration_s));
+        let mut out = Vec::new();
+        write_cycles_csv(&mut out, &c.strides).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let head: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+        assert_eq!(head.len(), 3 + 101);
+        assert_eq!((head[3], head[53], head[103]), ("p0", "p50", "p100"));
+        assert_eq!((point_name(1, 201), point_name(3, 7)), ("p0.5".to_string(), "p50".to_string()));
+        // Given contacts have no swing rate: an empty cell.
+        let (s, _) = strides_from_contacts(&g.contacts, &series(&g), &GaitParams::default()).unwrap();
+        let mut out = Vec::new();
+        write_strides_csv(&mut out, &s).unwrap();
+        assert!(String::from_utf8(out).unwrap().lines().nth(1).unwrap().ends_with(','));
     }
 
     #[test]

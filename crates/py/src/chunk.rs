@@ -542,7 +542,7 @@ fn floats(obj: &Bound<'_, PyAny>, name: &str, n: usize) -> PyResult<Vec<f64>> {
     Ok(v)
 }
 
-fn write_file(
+pub(crate) fn write_file(
     py: Python<'_>,
     path: PathBuf,
     body: impl FnOnce(&mut dyn Write) -> std::io::Result<()> + Send,

@@ -204,3 +204,73 @@ pub fn strides_from_contacts<'py>(
 pub fn default_gait_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
     json::struct_to_py(py, &GaitParams::default())
 }
+
+/// A stride with only the given fields (the rest NaN), for the writers.
+fn blank_stride() -> Stride {
+    Stride {
+        start_s: f64::NAN,
+        end_s: f64::NAN,
+        duration_s: f64::NAN,
+        knee_contact_deg: f64::NAN,
+        stance_peak_deg: f64::NAN,
+        stance_peak_pct: f64::NAN,
+        stance_min_deg: f64::NAN,
+        stance_min_pct: f64::NAN,
+        swing_peak_deg: f64::NAN,
+        swing_peak_pct: f64::NAN,
+        rom_deg: f64::NAN,
+        swing_rate_rad_s: f64::NAN,
+        cycle_deg: Vec::new(),
+    }
+}
+
+/// Write the strides CSV of `kneel gait -o` (the same bytes): `strides`, a mapping of the
+/// columns as `gait_cycles` returns them (`cadence_spm` is derived from `duration_s`, as the
+/// command line derives it).
+#[pyfunction]
+pub fn write_strides_csv(py: Python<'_>, path: std::path::PathBuf, strides: &Bound<'_, PyDict>) -> PyResult<()> {
+    let col = |name: &str| -> PyResult<Vec<f64>> {
+        let v = strides.get_item(name)?.ok_or_else(|| PyValueError::new_err(format!("strides: no column {name:?}")))?;
+        vec1(&v, &format!("strides[{name:?}]"))
+    };
+    let start = col("start_s")?;
+    let n = start.len();
+    let mut rows: Vec<Stride> = start.iter().map(|&s| Stride { start_s: s, ..blank_stride() }).collect();
+    type Set = fn(&mut Stride, f64);
+    let fields: [(&str, Set); 11] = [
+        ("end_s", |s, v| s.end_s = v),
+        ("duration_s", |s, v| s.duration_s = v),
+        ("knee_contact_deg", |s, v| s.knee_contact_deg = v),
+        ("stance_peak_deg", |s, v| s.stance_peak_deg = v),
+        ("stance_peak_pct", |s, v| s.stance_peak_pct = v),
+        ("stance_min_deg", |s, v| s.stance_min_deg = v),
+        ("stance_min_pct", |s, v| s.stance_min_pct = v),
+        ("swing_peak_deg", |s, v| s.swing_peak_deg = v),
+        ("swing_peak_pct", |s, v| s.swing_peak_pct = v),
+        ("rom_deg", |s, v| s.rom_deg = v),
+        ("swing_rate_rad_s", |s, v| s.swing_rate_rad_s = v),
+    ];
+    for (name, set) in fields {
+        let v = col(name)?;
+        same_length(&format!("strides[{name:?}]"), n, "strides[\"start_s\"]", v.len())?;
+        for (row, x) in rows.iter_mut().zip(v) {
+            set(row, x);
+        }
+    }
+    crate::chunk::write_file(py, path, move |w| kneel_knee::write_strides_csv(w, &rows))
+}
+
+/// Write the cycles CSV of `kneel gait --cycles` (the same bytes): each stride's start and
+/// duration, s, and its knee at `points` points of the cycle (`cycles`, the rows flattened).
+#[pyfunction]
+pub fn write_cycles_csv(py: Python<'_>, path: std::path::PathBuf, start_s: &Bound<'_, PyAny>, duration_s: &Bound<'_, PyAny>, cycles: &Bound<'_, PyAny>, points: usize) -> PyResult<()> {
+    let start = vec1(start_s, "start_s")?;
+    let dur = vec1(duration_s, "duration_s")?;
+    let flat = vec1(cycles, "cycles")?;
+    same_length("duration_s", start.len(), "start_s", dur.len())?;
+    same_length("cycles", start.len() * points, "start_s times points", flat.len())?;
+    let rows: Vec<Stride> = (0..start.len())
+        .map(|k| Stride { start_s: start[k], duration_s: dur[k], cycle_deg: flat[k * points..(k + 1) * points].to_vec(), ..blank_stride() })
+        .collect();
+    crate::chunk::write_file(py, path, move |w| kneel_knee::write_cycles_csv(w, &rows))
+}

@@ -247,6 +247,11 @@ def test_gait_matches_the_cli(tmp_path: Path) -> None:
     for q, pct in enumerate(g.percent):
         assert f"p{pct:g}" in cycles
         assert_same_to_printed_precision(f"p{pct:g}", g.cycles[:, q], cycles[f"p{pct:g}"])
+    # Written by the package: the CLI's bytes.
+    g.to_csv(tmp_path / "py_strides.csv")
+    g.cycles_to_csv(tmp_path / "py_cycles.csv")
+    assert (tmp_path / "py_strides.csv").read_bytes() == strides_csv.read_bytes()
+    assert (tmp_path / "py_cycles.csv").read_bytes() == cycles_csv.read_bytes()
     # The JSON report: the same summary, events and rejected strides, number for number.
     doc: Dict[str, Any] = json.loads(report.read_text(encoding="utf-8"))
     assert doc["summary"] == g.summary

@@ -422,8 +422,8 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let true_knee: Vec<f64> = truth.knee_deg.iter().map(|k| k - rec.calibration.knee0_deg).collect();
     let strikes: Vec<f64> = rec.heel_strikes_s.iter().map(|&t| opts.thigh_clock.local_s(t)).collect();
     let (true_strides, _) = kneel_knee::strides_from_contacts(&strikes, &kneel_knee::KneeSeries { t_s: &truth.t_s, knee_deg: &true_knee, valid: None }, &ctx.cfg.gait)?;
-    out::write_with(&p("strides.csv"), ctx.force, |w| super::gait::write_strides(w, &cycles.strides).map_err(Into::into))?;
-    out::write_with(&p("cycles.csv"), ctx.force, |w| super::gait::write_cycles(w, &cycles.strides).map_err(Into::into))?;
+    out::write_with(&p("strides.csv"), ctx.force, |w| kneel_knee::write_strides_csv(w, &cycles.strides).map_err(Into::into))?;
+    out::write_with(&p("cycles.csv"), ctx.force, |w| kneel_knee::write_cycles_csv(w, &cycles.strides).map_err(Into::into))?;
     let gait = gait_rows(&cycles.strides, &true_strides, |t| {
         let i = truth.t_s.partition_point(|&x| x < t).min(truth.t_s.len().saturating_sub(1));
         truth.speed_mph.get(i).copied().unwrap_or(f64::NAN)

@@ -1,19 +1,15 @@
 //! `kneel gait`: the instrumented leg's strides and the knee over each one.
 
-use std::io::Write;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use kneel_knee::{GaitCycles, GaitSummary, KneeFlags, KneeSeries, Stride};
+use kneel_knee::{GaitCycles, GaitSummary, KneeFlags, KneeSeries};
 
 use super::Ctx;
 use crate::cli::GaitArgs;
 use crate::eval::Table;
 use crate::exit::Exit;
 use crate::out;
-
-/// The strides CSV's header.
-pub const STRIDES_HEADER: &str = "stride,start_s,end_s,duration_s,cadence_spm,knee_contact_deg,stance_peak_deg,stance_peak_pct,stance_min_deg,stance_min_pct,swing_peak_deg,swing_peak_pct,rom_deg,swing_rate_rad_s";
 
 /// Rejected strides listed one by one on stderr; the rest are counted (all are in --json).
 const LISTED: usize = 10;
@@ -89,9 +85,9 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
         let more = cycles.rejected.len() - LISTED;
         ctx.ui.warn(format!("… and {more} more strides left out{}", if a.json.is_some() { " (every one is in the --json report)" } else { " (--json lists every one)" }));
     }
-    out::write_with(&a.output, ctx.force, |w| write_strides(w, &cycles.strides).map_err(Into::into))?;
+    out::write_with(&a.output, ctx.force, |w| kneel_knee::write_strides_csv(w, &cycles.strides).map_err(Into::into))?;
     if let Some(path) = &a.cycles {
-        out::write_with(path, ctx.force, |w| write_cycles(w, &cycles.strides).map_err(Into::into))?;
+        out::write_with(path, ctx.force, |w| kneel_knee::write_cycles_csv(w, &cycles.strides).map_err(Into::into))?;
     }
     if let Some(path) = &a.json {
         let doc = serde_json::json!({
@@ -163,67 +159,4 @@ fn summary_table(s: &GaitSummary, left_out: usize) -> String {
         t += &format!("| {name} | {:.1} | {:.1} |\n", m.mean, m.sd);
     }
     t
-}
-
-fn num(x: f64, decimals: usize) -> String {
-    if x.is_finite() { kneel_knee::Fixed(x, decimals).to_string() } else { String::new() }
-}
-
-/// The strides CSV ([`STRIDES_HEADER`]): one row per stride, numbered from 1.
-pub(crate) fn write_strides(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
-    let mut text = format!("{STRIDES_HEADER}\n");
-    for (k, s) in strides.iter().enumerate() {
-        let cells = [
-            num(s.start_s, 6),
-            num(s.end_s, 6),
-            num(s.duration_s, 6),
-            num(120.0 / s.duration_s, 3),
-            num(s.knee_contact_deg, 4),
-            num(s.stance_peak_deg, 4),
-            num(s.stance_peak_pct, 2),
-            num(s.stance_min_deg, 4),
-            num(s.stance_min_pct, 2),
-            num(s.swing_peak_deg, 4),
-            num(s.swing_peak_pct, 2),
-            num(s.rom_deg, 4),
-            num(s.swing_rate_rad_s, 4),
-        ];
-        text += &format!("{},{}\n", k + 1, cells.join(","));
-    }
-    w.write_all(text.as_bytes())
-}
-
-/// The percent of the cycle of point `q` of `n`, as a column name (`p0`, `p1`, …, `p100` for
-/// 101 points; `p2.5` where it falls between whole percents).
-fn point_name(q: usize, n: usize) -> String {
-    let pct = 100.0 * q as f64 / (n - 1) as f64;
-    let mut s = format!("{pct:.3}");
-    while s.ends_with('0') {
-        s.pop();
-    }
-    if s.ends_with('.') {
-        s.pop();
-    }
-    format!("p{s}")
-}
-
-/// The cycles CSV: `stride,start_s,duration_s` and the knee at each point of the normalised
-/// cycle, one row per stride.
-pub(crate) fn write_cycles(w: &mut dyn Write, strides: &[Stride]) -> std::io::Result<()> {
-    let n = strides.first().map_or(0, |s| s.cycle_deg.len());
-    let mut text = String::from("stride,start_s,duration_s");
-    for q in 0..n {
-        text += ",";
-        text += &point_name(q, n);
-    }
-    text.push('\n');
-    for (k, s) in strides.iter().enumerate() {
-        text += &format!("{},{},{}", k + 1, num(s.start_s, 6), num(s.duration_s, 6));
-        for v in &s.cycle_deg {
-            text.push(',');
-            text += &num(*v, 4);
-        }
-        text.push('\n');
-    }
-    w.write_all(text.as_bytes())
 }

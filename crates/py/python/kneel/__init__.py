@@ -1349,6 +1349,18 @@ class GaitCycles:
         """A DataFrame with the strides CSV's columns, a row per stride (needs pandas)."""
         return _frame(self.to_dict())
 
+    def to_csv(self, path: PathLike) -> None:
+        """Write the strides CSV as ``kneel gait -o`` does (the same bytes), atomically."""
+        strides = {k: np.asarray(v, dtype=np.float64) for k, v in self.strides.items()}
+        _atomic_write(path, lambda tmp: _core.write_strides_csv(tmp, strides))
+
+    def cycles_to_csv(self, path: PathLike) -> None:
+        """Write the cycles CSV as ``kneel gait --cycles`` does (the same bytes), atomically."""
+        c = np.ascontiguousarray(self.cycles, dtype=np.float64)
+        points = c.shape[1] if c.ndim == 2 else len(self.percent)
+        _atomic_write(path, lambda tmp: _core.write_cycles_csv(
+            tmp, self.strides["start_s"], self.strides["duration_s"], c.ravel(), points))
+
     def __repr__(self) -> str:
         return f"GaitCycles(strides={len(self)}, rejected={len(self.rejected)})"
 
