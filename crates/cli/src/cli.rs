@@ -652,7 +652,8 @@ pub struct GaitArgs {
     #[arg(long, value_name = "knee.csv")]
     pub knee: PathBuf,
     /// The shank IMU CSV the knee was computed from, on the knee CSV's time base (as `kneel
-    /// decode` writes it): its gyro gives the initial contacts. Needs --calib.
+    /// decode` writes it; a raw log alone is on its unit's own clock and is refused): its gyro
+    /// gives the initial contacts. Needs --calib.
     #[arg(long, value_name = "S", requires = "calib")]
     pub shank: Option<PathBuf>,
     /// The knee's calibration (as `kneel calibrate` or `kneel angle --save-calib` writes it):

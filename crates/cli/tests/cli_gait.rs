@@ -155,6 +155,11 @@ fn gait_errors_name_what_is_wrong_and_write_nothing() {
     let (code, _, err) = gait(&["--shank", "moved.csv", "--calib", "calib.json"]);
     assert_eq!(code, 1, "{err}");
     assert!(err.contains("not on one time base") && err.contains("moved.csv"), "{err}");
+    // A raw log alone is on its own clock.
+    let imul = simulate(d, "imul", "imul", 1);
+    let (code, _, err) = gait(&["--shank", imul.join("shank.imul").to_str().unwrap(), "--calib", "calib.json"]);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("shank.imul") && err.contains("own clock") && err.contains("kneel decode"), "{err}");
     // Parameters out of range or unknown.
     let r = run(&["--set", "gait.swing_fraction=2", "gait", "--knee", "knee.csv", "--shank", &shank, "--calib", "calib.json", "-o", "out.csv"], d);
     assert_eq!(r.0, 2, "{r:?}");

@@ -44,6 +44,15 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
             let calib_path = a.calib.as_deref().context("--shank needs --calib (its hinge axis in the shank frame)")?;
             let calib = kneel_knee::Calibration::read(calib_path)?;
             let loaded = crate::input::read_one(shank, &a.input_opts, &ctx.ui)?;
+            if loaded.report.is_some() {
+                // Decoded alone, a log is on its unit's own clock, not the knee's (the thigh
+                // unit's, after a decode of the pair): the contacts would be off by the clocks'
+                // offset, seconds, and still overlap the knee.
+                bail!(
+                    "{}: a raw log decoded alone is on its unit's own clock, not the knee CSV's: decode it with the thigh's log (`kneel decode THIGH SHANK --out dec`) and give the shank's CSV from there",
+                    shank.display()
+                );
+            }
             let Some(s) = loaded.streams.first() else {
                 bail!("{}: no IMU stream found", shank.display());
             };
