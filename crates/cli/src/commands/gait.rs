@@ -38,7 +38,6 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
     }
     let knee = KneeSeries { t_s: &t, knee_deg: &knee_deg, valid: valid.as_deref() };
     let p = &ctx.cfg.gait;
-    let mut exit = Exit::Success;
     let mut cycles = match (&a.shank, &a.contacts) {
         (Some(shank), _) => {
             let calib_path = a.calib.as_deref().context("--shank needs --calib (its hinge axis in the shank frame)")?;
@@ -60,7 +59,6 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
                 bail!("{}: no samples", shank.display());
             }
             check_overlap(&a.knee, &t, shank, &s.t_s)?;
-            exit = super::data_loss_exit(&ctx.ui, loaded.report.as_ref());
             kneel_knee::gait_cycles(&s.t_s, &s.gyro_rad_s, calib.hinge_shank, &knee, p)
                 .with_context(|| format!("{}: gait cycles", shank.display()))?
         }
@@ -112,7 +110,7 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
         text.push('\n');
         out::write_bytes(path, ctx.force, text.as_bytes())?;
     }
-    Ok(exit)
+    Ok(Exit::Success)
 }
 
 /// The knee series and the shank stream must share their time base: refuse two spans that
