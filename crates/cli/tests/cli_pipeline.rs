@@ -446,6 +446,21 @@ fn batch_processes_every_recording_and_reports_failures() {
         std::fs::read(d.join("out/subject2/walk/knee.csv")).unwrap(),
         "kneel batch and kneel angle disagree"
     );
+    // The batch's gait cycles are those of `kneel gait` on its outputs (the knee CSV rounds the
+    // angle to 4 decimals, so the strides' angles agree to that).
+    for f in ["strides.csv", "cycles.csv", "gait.json"] {
+        assert!(d.join("out/subject2/walk").join(f).is_file(), "batch wrote no {f}");
+    }
+    ok(&["gait", "--knee", "alone.csv", "--shank", "in/subject2/walk/shank.csv", "--calib", "out/subject2/walk/calib.json", "-o", "strides_alone.csv", "-q"], d);
+    let rows = |p: &str| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join(p)).unwrap().lines().skip(1).map(|l| l.split(',').map(|c| c.parse().unwrap_or(f64::NAN)).collect()).collect()
+    };
+    let (batch, alone) = (rows("out/subject2/walk/strides.csv"), rows("strides_alone.csv"));
+    assert!(!batch.is_empty() && batch.len() == alone.len(), "{} vs {} strides", batch.len(), alone.len());
+    for (b, a) in batch.iter().zip(&alone) {
+        assert_eq!(b[..5], a[..5], "the same contacts");
+        assert!(b.iter().zip(a).all(|(x, y)| (x - y).abs() < 2e-3 || (x.is_nan() && y.is_nan())), "{b:?} vs {a:?}");
+    }
 }
 
 #[test]

@@ -601,7 +601,7 @@ pub fn gait_cycles(shank_t_s: &[f64], shank_gyro_rad_s: &[[f64; 3]], hinge_shank
         if !b.is_finite() {
             let why = match ev.mid_swing_s.get(k + 2) {
                 Some(&end) => (end, "the next contact was not found (the rate did not fall through zero after the swing)"),
-                None => (shank_t_s[shank_t_s.len() - 1], "the recording ends before the next contact"),
+                None => (shank_t_s[shank_t_s.len() - 1], RECORDING_ENDS),
             };
             cands.push((a, why.0, rate, Some(why.1.into())));
             continue;
@@ -623,6 +623,9 @@ pub fn gait_cycles(shank_t_s: &[f64], shank_gyro_rad_s: &[[f64; 3]], hinge_shank
     out.rejected = rejected;
     Ok(out)
 }
+
+/// Why the last stride of a recording is left out.
+const RECORDING_ENDS: &str = "the recording ends before the next contact";
 
 /// Candidate strides `(start, end, swing rate, why not)` checked against their neighbours'
 /// length, then cut out of the knee series.
@@ -706,6 +709,75 @@ pub fn strides_from_contacts(contacts_s: &[f64], knee: &KneeSeries<'_>, p: &Gait
     }
     let cands: Vec<Candidate> = contacts_s.windows(2).map(|w| (w[0], w[1], f64::NAN, duration_check(w[1] - w[0], p))).collect();
     Ok(cut(&cands, knee, p))
+}
+
+/// [`gait_cycles`] over a recording calibrated again part-way through: part `k` runs from
+/// `parts[k].0` (s; the first from the recording's start) to the next part's start, with its
+/// own hinge axis `parts[k].1` (a unit strapped on again turns the axis in its frame). Each
+/// part's strides are cut within it; the events, strides and rejections are joined in time
+/// order. One part is [`gait_cycles`] itself.
+pub fn gait_cycles_in_parts(shank_t_s: &[f64], shank_gyro_rad_s: &[[f64; 3]], parts: &[(f64, [f64; 3])], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
+    let Some(first) = parts.first() else {
+        return Err(Error::BadWindows("gait cycles: no calibration part given".into()));
+    };
+    if parts.len() == 1 {
+        return gait_cycles(shank_t_s, shank_gyro_rad_s, first.1, knee, p);
+    }
+    if shank_gyro_rad_s.len() != shank_t_s.len() {
+        return Err(Error::LengthMismatch { what: "shank gyro".into(), expected: shank_t_s.len(), found: shank_gyro_rad_s.len() });
+    }
+    check_knee(knee)?;
+    let mut out = GaitCycles::default();
+    for (k, &(start, h)) in parts.iter().enumerate() {
+        let lo = if k == 0 { f64::NEG_INFINITY } else { start };
+        let hi = parts.get(k + 1).map_or(f64::INFINITY, |q| q.0);
+        let range = |t: &[f64]| t.partition_point(|&x| x < lo)..t.partition_point(|&x| x < hi);
+        let (rs, rk) = (range(shank_t_s), range(knee.t_s));
+        let sub = KneeSeries { t_s: &knee.t_s[rk.clone()], knee_deg: &knee.knee_deg[rk.clone()], valid: knee.valid.map(|v| &v[rk]) };
+        let c = gait_cycles(&shank_t_s[rs.clone()], &shank_gyro_rad_s[rs], h, &sub, p)?;
+        out.events.mid_swing_s.extend(c.events.mid_swing_s);
+        out.events.swing_rate_rad_s.extend(c.events.swing_rate_rad_s);
+        out.events.contact_s.extend(c.events.contact_s);
+        out.strides.extend(c.strides);
+        let end = c.rejected.iter().map(|r| RejectedStride {
+            reason: if hi.is_finite() && r.reason == RECORDING_ENDS { format!("the next contact falls after {hi} s, where the next calibration starts") } else { r.reason.clone() },
+            ..r.clone()
+        });
+        out.rejected.extend(end);
+    }
+    Ok(out)
+}
+
+/// The text of a batch's `gait.json`: [`gait_report_json`], pretty-printed, with a newline.
+pub fn gait_report_text(c: &GaitCycles, p: &GaitParams) -> String {
+    let mut text = serde_json::to_string_pretty(&gait_report_json(c, p)).unwrap_or_default();
+    text.push('\n');
+    text
+}
+
+/// The gait report of `kneel gait --json` and of a batch's `gait.json`: the parameters, the
+/// summary (null without strides), [`implausible_cycle`]'s warning (or null), every stride
+/// (without its cycle), the strides left out with their reasons, and the events.
+pub fn gait_report_json(c: &GaitCycles, p: &GaitParams) -> serde_json::Value {
+    let strides: Vec<serde_json::Value> = c
+        .strides
+        .iter()
+        .map(|s| {
+            let mut v = serde_json::to_value(s).unwrap_or_default();
+            if let Some(o) = v.as_object_mut() {
+                o.remove("cycle_deg");
+            }
+            v
+        })
+        .collect();
+    serde_json::json!({
+        "params": p,
+        "summary": summarize_strides(&c.strides),
+        "warning": implausible_cycle(&c.strides),
+        "strides": strides,
+        "rejected": c.rejected,
+        "events": c.events,
+    })
 }
 
 #[cfg(test)]
@@ -960,6 +1032,35 @@ mod tests {
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() < 0.0075, "{x} vs {y}");
         }
+    }
+
+    #[test]
+    fn parts_cut_their_own_strides_with_their_own_axes() {
+        // The shank unit turned half-way: its rates about another axis from 15 s on.
+        let h = [0.0, 1.0, 0.0];
+        let turned = [0.0, 0.0, 1.0];
+        let g = gait(1.0, 100.0, 30.0, h);
+        let g2 = gait(1.0, 100.0, 30.0, turned);
+        let split = g.t.partition_point(|&x| x < 15.0);
+        let gyro: Vec<[f64; 3]> = g.gyro[..split].iter().chain(&g2.gyro[split..]).copied().collect();
+        let p = GaitParams::default();
+        let one = gait_cycles(&g.t, &gyro, h, &series(&g), &p).unwrap();
+        let two = gait_cycles_in_parts(&g.t, &gyro, &[(0.0, h), (15.0, turned)], &series(&g), &p).unwrap();
+        assert!(one.strides.iter().all(|s| s.start_s < 15.0), "{:?}", one.strides.last());
+        assert!(two.strides.iter().any(|s| s.start_s > 15.0));
+        assert!(two.strides.iter().all(|s| s.end_s <= 15.0 || s.start_s >= 15.0));
+        assert_eq!(two.strides.len(), 26, "{:?}", two.rejected);
+        assert!(two.rejected[0].reason.contains("after 15 s, where the next calibration starts"), "{:?}", two.rejected);
+        assert!(two.rejected[1].reason.contains("recording ends"), "{:?}", two.rejected);
+        assert!(two.strides.windows(2).all(|w| w[1].start_s >= w[0].end_s));
+        // One part is gait_cycles.
+        let single = gait_cycles_in_parts(&g.t, &g.gyro, &[(0.0, h)], &series(&g), &p).unwrap();
+        assert_eq!(single.strides, gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap().strides);
+        assert!(gait_cycles_in_parts(&g.t, &g.gyro, &[], &series(&g), &p).is_err());
+        let doc = gait_report_json(&two, &p);
+        assert_eq!(doc["strides"].as_array().unwrap().len(), 26);
+        assert!(doc["strides"][0].get("cycle_deg").is_none());
+        assert!(doc["warning"].is_null() && doc["summary"]["strides"] == 26);
     }
 
     #[test]

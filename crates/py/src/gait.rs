@@ -274,3 +274,50 @@ pub fn write_cycles_csv(py: Python<'_>, path: std::path::PathBuf, start_s: &Boun
         .collect();
     crate::chunk::write_file(py, path, move |w| kneel_knee::write_cycles_csv(w, &rows))
 }
+
+/// The gait files of a `kneel batch` recording, as texts (the same bytes): `strides.csv`,
+/// `cycles.csv` and `gait.json`, and the warning the batch puts in the recording's message
+/// (`implausible_cycle`). Each calibration part from `part_starts[k]` (s) to the next with its
+/// hinge axis `part_hinges[k]`.
+#[pyfunction]
+#[pyo3(signature = (shank_t, shank_gyr, part_starts, part_hinges, knee_t, knee_deg, knee_flags=None, params=None))]
+#[allow(clippy::too_many_arguments)]
+pub fn gait_outputs<'py>(
+    py: Python<'py>,
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    part_starts: Vec<f64>,
+    part_hinges: Vec<[f64; 3]>,
+    knee_t: &Bound<'py, PyAny>,
+    knee_deg: &Bound<'py, PyAny>,
+    knee_flags: Option<&Bound<'py, PyAny>>,
+    params: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let p = params_arg(params)?;
+    let st = vec1(shank_t, "shank.t_s")?;
+    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
+    same_length("shank.gyro_rad_s", st.len(), "shank.t_s", gyro.len())?;
+    let sg = gyro.rows();
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    if part_starts.len() != part_hinges.len() {
+        return Err(PyValueError::new_err(format!("part_hinges: expected {} axes (one per part start), found {}", part_starts.len(), part_hinges.len())));
+    }
+    let parts: Vec<(f64, [f64; 3])> = part_starts.into_iter().zip(part_hinges).collect();
+    let (c, texts) = py
+        .detach(|| -> kneel_knee::Result<_> {
+            let c = kneel_knee::gait_cycles_in_parts(&st, sg, &parts, &knee.series(), &p)?;
+            let mut strides = Vec::new();
+            let mut cycles = Vec::new();
+            kneel_knee::write_strides_csv(&mut strides, &c.strides).map_err(|source| kneel_knee::Error::Io { path: "strides.csv".into(), source })?;
+            kneel_knee::write_cycles_csv(&mut cycles, &c.strides).map_err(|source| kneel_knee::Error::Io { path: "cycles.csv".into(), source })?;
+            let json = kneel_knee::gait_report_text(&c, &p);
+            Ok((c, (strides, cycles, json)))
+        })
+        .map_err(errors::knee)?;
+    let d = PyDict::new(py);
+    d.set_item("strides_csv", String::from_utf8_lossy(&texts.0).into_owned())?;
+    d.set_item("cycles_csv", String::from_utf8_lossy(&texts.1).into_owned())?;
+    d.set_item("json", texts.2)?;
+    d.set_item("warning", kneel_knee::implausible_cycle(&c.strides))?;
+    Ok(d)
+}

@@ -40,7 +40,7 @@ mod _core {
     use crate::config::{check_config, config_from_toml, config_to_toml, default_config};
 
     #[pymodule_export]
-    use crate::gait::{default_gait_params, gait_cycles, strides_from_contacts, write_cycles_csv, write_strides_csv};
+    use crate::gait::{default_gait_params, gait_cycles, gait_outputs, strides_from_contacts, write_cycles_csv, write_strides_csv};
 
     #[pymodule_export]
     use crate::knee::{

@@ -179,8 +179,10 @@ def test_outputs_equal_kneel_batch(client: Client, tmp_path: Path) -> None:
             if r["status"] == "error":
                 continue
             assert f"{r['knee_rms_deg']:.4f}" == c["knee_rms_deg"]
-            for name in ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json"):
+            for name in ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "strides.csv", "cycles.csv", "gait.json"):
                 assert (out / r["recording"] / name).read_bytes() == (cli_out / r["recording"] / name).read_bytes(), (smooth, r["recording"], name)
+            # The gait cycles were cut: the simulated recordings walk.
+            assert json.loads((out / r["recording"] / "gait.json").read_text(encoding="utf-8"))["summary"]["strides"] >= 1, r["recording"]
             # The quality report of a recording calibrated here: the same, once parsed.
             quality = out / r["recording"] / "calib_quality.json"
             assert quality.is_file() == (cli_out / r["recording"] / "calib_quality.json").is_file(), r["recording"]
@@ -213,7 +215,7 @@ def test_several_windows_equal_kneel_batch(client: Client, tmp_path: Path) -> No
     cli_out = tmp_path / "cli"
     p = subprocess.run([str(cli), "--quiet", "batch", str(root), "--out", str(cli_out)], capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
-    names = ["thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "calib_2.json"]
+    names = ["thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "calib_2.json", "strides.csv", "cycles.csv", "gait.json"]
     parsed = ["calib_quality.json", "calib_quality_2.json", "mounting.json", "mounting_2.json"]
     for out, kwargs in ((tmp_path / "out", {}), (tmp_path / "chunked", {"chunk_s": 30.0, "smooth": False})):
         if kwargs:
@@ -235,7 +237,7 @@ def test_several_windows_equal_kneel_batch(client: Client, tmp_path: Path) -> No
     (row,) = kd.run(root, tmp_path / "out", client).rows
     assert row["status"] == "ok" and "calibration 1 of" not in row["message"] and "shank unit may have moved" in row["message"], row
     left = sorted(p.name for p in (tmp_path / "out" / "r").iterdir() if p.name.endswith(".json"))
-    assert left == ["calib.json", "calib_quality.json", "eval.json", "mounting.json", "report.json", "summary.json"], left
+    assert left == ["calib.json", "calib_quality.json", "eval.json", "gait.json", "mounting.json", "report.json", "summary.json"], left
 
 
 def long_recording(d: Path, fmt: Literal["csv", "imul"] = "imul") -> kneel.Simulation:
@@ -490,7 +492,7 @@ def test_align_by_motion_equals_kneel_batch(client: Client, tmp_path: Path) -> N
         assert report["units"][1]["clock_map"]["method"] == "motion"
         if chunk_s is None:
             assert report == json.loads((cli_out / "r" / "report.json").read_text(encoding="utf-8"))
-            for name in ("knee.csv", "calib.json"):
+            for name in ("knee.csv", "calib.json", "strides.csv", "gait.json"):
                 assert (out / "r" / name).read_bytes() == (cli_out / "r" / name).read_bytes(), name
     # Without it the units share no pulse, and the recording fails by name.
     bare = kd.run(root, tmp_path / "bare", client, static_s=STATIC, smooth=False)

@@ -377,6 +377,9 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         "knee.csv",
         "report.json",
         "eval.json",
+        "strides.csv",
+        "cycles.csv",
+        "gait.json",
     ];
     let mut paths: Vec<PathBuf> = names.iter().map(|n| out_dir.join(n)).collect();
     for k in 0..n {
@@ -419,6 +422,15 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         }
         out::write_bytes(&file(&part_file("mounting.json", k)), ctx.force, super::check::report_json(m)?.as_bytes())?;
     }
+    // The gait cycles, each calibration part with its own hinge axis (as `kneel gait`).
+    let knee_deg: Vec<f64> = knee.iter().map(|k| k.knee_deg).collect();
+    let valid: Vec<bool> = knee.iter().map(|k| !k.flags.contains(kneel_knee::KneeFlags::INVALID_INPUT)).collect();
+    let starts: Vec<(f64, [f64; 3])> = parts.iter().map(|p| (pair.span_s(&p.range)[0], p.calib.hinge_shank)).collect();
+    let series = kneel_knee::KneeSeries { t_s: &t.t_s, knee_deg: &knee_deg, valid: Some(&valid) };
+    let gait = kneel_knee::gait_cycles_in_parts(&s.t_s, &s.gyro_rad_s, &starts, &series, &ctx.cfg.gait)?;
+    out::write_with(&file(names[5]), ctx.force, |w| kneel_knee::write_strides_csv(w, &gait.strides).map_err(Into::into))?;
+    out::write_with(&file(names[6]), ctx.force, |w| kneel_knee::write_cycles_csv(w, &gait.strides).map_err(Into::into))?;
+    out::write_bytes(&file(names[7]), ctx.force, kneel_knee::gait_report_text(&gait, &ctx.cfg.gait).as_bytes())?;
     let mut loss = Vec::new();
     if let Some(r) = &report {
         out::write_bytes(
@@ -462,7 +474,8 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         _ => 0.0,
     };
     let hints = mounting.iter().filter_map(|m| m.recalibrate_s).map(super::check::recalibration_hint).collect();
-    let warnings = mounting.into_iter().flat_map(|m| m.warnings).collect();
+    let mut warnings: Vec<String> = mounting.into_iter().flat_map(|m| m.warnings).collect();
+    warnings.extend(kneel_knee::implausible_cycle(&gait.strides).map(|w| format!("gait cycles: {w}")));
     Ok(Processed { samples: t.len(), duration_s, method, knee_rms_deg: knee_rms, loss, warnings, hints })
 }
 

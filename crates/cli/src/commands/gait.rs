@@ -97,15 +97,11 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
         out::write_with(path, ctx.force, |w| kneel_knee::write_cycles_csv(w, &cycles.strides).map_err(Into::into))?;
     }
     if let Some(path) = &a.json {
-        let doc = serde_json::json!({
-            "knee": a.knee.display().to_string(),
-            "events_from": if a.shank.is_some() { "shank gyro" } else { "contacts file" },
-            "params": p,
-            "summary": summary,
-            "strides": cycles.strides.iter().map(|s| { let mut v = serde_json::to_value(s).unwrap_or_default(); if let Some(o) = v.as_object_mut() { o.remove("cycle_deg"); } v }).collect::<Vec<_>>(),
-            "rejected": cycles.rejected,
-            "events": cycles.events,
-        });
+        let mut doc = kneel_knee::gait_report_json(&cycles, p);
+        if let Some(o) = doc.as_object_mut() {
+            o.insert("knee".into(), a.knee.display().to_string().into());
+            o.insert("events_from".into(), if a.shank.is_some() { "shank gyro" } else { "contacts file" }.into());
+        }
         let mut text = serde_json::to_string_pretty(&doc).context("serialising the gait report")?;
         text.push('\n');
         out::write_bytes(path, ctx.force, text.as_bytes())?;

@@ -34,6 +34,7 @@ __all__ = [
     "default_knee_params",
     "default_gait_params",
     "write_strides_csv",
+    "gait_outputs",
     "write_cycles_csv",
     "gait_cycles",
     "strides_from_contacts",
@@ -216,6 +217,16 @@ def strides_from_contacts(
     params: Optional[Mapping[str, Any]] = None,
 ) -> Dict[str, Any]: ...
 def default_gait_params() -> Dict[str, Any]: ...
+def gait_outputs(
+    shank_t: npt.ArrayLike,
+    shank_gyr: npt.ArrayLike,
+    part_starts: Sequence[float],
+    part_hinges: Sequence[Sequence[float]],
+    knee_t: npt.ArrayLike,
+    knee_deg: npt.ArrayLike,
+    knee_flags: Optional[npt.ArrayLike] = None,
+    params: Optional[Mapping[str, Any]] = None,
+) -> Dict[str, Any]: ...
 def write_strides_csv(path: Union[str, PathLike[str]], strides: Mapping[str, npt.ArrayLike]) -> None: ...
 def write_cycles_csv(path: Union[str, PathLike[str]], start_s: npt.ArrayLike, duration_s: npt.ArrayLike, cycles: npt.ArrayLike, points: int) -> None: ...
 def csv_columns(columns: Mapping[str, str]) -> Dict[str, str]: ...

@@ -78,8 +78,9 @@ COLUMNS = ("recording", "status", "samples", "duration_s", "method", "knee_rms_d
 """Columns of ``summary.csv``: those of ``kneel batch`` and then the number of chunks and
 whether the outputs of an earlier run were reused."""
 
-OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json")
-"""The outputs every processed recording gets (plus calib_quality.json when it is calibrated
+OUTPUTS = ("thigh_inclination.csv", "shank_inclination.csv", "knee.csv", "calib.json", "strides.csv", "cycles.csv", "gait.json")
+"""The outputs every processed recording gets (the gait cycles as ``kneel batch`` cuts them:
+``strides.csv``, ``cycles.csv`` and ``gait.json``; plus calib_quality.json when it is calibrated
 from a static window, mounting.json (the mounting check, as ``kneel batch`` writes it; a chain
 of chunks carries it along), report.json for raw logs, eval.json with a truth, and summary.json
 last). A recording with several standing windows gets the calibration's three files once per
@@ -389,12 +390,9 @@ def _settings(
     if smooth is None:
         # As kneel batch: the offline smoothers on whole recordings; chunks are causal.
         smooth = chunk_s is None
-    # The pipeline cuts no gait cycles: its settings (and so the outputs' fingerprint) leave the
-    # [gait] section out, so that outputs made before the section existed stay current.
-    config = {k: v for k, v in cfg.to_dict().items() if k != "gait"}
     return {
         "static_s": _static(static_s, "static_s"), "functional_s": _window(functional_s, "functional_s"),
-        "method": method, "config": config, "smooth": bool(smooth), "chunk_s": chunk_s,
+        "method": method, "config": cfg.to_dict(), "smooth": bool(smooth), "chunk_s": chunk_s,
         "units": dict(_DEFAULT_UNITS) if units is None else units,
         "align": align,
     }
@@ -684,9 +682,22 @@ def _part(calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], 
     return {"calibration": calibration, "quality": quality, "mounting": mounting, "static_s": static_s}
 
 
+def _gait(out: Path, e: Mapping[str, Any], shank_t: Any, shank_gyro: Any, starts: Sequence[float],
+          calibrations: Sequence[Mapping[str, Any]], t: Any, knee_deg: Any, flags: Any) -> Optional[str]:
+    """The gait cycles as ``kneel batch`` writes them (strides.csv, cycles.csv, gait.json; each
+    calibration part from its start with its own hinge axis); the warning for the message."""
+    hinges = [list(map(float, c["hinge_shank"])) for c in calibrations]
+    g = _core.gait_outputs(shank_t, shank_gyro, [float(a) for a in starts], hinges, t, knee_deg, flags, e["config"]["gait"])
+    _atomic_text(out / "strides.csv", g["strides_csv"])
+    _atomic_text(out / "cycles.csv", g["cycles_csv"])
+    _atomic_text(out / "gait.json", g["json"])
+    w: Optional[str] = g["warning"]
+    return w
+
+
 def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples: int, duration_s: float,
             parts: Sequence[Mapping[str, Any]], report: Optional[Dict[str, Any]],
-            score: Optional[Dict[str, Any]], chunks: int) -> Dict[str, Any]:
+            score: Optional[Dict[str, Any]], chunks: int, gait_warning: Optional[str]) -> Dict[str, Any]:
     """Write each calibration's files (`parts`, from :func:`_part`): calib.json, calib_quality.json
     when it was calibrated here, mounting.json (``_2``, ``_3``, … for the later parts), then
     report.json, eval.json and, last, summary.json; the summary row (its message: what the
@@ -710,6 +721,8 @@ def _finish(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, samples:
         elif k == 0:
             # An earlier run's (a chain of chunks staged before the check carried it).
             (out / "mounting.json").unlink(missing_ok=True)
+    if gait_warning is not None:
+        warned.append(f"gait cycles: {gait_warning}")
     loss: List[str] = []
     if report is not None:
         _atomic_text(out / "report.json", json.dumps(report, indent=2) + "\n")
@@ -777,9 +790,10 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         _atomic(out / "thigh_inclination.csv", lambda p: _write_inclination(p, t, r["thigh"]))
         _atomic(out / "shank_inclination.csv", lambda p: _write_inclination(p, t, r["shank"]))
         _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r["knee"]))
+        gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, [float(t[0]) if len(t) else 0.0], [r["calibration"]], t, r["knee"]["knee_deg"], r["knee"]["flags"])
         score = _score_np(e["truth"], t, r["knee"]["knee_deg"]) if e["truth"] else None
         duration = float(t[-1] - t[0]) if len(t) else 0.0
-        return _finish(rec, e, out, t0, len(t), duration, [_part(r["calibration"], r["quality"], r["mounting"])], report, score, 1)
+        return _finish(rec, e, out, t0, len(t), duration, [_part(r["calibration"], r["quality"], r["mounting"])], report, score, 1, gait)
     except Exception as err:  # a failure stays with its recording
         return _error(rec, e["method"], t0, err)
 
@@ -798,10 +812,12 @@ def _process_parts(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, t
     _atomic(out / "thigh_inclination.csv", lambda p: _write_inclination(p, t, r["thigh"]))
     _atomic(out / "shank_inclination.csv", lambda p: _write_inclination(p, t, r["shank"]))
     _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r))
+    gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, [float(t[min(p["start"], len(t) - 1)]) for p in r["parts"]], [p["calibration"] for p in r["parts"]],
+                 t, r["knee_deg"], r["flags"])
     score = _score_np(e["truth"], t, r["knee_deg"]) if e["truth"] else None
     duration = float(t[-1] - t[0]) if len(t) else 0.0
     parts = [_part(p["calibration"], p["quality"], p["mounting"], w) for p, w in zip(r["parts"], e["static_s"])]
-    return _finish(rec, e, out, t0, len(t), duration, parts, report, score, 1)
+    return _finish(rec, e, out, t0, len(t), duration, parts, report, score, 1, gait)
 
 
 def process(
@@ -952,6 +968,7 @@ def _chunk(rec: Recording, s: Mapping[str, Any], k: int, staged: Mapping[str, An
         _atomic(work / f"shank_inclination.{k:05d}.part", lambda p: _write_inclination(p, t, r["shank"], header))
         _atomic(work / f"knee.{k:05d}.part", lambda p: _write_knee(p, t, r["knee"], header))
         _atomic(work / f"knee_deg.{k:05d}.npy", lambda p: _save_npy(p, np.asarray(r["knee"]["knee_deg"])))
+        _atomic(work / f"knee_flags.{k:05d}.npy", lambda p: _save_npy(p, np.asarray(r["knee"]["flags"])))
         # The first chunk's calibration quality travels with the states to the assembly.
         quality = r["quality"] if k == 0 else (prev or {}).get("quality")
         result = {"fingerprint": plan["fingerprint"], "state": r["state"], "calibration": r["calibration"], "quality": quality, "k": k}
@@ -983,15 +1000,16 @@ def _assemble(rec: Recording, s: Mapping[str, Any], staged: Mapping[str, Any], l
                             shutil.copyfileobj(src, dst, 1 << 20)
 
             _atomic(out / f"{name}.csv", join)
-        score = None
-        if e["truth"]:
-            knee_deg = np.concatenate([np.load(work / f"knee_deg.{k:05d}.npy") for k in range(n)])
-            t = np.load(work / "thigh_t.npy", mmap_mode="r")
-            score = _score_np(e["truth"], np.asarray(t), knee_deg)
+        knee_deg = np.concatenate([np.load(work / f"knee_deg.{k:05d}.npy") for k in range(n)])
+        knee_flags = np.concatenate([np.load(work / f"knee_flags.{k:05d}.npy") for k in range(n)])
+        t = np.asarray(np.load(work / "thigh_t.npy", mmap_mode="r"))
+        gait = _gait(out, e, np.asarray(np.load(work / "shank_t.npy", mmap_mode="r")), np.asarray(np.load(work / "shank_gyro.npy", mmap_mode="r")),
+                     [float(t[0]) if len(t) else 0.0], [last["calibration"]], t, knee_deg, knee_flags)
+        score = _score_np(e["truth"], t, knee_deg) if e["truth"] else None
         # wall_s of a chunked recording: from its staging to here, on whichever workers.
         mounting = _core.mounting_report(last["state"])
         row = _finish(rec, e, out, t0, int(plan["samples"]), float(plan["duration_s"]), [_part(last["calibration"], last.get("quality"), mounting)],
-                      plan["report"], score, n)
+                      plan["report"], score, n, gait)
         shutil.rmtree(work, ignore_errors=True)
         return row
     except Exception as err:
