@@ -377,14 +377,7 @@ impl Scene for CyclesScene<'_> {
             .map_err(e)?
             .label("mean ± SD")
             .legend(|(x, y)| PathElement::new([(x, y), (x + 24, y)], ESTIMATE_COLOR.stroke_width(3)));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(e)?;
+        legend(&mut chart).map_err(e)?;
         Ok(())
     }
 }
@@ -395,6 +388,19 @@ pub fn plot_cycles(path: &Path, force: bool, size: (u32, u32), title: &str, cycl
         bail!("{}: nothing to plot: no strides", path.display());
     }
     render(path, force, size, &CyclesScene { title, cycles })
+}
+
+/// The legend of a chart's labelled series, upper left, as every plot draws it.
+fn legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font(("sans-serif", 16))
+        .draw()
 }
 
 fn range_of(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
@@ -576,14 +582,7 @@ where
                 }
             }
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperLeft)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 16))
-            .draw()
-            .map_err(e)?;
+        legend(&mut chart).map_err(e)?;
 
         if let (Some(err), Some(bottom)) = (&s.error, bottom) {
             let m = range_of(idx.iter().map(|&i| err.values[i].abs()))

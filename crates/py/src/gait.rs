@@ -91,6 +91,22 @@ fn check_overlap(knee_t: &[f64], shank_t: &[f64]) -> PyResult<()> {
     Ok(())
 }
 
+/// The shank's times and gyro and the knee series, checked: lengths, and one time base.
+fn shank_and_knee<'py>(
+    shank_t: &Bound<'py, PyAny>,
+    shank_gyr: &Bound<'py, PyAny>,
+    knee_t: &Bound<'py, PyAny>,
+    knee_deg: &Bound<'py, PyAny>,
+    knee_flags: Option<&Bound<'py, PyAny>>,
+) -> PyResult<(Vec<f64>, crate::convert::Rows3<'py>, Knee)> {
+    let t_s = vec1(shank_t, "shank.t_s")?;
+    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
+    same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    check_overlap(&knee.t_s, &t_s)?;
+    Ok((t_s, gyro, knee))
+}
+
 /// A column of the strides table: its name (the strides CSV's, `kneel gait -o`) and value.
 type Column = (&'static str, fn(&Stride) -> f64);
 
@@ -164,12 +180,8 @@ pub fn gait_cycles<'py>(
     params: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
-    let t_s = vec1(shank_t, "shank.t_s")?;
-    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
-    same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
     let h = vec3(hinge_shank, "calib.hinge_shank")?;
-    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
-    check_overlap(&knee.t_s, &t_s)?;
+    let (t_s, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
     let g = gyro.rows();
     let c = py.detach(|| kneel_knee::gait_cycles(&t_s, g, h, &knee.series(), &p)).map_err(errors::knee)?;
     cycles_dict(py, &c, &p)
@@ -294,11 +306,8 @@ pub fn gait_outputs<'py>(
     params: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
-    let st = vec1(shank_t, "shank.t_s")?;
-    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
-    same_length("shank.gyro_rad_s", st.len(), "shank.t_s", gyro.len())?;
+    let (st, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
     let sg = gyro.rows();
-    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
     if part_starts.len() != part_hinges.len() {
         return Err(PyValueError::new_err(format!("part_hinges: expected {} axes (one per part start), found {}", part_starts.len(), part_hinges.len())));
     }
