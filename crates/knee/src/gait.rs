@@ -20,6 +20,13 @@
 //!   reason ([`RejectedStride`]).
 //!
 //! Samples may come at any (increasing) times: the smoothing is over time, not sample counts.
+//!
+//! Around it: [`strides_from_contacts`] cuts the knee at contacts measured otherwise (a foot
+//! switch, a force plate, the simulator's heel strikes); [`gait_cycles_in_parts`] runs over a
+//! recording calibrated again part-way through, each part with its own axis;
+//! [`summarize_strides`] gives the mean ± SD; [`implausible_cycle`] says when the strides do
+//! not look like gait cut at its contacts; [`write_strides_csv`], [`write_cycles_csv`] and
+//! [`gait_report_json`] make the files of `kneel gait` and of a batch.
 
 use serde::{Deserialize, Serialize};
 
