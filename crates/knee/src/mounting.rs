@@ -134,7 +134,7 @@ impl MountingCheck {
     /// moved, after the end of the earlier of the two windows between which its axis turned
     /// most (that window reads the mounting before the slip; it bounds the slip also when the
     /// calibration's own movement spanned it and the first window the warning names lies
-    /// before the slip), or at the first standing pose whose angle moved — with at least [`RECALIBRATION_MOVEMENT_S`] of a fitted
+    /// before the slip), or at the first standing pose whose angle moved — with at least `RECALIBRATION_MOVEMENT_S` (10 s) of a fitted
     /// window of movement after it, for the new calibration's axes. None when all is well, or
     /// no such pose exists. A suggestion: the check of the part calibrated there says whether
     /// the slip lies before it.
