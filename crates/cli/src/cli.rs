@@ -665,9 +665,10 @@ pub struct GaitArgs {
     /// Instead of --shank.
     #[arg(long, value_name = "contacts.csv", conflicts_with_all = ["shank", "calib"])]
     pub contacts: Option<PathBuf>,
-    /// Only the strides wholly inside this time range A:B, s.
+    /// Only the strides wholly inside this time range A:B, s. Repeat it for a summary per
+    /// window (the speeds of a treadmill protocol, the trials of a session), then over all.
     #[arg(long, value_name = "A:B")]
-    pub window: Option<TimeRange>,
+    pub window: Vec<TimeRange>,
     /// The strides CSV to write (`-` for stdout): stride, start_s, end_s, duration_s,
     /// cadence_spm, knee_contact_deg, stance_peak_deg, stance_peak_pct, stance_min_deg,
     /// stance_min_pct, swing_peak_deg, swing_peak_pct, rom_deg, swing_rate_rad_s.

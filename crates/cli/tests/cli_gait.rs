@@ -85,6 +85,16 @@ fn strides_from_the_shank_gyro_match_those_at_the_true_heel_strikes() {
     let (_, fast) = table(&d.join("fast.csv"));
     assert!(!fast.is_empty() && fast.len() < est.len());
     assert!(fast.iter().all(|e| e[start] >= 24.0 && e[dur] < 1.0), "{fast:?}");
+    // A summary per window, then over all.
+    let out = ok(&["gait", "--knee", "knee.csv", "--shank", &s("shank.csv"), "--calib", "calib.json", "--window", "11:21", "--window", "24:", "-o", "two.csv", "--json", "two.json"], d);
+    assert!(out.contains("window 11:21: ") && out.contains("window 24:: ") && out.contains("all windows: "), "{out}");
+    let two = json(&d.join("two.json"));
+    let windows = two["windows"].as_array().unwrap();
+    assert_eq!(windows.len(), 2);
+    let counts: Vec<u64> = windows.iter().map(|w| w["summary"]["strides"].as_u64().unwrap()).collect();
+    assert_eq!(counts.iter().sum::<u64>(), two["summary"]["strides"].as_u64().unwrap(), "{counts:?}");
+    assert_eq!(counts[1] as usize, fast.len());
+    assert!(windows[0]["summary"]["duration_s"]["mean"].as_f64().unwrap() > 1.3, "1 mph strides");
     // Parameters from the file: a stricter swing threshold leaves only the running strides.
     ok(&["--set", "gait.min_swing_rate_rad_s=6.5", "gait", "--knee", "knee.csv", "--shank", &s("shank.csv"), "--calib", "calib.json", "-o", "strict.csv", "-q"], d);
     let (_, strict) = table(&d.join("strict.csv"));

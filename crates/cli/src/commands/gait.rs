@@ -3,10 +3,10 @@
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
-use kneel_knee::{GaitCycles, GaitSummary, KneeFlags, KneeSeries};
+use kneel_knee::{GaitCycles, GaitSummary, KneeFlags, KneeSeries, Stride};
 
 use super::Ctx;
-use crate::cli::GaitArgs;
+use crate::cli::{GaitArgs, TimeRange};
 use crate::eval::Table;
 use crate::exit::Exit;
 use crate::out;
@@ -71,16 +71,43 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
         }
         (None, None) => unreachable!("clap requires --shank or --contacts"),
     };
-    if let Some(w) = a.window {
-        cycles.strides.retain(|s| w.contains(s.start_s) && w.contains(s.end_s));
-        cycles.rejected.retain(|s| w.contains(s.start_s) && w.contains(s.end_s));
+    let inside = |w: &TimeRange, a: f64, b: f64| w.contains(a) && w.contains(b);
+    if !a.window.is_empty() {
+        cycles.strides.retain(|s| a.window.iter().any(|w| inside(w, s.start_s, s.end_s)));
+        cycles.rejected.retain(|s| a.window.iter().any(|w| inside(w, s.start_s, s.end_s)));
     }
     if cycles.strides.is_empty() {
         bail!("{}", no_strides_message(a, &cycles, p));
     }
     let summary = kneel_knee::summarize_strides(&cycles.strides).context("summarising the strides")?;
+    // With several windows (the speeds of a treadmill protocol, trials), a summary each.
+    let per_window: Vec<(TimeRange, Option<GaitSummary>, usize)> = if a.window.len() > 1 {
+        a.window
+            .iter()
+            .map(|w| {
+                let here: Vec<Stride> = cycles.strides.iter().filter(|s| inside(w, s.start_s, s.end_s)).cloned().collect();
+                let left = cycles.rejected.iter().filter(|s| inside(w, s.start_s, s.end_s)).count();
+                (*w, kneel_knee::summarize_strides(&here), left)
+            })
+            .collect()
+    } else {
+        Vec::new()
+    };
     if !out::is_stdout(&a.output) && !a.cycles.as_deref().is_some_and(out::is_stdout) && !a.json.as_deref().is_some_and(out::is_stdout) {
-        out::print(&summary_table(&summary, cycles.rejected.len()))?;
+        let mut text = String::new();
+        for (w, s, left) in &per_window {
+            text += &format!("window {w}: ");
+            text += &match s {
+                Some(s) => summary_table(s, *left) + "\n",
+                None => format!("no strides ({left} left out)\n\n"),
+            };
+        }
+        if per_window.is_empty() {
+            text = summary_table(&summary, cycles.rejected.len());
+        } else {
+            text += &format!("all windows: {}", summary_table(&summary, cycles.rejected.len()));
+        }
+        out::print(&text)?;
     }
     if let Some(w) = kneel_knee::implausible_cycle(&cycles.strides) {
         ctx.ui.warn(w);
@@ -99,6 +126,13 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
     if let Some(path) = &a.json {
         let mut doc = kneel_knee::gait_report_json(&cycles, p);
         if let Some(o) = doc.as_object_mut() {
+            if !per_window.is_empty() {
+                let windows: Vec<serde_json::Value> = per_window
+                    .iter()
+                    .map(|(w, s, left)| serde_json::json!({ "window_s": [w.start_s, w.end_s], "summary": s, "left_out": left }))
+                    .collect();
+                o.insert("windows".into(), windows.into());
+            }
             o.insert("knee".into(), a.knee.display().to_string().into());
             o.insert("events_from".into(), if a.shank.is_some() { "shank gyro" } else { "contacts file" }.into());
         }
@@ -126,7 +160,11 @@ fn check_overlap(knee_path: &Path, t: &[f64], shank_path: &Path, ts: &[f64]) -> 
 }
 
 fn no_strides_message(a: &GaitArgs, c: &GaitCycles, p: &kneel_knee::GaitParams) -> String {
-    let window = a.window.map(|w| format!(" in {w}")).unwrap_or_default();
+    let window = if a.window.is_empty() {
+        String::new()
+    } else {
+        format!(" in {}", a.window.iter().map(ToString::to_string).collect::<Vec<_>>().join(", "))
+    };
     if !c.rejected.is_empty() {
         let first: Vec<String> = c.rejected.iter().take(3).map(|r| format!("{:.2}–{:.2} s: {}", r.start_s, r.end_s, r.reason)).collect();
         return format!("no stride kept{window}: {} left out ({}{})", c.rejected.len(), first.join("; "), if c.rejected.len() > 3 { "; …" } else { "" });
