@@ -3,24 +3,31 @@
 //! strikes, per treadmill speed over seeds (default and random mountings, and turning).
 //!
 //! ```sh
-//! cargo run --release --example gait_table -- [SEEDS] [SECONDS_PER_SPEED]   # default 6 60
+//! cargo run --release --example gait_table -- [SEEDS] [SECONDS_PER_SPEED] [gyro|impact]   # default 6 60 gyro
 //! ```
 
 #[path = "../tests/knee_support/mod.rs"]
 mod knee_support;
 
+use kneel::knee::{ContactRule, GaitParams};
 use knee_support::gait::{SpeedGait, gait_seed, mean_rms};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let seeds: u64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(6);
     let segment_s: f64 = args.next().map(|s| s.parse()).transpose()?.unwrap_or(60.0);
+    let contact = match args.next().as_deref() {
+        None | Some("gyro") => ContactRule::Gyro,
+        Some("impact") => ContactRule::Impact,
+        Some(other) => return Err(format!("the contact rule is `gyro` or `impact`, not `{other}`").into()),
+    };
+    let p = GaitParams { contact, ..GaitParams::default() };
     let mut all: Vec<Vec<SpeedGait>> = Vec::new();
     for seed in 1..=seeds {
-        all.push(gait_seed(seed, segment_s)?);
+        all.push(gait_seed(seed, segment_s, &p)?);
         eprintln!("seed {seed} done");
     }
-    println!("Initial contacts (detected − true heel strike), {seeds} seeds × {segment_s} s per speed:\n");
+    println!("Initial contacts (detected − true heel strike), contact = {contact:?}, {seeds} seeds × {segment_s} s per speed:\n");
     println!("| speed | true contacts | found | false | bias ms | SD ms | worst ms |");
     println!("|---|---|---|---|---|---|---|");
     for k in 0..all[0].len() {

@@ -5,6 +5,7 @@
 
 mod knee_support;
 
+use kneel::knee::{ContactRule, GaitParams};
 use knee_support::gait::{SpeedGait, gait_seed, mean_rms};
 
 const SEGMENT_S: f64 = 30.0;
@@ -12,7 +13,14 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 
 fn results() -> &'static [Vec<SpeedGait>] {
     static RESULTS: std::sync::OnceLock<Vec<Vec<SpeedGait>>> = std::sync::OnceLock::new();
-    RESULTS.get_or_init(|| SEEDS.iter().map(|&s| gait_seed(s, SEGMENT_S).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect())
+    RESULTS.get_or_init(|| SEEDS.iter().map(|&s| gait_seed(s, SEGMENT_S, &GaitParams::default()).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect())
+}
+
+/// The same with the contacts timed by the landing's impact.
+fn impact_results() -> &'static [Vec<SpeedGait>] {
+    static RESULTS: std::sync::OnceLock<Vec<Vec<SpeedGait>>> = std::sync::OnceLock::new();
+    let p = GaitParams { contact: ContactRule::Impact, ..GaitParams::default() };
+    RESULTS.get_or_init(|| SEEDS.iter().map(|&s| gait_seed(s, SEGMENT_S, &p).unwrap_or_else(|e| panic!("seed {s}: {e}"))).collect())
 }
 
 /// Every true heel strike at a steady speed has a detected contact near it, none is found
@@ -70,6 +78,36 @@ fn stride_parameters_match_the_truth() {
         let (_, cycle_rms) = mean_rms(&exact, 7);
         if cycle_rms > 1.0 {
             failures.push(format!("{v} mph: cycle RMS {cycle_rms:.2}° at the true heel strikes"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// With `contact = "impact"` the contacts are the simulated landings' impacts, which start at
+/// the heel strike by construction: found within two samples of it at every speed, with no
+/// offset that depends on the speed, and the cycles' phase with them.
+#[test]
+fn impact_contacts_are_at_the_heel_strikes_at_every_speed() {
+    let mut failures = Vec::new();
+    for (seed, r) in SEEDS.iter().zip(impact_results()) {
+        for g in r {
+            let v = g.speed_mph;
+            let n = g.contact_errors_s.len() as f64;
+            let mean = g.contact_errors_s.iter().sum::<f64>() / n;
+            let worst = g.contact_errors_s.iter().fold(0.0f64, |w, e| w.max(e.abs()));
+            if g.matched != g.true_contacts || g.false_contacts > 0 {
+                failures.push(format!("seed {seed}, {v} mph: {} of {} found, {} false", g.matched, g.true_contacts, g.false_contacts));
+            }
+            if mean.abs() > 0.008 || worst > 0.021 {
+                failures.push(format!("seed {seed}, {v} mph: contact offset {:.1} ms mean, {:.1} ms worst", mean * 1e3, worst * 1e3));
+            }
+        }
+    }
+    for (k, v) in impact_results()[0].iter().map(|g| g.speed_mph).enumerate() {
+        let rows: Vec<[f64; 8]> = impact_results().iter().flat_map(|r| r[k].errors.clone()).collect();
+        let (_, cycle_rms) = mean_rms(&rows, 7);
+        if cycle_rms > 2.5 {
+            failures.push(format!("{v} mph: cycle RMS {cycle_rms:.2}° with the impact's contacts"));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

@@ -56,7 +56,7 @@ fn diff(e: &Stride, t: &Stride) -> [f64; 8] {
 }
 
 /// One seed (the protocol of [`protocol`], `segment_s` per speed) end to end.
-pub fn gait_seed(seed: u64, segment_s: f64) -> Result<Vec<SpeedGait>, Box<dyn std::error::Error>> {
+pub fn gait_seed(seed: u64, segment_s: f64, p: &GaitParams) -> Result<Vec<SpeedGait>, Box<dyn std::error::Error>> {
     let cfg = protocol(seed, segment_s);
     let rec = sim::simulate(&cfg)?;
     let params = ekf::Params::default();
@@ -83,13 +83,13 @@ pub fn gait_seed(seed: u64, segment_s: f64) -> Result<Vec<SpeedGait>, Box<dyn st
     let est_deg: Vec<f64> = est.iter().map(|k| k.knee_deg).collect();
     let t = &rec.truth;
     let true_deg: Vec<f64> = t.knee_deg[..n].iter().map(|k| k - rec.calibration.knee0_deg).collect();
-    let p = GaitParams::default();
     let est_series = KneeSeries { t_s: &rec.thigh.t_s[..n], knee_deg: &est_deg, valid: None };
     let true_series = KneeSeries { t_s: &t.t_s[..n], knee_deg: &true_deg, valid: None };
-    let found = knee::gait_cycles(&rec.shank.t_s[..n], &rec.shank.gyro_rad_s[..n], cal.hinge_shank, &est_series, &p)?;
+    let shank = knee::ShankSeries::new(&rec.shank.t_s[..n], &rec.shank.gyro_rad_s[..n]).with_accel(&rec.shank.accel_m_s2[..n]);
+    let found = knee::gait_cycles(&shank, cal.hinge_shank, &est_series, p)?;
     let hs = &rec.heel_strikes_s;
-    let (true_strides, _) = knee::strides_from_contacts(hs, &true_series, &p)?;
-    let (est_true_events, _) = knee::strides_from_contacts(hs, &est_series, &p)?;
+    let (true_strides, _) = knee::strides_from_contacts(hs, &true_series, p)?;
+    let (est_true_events, _) = knee::strides_from_contacts(hs, &est_series, p)?;
     let contacts = found.events.initial_contacts_s();
 
     // The nominal speed where the belt is steady at it, else None.

@@ -95,6 +95,20 @@ fn strides_from_the_shank_gyro_match_those_at_the_true_heel_strikes() {
     assert_eq!(counts.iter().sum::<u64>(), two["summary"]["strides"].as_u64().unwrap(), "{counts:?}");
     assert_eq!(counts[1] as usize, fast.len());
     assert!(windows[0]["summary"]["duration_s"]["mean"].as_f64().unwrap() > 1.3, "1 mph strides");
+    // The contacts timed by the landing's impact (the simulator's starts at the heel strike).
+    ok(&["--set", "gait.contact=impact", "gait", "--knee", "knee.csv", "--shank", &s("shank.csv"), "--calib", "calib.json", "-o", "impact.csv", "--json", "impact.json", "-q"], d);
+    let (_, by_impact) = table(&d.join("impact.csv"));
+    let report = json(&d.join("impact.json"));
+    let flags = report["events"]["contact_by_impact"].as_array().unwrap();
+    assert!(flags.iter().filter(|f| f.as_bool() == Some(true)).count() + 2 >= flags.len(), "{flags:?}");
+    let mut matched = 0;
+    for t in &truth {
+        if let Some(e) = by_impact.iter().find(|e| (e[start] - t[start]).abs() < 0.06) {
+            assert!((e[start] - t[start]).abs() < 0.021, "impact contact {} vs heel strike {}", e[start], t[start]);
+            matched += 1;
+        }
+    }
+    assert!(matched + 2 >= truth.len(), "{matched} of {}", truth.len());
     // Parameters from the file: a stricter swing threshold leaves only the running strides.
     ok(&["--set", "gait.min_swing_rate_rad_s=6.5", "gait", "--knee", "knee.csv", "--shank", &s("shank.csv"), "--calib", "calib.json", "-o", "strict.csv", "-q"], d);
     let (_, strict) = table(&d.join("strict.csv"));

@@ -61,6 +61,27 @@ pub struct GaitParams {
     pub stance_split_pct: f64,
     /// Points of each normalised cycle, 0 to 100 % inclusive (101: one per percent).
     pub cycle_points: usize,
+    /// How an initial contact is timed: `"gyro"`, where the shank's forward rate falls through
+    /// zero; or `"impact"`, the onset of the landing's impact in the shank's accelerometer
+    /// within [`Self::impact_search_s`] of that crossing, and the crossing where there is no
+    /// clear impact ([`GaitEvents::contact_by_impact`] says which).
+    pub contact: ContactRule,
+    /// How far either side of the rate's zero crossing the impact is sought, s.
+    pub impact_search_s: f64,
+    /// The impact must stand out: the largest high-passed accelerometer magnitude in the
+    /// search window at least this many times the median over the late swing before it.
+    pub impact_min_ratio: f64,
+}
+
+/// How [`gait_cycles`] times an initial contact ([`GaitParams::contact`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactRule {
+    /// The shank's forward rate falling through zero after the swing.
+    #[default]
+    Gyro,
+    /// The onset of the landing's impact in the shank's accelerometer near that crossing.
+    Impact,
 }
 
 impl Default for GaitParams {
@@ -76,6 +97,9 @@ impl Default for GaitParams {
             max_gap_s: 0.1,
             stance_split_pct: 40.0,
             cycle_points: 101,
+            contact: ContactRule::Gyro,
+            impact_search_s: 0.12,
+            impact_min_ratio: 4.0,
         }
     }
 }
@@ -91,6 +115,8 @@ impl GaitParams {
             ("max_stride_s", self.max_stride_s),
             ("stride_tolerance", self.stride_tolerance),
             ("max_gap_s", self.max_gap_s),
+            ("impact_search_s", self.impact_search_s),
+            ("impact_min_ratio", self.impact_min_ratio),
         ])?;
         let split = self.stance_split_pct;
         check_ranges(&[
@@ -112,6 +138,10 @@ pub struct GaitEvents {
     /// The initial contact after each swing, s; NaN where the rate did not fall through zero
     /// before the next swing (or the recording's end).
     pub contact_s: Vec<f64>,
+    /// Per contact, whether the impact timed it ([`ContactRule::Impact`]); false where the
+    /// rate's zero crossing did.
+    #[serde(default)]
+    pub contact_by_impact: Vec<bool>,
 }
 
 impl GaitEvents {
@@ -337,6 +367,52 @@ pub fn write_cycles_csv(w: &mut dyn std::io::Write, strides: &[Stride]) -> std::
     w.write_all(text.as_bytes())
 }
 
+/// The shank unit's samples that [`gait_cycles`] finds the contacts in.
+#[derive(Debug, Clone, Copy)]
+pub struct ShankSeries<'a> {
+    /// Sample times, s, strictly increasing.
+    pub t_s: &'a [f64],
+    /// Angular rate, rad/s, sensor frame.
+    pub gyro_rad_s: &'a [[f64; 3]],
+    /// Specific force, m/s², sensor frame (needed by [`ContactRule::Impact`] only).
+    pub accel_m_s2: Option<&'a [[f64; 3]]>,
+}
+
+impl<'a> ShankSeries<'a> {
+    /// The gyro alone.
+    pub fn new(t_s: &'a [f64], gyro_rad_s: &'a [[f64; 3]]) -> Self {
+        ShankSeries { t_s, gyro_rad_s, accel_m_s2: None }
+    }
+
+    /// With the accelerometer.
+    pub fn with_accel(self, accel_m_s2: &'a [[f64; 3]]) -> Self {
+        ShankSeries { accel_m_s2: Some(accel_m_s2), ..self }
+    }
+
+    fn check(&self, p: &GaitParams) -> Result<()> {
+        let n = self.t_s.len();
+        if self.gyro_rad_s.len() != n {
+            return Err(Error::LengthMismatch { what: "shank gyro".into(), expected: n, found: self.gyro_rad_s.len() });
+        }
+        match self.accel_m_s2 {
+            Some(a) if a.len() != n => return Err(Error::LengthMismatch { what: "shank accelerometer".into(), expected: n, found: a.len() }),
+            None if p.contact == ContactRule::Impact => {
+                return Err(Error::InvalidParameter {
+                    name: "contact".into(),
+                    found: f64::NAN,
+                    expected: "\"gyro\" without the shank's accelerometer (\"impact\" times the contacts by it)".into(),
+                });
+            }
+            _ => {}
+        }
+        check_time_axis(Segment::Shank, self.t_s)
+    }
+
+    fn range(&self, r: std::ops::Range<usize>) -> ShankSeries<'a> {
+        ShankSeries { t_s: &self.t_s[r.clone()], gyro_rad_s: &self.gyro_rad_s[r.clone()], accel_m_s2: self.accel_m_s2.map(|a| &a[r]) }
+    }
+}
+
 /// The knee series that [`gait_cycles`] cuts into strides.
 #[derive(Debug, Clone, Copy)]
 pub struct KneeSeries<'a> {
@@ -422,21 +498,61 @@ fn unit_axis(h: [f64; 3]) -> Result<[f64; 3]> {
     Ok([h[0] / n, h[1] / n, h[2] / n])
 }
 
-/// The swings and the initial contacts in the shank unit's gyro (module docs): `t_s` strictly
-/// increasing, `gyro_rad_s` the shank unit's rates, `hinge_shank` the calibration's `h2`.
-pub fn gait_events(t_s: &[f64], gyro_rad_s: &[[f64; 3]], hinge_shank: [f64; 3], p: &GaitParams) -> Result<GaitEvents> {
+/// The swings and the initial contacts in the shank unit's samples (module docs):
+/// `hinge_shank` the calibration's `h2`.
+pub fn gait_events(shank: &ShankSeries<'_>, hinge_shank: [f64; 3], p: &GaitParams) -> Result<GaitEvents> {
     p.validate()?;
-    if gyro_rad_s.len() != t_s.len() {
-        return Err(Error::LengthMismatch { what: "shank gyro".into(), expected: t_s.len(), found: gyro_rad_s.len() });
-    }
-    check_time_axis(Segment::Shank, t_s)?;
+    shank.check(p)?;
     let h = unit_axis(hinge_shank)?;
-    let s = forward_rate(gyro_rad_s, h);
-    Ok(events_of(t_s, &s, p))
+    let s = forward_rate(shank.gyro_rad_s, h);
+    Ok(events_of(shank, &s, p))
 }
 
-fn events_of(t: &[f64], s: &[f64], p: &GaitParams) -> GaitEvents {
+/// The high-passed magnitude of the accelerometer: each sample less the mean of its
+/// neighbours within ±15 ms (the impact's ringing stands out of the swing's slower motion).
+fn impact_signal(t: &[f64], a: &[[f64; 3]]) -> Vec<f64> {
+    let comp: Vec<Vec<f64>> = (0..3).map(|k| smooth(t, &a.iter().map(|v| v[k]).collect::<Vec<_>>(), IMPACT_HIGHPASS_S)).collect();
+    (0..t.len())
+        .map(|i| {
+            let d = [a[i][0] - comp[0][i], a[i][1] - comp[1][i], a[i][2] - comp[2][i]];
+            let m = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if m.is_finite() { m } else { f64::NAN }
+        })
+        .collect()
+}
+
+/// The width of [`impact_signal`]'s moving average, s (three samples at 100 Hz).
+const IMPACT_HIGHPASS_S: f64 = 0.03;
+/// The late swing before the search window, where the impact signal's floor is measured, s.
+const IMPACT_FLOOR_S: f64 = 0.25;
+
+/// The impact's onset near a rate crossing at `zc` (between the swing at sample `lo` and the
+/// next at `hi`): the first sample whose impact signal reaches half the window's largest, when
+/// that stands out of the late swing; the contact is half a sample before it (the impact came
+/// between the two samples).
+fn impact_onset(t: &[f64], imp: &[f64], zc: f64, lo: usize, hi: usize, p: &GaitParams) -> Option<f64> {
+    let a = t.partition_point(|&x| x < zc - p.impact_search_s).max(lo + 1);
+    let b = t.partition_point(|&x| x <= zc + p.impact_search_s).min(hi);
+    let f = t.partition_point(|&x| x < zc - p.impact_search_s - IMPACT_FLOOR_S).max(lo);
+    if a >= b || f >= a {
+        return None;
+    }
+    let peak = imp[a..b].iter().copied().filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+    let floor = median(imp[f..a].iter().copied().filter(|v| v.is_finite()).collect());
+    if !(peak.is_finite() && floor.is_finite() && peak >= p.impact_min_ratio * floor && peak > 0.0) {
+        return None;
+    }
+    let i = (a..b).find(|&i| imp[i] >= 0.5 * peak)?;
+    Some(t[i] - 0.5 * (t[i] - t[i - 1]))
+}
+
+fn events_of(shank: &ShankSeries<'_>, s: &[f64], p: &GaitParams) -> GaitEvents {
+    let t = shank.t_s;
     let n = t.len();
+    let imp = match (p.contact, shank.accel_m_s2) {
+        (ContactRule::Impact, Some(a)) => Some(impact_signal(t, a)),
+        _ => None,
+    };
     let sw = smooth(t, s, p.swing_smoothing_s);
     let sc = smooth(t, s, p.contact_smoothing_s);
     let near = window_max(t, &sw, 0.5 * p.min_stride_s);
@@ -466,9 +582,14 @@ fn events_of(t: &[f64], s: &[f64], p: &GaitParams) -> GaitEvents {
             }
             prev = j;
         }
+        let by_impact = match &imp {
+            Some(imp) if contact.is_finite() => impact_onset(t, imp, contact, i, end, p),
+            _ => None,
+        };
         ev.mid_swing_s.push(t[i]);
         ev.swing_rate_rad_s.push(sw[i]);
-        ev.contact_s.push(contact);
+        ev.contact_s.push(by_impact.unwrap_or(contact));
+        ev.contact_by_impact.push(by_impact.is_some());
     }
     ev
 }
@@ -582,16 +703,14 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// `shank_t_s` and `shank_gyro_rad_s` are the shank unit's samples, `hinge_shank` the
 /// calibration's `h2`; `knee` the knee angle on the same time base (the knee CSV of the same
 /// recording). A recording without swings gives no strides, not an error.
-pub fn gait_cycles(shank_t_s: &[f64], shank_gyro_rad_s: &[[f64; 3]], hinge_shank: [f64; 3], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
+pub fn gait_cycles(shank: &ShankSeries<'_>, hinge_shank: [f64; 3], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
     p.validate()?;
-    if shank_gyro_rad_s.len() != shank_t_s.len() {
-        return Err(Error::LengthMismatch { what: "shank gyro".into(), expected: shank_t_s.len(), found: shank_gyro_rad_s.len() });
-    }
     check_knee(knee)?;
-    check_time_axis(Segment::Shank, shank_t_s)?;
+    shank.check(p)?;
+    let shank_t_s = shank.t_s;
     let h = unit_axis(hinge_shank)?;
-    let s = forward_rate(shank_gyro_rad_s, h);
-    let events = events_of(shank_t_s, &s, p);
+    let s = forward_rate(shank.gyro_rad_s, h);
+    let events = events_of(shank, &s, p);
     let mut out = GaitCycles { events, ..GaitCycles::default() };
     if knee.t_s.is_empty() || shank_t_s.is_empty() {
         return Ok(out);
@@ -723,28 +842,28 @@ pub fn strides_from_contacts(contacts_s: &[f64], knee: &KneeSeries<'_>, p: &Gait
 /// own hinge axis `parts[k].1` (a unit strapped on again turns the axis in its frame). Each
 /// part's strides are cut within it; the events, strides and rejections are joined in time
 /// order. One part is [`gait_cycles`] itself.
-pub fn gait_cycles_in_parts(shank_t_s: &[f64], shank_gyro_rad_s: &[[f64; 3]], parts: &[(f64, [f64; 3])], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
+pub fn gait_cycles_in_parts(shank: &ShankSeries<'_>, parts: &[(f64, [f64; 3])], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
     let Some(first) = parts.first() else {
         return Err(Error::BadWindows("gait cycles: no calibration part given".into()));
     };
     if parts.len() == 1 {
-        return gait_cycles(shank_t_s, shank_gyro_rad_s, first.1, knee, p);
+        return gait_cycles(shank, first.1, knee, p);
     }
-    if shank_gyro_rad_s.len() != shank_t_s.len() {
-        return Err(Error::LengthMismatch { what: "shank gyro".into(), expected: shank_t_s.len(), found: shank_gyro_rad_s.len() });
-    }
+    p.validate()?;
+    shank.check(p)?;
     check_knee(knee)?;
     let mut out = GaitCycles::default();
     for (k, &(start, h)) in parts.iter().enumerate() {
         let lo = if k == 0 { f64::NEG_INFINITY } else { start };
         let hi = parts.get(k + 1).map_or(f64::INFINITY, |q| q.0);
         let range = |t: &[f64]| t.partition_point(|&x| x < lo)..t.partition_point(|&x| x < hi);
-        let (rs, rk) = (range(shank_t_s), range(knee.t_s));
+        let (rs, rk) = (range(shank.t_s), range(knee.t_s));
         let sub = KneeSeries { t_s: &knee.t_s[rk.clone()], knee_deg: &knee.knee_deg[rk.clone()], valid: knee.valid.map(|v| &v[rk]) };
-        let c = gait_cycles(&shank_t_s[rs.clone()], &shank_gyro_rad_s[rs], h, &sub, p)?;
+        let c = gait_cycles(&shank.range(rs), h, &sub, p)?;
         out.events.mid_swing_s.extend(c.events.mid_swing_s);
         out.events.swing_rate_rad_s.extend(c.events.swing_rate_rad_s);
         out.events.contact_s.extend(c.events.contact_s);
+        out.events.contact_by_impact.extend(c.events.contact_by_impact);
         out.strides.extend(c.strides);
         let end = c.rejected.iter().map(|r| RejectedStride {
             reason: if hi.is_finite() && r.reason == RECORDING_ENDS { format!("the next contact falls after {hi} s, where the next calibration starts") } else { r.reason.clone() },
@@ -855,7 +974,7 @@ mod tests {
         let h = [0.0, 0.6, 0.8];
         let g = gait(1.1, 100.0, 30.0, h);
         let p = GaitParams::default();
-        let c = gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &p).unwrap();
         let ics = c.events.initial_contacts_s();
         // The rate does not fall through zero before the first swing: contacts from 1.1 s on.
         assert_eq!(ics.len(), g.contacts.len(), "{ics:?}");
@@ -889,13 +1008,13 @@ mod tests {
         let h = [0.0, 1.0, 0.0];
         let g = gait(1.0, 100.0, 12.0, h);
         let p = GaitParams::default();
-        let long = gait_cycles(&g.t, &g.gyro, [0.0, 3.0, 0.0], &series(&g), &p).unwrap();
-        let unit = gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap();
+        let long = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), [0.0, 3.0, 0.0], &series(&g), &p).unwrap();
+        let unit = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &p).unwrap();
         assert_eq!(long.strides, unit.strides);
         assert_eq!(long.events.mid_swing_s, unit.events.mid_swing_s);
         assert_eq!(long.events.contact_s.map_bits(), unit.events.contact_s.map_bits());
         // The wrong sign makes the stance wave the "swing": the contacts land elsewhere.
-        let flipped = gait_cycles(&g.t, &g.gyro, [0.0, -1.0, 0.0], &series(&g), &p).unwrap();
+        let flipped = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), [0.0, -1.0, 0.0], &series(&g), &p).unwrap();
         let ok = flipped.events.initial_contacts_s().iter().filter(|&&a| g.contacts.iter().any(|b| (a - b).abs() < 0.02)).count();
         assert_eq!(ok, 0, "{:?}", flipped.events);
         // Contacts half a stride off put the swing's peak at 22 % of the cycle: the strides
@@ -914,7 +1033,7 @@ mod tests {
         let t: Vec<f64> = (0..n).map(|i| i as f64 * 0.01).collect();
         let gyro = vec![[0.01, -0.02, 0.005]; n];
         let knee = vec![1.0; n];
-        let c = gait_cycles(&t, &gyro, [0.0, 1.0, 0.0], &KneeSeries { t_s: &t, knee_deg: &knee, valid: None }, &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&t, &gyro), [0.0, 1.0, 0.0], &KneeSeries { t_s: &t, knee_deg: &knee, valid: None }, &GaitParams::default()).unwrap();
         assert!(c.events.mid_swing_s.is_empty() && c.strides.is_empty() && c.rejected.is_empty());
         assert!(summarize_strides(&c.strides).is_none());
     }
@@ -933,7 +1052,7 @@ mod tests {
         let mut valid = vec![true; t.len()];
         let i14 = t.partition_point(|&x| x < 14.5);
         valid[i14] = false;
-        let c = gait_cycles(&t, &gyro, h, &KneeSeries { t_s: &t, knee_deg: &knee, valid: Some(&valid) }, &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&t, &gyro), h, &KneeSeries { t_s: &t, knee_deg: &knee, valid: Some(&valid) }, &GaitParams::default()).unwrap();
         let reason = |at: f64| c.rejected.iter().find(|r| (r.start_s - at).abs() < 0.02).map(|r| r.reason.clone());
         assert!(reason(5.0).is_some_and(|r| r.contains("missing")), "{:?}", c.rejected);
         assert!(reason(10.0).is_some_and(|r| r.contains("gap")), "{:?}", c.rejected);
@@ -947,7 +1066,7 @@ mod tests {
         for w in &mut g.gyro[800..1200] {
             *w = [0.0; 3];
         }
-        let c = gait_cycles(&g.t, &g.gyro, h, &series(&g), &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &GaitParams::default()).unwrap();
         assert!(c.rejected.iter().any(|r| r.reason.contains("longer than max_stride_s")), "{:?}", c.rejected);
         // (The zeroed rate lands the contact at 8.0 s 10 ms late: the stride before it is 1.013 s.)
         assert!(c.strides.iter().all(|s| s.duration_s < 1.02), "{:?} {:?}", c.strides.iter().map(|s| (s.start_s, s.duration_s)).collect::<Vec<_>>(), c.rejected);
@@ -961,7 +1080,7 @@ mod tests {
         for w in &mut g.gyro[930..1010] {
             *w = [0.0, -0.2, 0.0];
         }
-        let c = gait_cycles(&g.t, &g.gyro, h, &series(&g), &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &GaitParams::default()).unwrap();
         assert!(c.rejected.iter().any(|r| r.reason.contains("far from its neighbours")), "{:?}", c.rejected);
         assert!(c.strides.iter().all(|s| (s.duration_s - 1.0).abs() < 0.01));
     }
@@ -972,17 +1091,17 @@ mod tests {
         let g = gait(1.0, 100.0, 12.0, h);
         let n = 600;
         let short = KneeSeries { t_s: &g.t[..n], knee_deg: &g.knee[..n], valid: None };
-        let c = gait_cycles(&g.t, &g.gyro, h, &short, &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &short, &GaitParams::default()).unwrap();
         assert!(c.rejected.iter().any(|r| r.reason.contains("does not cover")));
         assert!(c.strides.iter().all(|s| s.end_s <= g.t[n - 1]));
         let p = GaitParams::default();
-        assert!(matches!(gait_cycles(&g.t, &g.gyro[..5], h, &series(&g), &p), Err(Error::LengthMismatch { .. })));
-        assert!(matches!(gait_cycles(&g.t, &g.gyro, [0.0; 3], &series(&g), &p), Err(Error::DegenerateVector { .. })));
+        assert!(matches!(gait_cycles(&ShankSeries::new(&g.t, &g.gyro[..5]), h, &series(&g), &p), Err(Error::LengthMismatch { .. })));
+        assert!(matches!(gait_cycles(&ShankSeries::new(&g.t, &g.gyro), [0.0; 3], &series(&g), &p), Err(Error::DegenerateVector { .. })));
         let mut t = g.t.clone();
         t[7] = t[6];
-        assert!(matches!(gait_events(&t, &g.gyro, h, &p), Err(Error::NonMonotonicTime { index: 7, .. })));
+        assert!(matches!(gait_events(&ShankSeries::new(&t, &g.gyro), h, &p), Err(Error::NonMonotonicTime { index: 7, .. })));
         let bad = KneeSeries { t_s: &t, knee_deg: &g.knee, valid: None };
-        let e = gait_cycles(&g.t, &g.gyro, h, &bad, &p).unwrap_err().to_string();
+        let e = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &bad, &p).unwrap_err().to_string();
         assert!(e.contains("knee time at sample 7"), "{e}");
         for q in [
             GaitParams { min_stride_s: 4.0, ..p },
@@ -991,7 +1110,7 @@ mod tests {
             GaitParams { stance_split_pct: 100.0, ..p },
             GaitParams { contact_smoothing_s: f64::NAN, ..p },
         ] {
-            assert!(matches!(gait_events(&g.t, &g.gyro, h, &q), Err(Error::InvalidParameter { .. })), "{q:?}");
+            assert!(matches!(gait_events(&ShankSeries::new(&g.t, &g.gyro), h, &q), Err(Error::InvalidParameter { .. })), "{q:?}");
         }
     }
 
@@ -1000,7 +1119,7 @@ mod tests {
         let h = [0.0, 1.0, 0.0];
         let g = gait(1.1, 100.0, 30.0, h);
         let p = GaitParams::default();
-        let found = gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap();
+        let found = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &p).unwrap();
         let (strides, rejected) = strides_from_contacts(&found.events.initial_contacts_s(), &series(&g), &p).unwrap();
         assert_eq!(strides.len(), found.strides.len());
         for (a, b) in strides.iter().zip(&found.strides) {
@@ -1031,8 +1150,8 @@ mod tests {
         let keep: Vec<usize> = (0..g.t.len()).filter(|i| i % 3 != 2).collect();
         let t: Vec<f64> = keep.iter().map(|&i| g.t[i]).collect();
         let gyro: Vec<[f64; 3]> = keep.iter().map(|&i| g.gyro[i]).collect();
-        let a = gait_events(&g.t, &g.gyro, h, &GaitParams::default()).unwrap().initial_contacts_s();
-        let b = gait_events(&t, &gyro, h, &GaitParams::default()).unwrap().initial_contacts_s();
+        let a = gait_events(&ShankSeries::new(&g.t, &g.gyro), h, &GaitParams::default()).unwrap().initial_contacts_s();
+        let b = gait_events(&ShankSeries::new(&t, &gyro), h, &GaitParams::default()).unwrap().initial_contacts_s();
         assert_eq!(a.len(), b.len());
         // Within half the thinned samples' mean period (15 ms): a 30-ms average holds two or
         // three of them.
@@ -1051,8 +1170,8 @@ mod tests {
         let split = g.t.partition_point(|&x| x < 15.0);
         let gyro: Vec<[f64; 3]> = g.gyro[..split].iter().chain(&g2.gyro[split..]).copied().collect();
         let p = GaitParams::default();
-        let one = gait_cycles(&g.t, &gyro, h, &series(&g), &p).unwrap();
-        let two = gait_cycles_in_parts(&g.t, &gyro, &[(0.0, h), (15.0, turned)], &series(&g), &p).unwrap();
+        let one = gait_cycles(&ShankSeries::new(&g.t, &gyro), h, &series(&g), &p).unwrap();
+        let two = gait_cycles_in_parts(&ShankSeries::new(&g.t, &gyro), &[(0.0, h), (15.0, turned)], &series(&g), &p).unwrap();
         assert!(one.strides.iter().all(|s| s.start_s < 15.0), "{:?}", one.strides.last());
         assert!(two.strides.iter().any(|s| s.start_s > 15.0));
         assert!(two.strides.iter().all(|s| s.end_s <= 15.0 || s.start_s >= 15.0));
@@ -1061,20 +1180,76 @@ mod tests {
         assert!(two.rejected[1].reason.contains("recording ends"), "{:?}", two.rejected);
         assert!(two.strides.windows(2).all(|w| w[1].start_s >= w[0].end_s));
         // One part is gait_cycles.
-        let single = gait_cycles_in_parts(&g.t, &g.gyro, &[(0.0, h)], &series(&g), &p).unwrap();
-        assert_eq!(single.strides, gait_cycles(&g.t, &g.gyro, h, &series(&g), &p).unwrap().strides);
-        assert!(gait_cycles_in_parts(&g.t, &g.gyro, &[], &series(&g), &p).is_err());
+        let single = gait_cycles_in_parts(&ShankSeries::new(&g.t, &g.gyro), &[(0.0, h)], &series(&g), &p).unwrap();
+        assert_eq!(single.strides, gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &p).unwrap().strides);
+        assert!(gait_cycles_in_parts(&ShankSeries::new(&g.t, &g.gyro), &[], &series(&g), &p).is_err());
         let doc = gait_report_json(&two, &p);
         assert_eq!(doc["strides"].as_array().unwrap().len(), 26);
         assert!(doc["strides"][0].get("cycle_deg").is_none());
         assert!(doc["warning"].is_null() && doc["summary"]["strides"] == 26);
     }
 
+    /// The accelerometer of [`gait`]: gravity, a slow swing of ±8 m/s², and (with `burst`) the
+    /// landing's damped 28-Hz ringing from each contact on; each sample the mean over the
+    /// 10 ms before it, as a sensor's averaging has it.
+    fn accel(g: &Gait, period: f64, burst: f64) -> Vec<[f64; 3]> {
+        let at = |t: f64| {
+            let swing = 8.0 * (std::f64::consts::TAU * t / period).sin();
+            let since = t - (t / period).floor() * period;
+            let ring = if t >= period { burst * (-since / 0.025).exp() * (std::f64::consts::TAU * 28.0 * since).cos() } else { 0.0 };
+            [swing + ring, 0.3 * ring, 9.81 + 0.5 * ring]
+        };
+        g.t.iter()
+            .map(|&t| {
+                let m = 20;
+                let mut sum = [0.0; 3];
+                for j in 0..m {
+                    let v = at(t - 0.01 * (j as f64 + 0.5) / m as f64);
+                    (0..3).for_each(|k| sum[k] += v[k] / m as f64);
+                }
+                sum
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_impact_times_the_contacts_and_the_rate_stands_in_without_one() {
+        let h = [0.0, 1.0, 0.0];
+        // Contacts between samples: 1.1037 s apart.
+        let period = 1.1037;
+        let g = gait(period, 100.0, 30.0, h);
+        let rule = GaitParams { contact: ContactRule::Impact, ..GaitParams::default() };
+        let with = accel(&g, period, 10.0);
+        let e = gait_events(&ShankSeries::new(&g.t, &g.gyro).with_accel(&with), h, &rule).unwrap();
+        assert!(e.contact_by_impact.iter().filter(|&&b| b).count() >= g.contacts.len() - 1, "{:?}", e.contact_by_impact);
+        // Within two samples: the impact falls between two samples, and the first sample after
+        // it may hold too little of the ringing to count (its averaging, the ringing's phase).
+        let errors: Vec<f64> = e
+            .initial_contacts_s()
+            .iter()
+            .map(|&c| c - g.contacts.iter().copied().min_by(|a, b| (a - c).abs().total_cmp(&(b - c).abs())).unwrap())
+            .collect();
+        assert!(errors.iter().all(|d| d.abs() <= 0.0201), "{errors:?}");
+        let mean = errors.iter().sum::<f64>() / errors.len() as f64;
+        assert!(mean.abs() < 0.005, "mean offset {mean}: {errors:?}");
+        // No impact: the rate's crossing, as the gyro rule has it.
+        let without = accel(&g, period, 0.0);
+        let e = gait_events(&ShankSeries::new(&g.t, &g.gyro).with_accel(&without), h, &rule).unwrap();
+        let gyro = gait_events(&ShankSeries::new(&g.t, &g.gyro), h, &GaitParams::default()).unwrap();
+        assert!(e.contact_by_impact.iter().all(|&b| !b));
+        assert_eq!(e.contact_s.iter().map(|v| v.to_bits()).collect::<Vec<_>>(), gyro.contact_s.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        // The gyro rule ignores the accelerometer; the impact rule needs it.
+        let gyro_with = gait_events(&ShankSeries::new(&g.t, &g.gyro).with_accel(&with), h, &GaitParams::default()).unwrap();
+        assert_eq!(gyro_with.initial_contacts_s(), gyro.initial_contacts_s());
+        assert!(matches!(gait_events(&ShankSeries::new(&g.t, &g.gyro), h, &rule), Err(Error::InvalidParameter { .. })));
+        assert!(matches!(gait_events(&ShankSeries::new(&g.t, &g.gyro).with_accel(&with[..9]), h, &rule), Err(Error::LengthMismatch { .. })));
+    }
+
     #[test]
     fn the_csv_files() {
         let h = [0.0, 1.0, 0.0];
         let g = gait(1.1, 100.0, 8.0, h);
-        let c = gait_cycles(&g.t, &g.gyro, h, &series(&g), &GaitParams::default()).unwrap();
+        let c = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &series(&g), &GaitParams::default()).unwrap();
         let mut out = Vec::new();
         write_strides_csv(&mut out, &c.strides).unwrap();
         let text = String::from_utf8(out).unwrap();

@@ -58,7 +58,7 @@ pub use calib::Calibration;
 pub use error::{Error, Result, Segment};
 pub use estimate::Estimator;
 pub use fixed::Fixed;
-pub use gait::{GaitCycles, GaitEvents, GaitParams, GaitSummary, KneeSeries, MeanSd, RejectedStride, Stride, gait_cycles, gait_cycles_in_parts, gait_events, gait_report_json, gait_report_text, implausible_cycle, strides_from_contacts, summarize_strides, write_cycles_csv, write_strides_csv, STRIDES_CSV_HEADER};
+pub use gait::{ContactRule, GaitCycles, GaitEvents, GaitParams, GaitSummary, KneeSeries, ShankSeries, MeanSd, RejectedStride, Stride, gait_cycles, gait_cycles_in_parts, gait_events, gait_report_json, gait_report_text, implausible_cycle, strides_from_contacts, summarize_strides, write_cycles_csv, write_strides_csv, STRIDES_CSV_HEADER};
 pub use fusion::{FusionInput, FusionParams, KneeFusion, knee_fused, knee_fused_smoothed, knee_fused_run, knee_fused_smoothed_with_reference, knee_fused_with_reference};
 pub use hinge::{HingeSolution, error_angle, m_rot, predicted_up_shank, solve_hinge};
 pub use imu_calib::{AxisFit, CalibrationPart, CalibrationQuality, calibration_parts, ImuCalibParams, ImuRecording, calibrate_imu_only, check_pair, find_standing, fit_hinge_axes, still_block, m12_from_gravity_and_hinge, still_windows, StaticWindow};

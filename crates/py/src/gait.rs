@@ -107,6 +107,21 @@ fn shank_and_knee<'py>(
     Ok((t_s, gyro, knee))
 }
 
+/// The shank's accelerometer, when given: (N, 3) like its gyro.
+fn accel_arg(acc: Option<&Bound<'_, PyAny>>, n: usize) -> PyResult<Option<Vec<[f64; 3]>>> {
+    let Some(a) = acc.filter(|a| !a.is_none()) else { return Ok(None) };
+    let rows = rows3(a, "shank.accel_m_s2")?;
+    same_length("shank.accel_m_s2", n, "shank.t_s", rows.len())?;
+    Ok(Some(rows.rows().to_vec()))
+}
+
+fn with_accel<'a>(s: kneel_knee::ShankSeries<'a>, acc: Option<&'a Vec<[f64; 3]>>) -> kneel_knee::ShankSeries<'a> {
+    match acc {
+        Some(a) => s.with_accel(a),
+        None => s,
+    }
+}
+
 /// A column of the strides table: its name (the strides CSV's, `kneel gait -o`) and value.
 type Column = (&'static str, fn(&Stride) -> f64);
 
@@ -150,10 +165,11 @@ fn cycles_dict<'py>(py: Python<'py>, c: &GaitCycles, p: &GaitParams) -> PyResult
     }
     d.set_item("rejected", rejected)?;
     let events = PyDict::new(py);
-    let GaitEvents { mid_swing_s, swing_rate_rad_s, contact_s } = &c.events;
+    let GaitEvents { mid_swing_s, swing_rate_rad_s, contact_s, .. } = &c.events;
     events.set_item("mid_swing_s", out1(py, mid_swing_s.clone()))?;
     events.set_item("swing_rate_rad_s", out1(py, swing_rate_rad_s.clone()))?;
     events.set_item("contact_s", out1(py, contact_s.clone()))?;
+    events.set_item("contact_by_impact", numpy::PyArray1::from_vec(py, c.events.contact_by_impact.clone()))?;
     d.set_item("events", events)?;
     let summary = kneel_knee::summarize_strides(&c.strides).map(|s| json::struct_to_py(py, &s)).transpose()?;
     d.set_item("summary", summary)?;
@@ -167,7 +183,7 @@ fn cycles_dict<'py>(py: Python<'py>, c: &GaitCycles, p: &GaitParams) -> PyResult
 /// `knee_deg`; `knee_flags`, the knee's flags: samples held over an invalid input leave their
 /// stride out) cut at them. `params`: a mapping of `GaitParams` fields.
 #[pyfunction]
-#[pyo3(signature = (shank_t, shank_gyr, hinge_shank, knee_t, knee_deg, knee_flags=None, params=None))]
+#[pyo3(signature = (shank_t, shank_gyr, hinge_shank, knee_t, knee_deg, knee_flags=None, params=None, shank_acc=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn gait_cycles<'py>(
     py: Python<'py>,
@@ -178,12 +194,15 @@ pub fn gait_cycles<'py>(
     knee_deg: &Bound<'py, PyAny>,
     knee_flags: Option<&Bound<'py, PyAny>>,
     params: Option<&Bound<'py, PyAny>>,
+    shank_acc: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
     let h = vec3(hinge_shank, "calib.hinge_shank")?;
     let (t_s, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
+    let acc = accel_arg(shank_acc, t_s.len())?;
     let g = gyro.rows();
-    let c = py.detach(|| kneel_knee::gait_cycles(&t_s, g, h, &knee.series(), &p)).map_err(errors::knee)?;
+    let shank = with_accel(kneel_knee::ShankSeries::new(&t_s, g), acc.as_ref());
+    let c = py.detach(|| kneel_knee::gait_cycles(&shank, h, &knee.series(), &p)).map_err(errors::knee)?;
     cycles_dict(py, &c, &p)
 }
 
@@ -292,7 +311,7 @@ pub fn write_cycles_csv(py: Python<'_>, path: std::path::PathBuf, start_s: &Boun
 /// (`implausible_cycle`). Each calibration part from `part_starts[k]` (s) to the next with its
 /// hinge axis `part_hinges[k]`.
 #[pyfunction]
-#[pyo3(signature = (shank_t, shank_gyr, part_starts, part_hinges, knee_t, knee_deg, knee_flags=None, params=None))]
+#[pyo3(signature = (shank_t, shank_gyr, part_starts, part_hinges, knee_t, knee_deg, knee_flags=None, params=None, shank_acc=None))]
 #[allow(clippy::too_many_arguments)]
 pub fn gait_outputs<'py>(
     py: Python<'py>,
@@ -304,9 +323,11 @@ pub fn gait_outputs<'py>(
     knee_deg: &Bound<'py, PyAny>,
     knee_flags: Option<&Bound<'py, PyAny>>,
     params: Option<&Bound<'py, PyAny>>,
+    shank_acc: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
     let (st, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
+    let acc = accel_arg(shank_acc, st.len())?;
     let sg = gyro.rows();
     if part_starts.len() != part_hinges.len() {
         return Err(PyValueError::new_err(format!("part_hinges: expected {} axes (one per part start), found {}", part_starts.len(), part_hinges.len())));
@@ -314,7 +335,8 @@ pub fn gait_outputs<'py>(
     let parts: Vec<(f64, [f64; 3])> = part_starts.into_iter().zip(part_hinges).collect();
     let (c, texts) = py
         .detach(|| -> kneel_knee::Result<_> {
-            let c = kneel_knee::gait_cycles_in_parts(&st, sg, &parts, &knee.series(), &p)?;
+            let shank = with_accel(kneel_knee::ShankSeries::new(&st, sg), acc.as_ref());
+            let c = kneel_knee::gait_cycles_in_parts(&shank, &parts, &knee.series(), &p)?;
             let mut strides = Vec::new();
             let mut cycles = Vec::new();
             kneel_knee::write_strides_csv(&mut strides, &c.strides).map_err(|source| kneel_knee::Error::Io { path: "strides.csv".into(), source })?;

@@ -270,3 +270,19 @@ def test_a_reversed_hinge_axis_is_warned_about(walk: Tuple[kneel.Simulation, kne
     with pytest.warns(kneel.GaitWarning, match="largest flexion comes within 50–90 % of the cycle in"):
         bad = kneel.gait_cycles(knee, s.shank, flipped)
     assert bad.warning is not None and "hinge axis" in bad.warning
+
+
+def test_contacts_timed_by_the_impact(walk: Tuple[kneel.Simulation, kneel.Knee]) -> None:
+    s, knee = walk
+    g = kneel.gait_cycles(knee, s.shank, params={"contact": "impact"})
+    by = np.asarray(g.events["contact_by_impact"], dtype=np.bool_)
+    assert g.events["contact_by_impact"].dtype == np.bool_ and by.sum() >= len(by) - 2
+    contacts = g.events["contact_s"][by]
+    # The simulator's impact starts at the heel strike: within two samples of it.
+    for c in contacts:
+        assert np.min(np.abs(s.heel_strikes_s - c)) < 0.021, c
+    assert not kneel.gait_cycles(knee, s.shank).events["contact_by_impact"].any()
+    # Without the accelerometer the impact rule cannot run.
+    bare = types.SimpleNamespace(t_s=s.shank.t_s, gyro_rad_s=s.shank.gyro_rad_s)
+    with pytest.raises(kneel.ParameterError, match="contact"):
+        kneel.gait_cycles(knee, bare, params={"contact": "impact"})  # type: ignore[arg-type]

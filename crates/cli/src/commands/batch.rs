@@ -427,7 +427,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
     let valid: Vec<bool> = knee.iter().map(|k| !k.flags.contains(kneel_knee::KneeFlags::INVALID_INPUT)).collect();
     let starts: Vec<(f64, [f64; 3])> = parts.iter().map(|p| (pair.span_s(&p.range)[0], p.calib.hinge_shank)).collect();
     let series = kneel_knee::KneeSeries { t_s: &t.t_s, knee_deg: &knee_deg, valid: Some(&valid) };
-    let gait = kneel_knee::gait_cycles_in_parts(&s.t_s, &s.gyro_rad_s, &starts, &series, &ctx.cfg.gait)?;
+    let gait = kneel_knee::gait_cycles_in_parts(&kneel_knee::ShankSeries::new(&s.t_s, &s.gyro_rad_s).with_accel(&s.accel_m_s2), &starts, &series, &ctx.cfg.gait)?;
     out::write_with(&file(names[5]), ctx.force, |w| kneel_knee::write_strides_csv(w, &gait.strides).map_err(Into::into))?;
     out::write_with(&file(names[6]), ctx.force, |w| kneel_knee::write_cycles_csv(w, &gait.strides).map_err(Into::into))?;
     out::write_bytes(&file(names[7]), ctx.force, kneel_knee::gait_report_text(&gait, &ctx.cfg.gait).as_bytes())?;

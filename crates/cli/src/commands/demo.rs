@@ -418,7 +418,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     //     knee cut at its heel strikes (both on the thigh unit's clock).
     let ks_deg: Vec<f64> = knee_smoothed.iter().map(|k| k.knee_deg).collect();
     let knee_series = kneel_knee::KneeSeries { t_s: &thigh.t_s, knee_deg: &ks_deg, valid: None };
-    let cycles = kneel_knee::gait_cycles(&shank.t_s, &shank.gyro_rad_s, calib.hinge_shank, &knee_series, &ctx.cfg.gait)?;
+    let cycles = kneel_knee::gait_cycles(&kneel_knee::ShankSeries::new(&shank.t_s, &shank.gyro_rad_s).with_accel(&shank.accel_m_s2), calib.hinge_shank, &knee_series, &ctx.cfg.gait)?;
     let true_knee: Vec<f64> = truth.knee_deg.iter().map(|k| k - rec.calibration.knee0_deg).collect();
     let strikes: Vec<f64> = rec.heel_strikes_s.iter().map(|&t| opts.thigh_clock.local_s(t)).collect();
     let (true_strides, _) = kneel_knee::strides_from_contacts(&strikes, &kneel_knee::KneeSeries { t_s: &truth.t_s, knee_deg: &true_knee, valid: None }, &ctx.cfg.gait)?;

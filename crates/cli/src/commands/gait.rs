@@ -59,7 +59,7 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
                 bail!("{}: no samples", shank.display());
             }
             check_overlap(&a.knee, &t, shank, &s.t_s)?;
-            kneel_knee::gait_cycles(&s.t_s, &s.gyro_rad_s, calib.hinge_shank, &knee, p)
+            kneel_knee::gait_cycles(&kneel_knee::ShankSeries::new(&s.t_s, &s.gyro_rad_s).with_accel(&s.accel_m_s2), calib.hinge_shank, &knee, p)
                 .with_context(|| format!("{}: gait cycles", shank.display()))?
         }
         (None, Some(path)) => {

@@ -1322,7 +1322,8 @@ class GaitCycles:
     events: Dict[str, FloatArray]
     """The events the strides were cut at: ``mid_swing_s`` (the swings' peaks),
     ``swing_rate_rad_s`` (the smoothed forward rate there) and ``contact_s`` (the initial
-    contact after each swing; NaN where none was found). With ``contacts_s``, ``contact_s`` is
+    contact after each swing; NaN where none was found) and ``contact_by_impact`` (per contact,
+    whether the landing's impact timed it, with ``contact="impact"``). With ``contacts_s``, ``contact_s`` is
     the contacts given and the other two are empty."""
     summary: Optional[Dict[str, Any]]
     """Mean ± SD of the strides' parameters (``{"mean": …, "sd": …}`` each: ``duration_s``,
@@ -1449,7 +1450,8 @@ def gait_cycles(
                     "calib: expected a Calibration (its hinge axis in the shank frame gives the shank's forward rate); "
                     f"the knee given has none ({_found(knee)}): pass calib="
                 )
-        d = _core.gait_cycles(shank.t_s, shank.gyro_rad_s, cal.hinge_shank, knee.t_s, knee.knee_deg, flags, gp)
+        acc = getattr(shank, "accel_m_s2", None)
+        d = _core.gait_cycles(shank.t_s, shank.gyro_rad_s, cal.hinge_shank, knee.t_s, knee.knee_deg, flags, gp, acc)
     else:
         raise TypeError("give shank (an ImuData: the initial contacts from its gyro) or contacts_s (initial contacts measured otherwise, s)")
     g = GaitCycles(d["strides"], d["cycles"], d["percent"], d["rejected"], d["events"], d["summary"], d["warning"])

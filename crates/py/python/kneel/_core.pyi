@@ -208,6 +208,7 @@ def gait_cycles(
     knee_deg: npt.ArrayLike,
     knee_flags: Optional[npt.ArrayLike] = None,
     params: Optional[Mapping[str, Any]] = None,
+    shank_acc: Optional[npt.ArrayLike] = None,
 ) -> Dict[str, Any]: ...
 def strides_from_contacts(
     contacts_t: npt.ArrayLike,
@@ -226,6 +227,7 @@ def gait_outputs(
     knee_deg: npt.ArrayLike,
     knee_flags: Optional[npt.ArrayLike] = None,
     params: Optional[Mapping[str, Any]] = None,
+    shank_acc: Optional[npt.ArrayLike] = None,
 ) -> Dict[str, Any]: ...
 def write_strides_csv(path: Union[str, PathLike[str]], strides: Mapping[str, npt.ArrayLike]) -> None: ...
 def write_cycles_csv(path: Union[str, PathLike[str]], start_s: npt.ArrayLike, duration_s: npt.ArrayLike, cycles: npt.ArrayLike, points: int) -> None: ...

@@ -682,12 +682,12 @@ def _part(calibration: Mapping[str, Any], quality: Optional[Mapping[str, Any]], 
     return {"calibration": calibration, "quality": quality, "mounting": mounting, "static_s": static_s}
 
 
-def _gait(out: Path, e: Mapping[str, Any], shank_t: Any, shank_gyro: Any, starts: Sequence[float],
+def _gait(out: Path, e: Mapping[str, Any], shank_t: Any, shank_gyro: Any, shank_accel: Any, starts: Sequence[float],
           calibrations: Sequence[Mapping[str, Any]], t: Any, knee_deg: Any, flags: Any) -> Optional[str]:
     """The gait cycles as ``kneel batch`` writes them (strides.csv, cycles.csv, gait.json; each
     calibration part from its start with its own hinge axis); the warning for the message."""
     hinges = [list(map(float, c["hinge_shank"])) for c in calibrations]
-    g = _core.gait_outputs(shank_t, shank_gyro, [float(a) for a in starts], hinges, t, knee_deg, flags, e["config"]["gait"])
+    g = _core.gait_outputs(shank_t, shank_gyro, [float(a) for a in starts], hinges, t, knee_deg, flags, e["config"]["gait"], shank_accel)
     _atomic_text(out / "strides.csv", g["strides_csv"])
     _atomic_text(out / "cycles.csv", g["cycles_csv"])
     _atomic_text(out / "gait.json", g["json"])
@@ -790,7 +790,7 @@ def _process(rec: Recording, s: Mapping[str, Any], force: bool) -> Dict[str, Any
         _atomic(out / "thigh_inclination.csv", lambda p: _write_inclination(p, t, r["thigh"]))
         _atomic(out / "shank_inclination.csv", lambda p: _write_inclination(p, t, r["shank"]))
         _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r["knee"]))
-        gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, [float(t[0]) if len(t) else 0.0], [r["calibration"]], t, r["knee"]["knee_deg"], r["knee"]["flags"])
+        gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, shank.accel_m_s2, [float(t[0]) if len(t) else 0.0], [r["calibration"]], t, r["knee"]["knee_deg"], r["knee"]["flags"])
         score = _score_np(e["truth"], t, r["knee"]["knee_deg"]) if e["truth"] else None
         duration = float(t[-1] - t[0]) if len(t) else 0.0
         return _finish(rec, e, out, t0, len(t), duration, [_part(r["calibration"], r["quality"], r["mounting"])], report, score, 1, gait)
@@ -812,7 +812,7 @@ def _process_parts(rec: Recording, e: Mapping[str, Any], out: Path, t0: float, t
     _atomic(out / "thigh_inclination.csv", lambda p: _write_inclination(p, t, r["thigh"]))
     _atomic(out / "shank_inclination.csv", lambda p: _write_inclination(p, t, r["shank"]))
     _atomic(out / "knee.csv", lambda p: _write_knee(p, t, r))
-    gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, [float(t[min(p["start"], len(t) - 1)]) for p in r["parts"]], [p["calibration"] for p in r["parts"]],
+    gait = _gait(out, e, shank.t_s, shank.gyro_rad_s, shank.accel_m_s2, [float(t[min(p["start"], len(t) - 1)]) for p in r["parts"]], [p["calibration"] for p in r["parts"]],
                  t, r["knee_deg"], r["flags"])
     score = _score_np(e["truth"], t, r["knee_deg"]) if e["truth"] else None
     duration = float(t[-1] - t[0]) if len(t) else 0.0
@@ -1004,6 +1004,7 @@ def _assemble(rec: Recording, s: Mapping[str, Any], staged: Mapping[str, Any], l
         knee_flags = np.concatenate([np.load(work / f"knee_flags.{k:05d}.npy") for k in range(n)])
         t = np.asarray(np.load(work / "thigh_t.npy", mmap_mode="r"))
         gait = _gait(out, e, np.asarray(np.load(work / "shank_t.npy", mmap_mode="r")), np.asarray(np.load(work / "shank_gyro.npy", mmap_mode="r")),
+                     np.asarray(np.load(work / "shank_accel.npy", mmap_mode="r")),
                      [float(t[0]) if len(t) else 0.0], [last["calibration"]], t, knee_deg, knee_flags)
         score = _score_np(e["truth"], t, knee_deg) if e["truth"] else None
         # wall_s of a chunked recording: from its staging to here, on whichever workers.
