@@ -125,7 +125,9 @@ pub enum Command {
     /// writes one row per stride: duration, cadence, the knee at contact, the peak and least
     /// flexion of stance, the peak of swing and its timing, the range of motion. Prints the
     /// mean ± SD of each; strides left out (a pause, a gap, a missed swing) are listed on
-    /// stderr. --cycles writes each stride's knee at 0–100 % of the cycle.
+    /// stderr. --cycles writes each stride's knee at 0–100 % of the cycle. `--set
+    /// gait.contact=impact` times each contact by the landing's impact in the shank's
+    /// accelerometer instead, where one stands out (docs/knee.md, "Gait cycles").
     #[command(group(ArgGroup::new("events").required(true).args(["shank", "contacts"])))]
     Gait(GaitArgs),
     /// Score an estimate against a reference: RMS error overall and per group.
