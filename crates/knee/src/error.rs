@@ -134,6 +134,18 @@ pub enum Error {
         /// What was measured against which limit.
         message: String,
     },
+    /// A knee series and the shank's samples that are not on one time base: their spans
+    /// overlap by less than half the knee's ([`crate::gait_cycles`]).
+    #[error(
+        "the knee series spans {:.2}–{:.2} s and the shank's samples {:.2}–{:.2} s: they are not on one time base (give the shank stream the knee was computed from)",
+        knee_s[0], knee_s[1], shank_s[0], shank_s[1]
+    )]
+    NotOneTimeBase {
+        /// The knee series' first and last time, s.
+        knee_s: [f64; 2],
+        /// The shank samples' first and last time, s.
+        shank_s: [f64; 2],
+    },
     /// The two units' samples could not be aligned in time by their motion
     /// ([`crate::motion_clock`]).
     #[error("the units could not be aligned by their motion: {message}")]

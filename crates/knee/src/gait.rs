@@ -702,11 +702,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 ///
 /// `shank_t_s` and `shank_gyro_rad_s` are the shank unit's samples, `hinge_shank` the
 /// calibration's `h2`; `knee` the knee angle on the same time base (the knee CSV of the same
-/// recording). A recording without swings gives no strides, not an error.
+/// recording; spans that barely overlap are [`Error::NotOneTimeBase`]). A recording without
+/// swings gives no strides, not an error.
 pub fn gait_cycles(shank: &ShankSeries<'_>, hinge_shank: [f64; 3], knee: &KneeSeries<'_>, p: &GaitParams) -> Result<GaitCycles> {
     p.validate()?;
     check_knee(knee)?;
     shank.check(p)?;
+    check_time_base(knee.t_s, shank.t_s)?;
     let shank_t_s = shank.t_s;
     let h = unit_axis(hinge_shank)?;
     let s = forward_rate(shank.gyro_rad_s, h);
@@ -795,6 +797,20 @@ fn duration_check(dur: f64, p: &GaitParams) -> Option<String> {
     } else {
         None
     }
+}
+
+/// The knee series and the shank's samples on one time base: their spans overlap by at least
+/// half the knee's (a raw log decoded alone, on its unit's own clock, or the wrong file, does
+/// not). Empty series pass.
+fn check_time_base(knee_t: &[f64], shank_t: &[f64]) -> Result<()> {
+    let (Some(&a0), Some(&a1), Some(&b0), Some(&b1)) = (knee_t.first(), knee_t.last(), shank_t.first(), shank_t.last()) else {
+        return Ok(());
+    };
+    let overlap = (a1.min(b1) - a0.max(b0)).max(0.0);
+    if overlap < 0.5 * (a1 - a0) {
+        return Err(Error::NotOneTimeBase { knee_s: [a0, a1], shank_s: [b0, b1] });
+    }
+    Ok(())
 }
 
 fn check_knee(knee: &KneeSeries<'_>) -> Result<()> {
@@ -1100,6 +1116,9 @@ mod tests {
         let mut t = g.t.clone();
         t[7] = t[6];
         assert!(matches!(gait_events(&ShankSeries::new(&t, &g.gyro), h, &p), Err(Error::NonMonotonicTime { index: 7, .. })));
+        let later: Vec<f64> = g.t.iter().map(|x| x + 1000.0).collect();
+        let e = gait_cycles(&ShankSeries::new(&later, &g.gyro), h, &series(&g), &p).unwrap_err();
+        assert!(matches!(e, Error::NotOneTimeBase { .. }) && e.to_string().contains("not on one time base"), "{e}");
         let bad = KneeSeries { t_s: &t, knee_deg: &g.knee, valid: None };
         let e = gait_cycles(&ShankSeries::new(&g.t, &g.gyro), h, &bad, &p).unwrap_err().to_string();
         assert!(e.contains("knee time at sample 7"), "{e}");

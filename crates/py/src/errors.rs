@@ -89,6 +89,7 @@ pub fn knee(e: kneel_knee::Error) -> PyErr {
         | E::TimeMismatch { .. }
         | E::RateMismatch { .. }
         | E::NonMonotonicTime { .. }
+        | E::NotOneTimeBase { .. }
         | E::BadWindows(_) => PyValueError::new_err(e.to_string()),
         E::InvalidParameter { .. } => ParameterError::new_err(e.to_string()),
         E::Io { path, source } => io_error(path, source),

@@ -77,20 +77,6 @@ fn params_arg(params: Option<&Bound<'_, PyAny>>) -> PyResult<GaitParams> {
     Ok(p)
 }
 
-/// As `kneel gait`: the knee series and the shank stream must share their time base.
-fn check_overlap(knee_t: &[f64], shank_t: &[f64]) -> PyResult<()> {
-    let (Some(&a0), Some(&a1), Some(&b0), Some(&b1)) = (knee_t.first(), knee_t.last(), shank_t.first(), shank_t.last()) else {
-        return Ok(());
-    };
-    let overlap = (a1.min(b1) - a0.max(b0)).max(0.0);
-    if overlap < 0.5 * (a1 - a0) {
-        return Err(PyValueError::new_err(format!(
-            "knee.t_s spans {a0:.2}–{a1:.2} s and shank.t_s spans {b0:.2}–{b1:.2} s: they are not on one time base (give the shank stream the knee was computed from)"
-        )));
-    }
-    Ok(())
-}
-
 /// The shank's times and gyro and the knee series, checked: lengths, and one time base.
 fn shank_and_knee<'py>(
     shank_t: &Bound<'py, PyAny>,
@@ -103,7 +89,6 @@ fn shank_and_knee<'py>(
     let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
     same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
     let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
-    check_overlap(&knee.t_s, &t_s)?;
     Ok((t_s, gyro, knee))
 }
 

@@ -58,9 +58,8 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
             if s.is_empty() {
                 bail!("{}: no samples", shank.display());
             }
-            check_overlap(&a.knee, &t, shank, &s.t_s)?;
             kneel_knee::gait_cycles(&kneel_knee::ShankSeries::new(&s.t_s, &s.gyro_rad_s).with_accel(&s.accel_m_s2), calib.hinge_shank, &knee, p)
-                .with_context(|| format!("{}: gait cycles", shank.display()))?
+                .with_context(|| format!("{} and {}: gait cycles", a.knee.display(), shank.display()))?
         }
         (None, Some(path)) => {
             let c = Table::read(path)?;
@@ -141,22 +140,6 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
         out::write_bytes(path, ctx.force, text.as_bytes())?;
     }
     Ok(Exit::Success)
-}
-
-/// The knee series and the shank stream must share their time base: refuse two spans that
-/// barely overlap (a raw log on its own clock, or the wrong file).
-fn check_overlap(knee_path: &Path, t: &[f64], shank_path: &Path, ts: &[f64]) -> Result<()> {
-    let (a0, a1) = (t[0], t[t.len() - 1]);
-    let (b0, b1) = (ts[0], ts[ts.len() - 1]);
-    let overlap = (a1.min(b1) - a0.max(b0)).max(0.0);
-    if overlap < 0.5 * (a1 - a0) {
-        bail!(
-            "{} spans {a0:.2}–{a1:.2} s and {} spans {b0:.2}–{b1:.2} s: they are not on one time base (give the shank CSV the knee was computed from, as `kneel decode` writes it)",
-            knee_path.display(),
-            shank_path.display()
-        );
-    }
-    Ok(())
 }
 
 fn no_strides_message(a: &GaitArgs, c: &GaitCycles, p: &kneel_knee::GaitParams) -> String {
