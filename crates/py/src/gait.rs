@@ -77,34 +77,37 @@ fn params_arg(params: Option<&Bound<'_, PyAny>>) -> PyResult<GaitParams> {
     Ok(p)
 }
 
-/// The shank's times and gyro and the knee series, checked: lengths, and one time base.
-fn shank_and_knee<'py>(
-    shank_t: &Bound<'py, PyAny>,
-    shank_gyr: &Bound<'py, PyAny>,
-    knee_t: &Bound<'py, PyAny>,
-    knee_deg: &Bound<'py, PyAny>,
-    knee_flags: Option<&Bound<'py, PyAny>>,
-) -> PyResult<(Vec<f64>, crate::convert::Rows3<'py>, Knee)> {
-    let t_s = vec1(shank_t, "shank.t_s")?;
-    let gyro = rows3(shank_gyr, "shank.gyro_rad_s")?;
-    same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
-    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
-    Ok((t_s, gyro, knee))
+/// The shank's samples as given: times, gyro (borrowed from NumPy where it can be) and the
+/// accelerometer when given (for `contact = "impact"`), checked for length.
+struct Shank<'py> {
+    t_s: Vec<f64>,
+    gyro: crate::convert::Rows3<'py>,
+    accel: Option<Vec<[f64; 3]>>,
 }
 
-/// The shank's accelerometer, when given: (N, 3) like its gyro.
-fn accel_arg(acc: Option<&Bound<'_, PyAny>>, n: usize) -> PyResult<Option<Vec<[f64; 3]>>> {
-    let Some(a) = acc.filter(|a| !a.is_none()) else { return Ok(None) };
-    let rows = rows3(a, "shank.accel_m_s2")?;
-    same_length("shank.accel_m_s2", n, "shank.t_s", rows.len())?;
-    Ok(Some(rows.rows().to_vec()))
-}
-
-fn with_accel<'a>(s: kneel_knee::ShankSeries<'a>, acc: Option<&'a Vec<[f64; 3]>>) -> kneel_knee::ShankSeries<'a> {
-    match acc {
-        Some(a) => s.with_accel(a),
-        None => s,
+impl Shank<'_> {
+    fn series(&self) -> kneel_knee::ShankSeries<'_> {
+        let s = kneel_knee::ShankSeries::new(&self.t_s, self.gyro.rows());
+        match &self.accel {
+            Some(a) => s.with_accel(a),
+            None => s,
+        }
     }
+}
+
+fn shank_arg<'py>(t: &Bound<'py, PyAny>, gyr: &Bound<'py, PyAny>, acc: Option<&Bound<'py, PyAny>>) -> PyResult<Shank<'py>> {
+    let t_s = vec1(t, "shank.t_s")?;
+    let gyro = rows3(gyr, "shank.gyro_rad_s")?;
+    same_length("shank.gyro_rad_s", t_s.len(), "shank.t_s", gyro.len())?;
+    let accel = match acc.filter(|a| !a.is_none()) {
+        Some(a) => {
+            let rows = rows3(a, "shank.accel_m_s2")?;
+            same_length("shank.accel_m_s2", t_s.len(), "shank.t_s", rows.len())?;
+            Some(rows.rows().to_vec())
+        }
+        None => None,
+    };
+    Ok(Shank { t_s, gyro, accel })
 }
 
 /// A column of the strides table: its name (the strides CSV's, `kneel gait -o`) and value.
@@ -183,11 +186,10 @@ pub fn gait_cycles<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
     let h = vec3(hinge_shank, "calib.hinge_shank")?;
-    let (t_s, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
-    let acc = accel_arg(shank_acc, t_s.len())?;
-    let g = gyro.rows();
-    let shank = with_accel(kneel_knee::ShankSeries::new(&t_s, g), acc.as_ref());
-    let c = py.detach(|| kneel_knee::gait_cycles(&shank, h, &knee.series(), &p)).map_err(errors::knee)?;
+    let shank = shank_arg(shank_t, shank_gyr, shank_acc)?;
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    let series = shank.series();
+    let c = py.detach(|| kneel_knee::gait_cycles(&series, h, &knee.series(), &p)).map_err(errors::knee)?;
     cycles_dict(py, &c, &p)
 }
 
@@ -311,17 +313,16 @@ pub fn gait_outputs<'py>(
     shank_acc: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_arg(params)?;
-    let (st, gyro, knee) = shank_and_knee(shank_t, shank_gyr, knee_t, knee_deg, knee_flags)?;
-    let acc = accel_arg(shank_acc, st.len())?;
-    let sg = gyro.rows();
+    let shank = shank_arg(shank_t, shank_gyr, shank_acc)?;
+    let knee = knee_arg(knee_t, knee_deg, knee_flags)?;
+    let series = shank.series();
     if part_starts.len() != part_hinges.len() {
         return Err(PyValueError::new_err(format!("part_hinges: expected {} axes (one per part start), found {}", part_starts.len(), part_hinges.len())));
     }
     let parts: Vec<(f64, [f64; 3])> = part_starts.into_iter().zip(part_hinges).collect();
     let (c, texts) = py
         .detach(|| -> kneel_knee::Result<_> {
-            let shank = with_accel(kneel_knee::ShankSeries::new(&st, sg), acc.as_ref());
-            let c = kneel_knee::gait_cycles_in_parts(&shank, &parts, &knee.series(), &p)?;
+            let c = kneel_knee::gait_cycles_in_parts(&series, &parts, &knee.series(), &p)?;
             let mut strides = Vec::new();
             let mut cycles = Vec::new();
             kneel_knee::write_strides_csv(&mut strides, &c.strides).map_err(|source| kneel_knee::Error::Io { path: "strides.csv".into(), source })?;
