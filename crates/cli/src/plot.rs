@@ -298,15 +298,13 @@ pub struct Cycles<'a> {
     pub reference: Option<&'a [Vec<f64>]>,
 }
 
-/// Point-by-point mean and SD (n − 1) of a set of curves.
-pub fn mean_sd_curve(curves: &[Vec<f64>], points: usize) -> (Vec<f64>, Vec<f64>) {
+/// Point-by-point mean and SD (n − 1) of a set of curves, over the finite values at each point
+/// (as `kneel gait`'s summary has them).
+fn mean_sd_curve(curves: &[Vec<f64>], points: usize) -> (Vec<f64>, Vec<f64>) {
     (0..points)
         .map(|k| {
-            let v: Vec<f64> = curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()).collect();
-            let n = v.len() as f64;
-            let m = v.iter().sum::<f64>() / n;
-            let sd = if v.len() > 1 { (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt() } else { 0.0 };
-            (m, sd)
+            let m = kneel_knee::MeanSd::of(curves.iter().filter_map(|c| c.get(k).copied()).filter(|x| x.is_finite()));
+            (m.mean, m.sd)
         })
         .unzip()
 }

@@ -29,10 +29,8 @@ pub fn run(ctx: &Ctx, a: &GaitArgs) -> Result<Exit> {
     let table = Table::read(&a.knee)?;
     let t = table.time()?.to_vec();
     let knee_deg = table.col("knee_deg")?.to_vec();
-    let valid: Option<Vec<bool>> = table.has("flags").then(|| {
-        let f = &table.columns[table.headers.iter().position(|h| h == "flags").unwrap_or(0)];
-        f.iter().map(|v| !(v.is_finite() && (*v as u32) & KneeFlags::INVALID_INPUT.0 != 0)).collect()
-    });
+    let held = |v: &f64| v.is_finite() && (*v as u32) & KneeFlags::INVALID_INPUT.0 != 0;
+    let valid: Option<Vec<bool>> = if table.has("flags") { Some(table.col("flags")?.iter().map(|v| !held(v)).collect()) } else { None };
     if t.is_empty() {
         bail!("{}: no knee samples", a.knee.display());
     }
