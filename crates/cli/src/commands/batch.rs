@@ -448,8 +448,7 @@ fn process(ctx: &Ctx, a: &BatchArgs, rec: &Recording, out_dir: &Path, filters: F
         let reference = Table::read(&tp)?;
         let t_ref = reference.time()?;
         let r = eval::interp(t_ref, reference.col("knee_deg")?, &t.t_s);
-        let est: Vec<f64> = knee.iter().map(|k| k.knee_deg).collect();
-        let errors = eval::knee_errors(&est, &r, 0.0);
+        let errors = eval::knee_errors(&knee_deg, &r, 0.0);
         let groups = if reference.has("speed_mph") {
             Some(eval::nearest(t_ref, reference.col("speed_mph")?, &t.t_s))
         } else {
