@@ -437,7 +437,6 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let by = Some(("speed_mph", speed.as_slice()));
     let kp: Vec<f64> = knee_paper.iter().map(|k| k.knee_deg).collect();
     let kf: Vec<f64> = knee_fused.iter().map(|k| k.knee_deg).collect();
-    let ks: Vec<f64> = knee_smoothed.iter().map(|k| k.knee_deg).collect();
     let ref0 = rec.calibration.knee0_deg;
     let s_paper = eval::summarize(
         "knee_deg",
@@ -472,7 +471,7 @@ fn run_in(ctx: &Ctx, a: &DemoArgs, dir: &Path, sim: &kneel_sim::SimConfig, start
     let s_smoothed = eval::summarize(
         "knee_deg",
         t,
-        &eval::knee_errors(&ks, &ref_knee, ref0),
+        &eval::knee_errors(&ks_deg, &ref_knee, ref0),
         by,
         None,
     );
